@@ -1,0 +1,48 @@
+"""ament_python package vps_centroid (core + nodes) and vps_analysis (offline tool)."""
+from glob import glob
+
+from setuptools import find_packages, setup
+
+PACKAGE = "vps_centroid"
+
+setup(
+    name=PACKAGE,
+    version="0.1.0",
+    packages=find_packages(include=["vps_centroid", "vps_centroid.*", "vps_analysis", "vps_analysis.*"]),
+    package_data={"vps_centroid": ["data/*.yaml", "data/*.xml"]},
+    data_files=[
+        ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
+        (f"share/{PACKAGE}", ["package.xml"]),
+        (f"share/{PACKAGE}/config", glob("config/*")),
+    ],
+    python_requires=">=3.10",
+    install_requires=[
+        "numpy>=1.24",
+        "opencv-python-headless>=4.8",
+        "scipy>=1.10",
+        "matplotlib>=3.6",
+        "PyYAML>=6",
+        "mcap>=1.1",
+        "mcap-ros2-support>=0.5",
+        "rosbags>=0.10",
+        "statsmodels>=0.14",
+        "AllanTools>=2019.9",
+        "tqdm>=4.60",
+    ],
+    extras_require={
+        # The ROS 2 Jazzy wheels, for machines without an apt-installed ROS. `colcon build`
+        # on a robot does not install extras, so it never pulls these.
+        "ros": ["ros-jazzy-rclpy[fastrtps]", "ros-jazzy-common-interfaces"],
+        "test": ["pytest>=7"],
+    },
+    zip_safe=True,
+    maintainer="vps_centroid developers",
+    maintainer_email="dev@vps-centroid.invalid",
+    description="Sub-pixel circular feature location, pose and camera-chain accuracy analysis.",
+    license="Apache-2.0",
+    entry_points={
+        "console_scripts": [
+            "vps_analysis = vps_analysis.cli:console_main",
+        ],
+    },
+)

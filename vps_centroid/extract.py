@@ -1,0 +1,467 @@
+"""Feature extraction: image -> circle centroids to sub-pixel accuracy.
+
+Three estimators, one pipeline (threshold, external contours, shape filters, a window
+per blob, then one vectorised estimator over the stack of windows):
+
+``binary``
+    first moment of the thresholded blob: the seed paper's method (section 2, 3.1);
+``weighted``
+    first moment of the background-subtracted gray levels over a window around the
+    blob: with area-sampling optics each pixel's weight is its covered fraction, so
+    the quantization error nearly vanishes;
+``ellipse``
+    an ellipse fitted (OpenCV ``fitEllipseDirect``) to sub-pixel edge points, the
+    places where the gray level crosses the threshold, interpolated linearly between
+    neighbouring pixels.
+
+Threshold ``auto`` is midway between the image's background and circle gray levels
+(section 3.2.1): the two levels are the modes of the histogram on either side of Otsu's
+split. Pixel coordinates as in :mod:`vps_centroid.image` (centre of the top-left pixel
+is (0, 0)).
+
+The estimators are exposed on window stacks (:func:`estimate_windows`) so the
+quantization study and the live node use exactly the same arithmetic.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+
+import cv2
+import numpy as np
+
+from .errors import ParameterError
+from .image import to_gray
+
+__all__ = [
+    "ESTIMATORS",
+    "ExtractOptions",
+    "Feature",
+    "Features",
+    "GrayLevels",
+    "estimate_windows",
+    "extract",
+    "gray_levels",
+]
+
+ESTIMATORS = ("binary", "weighted", "ellipse")
+POLARITY_CHOICES = ("bright", "dark", "auto")
+
+
+@dataclass(frozen=True)
+class ExtractOptions:
+    """How to find and measure circles. Validated on construction.
+
+    Attributes
+    ----------
+    estimator : {"binary", "weighted", "ellipse"}
+    threshold : "auto" or float
+        Gray level; ``auto`` = midway between background and circle levels.
+    polarity : {"bright", "dark", "auto"}
+        ``auto`` tries both and keeps the one with more accepted circles.
+    min_area_px, max_area_px : float
+        Accepted blob area (thresholded pixel count, px^2).
+    min_circularity : float
+        4 pi A / P^2 of the blob's outer contour (1 for a circle; an ellipse of axis
+        ratio 0.5 gives about 0.84).
+    min_convexity : float
+        Contour area over its convex hull's area.
+    reject_border : bool
+        Drop blobs that touch the image border (their centroid is truncated).
+    margin_px : int
+        Window margin around the blob's bounding box for ``weighted``/``ellipse`` (px).
+    min_contrast : float
+        Foreground minus background, in gray levels of 8-bit (scaled for 16-bit), below
+        which the image is said to hold no target.
+    """
+
+    estimator: str = "weighted"
+    threshold: object = "auto"
+    polarity: str = "bright"
+    min_area_px: float = 12.0
+    max_area_px: float = 1.0e6
+    min_circularity: float = 0.7
+    min_convexity: float = 0.92
+    reject_border: bool = True
+    margin_px: int = 3
+    min_contrast: float = 20.0
+
+    def __post_init__(self):
+        if self.estimator not in ESTIMATORS:
+            raise ParameterError(f"estimator must be one of {ESTIMATORS}, got {self.estimator!r}")
+        if self.polarity not in POLARITY_CHOICES:
+            raise ParameterError(f"polarity must be one of {POLARITY_CHOICES}, got {self.polarity!r}")
+        if isinstance(self.threshold, str):
+            if self.threshold != "auto":
+                raise ParameterError(f"threshold must be 'auto' or a gray level, got {self.threshold!r}")
+        elif not (isinstance(self.threshold, (int, float)) and math.isfinite(self.threshold)
+                  and self.threshold >= 0):
+            raise ParameterError(f"threshold must be 'auto' or a gray level >= 0, got {self.threshold!r}")
+        if not (0 <= self.min_area_px < self.max_area_px):
+            raise ParameterError(
+                f"area limits must satisfy 0 <= min_area_px < max_area_px, got {self.min_area_px!r}, "
+                f"{self.max_area_px!r}")
+        for name in ("min_circularity", "min_convexity"):
+            v = getattr(self, name)
+            if not (0 <= v <= 1):
+                raise ParameterError(f"{name} must be in [0, 1], got {v!r}")
+        if not (isinstance(self.margin_px, (int, np.integer)) and 0 <= self.margin_px <= 50):
+            raise ParameterError(f"margin_px must be a whole number in [0, 50], got {self.margin_px!r}")
+        if not (self.min_contrast >= 0):
+            raise ParameterError(f"min_contrast must be >= 0, got {self.min_contrast!r}")
+
+
+@dataclass(frozen=True)
+class GrayLevels:
+    """Background and circle gray levels of an image and the threshold between them."""
+
+    background: float
+    foreground: float
+    threshold: float
+
+
+@dataclass(frozen=True)
+class Feature:
+    """One circle: centroid (x, y) px, area px^2, bbox (x0, y0, w, h) px, mean gray level."""
+
+    x: float
+    y: float
+    area: float
+    bbox: tuple
+    mean_intensity: float
+
+
+@dataclass(frozen=True)
+class Features:
+    """The circles found in one image, as arrays (N = number of features).
+
+    Attributes
+    ----------
+    xy : (N, 2) float64, (x, y) px
+        Centroids by ``estimator``.
+    area : (N,) float64, px^2
+        ``binary``: thresholded pixel count; ``weighted``: summed covered fraction;
+        ``ellipse``: pi a b of the fitted ellipse.
+    bbox : (N, 4) int64, (x0, y0, w, h) px of the thresholded blob
+    mean_intensity : (N,) float64, gray levels over the thresholded blob
+    levels : GrayLevels or None
+    reason : str or None
+        Why nothing was found, when nothing was.
+    """
+
+    xy: np.ndarray
+    area: np.ndarray
+    bbox: np.ndarray
+    mean_intensity: np.ndarray
+    estimator: str
+    polarity: str
+    levels: GrayLevels | None = None
+    reason: str | None = None
+    rejected: dict = field(default_factory=dict)
+
+    def __len__(self) -> int:
+        return len(self.xy)
+
+    def __iter__(self):
+        for k in range(len(self)):
+            yield Feature(float(self.xy[k, 0]), float(self.xy[k, 1]), float(self.area[k]),
+                          tuple(int(v) for v in self.bbox[k]), float(self.mean_intensity[k]))
+
+    @property
+    def x(self) -> np.ndarray:
+        return self.xy[:, 0]
+
+    @property
+    def y(self) -> np.ndarray:
+        return self.xy[:, 1]
+
+    def to_dicts(self) -> list[dict]:
+        return [{"x": f.x, "y": f.y, "area": f.area, "bbox": list(f.bbox),
+                 "mean_intensity": f.mean_intensity} for f in self]
+
+    @classmethod
+    def empty(cls, estimator: str, polarity: str, reason: str, levels: GrayLevels | None = None,
+              rejected: dict | None = None) -> "Features":
+        return cls(np.zeros((0, 2)), np.zeros(0), np.zeros((0, 4), np.int64), np.zeros(0),
+                   estimator, polarity, levels, reason, rejected or {})
+
+
+def _histogram(gray: np.ndarray) -> tuple[np.ndarray, float]:
+    """Histogram with 256 bins and the gray value per bin (1 for uint8, 256 for uint16)."""
+    if gray.dtype == np.uint8:
+        return cv2.calcHist([gray], [0], None, [256], [0, 256]).ravel(), 1.0
+    return cv2.calcHist([gray], [0], None, [4096], [0, 65536]).ravel(), 16.0
+
+
+def gray_levels(image, *, polarity: str = "bright") -> GrayLevels | None:
+    """Background and circle levels: the histogram's modes either side of Otsu's split.
+
+    Returns None when the image has a single gray level.
+
+    References
+    ----------
+    Seed paper section 3.2.1 ("the threshold will be set to midway between the gray
+    levels of the black and white regions"); N. Otsu, IEEE SMC 9(1), 1979.
+    """
+    gray = to_gray(image)
+    hist, width = _histogram(gray)
+    nz = np.nonzero(hist)[0]
+    if nz.size < 2:
+        return None
+    p = hist / hist.sum()
+    bins = np.arange(len(hist), dtype=np.float64)
+    w0 = np.cumsum(p)
+    mu = np.cumsum(p * bins)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        between = (mu[-1] * w0 - mu) ** 2 / (w0 * (1.0 - w0))
+    between[~np.isfinite(between)] = -1
+    split = int(np.argmax(between))                      # class 0: bins <= split
+    low = float(np.argmax(hist[: split + 1]))
+    high = float(split + 1 + np.argmax(hist[split + 1:]))
+    low_v, high_v = (low + 0.5) * width - 0.5 * (width > 1), (high + 0.5) * width - 0.5 * (width > 1)
+    if width == 1:
+        low_v, high_v = low, high
+    bg, fg = (low_v, high_v) if polarity == "bright" else (high_v, low_v)
+    return GrayLevels(background=bg, foreground=fg, threshold=0.5 * (low_v + high_v))
+
+
+def estimate_windows(windows: np.ndarray, *, estimator: str, threshold: float, background,
+                     foreground, polarity: str = "bright", blob_mask: np.ndarray | None = None,
+                     valid_mask: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Centroid and area of one circle in each window of a stack.
+
+    Parameters
+    ----------
+    windows : (K, H, W) float array, gray levels
+    estimator : {"binary", "weighted", "ellipse"}
+    threshold : float
+        Gray level between background and circle.
+    background, foreground : float or (K,) float
+        Plate and circle levels (per window, or one for all).
+    polarity : {"bright", "dark"}
+    blob_mask : (K, H, W) bool, optional
+        Pixels allowed in the binary blob (the blob's bounding box, minus other blobs).
+    valid_mask : (K, H, W) bool, optional
+        Pixels that belong to this window (padding and other blobs excluded).
+
+    Returns
+    -------
+    xy : (K, 2) float64, (x, y) px in window coordinates (NaN where it failed)
+    area : (K,) float64, px^2
+    """
+    win = np.asarray(windows, dtype=np.float64)
+    k, h, w = win.shape
+    sign = 1.0 if polarity == "bright" else -1.0
+    valid = np.ones(win.shape, bool) if valid_mask is None else valid_mask
+    ys = np.arange(h, dtype=np.float64)[None, :, None]
+    xs = np.arange(w, dtype=np.float64)[None, None, :]
+    if estimator == "binary":
+        m = (sign * (win - threshold) >= 0) & valid
+        if blob_mask is not None:
+            m &= blob_mask
+        m00 = m.sum(axis=(1, 2)).astype(np.float64)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            cx = (m * xs).sum(axis=(1, 2)) / m00
+            cy = (m * ys).sum(axis=(1, 2)) / m00
+        return np.stack([cx, cy], axis=1), m00
+    bg = np.broadcast_to(np.asarray(background, np.float64), (k,))[:, None, None]
+    fg = np.broadcast_to(np.asarray(foreground, np.float64), (k,))[:, None, None]
+    if estimator == "weighted":
+        wt = np.where(valid, sign * (win - bg), 0.0)
+        m00 = wt.sum(axis=(1, 2))
+        with np.errstate(invalid="ignore", divide="ignore"):
+            cx = (wt * xs).sum(axis=(1, 2)) / m00
+            cy = (wt * ys).sum(axis=(1, 2)) / m00
+            area = m00 / (sign * (fg - bg)).ravel()
+        bad = ~(m00 > 0)
+        cx[bad] = np.nan
+        cy[bad] = np.nan
+        return np.stack([cx, cy], axis=1), area
+    if estimator == "ellipse":
+        return _ellipse_windows(win, threshold, valid)
+    raise ParameterError(f"estimator must be one of {ESTIMATORS}, got {estimator!r}")
+
+
+def _ellipse_windows(win: np.ndarray, threshold: float, valid: np.ndarray):
+    d = win - threshold
+    # horizontal crossings between (i, j) and (i, j+1); vertical between (i, j) and (i+1, j)
+    hx = (d[:, :, :-1] * d[:, :, 1:] < 0) & valid[:, :, :-1] & valid[:, :, 1:]
+    vy = (d[:, :-1, :] * d[:, 1:, :] < 0) & valid[:, :-1, :] & valid[:, 1:, :]
+    kh, ih, jh = np.nonzero(hx)
+    th = d[kh, ih, jh] / (d[kh, ih, jh] - d[kh, ih, jh + 1])
+    kv, iv, jv = np.nonzero(vy)
+    tv = d[kv, iv, jv] / (d[kv, iv, jv] - d[kv, iv + 1, jv])
+    kk = np.concatenate([kh, kv])
+    px = np.concatenate([jh + th, jv.astype(np.float64)])
+    py = np.concatenate([ih.astype(np.float64), iv + tv])
+    order = np.argsort(kk, kind="stable")
+    kk, px, py = kk[order], px[order], py[order]
+    bounds = np.searchsorted(kk, np.arange(win.shape[0] + 1))
+    xy = np.full((win.shape[0], 2), np.nan)
+    area = np.full(win.shape[0], np.nan)
+    for n in range(win.shape[0]):
+        a, b = bounds[n], bounds[n + 1]
+        if b - a < 6:
+            continue
+        pts = np.stack([px[a:b], py[a:b]], axis=1).astype(np.float32)
+        (ex, ey), (ma, mi), _ = cv2.fitEllipseDirect(pts)
+        if not (np.isfinite(ex) and np.isfinite(ey) and ma > 0 and mi > 0):
+            continue
+        xy[n] = (ex, ey)
+        area[n] = math.pi * ma * mi / 4.0
+    return xy, area
+
+
+def _extract_one(gray: np.ndarray, opts: ExtractOptions, polarity: str, levels: GrayLevels) -> Features:
+    h_img, w_img = gray.shape
+    scale = 1.0 if gray.dtype == np.uint8 else 257.0
+    if abs(levels.foreground - levels.background) < opts.min_contrast * scale:
+        return Features.empty(opts.estimator, polarity,
+                              f"no contrast: background {levels.background:g}, circles "
+                              f"{levels.foreground:g} (need {opts.min_contrast * scale:g})", levels)
+    t = float(opts.threshold) if opts.threshold != "auto" else levels.threshold
+    cmp = cv2.CMP_GE if polarity == "bright" else cv2.CMP_LE
+    binary = cv2.compare(gray, t if gray.dtype == np.uint8 else t, cmp)
+    if gray.dtype != np.uint8:
+        binary = binary.astype(np.uint8)
+    contours, _ = cv2.findContours(binary, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+    rejected = {"area": 0, "border": 0, "shape": 0}
+    if not contours:
+        return Features.empty(opts.estimator, polarity, "no blobs above threshold", levels, rejected)
+    rects = np.array([cv2.boundingRect(c) for c in contours], dtype=np.int64).reshape(-1, 4)
+    keep = []
+    min_a, max_a = opts.min_area_px, opts.max_area_px
+    for n, c in enumerate(contours):
+        x, y, w, h = rects[n]
+        if w * h < min_a or (w * h) * 0.5 > max_a:
+            rejected["area"] += 1
+            continue
+        if opts.reject_border and (x == 0 or y == 0 or x + w >= w_img or y + h >= h_img):
+            rejected["border"] += 1
+            continue
+        a_poly = cv2.contourArea(c)
+        perim = cv2.arcLength(c, True)
+        # pixel-count area of a blob is about its contour polygon's area + perimeter / 2
+        a_pix = a_poly + 0.5 * perim + 1.0
+        if a_pix < min_a or a_pix > max_a:
+            rejected["area"] += 1
+            continue
+        circ = 4.0 * math.pi * a_pix / (perim + math.pi) ** 2 if perim > 0 else 0.0
+        if circ < opts.min_circularity:
+            rejected["shape"] += 1
+            continue
+        if opts.min_convexity > 0:
+            hull = cv2.contourArea(cv2.convexHull(c)) + 0.5 * perim + 1.0
+            if a_pix / hull < opts.min_convexity:
+                rejected["shape"] += 1
+                continue
+        keep.append(n)
+    if not keep:
+        return Features.empty(opts.estimator, polarity, "no blob passed the area/shape/border filters",
+                              levels, rejected)
+    keep = np.array(keep)
+    rk = rects[keep]
+    m = 0 if opts.estimator == "binary" else int(opts.margin_px)
+    x0 = np.maximum(rk[:, 0] - m, 0)
+    y0 = np.maximum(rk[:, 1] - m, 0)
+    x1 = np.minimum(rk[:, 0] + rk[:, 2] + m, w_img)
+    y1 = np.minimum(rk[:, 1] + rk[:, 3] + m, h_img)
+    hh, ww = int((y1 - y0).max()), int((x1 - x0).max())
+    k = len(keep)
+    stack = np.empty((k, hh, ww), dtype=np.float32)
+    valid = np.zeros((k, hh, ww), dtype=bool)
+    blob = np.zeros((k, hh, ww), dtype=bool)
+    # other contours whose bounding box reaches into a window: masked out of it
+    ox0, oy0 = rects[:, 0], rects[:, 1]
+    ox1, oy1 = rects[:, 0] + rects[:, 2], rects[:, 1] + rects[:, 3]
+    for n in range(k):
+        a, b, c_, d_ = y0[n], y1[n], x0[n], x1[n]
+        stack[n, : b - a, : d_ - c_] = gray[a:b, c_:d_]
+        valid[n, : b - a, : d_ - c_] = True
+        bx, by, bw, bh = rk[n]
+        blob[n, by - a: by - a + bh, bx - c_: bx - c_ + bw] = True
+        hit = (ox0 < d_) & (ox1 > c_) & (oy0 < b) & (oy1 > a)
+        hit[keep[n]] = False
+        if hit.any():
+            other = np.zeros((b - a, d_ - c_), np.uint8)
+            cv2.drawContours(other, [contours[j] for j in np.nonzero(hit)[0]], -1, 1, thickness=-1,
+                             offset=(-int(c_), -int(a)))
+            other = cv2.dilate(other, np.ones((3, 3), np.uint8), iterations=max(m, 1))
+            own = np.zeros_like(other)
+            cv2.drawContours(own, [contours[keep[n]]], -1, 1, thickness=-1, offset=(-int(c_), -int(a)))
+            excl = (other > 0) & (own == 0)
+            valid[n, : b - a, : d_ - c_] &= ~excl
+            blob[n, : b - a, : d_ - c_] &= ~excl
+    # local background: mean of the window's outer ring (valid pixels only)
+    if opts.estimator == "binary":
+        bg = np.full(k, levels.background)
+    else:
+        ring = np.zeros((k, hh, ww), dtype=bool)
+        hgt, wid = (y1 - y0), (x1 - x0)
+        ii = np.arange(hh)[None, :, None]
+        jj = np.arange(ww)[None, None, :]
+        ring = ((ii == 0) | (ii == hgt[:, None, None] - 1) | (jj == 0) | (jj == wid[:, None, None] - 1))
+        ring &= valid
+        cnt = ring.sum(axis=(1, 2))
+        ring_mean = np.where(ring, stack, 0).sum(axis=(1, 2)) / np.maximum(cnt, 1)
+        bg = np.where(cnt > 0, ring_mean, levels.background)
+    xy, area = estimate_windows(stack, estimator=opts.estimator, threshold=t, background=bg,
+                                foreground=levels.foreground, polarity=polarity, blob_mask=blob,
+                                valid_mask=valid)
+    xy = xy + np.stack([x0, y0], axis=1)
+    inblob = blob & (((stack - t) * (1 if polarity == "bright" else -1)) >= 0)
+    mean_int = np.where(inblob, stack, 0).sum(axis=(1, 2)) / np.maximum(inblob.sum(axis=(1, 2)), 1)
+    ok = np.isfinite(xy).all(axis=1)
+    order = np.lexsort((xy[:, 0], np.round(xy[:, 1])))   # raster order: by row, then column
+    ok_sorted = order[ok[order]]
+    if not ok.any():
+        return Features.empty(opts.estimator, polarity, "estimator failed on every blob", levels, rejected)
+    o = ok_sorted
+    return Features(xy[o], area[o], rk[o], mean_int[o], opts.estimator, polarity, levels, None, rejected)
+
+
+def extract(image, options: ExtractOptions | None = None, **overrides) -> Features:
+    """Find the circles in an image and measure their centroids.
+
+    Parameters
+    ----------
+    image : (H, W) uint8/uint16 or (H, W, 3) uint8 (BGR)
+    options : ExtractOptions, optional
+    **overrides
+        Fields of :class:`ExtractOptions` to change (e.g. ``estimator="binary"``).
+
+    Returns
+    -------
+    Features
+        Possibly empty, then with ``reason`` saying why (uniform image, no contrast, no
+        blob passing the filters).
+
+    Raises
+    ------
+    InvalidImageError
+        The image is not a 2-D uint8/uint16 (or BGR) array.
+
+    Examples
+    --------
+    >>> from vps_centroid.sim import render_discs
+    >>> img = render_discs((64, 64), [(30.25, 31.5)], 12.0)
+    >>> f = extract(img)
+    >>> [round(v, 3) for v in f.xy[0]]
+    [30.25, 31.5]
+    """
+    opts = options or ExtractOptions()
+    if overrides:
+        opts = replace(opts, **overrides)
+    gray = to_gray(image)
+    polarities = ("bright", "dark") if opts.polarity == "auto" else (opts.polarity,)
+    best = None
+    for pol in polarities:
+        levels = gray_levels(gray, polarity=pol)
+        if levels is None:
+            v = int(gray.flat[0])
+            return Features.empty(opts.estimator, pol, f"image is uniform (every pixel {v})")
+        res = _extract_one(gray, opts, pol, levels)
+        if best is None or len(res) > len(best):
+            best = res
+    return best
+
