@@ -105,7 +105,7 @@ class CameraModel:
         px = np.asarray(pixels, dtype=np.float64).reshape(-1, 1, 2)
         if not self.has_distortion:
             return px.reshape(-1, 2).copy()
-        und = cv2.undistortPointsIter(px, self.K, self.D, None, self.K,
+        und = cv2.undistortPoints(px, self.K, self.D, None, None, self.K,
                                       (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 50, 1e-12))
         return und.reshape(-1, 2)
 
