@@ -1,0 +1,406 @@
+"""Identification: which extracted blob is which circle of the target.
+
+The blobs are put on an integer lattice by growing it from a seed blob whose four
+nearest neighbours form a cross (two antiparallel pairs), stepping to each neighbour by
+linear extrapolation from the blobs already placed (so perspective and lens distortion
+are followed locally), and bridging one missing circle by a double step. A blob that
+does not sit on the lattice (a spurious reflection, a screw head) is never reached, or
+is rejected because its area does not match its neighbours'.
+
+The lattice is then mapped to target (row, col) by one of the grid's proper symmetries
+(rotations by 0, 90, 180, 270 degrees in the target plane; a mirror image is impossible
+because the target's z axis points away from the camera) and an offset, chosen in this
+order:
+
+1. the labelling that puts the most blobs inside the ``rows x cols`` grid;
+2. with a previous identification whose positions agree (mean distance below half a
+   pitch): the labelling that agrees best, so ids are stable across frames;
+3. otherwise the fewest *violations*: circles of the target that the labelling
+   predicts inside the image (by more than one spacing from its border) but that
+   were not seen. This places a partial view (the target cut by the image border);
+4. the orientation convention of DESIGN.md: the target seen front-on has row 0 at the
+   top of the image, so among the symmetric labellings we take the one whose column
+   direction (increasing x of the target) is closest to the image's +x direction (to
+   the right). For a square grid this decides between four labellings, for a
+   rectangular one between two (its 180-degree twins); the convention is exact only
+   when the camera's roll is within +-45 degrees (+-90 for a rectangular grid) of the
+   front-on view — track with ``previous`` to keep ids through larger rolls.
+
+If several offsets remain (a partial view that the image border does not place, and
+no previous frame), identification fails with a reason rather than guessing.
+
+References
+----------
+Seed paper section 1 (the 36-circle planar target used for the pose); DESIGN.md
+"Target frame".
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from collections import deque
+
+import cv2
+import numpy as np
+from scipy.spatial import cKDTree
+
+from .errors import ParameterError
+from .target import Target
+
+__all__ = ["Identification", "identify"]
+
+_ROT = (np.array([[1, 0], [0, 1]]), np.array([[0, -1], [1, 0]]),
+        np.array([[-1, 0], [0, -1]]), np.array([[0, 1], [-1, 0]]))
+
+
+@dataclass(frozen=True)
+class Identification:
+    """Target ids of the blobs of one image.
+
+    Attributes
+    ----------
+    ids : (K,) int64
+        Row-major target ids (``row * cols + col``), ascending.
+    image_xy : (K, 2) float64, (x, y) px
+        The blobs' centroids as given (raw image pixels), in the order of ``ids``.
+    feature_index : (K,) int64
+        Index of each identified blob in the input array.
+    reason : str or None
+        Why identification failed (then ``ids`` is empty); None on success.
+    resolved_by : str
+        How the labelling was chosen: ``unique``, ``previous``, ``border`` (the image
+        border placed a partial view), ``convention`` (front-on, row 0 at the top) or
+        ``""`` on failure.
+    spacing_px : float
+        Median distance between neighbouring circles in the image (px).
+    unmatched : int
+        Input blobs not identified (spurious, or outside the grid).
+    """
+
+    ids: np.ndarray
+    image_xy: np.ndarray
+    feature_index: np.ndarray
+    reason: str | None = None
+    resolved_by: str = ""
+    spacing_px: float = float("nan")
+    unmatched: int = 0
+
+    def __post_init__(self):
+        ids = np.asarray(self.ids, dtype=np.int64).reshape(-1)
+        xy = np.asarray(self.image_xy, dtype=np.float64).reshape(-1, 2)
+        fi = np.asarray(self.feature_index, dtype=np.int64).reshape(-1)
+        if not (len(ids) == len(xy) == len(fi)):
+            raise ParameterError(f"ids, image_xy and feature_index differ in length: "
+                                 f"{len(ids)}, {len(xy)}, {len(fi)}")
+        for name, arr in (("ids", ids), ("image_xy", xy), ("feature_index", fi)):
+            arr.setflags(write=False)
+            object.__setattr__(self, name, arr)
+
+    def __len__(self) -> int:
+        return len(self.ids)
+
+    def __bool__(self) -> bool:
+        return self.reason is None
+
+    @classmethod
+    def failed(cls, reason: str, *, spacing_px: float = float("nan"), unmatched: int = 0) -> "Identification":
+        return cls(np.zeros(0, np.int64), np.zeros((0, 2)), np.zeros(0, np.int64), reason, "",
+                   spacing_px, unmatched)
+
+    def xy_of(self, ids) -> np.ndarray:
+        """(len(ids), 2) image points of the given ids (NaN for ids not identified)."""
+        want = np.asarray(ids, dtype=np.int64).reshape(-1)
+        out = np.full((len(want), 2), np.nan)
+        pos = np.searchsorted(self.ids, want)
+        pos = np.clip(pos, 0, max(len(self.ids) - 1, 0))
+        if len(self.ids):
+            hit = self.ids[pos] == want
+            out[hit] = self.image_xy[pos[hit]]
+        return out
+
+
+def _cross(a, b) -> float:
+    return float(a[0] * b[1] - a[1] * b[0])
+
+
+def _seed_basis(pts: np.ndarray, tree: cKDTree, idx: int):
+    """(a, b) lattice steps at blob ``idx`` if its 4 nearest neighbours form a cross."""
+    k = min(5, len(pts))
+    if k < 5:
+        return None
+    d, nb = tree.query(pts[idx], k=k)
+    v = pts[nb[1:]] - pts[idx]
+    lens = np.linalg.norm(v, axis=1)
+    if lens.max() > 1.6 * lens.min():
+        return None
+    pairs, used = [], set()
+    for m in range(4):
+        if m in used:
+            continue
+        for n in range(m + 1, 4):
+            if n in used:
+                continue
+            if np.linalg.norm(v[m] + v[n]) < 0.3 * lens[m]:
+                pairs.append((v[m] - v[n]) / 2.0)
+                used |= {m, n}
+                break
+    if len(pairs) != 2:
+        return None
+    a, b = pairs
+    if abs(_cross(a, b)) < 0.5 * np.linalg.norm(a) * np.linalg.norm(b):
+        return None
+    return _orient(a, b)
+
+
+def _corner_basis(pts: np.ndarray, tree: cKDTree, idx: int):
+    """(a, b) at a blob whose two nearest neighbours are non-collinear (small grids)."""
+    if len(pts) < 3:
+        return None
+    d, nb = tree.query(pts[idx], k=3)
+    a, b = pts[nb[1]] - pts[idx], pts[nb[2]] - pts[idx]
+    la, lb = np.linalg.norm(a), np.linalg.norm(b)
+    if max(la, lb) > 1.6 * min(la, lb) or abs(_cross(a, b)) < 0.5 * la * lb:
+        return None
+    return _orient(a, b)
+
+
+def _orient(a, b):
+    """Order the steps so a is the one closer to image +x (sign chosen so a_x >= 0) and
+    cross(a, b) > 0 (front side of the target facing the camera, image y down)."""
+    if abs(b[0]) > abs(a[0]):
+        a, b = b, a
+    if a[0] < 0:
+        a = -a
+    if _cross(a, b) < 0:
+        b = -b
+    return np.asarray(a, float), np.asarray(b, float)
+
+
+def _grow(pts: np.ndarray, area, tree: cKDTree, seed: int, a: np.ndarray, b: np.ndarray,
+          tol: float) -> dict:
+    """Breadth-first lattice growth from ``seed``. Returns {(i, j): blob index}."""
+    coord_of = {seed: (0, 0)}
+    at = {(0, 0): seed}
+    step_of = {seed: (a, b)}
+    queue = deque([seed])
+    ref_area = None if area is None else area[seed]
+    while queue:
+        p = queue.popleft()
+        i, j = coord_of[p]
+        sa, sb = step_of[p]
+        for di, dj in ((1, 0), (-1, 0), (0, 1), (0, -1)):
+            q = (i + di, j + dj)
+            if q in at:
+                continue
+            back = at.get((i - di, j - dj))
+            step = (pts[p] - pts[back]) if back is not None else (di * sa + dj * sb)
+            found = None
+            for mult in (1, 2):
+                pred = pts[p] + mult * step
+                d, n = tree.query(pred, k=1)
+                if d > tol * np.linalg.norm(step) or n in coord_of:
+                    continue
+                if ref_area is not None and not (0.4 < area[n] / max(area[p], 1e-9) < 2.5):
+                    continue
+                found = (n, (i + mult * di, j + mult * dj), step)
+                break
+            if found is None:
+                continue
+            n, qq, st = found
+            if qq in at:
+                continue
+            coord_of[n] = qq
+            at[qq] = n
+            # steps at the new blob: along this direction as measured, the other as the parent's
+            if di:
+                step_of[n] = (st * di, sb)
+            else:
+                step_of[n] = (sa, st * dj)
+            queue.append(n)
+    return at
+
+
+def _homography(lat: np.ndarray, img: np.ndarray):
+    if len(lat) < 4:
+        return None
+    h, _ = cv2.findHomography(lat.astype(np.float64), img.astype(np.float64), 0)
+    return h
+
+
+def _apply_h(h: np.ndarray, uv: np.ndarray) -> np.ndarray:
+    p = np.c_[uv, np.ones(len(uv))] @ h.T
+    return p[:, :2] / p[:, 2:3]
+
+
+def identify(features, target: Target, *, areas=None, image_size=None, previous: Identification | None = None,
+             min_features: int = 4) -> Identification:
+    """Match blobs to target ids (row-major, DESIGN.md target frame).
+
+    Parameters
+    ----------
+    features : Features or (N, 2) float64, (x, y) px
+        Blob centroids (raw image pixels); a :class:`~vps_centroid.extract.Features`
+        also supplies the areas.
+    target : Target
+    areas : (N,) float64, px^2, optional
+        Blob areas (used to reject blobs whose size does not match their neighbours').
+    image_size : (width, height) px, optional
+        Lets a partial view be placed by the image border (see the module docstring).
+    previous : Identification, optional
+        The previous frame's result: keeps ids stable across frames.
+    min_features : int
+        Fewest identified circles accepted (4 for a planar pose).
+
+    Returns
+    -------
+    Identification
+        Falsy with ``reason`` when it fails (too few blobs, no grid, ambiguous view).
+
+    References
+    ----------
+    DESIGN.md "Target frame" (row 0 at the top of a front-on image); seed paper section 1.
+    """
+    if hasattr(features, "xy"):
+        pts = np.asarray(features.xy, dtype=np.float64).reshape(-1, 2)
+        if areas is None:
+            areas = getattr(features, "area", None)
+    else:
+        pts = np.asarray(features, dtype=np.float64).reshape(-1, 2)
+    n_in = len(pts)
+    area = None if areas is None else np.asarray(areas, dtype=np.float64).reshape(-1)
+    if area is not None and (len(area) != n_in or not np.all(area > 0)):
+        area = None
+    if n_in < min_features:
+        return Identification.failed(f"only {n_in} features found, need at least {min_features}",
+                                     unmatched=n_in)
+    finite = np.all(np.isfinite(pts), axis=1)
+    if not finite.all():
+        keep_idx = np.nonzero(finite)[0]
+    else:
+        keep_idx = np.arange(n_in)
+    p = pts[keep_idx]
+    ar = None if area is None else area[keep_idx]
+    if len(p) < min_features:
+        return Identification.failed(f"only {len(p)} finite features, need at least {min_features}",
+                                     unmatched=n_in)
+    tree = cKDTree(p)
+    nn_d = tree.query(p, k=2)[0][:, 1]
+    spacing = float(np.median(nn_d))
+    # seeds: blobs near the middle first
+    order = np.argsort(np.linalg.norm(p - np.median(p, axis=0), axis=1))
+    best = {}
+    tried = 0
+    for basis_fn in (_seed_basis, _corner_basis):
+        for s in order:
+            basis = basis_fn(p, tree, int(s))
+            if basis is None:
+                continue
+            tried += 1
+            at = _grow(p, ar, tree, int(s), basis[0], basis[1], 0.3)
+            if len(at) > len(best):
+                best = at
+            if len(best) >= 0.9 * len(p) or tried >= 12:
+                break
+        if len(best) >= min_features:
+            break
+    if len(best) < min_features:
+        return Identification.failed(
+            f"the {len(p)} features do not form a grid (largest lattice {len(best)} features, "
+            f"need {min_features})", spacing_px=spacing, unmatched=n_in)
+    lat = np.array(list(best.keys()), dtype=np.int64)
+    blob = np.array(list(best.values()), dtype=np.int64)
+    img = p[blob]
+    rows, cols = target.rows, target.cols
+    # candidate labellings
+    cands = []
+    for k, rot in enumerate(_ROT):
+        cr = lat @ rot.T                      # (col', row') in the rotated lattice
+        cmin, rmin = cr.min(axis=0)
+        cmax, rmax = cr.max(axis=0)
+        for oc in range(min(cmax - (cols - 1), cmin), max(cmax - (cols - 1), cmin) + 1):
+            for orow in range(min(rmax - (rows - 1), rmin), max(rmax - (rows - 1), rmin) + 1):
+                c = cr[:, 0] - oc
+                r = cr[:, 1] - orow
+                inside = (c >= 0) & (c < cols) & (r >= 0) & (r < rows)
+                cands.append((int(inside.sum()), k, oc, orow, inside, c, r))
+    top = max(c[0] for c in cands)
+    if top < min_features:
+        return Identification.failed(f"only {top} features fit the {rows} x {cols} grid",
+                                     spacing_px=spacing, unmatched=n_in)
+    cands = [c for c in cands if c[0] == top]
+
+    def ids_of(cand):
+        _, k, oc, orow, inside, c, r = cand
+        return (r[inside] * cols + c[inside]).astype(np.int64), blob[inside], img[inside]
+
+    resolved = "unique" if len(cands) == 1 else ""
+    chosen = cands[0] if len(cands) == 1 else None
+    if chosen is None and previous is not None and len(previous):
+        scores = []
+        for cand in cands:
+            ids, _, xy = ids_of(cand)
+            prev_xy = previous.xy_of(ids)
+            ok = np.all(np.isfinite(prev_xy), axis=1)
+            if ok.sum() >= min_features:
+                scores.append(float(np.mean(np.linalg.norm(prev_xy[ok] - xy[ok], axis=1))))
+            else:
+                scores.append(np.inf)
+        m = int(np.argmin(scores))
+        if scores[m] < 0.5 * spacing:
+            chosen, resolved = cands[m], "previous"
+    if chosen is None and image_size is not None:
+        w, h = image_size
+        margin = spacing
+        viol = []
+        all_rc = np.stack(np.divmod(np.arange(rows * cols), cols), axis=1)     # (row, col)
+        for cand in cands:
+            _, k, oc, orow, inside, c, r = cand
+            hmat = _homography(np.stack([c[inside], r[inside]], axis=1), img[inside])
+            if hmat is None:
+                viol.append(np.inf)
+                continue
+            seen = set((r[inside] * cols + c[inside]).tolist())
+            miss = np.array([i for i in range(rows * cols) if i not in seen], dtype=np.int64)
+            if len(miss) == 0:
+                viol.append(0)
+                continue
+            pr = _apply_h(hmat, all_rc[miss][:, ::-1].astype(np.float64))
+            inimg = ((pr[:, 0] > margin) & (pr[:, 0] < w - 1 - margin)
+                     & (pr[:, 1] > margin) & (pr[:, 1] < h - 1 - margin))
+            viol.append(int(inimg.sum()))
+        vmin = min(viol)
+        narrowed = [c for c, v in zip(cands, viol) if v == vmin]
+        if len(narrowed) < len(cands):
+            resolved = "border"
+        cands = narrowed
+        if len(cands) == 1:
+            chosen = cands[0]
+    if chosen is None:
+        # convention: column direction closest to image +x
+        angles = []
+        for cand in cands:
+            _, k, oc, orow, inside, c, r = cand
+            hmat = _homography(np.stack([c[inside], r[inside]], axis=1), img[inside])
+            if hmat is None:
+                angles.append(np.pi)
+                continue
+            mid = np.array([[(cols - 1) / 2, (rows - 1) / 2], [(cols - 1) / 2 + 1, (rows - 1) / 2]])
+            e = _apply_h(hmat, mid)
+            d = e[1] - e[0]
+            angles.append(abs(np.arctan2(d[1], d[0])))
+        amin = min(angles)
+        narrowed = [c for c, a in zip(cands, angles) if a <= amin + 1e-9]
+        if len(narrowed) > 1:
+            return Identification.failed(
+                f"partial view is ambiguous: {len(narrowed)} placements of the {top} visible circles "
+                f"on the {rows} x {cols} target fit equally (give the image size or a previous frame)",
+                spacing_px=spacing, unmatched=n_in)
+        chosen = narrowed[0]
+        resolved = resolved or "convention"
+        if resolved == "border":
+            resolved = "border"
+        else:
+            resolved = "convention"
+    ids, bl, xy = ids_of(chosen)
+    o = np.argsort(ids)
+    fi = keep_idx[bl[o]]
+    return Identification(ids[o], pts[fi], fi, None, resolved, spacing, n_in - len(ids))

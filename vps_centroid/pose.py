@@ -1,0 +1,328 @@
+"""Target pose from identified centroids, with tilt and distortion compensation and a
+covariance propagated from the measurement noise.
+
+Pipeline (:func:`estimate_pose`):
+
+1. undistort the raw centroids (CameraModel K, D; a rectified camera uses P and no D);
+2. planar PnP: OpenCV ``SOLVEPNP_IPPE`` on the ideal pixels, then ``solvePnPRefineLM``;
+3. from that pose, the two systematic offsets of :mod:`vps_centroid.tilt` (blob
+   distortion in the raw image, tilt in the ideal image) give corrected centres
+   ``x_corrected = undistort(m - b_dist) - b_tilt``; refine the pose on them and repeat
+   until the pose changes by less than ``tolerance`` (usually 2-3 rounds);
+4. residuals, reprojection RMS, and the covariance.
+
+**Covariance.** Order and frames as ``geometry_msgs/PoseWithCovariance``: position
+(x, y, z) of the target origin in the camera optical frame (m), then small rotations
+(rad) about the *camera's* (header frame's) x, y, z axes, i.e. the perturbation
+``R' = exp([dtheta]x) R``, ``t' = t + dt``. It is ``sigma^2 (A^T W A)^-1`` with A the
+(2N, 6) Jacobian of the ideal-pixel projections with respect to (dt, dtheta) and W the
+per-point weight that maps isotropic raw-pixel noise of std sigma through the
+undistortion (so points at the edge of a distorted image count as they should). sigma is
+``PoseOptions.sigma_px`` when given, otherwise estimated from the whitened residuals with
+2N - 6 degrees of freedom (which also absorbs any unmodelled systematic error, so it is
+conservative when the model is wrong). The dependence of the corrections on the pose is
+second order and left out of A.
+
+References
+----------
+Seed paper section 1 (pose from the 36 centroids), section 2 items 2-3; T. Collins and
+A. Bartoli, "Infinitesimal Plane-Based Pose Estimation", IJCV 109, 2014 (IPPE);
+REP 103 / geometry_msgs/PoseWithCovariance (covariance order).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+
+from .camera import CameraModel
+from .errors import ParameterError, PoseError
+from .geometry import Pose
+from .identify import Identification
+from .target import Target
+from .tilt import distortion_bias_px, tilt_bias_px
+
+__all__ = ["PoseOptions", "PoseEstimate", "estimate_pose", "pose_jacobian", "camera_from_info"]
+
+
+@dataclass(frozen=True)
+class PoseOptions:
+    """How to compute a pose.
+
+    Attributes
+    ----------
+    sigma_px : float or None
+        Centroid noise std (raw px, per axis). None: estimate it from the residuals.
+    compensate_tilt : bool
+        Remove the perspective (tilt) bias of the centroids.
+    compensate_distortion : bool
+        Remove the offset of a distorted blob's centroid from the distorted centre.
+    max_iterations : int
+        Rounds of pose-and-correction.
+    tolerance_m : float, tolerance_rad : float
+        Convergence: change of the pose between rounds.
+    min_features : int
+        Fewest identified circles (>= 4).
+    """
+
+    sigma_px: float | None = None
+    compensate_tilt: bool = True
+    compensate_distortion: bool = True
+    max_iterations: int = 10
+    tolerance_m: float = 1e-9
+    tolerance_rad: float = 1e-9
+    min_features: int = 4
+
+    def __post_init__(self):
+        if self.sigma_px is not None and not (math.isfinite(self.sigma_px) and self.sigma_px > 0):
+            raise ParameterError(f"sigma_px must be > 0 px or None, got {self.sigma_px!r}")
+        if not (isinstance(self.max_iterations, int) and 1 <= self.max_iterations <= 100):
+            raise ParameterError(f"max_iterations must be in [1, 100], got {self.max_iterations!r}")
+        if not (isinstance(self.min_features, int) and self.min_features >= 4):
+            raise ParameterError(f"min_features must be a whole number >= 4, got {self.min_features!r}")
+        for name in ("tolerance_m", "tolerance_rad"):
+            if not getattr(self, name) > 0:
+                raise ParameterError(f"{name} must be > 0, got {getattr(self, name)!r}")
+
+
+@dataclass(frozen=True)
+class PoseEstimate:
+    """One frame's pose, or why there is none.
+
+    Attributes
+    ----------
+    pose : Pose or None
+        Target frame in the camera optical frame.
+    covariance : (6, 6) float64
+        (x, y, z m; rotations about the camera's x, y, z rad), see the module docstring;
+        NaN without a pose.
+    reprojection_rms_px : float
+        sqrt(mean over points of |corrected - projected|^2), ideal px.
+    sigma_px : float
+        The noise std behind ``covariance`` (given or estimated).
+    sigma_source : {"given", "residuals", ""}
+    ids : (K,) int64
+    corrected_xy : (K, 2) float64, ideal px
+        DESIGN.md ``x_corrected``, ``y_corrected``.
+    residuals_px : (K, 2) float64, ideal px
+    iterations : int
+    converged : bool
+    reason : str or None
+    """
+
+    pose: Pose | None
+    covariance: np.ndarray
+    reprojection_rms_px: float
+    sigma_px: float
+    sigma_source: str
+    ids: np.ndarray
+    corrected_xy: np.ndarray
+    residuals_px: np.ndarray
+    iterations: int = 0
+    converged: bool = False
+    reason: str | None = None
+    tilt_bias_px: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
+    distortion_bias_px: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
+
+    def __bool__(self) -> bool:
+        return self.pose is not None
+
+    @property
+    def position_m(self) -> np.ndarray:
+        return self.pose.translation_m if self.pose is not None else np.full(3, np.nan)
+
+    @property
+    def quaternion(self) -> np.ndarray:
+        """(qx, qy, qz, qw)."""
+        return self.pose.quaternion if self.pose is not None else np.full(4, np.nan)
+
+    @classmethod
+    def failed(cls, reason: str, ids=None) -> "PoseEstimate":
+        ids = np.zeros(0, np.int64) if ids is None else np.asarray(ids, np.int64)
+        nan = np.full((len(ids), 2), np.nan)
+        return cls(None, np.full((6, 6), np.nan), float("nan"), float("nan"), "", ids, nan, nan,
+                   0, False, reason)
+
+    def to_dict(self) -> dict:
+        return {"position": self.position_m.tolist(), "orientation": self.quaternion.tolist(),
+                "reprojection_rms_px": self.reprojection_rms_px, "covariance": self.covariance.tolist(),
+                "sigma_px": self.sigma_px, "features": int(len(self.ids)), "reason": self.reason}
+
+
+def camera_from_info(*, width, height, k, d=(), p=None, distortion_model="plumb_bob",
+                     rectified=False) -> CameraModel:
+    """CameraModel from CameraInfo fields; a degenerate one raises PoseError with the reason."""
+    try:
+        return CameraModel.from_camera_info(width=width, height=height, k=k, d=d, p=p,
+                                            distortion_model=distortion_model, rectified=rectified)
+    except (ParameterError, ValueError, TypeError) as exc:
+        raise PoseError(f"no pose: {exc}") from None
+
+
+def pose_jacobian(camera: CameraModel, pose: Pose, points_m: np.ndarray) -> np.ndarray:
+    """(N, 2, 6) d(ideal px)/d(dt, dtheta) with ``R' = exp([dtheta]x) R``, ``t' = t + dt``.
+
+    Parameters
+    ----------
+    camera : CameraModel (fx, fy used)
+    pose : Pose
+    points_m : (N, 3) float64, m, target frame
+    """
+    p = np.asarray(points_m, dtype=np.float64).reshape(-1, 3)
+    rx = p @ pose.rotation.T                       # R X
+    xc = rx + pose.translation_m
+    x, y, z = xc[:, 0], xc[:, 1], xc[:, 2]
+    dproj = np.zeros((len(p), 2, 3))
+    dproj[:, 0, 0] = camera.fx / z
+    dproj[:, 0, 2] = -camera.fx * x / z ** 2
+    dproj[:, 1, 1] = camera.fy / z
+    dproj[:, 1, 2] = -camera.fy * y / z ** 2
+    # d(R X)/d(dtheta) = -[R X]x
+    skew = np.zeros((len(p), 3, 3))
+    skew[:, 0, 1], skew[:, 0, 2] = -rx[:, 2], rx[:, 1]
+    skew[:, 1, 0], skew[:, 1, 2] = rx[:, 2], -rx[:, 0]
+    skew[:, 2, 0], skew[:, 2, 1] = -rx[:, 1], rx[:, 0]
+    out = np.empty((len(p), 2, 6))
+    out[:, :, :3] = dproj
+    out[:, :, 3:] = dproj @ (-skew)
+    return out
+
+
+def _undistort_jacobians(camera: CameraModel, raw: np.ndarray) -> np.ndarray:
+    """(N, 2, 2) d(ideal px)/d(raw px) by central differences (identity without distortion)."""
+    n = len(raw)
+    if not camera.has_distortion:
+        return np.broadcast_to(np.eye(2), (n, 2, 2)).copy()
+    h = 0.25
+    off = np.array([[h, 0], [-h, 0], [0, h], [0, -h]])
+    u = camera.undistort_pixels((raw[:, None, :] + off[None]).reshape(-1, 2)).reshape(n, 4, 2)
+    j = np.empty((n, 2, 2))
+    j[:, :, 0] = (u[:, 0] - u[:, 1]) / (2 * h)
+    j[:, :, 1] = (u[:, 2] - u[:, 3]) / (2 * h)
+    return j
+
+
+def _project_ideal(camera: CameraModel, pose: Pose, pts: np.ndarray) -> np.ndarray:
+    xc = pose.apply(pts)
+    return np.stack([camera.fx * xc[:, 0] / xc[:, 2] + camera.cx,
+                     camera.fy * xc[:, 1] / xc[:, 2] + camera.cy], axis=1)
+
+
+def _refine(obj, img, K, rvec, tvec):
+    crit = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_COUNT, 50, 1e-14)
+    rvec, tvec = cv2.solvePnPRefineLM(obj, img, K, None, rvec.copy(), tvec.copy(), crit)
+    return rvec, tvec
+
+
+def estimate_pose(identification, target: Target, camera: CameraModel | None,
+                  options: PoseOptions | None = None, *, image_xy=None) -> PoseEstimate:
+    """Pose of the target from one frame's identified centroids.
+
+    Parameters
+    ----------
+    identification : Identification or (K,) int ids
+        Ids and raw-image centroids; with plain ids give ``image_xy``.
+    target : Target
+    camera : CameraModel or None
+        None gives a failed estimate ("no camera info").
+    options : PoseOptions, optional
+    image_xy : (K, 2) float64, (x, y) raw px, optional
+
+    Returns
+    -------
+    PoseEstimate
+        Falsy with ``reason`` when no pose can be computed (fewer than
+        ``min_features`` circles, no camera, a degenerate solution).
+
+    References
+    ----------
+    Seed paper sections 1-2; Collins and Bartoli (2014) for IPPE.
+    """
+    opts = options or PoseOptions()
+    if isinstance(identification, Identification):
+        if not identification:
+            return PoseEstimate.failed(f"no identification: {identification.reason}")
+        ids = identification.ids
+        raw = identification.image_xy
+    else:
+        ids = np.asarray(identification, dtype=np.int64).reshape(-1)
+        raw = np.asarray(image_xy, dtype=np.float64).reshape(-1, 2)
+        if len(raw) != len(ids):
+            raise ParameterError(f"{len(ids)} ids but {len(raw)} image points")
+    if camera is None:
+        return PoseEstimate.failed("no camera info", ids)
+    ok = np.all(np.isfinite(raw), axis=1) & (ids >= 0) & (ids < target.count)
+    ids, raw = ids[ok], raw[ok]
+    if len(ids) < opts.min_features:
+        return PoseEstimate.failed(f"only {len(ids)} identified features, need {opts.min_features}", ids)
+    if len(np.unique(ids)) != len(ids):
+        raise ParameterError("identification holds repeated ids")
+    obj_all = target.points()[ids]
+    K = camera.K
+    ideal = camera.undistort_pixels(raw)
+    if not np.all(np.isfinite(ideal)):
+        return PoseEstimate.failed("undistortion failed (points far outside the calibrated field)", ids)
+    # planar points must not be collinear
+    spread = np.linalg.svd(obj_all[:, :2] - obj_all[:, :2].mean(axis=0), compute_uv=False)
+    if spread[-1] < 1e-6 * max(spread[0], 1e-12):
+        return PoseEstimate.failed(f"the {len(ids)} identified features are collinear", ids)
+    obj = obj_all.reshape(-1, 1, 3)
+    try:
+        ok_ippe, rvecs, tvecs, errs = cv2.solvePnPGeneric(obj, ideal.reshape(-1, 1, 2), K, None,
+                                                          flags=cv2.SOLVEPNP_IPPE)
+    except cv2.error as exc:
+        return PoseEstimate.failed(f"PnP failed: {str(exc).strip().splitlines()[-1]}", ids)
+    if not ok_ippe or len(rvecs) == 0:
+        return PoseEstimate.failed("PnP found no solution", ids)
+    m = int(np.argmin(np.asarray(errs).reshape(-1)))
+    rvec, tvec = _refine(obj, ideal.reshape(-1, 1, 2), K, rvecs[m], tvecs[m])
+    b_t = np.zeros((len(ids), 2))
+    b_d = np.zeros((len(ids), 2))
+    corrected = ideal
+    converged = not (opts.compensate_tilt or (opts.compensate_distortion and camera.has_distortion))
+    it = 1
+    while not converged and it < opts.max_iterations:
+        pose = Pose.from_rvec_tvec(rvec, tvec)
+        if pose.translation_m[2] <= 0:
+            break
+        if opts.compensate_distortion and camera.has_distortion:
+            b_d = distortion_bias_px(camera, pose, obj_all, target.radius_m)
+            corrected = camera.undistort_pixels(raw - b_d)
+        else:
+            corrected = ideal
+        if opts.compensate_tilt:
+            b_t = tilt_bias_px(camera, pose, obj_all, target.radius_m)
+            corrected = corrected - b_t
+        r2, t2 = _refine(obj, corrected.reshape(-1, 1, 2), K, rvec, tvec)
+        dr = Pose.from_rvec_tvec(r2, t2).angle_to(pose)
+        dt = float(np.linalg.norm(t2.reshape(3) - tvec.reshape(3)))
+        rvec, tvec = r2, t2
+        it += 1
+        converged = dr < opts.tolerance_rad and dt < opts.tolerance_m
+    pose = Pose.from_rvec_tvec(rvec, tvec)
+    if pose.translation_m[2] <= 0:
+        return PoseEstimate.failed("PnP put the target behind the camera", ids)
+    res = corrected - _project_ideal(camera, pose, obj_all)
+    n = len(ids)
+    rms = float(np.sqrt(np.mean(np.sum(res ** 2, axis=1))))
+    jac = pose_jacobian(camera, pose, obj_all)                       # (N, 2, 6)
+    ju = _undistort_jacobians(camera, raw)                            # (N, 2, 2)
+    wk = np.linalg.inv(ju @ np.transpose(ju, (0, 2, 1)))              # (N, 2, 2)
+    normal = np.einsum("nai,nab,nbj->ij", jac, wk, jac)
+    dof = 2 * n - 6
+    if opts.sigma_px is not None:
+        sigma, source = float(opts.sigma_px), "given"
+    elif dof > 0:
+        chi2 = float(np.einsum("na,nab,nb->", res, wk, res))
+        sigma, source = math.sqrt(chi2 / dof), "residuals"
+    else:
+        sigma, source = float("nan"), "residuals"
+    try:
+        cov = sigma ** 2 * np.linalg.inv(normal)
+    except np.linalg.LinAlgError:
+        return PoseEstimate.failed("pose is unobservable from these features (singular normal matrix)", ids)
+    cov = 0.5 * (cov + cov.T)
+    return PoseEstimate(pose, cov, rms, sigma, source, ids, corrected, res, it, bool(converged), None,
+                        b_t, b_d)
