@@ -64,8 +64,10 @@ class ExtractOptions:
     min_circularity : float
         4 pi A / P^2 of the blob's outer contour (1 for a circle; an ellipse of axis
         ratio 0.5 gives about 0.84).
-    min_convexity : float
-        Contour area over its convex hull's area.
+    max_ellipse_deviation : float
+        Largest relative radial distance of the blob's outline from the ellipse with the
+        blob's own second moments, beyond a digitisation allowance of 1 px / radius:
+        a circle seen at any tilt passes, a square (0.22) or a shadow does not.
     reject_border : bool
         Drop blobs that touch the image border (their centroid is truncated).
     margin_px : int
@@ -73,6 +75,10 @@ class ExtractOptions:
     min_contrast : float
         Foreground minus background, in gray levels of 8-bit (scaled for 16-bit), below
         which the image is said to hold no target.
+    min_peak_fraction : float
+        A blob's most extreme gray level must lie beyond the threshold by at least this
+        fraction of the threshold-to-circle-level distance: rejects shallow dips (shadows,
+        smudges) that barely cross the threshold.
     """
 
     estimator: str = "weighted"
@@ -80,11 +86,12 @@ class ExtractOptions:
     polarity: str = "bright"
     min_area_px: float = 12.0
     max_area_px: float = 1.0e6
-    min_circularity: float = 0.7
-    min_convexity: float = 0.92
+    min_circularity: float = 0.6
+    max_ellipse_deviation: float = 0.08
     reject_border: bool = True
     margin_px: int = 3
     min_contrast: float = 20.0
+    min_peak_fraction: float = 0.5
 
     def __post_init__(self):
         if self.estimator not in ESTIMATORS:
@@ -101,12 +108,14 @@ class ExtractOptions:
             raise ParameterError(
                 f"area limits must satisfy 0 <= min_area_px < max_area_px, got {self.min_area_px!r}, "
                 f"{self.max_area_px!r}")
-        for name in ("min_circularity", "min_convexity"):
+        for name in ("min_circularity", "max_ellipse_deviation"):
             v = getattr(self, name)
             if not (0 <= v <= 1):
                 raise ParameterError(f"{name} must be in [0, 1], got {v!r}")
         if not (isinstance(self.margin_px, (int, np.integer)) and 0 <= self.margin_px <= 50):
             raise ParameterError(f"margin_px must be a whole number in [0, 50], got {self.margin_px!r}")
+        if not (0 <= self.min_peak_fraction <= 1):
+            raise ParameterError(f"min_peak_fraction must be in [0, 1], got {self.min_peak_fraction!r}")
         if not (self.min_contrast >= 0):
             raise ParameterError(f"min_contrast must be >= 0, got {self.min_contrast!r}")
 
@@ -174,6 +183,11 @@ class Features:
     @property
     def y(self) -> np.ndarray:
         return self.xy[:, 1]
+
+    def select(self, index) -> "Features":
+        """The features at ``index`` (an int array or a boolean mask), same levels."""
+        return replace(self, xy=self.xy[index], area=self.area[index], bbox=self.bbox[index],
+                       mean_intensity=self.mean_intensity[index])
 
     def to_dicts(self) -> list[dict]:
         return [{"x": f.x, "y": f.y, "area": f.area, "bbox": list(f.bbox),
@@ -312,6 +326,38 @@ def _ellipse_windows(win: np.ndarray, threshold: float, valid: np.ndarray):
     return xy, area
 
 
+def _ellipse_like(mask: np.ndarray, contours: list, origins: np.ndarray, tol: float) -> np.ndarray:
+    """(K,) bool: the outline of each blob lies on the ellipse of the blob's second moments
+    (vectorised over blobs: moments from the pixel masks, outlines concatenated)."""
+    k, h, w = mask.shape
+    m = mask.astype(np.float64)
+    ys = np.arange(h, dtype=np.float64)[None, :, None]
+    xs = np.arange(w, dtype=np.float64)[None, None, :]
+    m00 = np.maximum(m.sum(axis=(1, 2)), 1.0)
+    cx = (m * xs).sum(axis=(1, 2)) / m00
+    cy = (m * ys).sum(axis=(1, 2)) / m00
+    dx = xs - cx[:, None, None]
+    dy = ys - cy[:, None, None]
+    # second moments of the blob's area (each pixel a unit square: + 1/12)
+    sxx = (m * dx * dx).sum(axis=(1, 2)) / m00 + 1 / 12
+    syy = (m * dy * dy).sum(axis=(1, 2)) / m00 + 1 / 12
+    sxy = (m * dx * dy).sum(axis=(1, 2)) / m00
+    det = np.maximum(sxx * syy - sxy * sxy, 1e-12)
+    lengths = np.array([len(c) for c in contours])
+    pts = np.concatenate([c.reshape(-1, 2) for c in contours]).astype(np.float64)
+    owner = np.repeat(np.arange(k), lengths)
+    px = pts[:, 0] - origins[owner, 0] - cx[owner]
+    py = pts[:, 1] - origins[owner, 1] - cy[owner]
+    # Mahalanobis radius; the boundary of a filled ellipse sits at 2 (variance = a^2 / 4)
+    d2 = (syy[owner] * px * px - 2 * sxy[owner] * px * py + sxx[owner] * py * py) / det[owner]
+    d = np.sqrt(np.maximum(d2, 0.0)) / 2.0
+    starts = np.concatenate([[0], np.cumsum(lengths)[:-1]])
+    mean_d = np.add.reduceat(d, starts) / lengths
+    dev = np.maximum.reduceat(np.abs(d - mean_d[owner]), starts) / np.maximum(mean_d, 1e-9)
+    r_eq = np.sqrt(m00 / np.pi)
+    return dev <= tol + 1.0 / np.maximum(r_eq, 1.0)
+
+
 def _extract_one(gray: np.ndarray, opts: ExtractOptions, polarity: str, levels: GrayLevels) -> Features:
     h_img, w_img = gray.shape
     scale = 1.0 if gray.dtype == np.uint8 else 257.0
@@ -350,11 +396,6 @@ def _extract_one(gray: np.ndarray, opts: ExtractOptions, polarity: str, levels: 
         if circ < opts.min_circularity:
             rejected["shape"] += 1
             continue
-        if opts.min_convexity > 0:
-            hull = cv2.contourArea(cv2.convexHull(c)) + 0.5 * perim + 1.0
-            if a_pix / hull < opts.min_convexity:
-                rejected["shape"] += 1
-                continue
         keep.append(n)
     if not keep:
         return Features.empty(opts.estimator, polarity, "no blob passed the area/shape/border filters",
@@ -368,7 +409,7 @@ def _extract_one(gray: np.ndarray, opts: ExtractOptions, polarity: str, levels: 
     y1 = np.minimum(rk[:, 1] + rk[:, 3] + m, h_img)
     hh, ww = int((y1 - y0).max()), int((x1 - x0).max())
     k = len(keep)
-    stack = np.empty((k, hh, ww), dtype=np.float32)
+    stack = np.full((k, hh, ww), levels.background, dtype=np.float32)
     valid = np.zeros((k, hh, ww), dtype=bool)
     blob = np.zeros((k, hh, ww), dtype=bool)
     # other contours whose bounding box reaches into a window: masked out of it
@@ -386,7 +427,7 @@ def _extract_one(gray: np.ndarray, opts: ExtractOptions, polarity: str, levels: 
             other = np.zeros((b - a, d_ - c_), np.uint8)
             cv2.drawContours(other, [contours[j] for j in np.nonzero(hit)[0]], -1, 1, thickness=-1,
                              offset=(-int(c_), -int(a)))
-            other = cv2.dilate(other, np.ones((3, 3), np.uint8), iterations=max(m, 1))
+            other = cv2.dilate(other, np.ones((3, 3), np.uint8), iterations=1)
             own = np.zeros_like(other)
             cv2.drawContours(own, [contours[keep[n]]], -1, 1, thickness=-1, offset=(-int(c_), -int(a)))
             excl = (other > 0) & (own == 0)
@@ -412,11 +453,18 @@ def _extract_one(gray: np.ndarray, opts: ExtractOptions, polarity: str, levels: 
     inblob = blob & (((stack - t) * (1 if polarity == "bright" else -1)) >= 0)
     mean_int = np.where(inblob, stack, 0).sum(axis=(1, 2)) / np.maximum(inblob.sum(axis=(1, 2)), 1)
     ok = np.isfinite(xy).all(axis=1)
-    order = np.lexsort((xy[:, 0], np.round(xy[:, 1])))   # raster order: by row, then column
-    ok_sorted = order[ok[order]]
+    ok &= _ellipse_like(inblob, [contours[j] for j in keep], np.stack([x0, y0], axis=1),
+                        opts.max_ellipse_deviation)
+    rejected["shape"] += int((~ok).sum())
+    sgn = 1.0 if polarity == "bright" else -1.0
+    peak = np.where(inblob, sgn * (stack - t), -np.inf).max(axis=(1, 2))
+    shallow = peak < opts.min_peak_fraction * abs(levels.foreground - t)
+    rejected["shape"] += int((shallow & ok).sum())
+    ok &= ~shallow
     if not ok.any():
-        return Features.empty(opts.estimator, polarity, "estimator failed on every blob", levels, rejected)
-    o = ok_sorted
+        return Features.empty(opts.estimator, polarity, "no blob passed the shape filters", levels, rejected)
+    order = np.lexsort((xy[:, 0], xy[:, 1]))             # by y, then x (ids come from identification)
+    o = order[ok[order]]
     return Features(xy[o], area[o], rk[o], mean_int[o], opts.estimator, polarity, levels, None, rejected)
 
 

@@ -89,18 +89,21 @@ def disc_coverage_stack(centres_xy: np.ndarray, radius_px: float, shape: tuple[i
     out = np.where(cov >= 1.0 - 1e-12, 255.0, 0.0)
     k, i, j = np.nonzero((cov > 0.0) & (cov < 1.0 - 1e-12))
     if k.size:
-        # sub-pixel column centres of each perimeter pixel, relative to the disc centre
-        sub = (np.arange(_SUB) + 0.5) / _SUB - 0.5        # (16,)
-        sx = (j[:, None] + sub[None, :]) - c[k, 0][:, None]    # (P, 16)
-        half = np.sqrt(np.maximum(r * r - sx * sx, 0.0))
-        inside_col = (r * r - sx * sx) >= 0.0
-        # sub-row centres y_b = i - 0.5 + (b + 0.5)/16, b = 0..15; count |y_b - cy| <= half
-        y0 = (i - 0.5 - c[k, 1])[:, None]
-        lo = np.ceil((-half - y0) * _SUB - 0.5)
-        hi = np.floor((half - y0) * _SUB - 0.5)
-        cnt = np.clip(np.minimum(hi, _SUB - 1) - np.maximum(lo, 0) + 1, 0, _SUB)
-        cnt = np.where(inside_col, cnt, 0).sum(axis=1)
-        out[k, i, j] = np.minimum(cnt, 255.0)
+        # For every window column j and sub-column s: the global indices (0 .. 16 H - 1) of
+        # the first and last sub-row centres inside the disc; sub-row b of pixel row i has
+        # global index 16 i + b and centre y = i - 0.5 + (b + 0.5) / 16.
+        sub = (np.arange(_SUB) + 0.5) / _SUB - 0.5                         # (16,)
+        sx = (np.arange(w)[None, :, None] + sub[None, None, :]) - c[:, 0, None, None]   # (K, W, 16)
+        h2 = r * r - sx * sx
+        half = np.sqrt(np.maximum(h2, 0.0))
+        top = c[:, 1, None, None] + 0.5                                  # disc centre from the window top
+        lo = np.ceil((top - half) * _SUB - 0.5).astype(np.int32)
+        hi = np.floor((top + half) * _SUB - 0.5).astype(np.int32) + 1    # exclusive
+        hi = np.where(h2 >= 0.0, hi, lo)                                 # column misses the disc
+        base = (_SUB * i).astype(np.int32)[:, None]
+        lo_p, hi_p = lo[k, j], hi[k, j]                                  # (P, 16)
+        cnt = (np.clip(hi_p - base, 0, _SUB) - np.clip(lo_p - base, 0, _SUB)).sum(axis=1)
+        out[k, i, j] = np.minimum(cnt, 255)
     return out / 255.0
 
 

@@ -1,0 +1,44 @@
+"""``vps_analysis extract`` on the real BoofCV photos and on bad input."""
+import json
+
+import pytest
+
+from conftest import BOOFCV_TARGET
+from vps_analysis.cli import main
+
+
+@pytest.mark.parametrize("with_target", [False, True])
+def test_real_photos_give_exactly_80_circles_each(tmp_path, boofcv_images, with_target):
+    out = tmp_path / "f.json"
+    argv = ["extract", *map(str, boofcv_images), "--json", str(out)]
+    argv += ["--target", str(BOOFCV_TARGET)] if with_target else ["--polarity", "dark"]
+    assert main(argv) == 0
+    data = json.loads(out.read_text())
+    assert [len(img["features"]) for img in data["images"]] == [80] * 6
+    feat = data["images"][0]["features"][0]
+    assert {"x", "y", "area", "bbox", "mean_intensity"} <= set(feat)
+    if with_target and "id" in feat:
+        ids = sorted(f["id"] for f in data["images"][0]["features"])
+        assert ids == list(range(80))
+
+
+def test_overlay_images_are_written(tmp_path, boofcv_images):
+    assert main(["extract", str(boofcv_images[0]), "--polarity", "dark", "--overlay", str(tmp_path)]) == 0
+    assert (tmp_path / "image00000_overlay.png").stat().st_size > 50_000
+
+
+def test_missing_and_unreadable_files(tmp_path, capsys):
+    assert main(["extract", str(tmp_path / "nope.png")]) == 2
+    assert "does not exist" in capsys.readouterr().err
+    bad = tmp_path / "bad.png"
+    bad.write_bytes(b"not a png")
+    assert main(["extract", str(bad)]) == 2
+    assert "cannot read" in capsys.readouterr().err
+
+
+def test_bad_target_file_is_one_line(tmp_path, boofcv_images, capsys):
+    t = tmp_path / "t.yaml"
+    t.write_text("rows: 8\ncols: 10\npitch: 0.025\nradius: 0\n")
+    assert main(["extract", str(boofcv_images[0]), "--target", str(t)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("ERROR:") and "radius" in err and "\n" not in err

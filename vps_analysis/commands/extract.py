@@ -1,0 +1,98 @@
+"""``vps_analysis extract IMAGES...``: circle features of image files."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import cv2
+
+from vps_centroid.errors import InvalidImageError
+from vps_centroid.extract import ESTIMATORS, ExtractOptions, extract
+from vps_centroid.target import load_target
+
+from ..cli import write_json
+
+NAME = "extract"
+HELP = "find circles in image files and print their sub-pixel centroids"
+
+
+def add_arguments(p) -> None:
+    p.add_argument("images", nargs="+", metavar="IMAGE", help="image files (PNG, JPEG, TIFF, ...)")
+    p.add_argument("--target", metavar="T.yaml",
+                   help="target file: sets the polarity and keeps only features that fit its grid")
+    p.add_argument("--estimator", choices=ESTIMATORS, default="weighted")
+    p.add_argument("--polarity", choices=("bright", "dark", "auto"),
+                   help="bright circles on dark (default), dark on bright, or try both")
+    p.add_argument("--threshold", default="auto", help="gray level, or 'auto' (midway, section 3.2.1)")
+    p.add_argument("--min-area", type=float, default=ExtractOptions.min_area_px, help="px^2")
+    p.add_argument("--max-area", type=float, default=ExtractOptions.max_area_px, help="px^2")
+    p.add_argument("--overlay", metavar="DIR", help="write each image with what was found drawn on it")
+    p.add_argument("--json", metavar="F", help="write features as JSON to F ('-' for stdout)")
+
+
+def read_image(path: str):
+    p = Path(path)
+    if not p.is_file():
+        raise InvalidImageError(f"image file {path!r} does not exist")
+    img = cv2.imread(str(p), cv2.IMREAD_UNCHANGED)
+    if img is None:
+        raise InvalidImageError(f"cannot read {path!r} as an image")
+    if img.ndim == 3 and img.shape[2] == 4:
+        img = img[..., :3]
+    return img
+
+
+def draw_overlay(image, feats, path: Path, labels=None) -> None:
+    vis = image.copy()
+    if vis.ndim == 2:
+        vis = cv2.cvtColor(vis if vis.dtype == "uint8" else (vis >> 8).astype("uint8"), cv2.COLOR_GRAY2BGR)
+    for n, (x, y) in enumerate(feats.xy):
+        r = max(3, int(round((feats.area[n] / 3.14159) ** 0.5)))
+        c = (int(round(x * 16)), int(round(y * 16)))
+        cv2.circle(vis, c, r * 16, (0, 0, 255), 1, cv2.LINE_AA, shift=4)
+        cv2.drawMarker(vis, (int(round(x)), int(round(y))), (0, 255, 0), cv2.MARKER_CROSS, 6, 1)
+        if labels is not None:
+            cv2.putText(vis, str(labels[n]), (int(x) + 4, int(y) - 4), cv2.FONT_HERSHEY_SIMPLEX, 0.3,
+                        (255, 0, 0), 1, cv2.LINE_AA)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    cv2.imwrite(str(path), vis)
+
+
+def run(args) -> int:
+    target = load_target(args.target) if args.target else None
+    polarity = args.polarity or (target.polarity if target else "bright")
+    threshold = args.threshold if args.threshold == "auto" else float(args.threshold)
+    opts = ExtractOptions(estimator=args.estimator, polarity=polarity, threshold=threshold,
+                          min_area_px=args.min_area, max_area_px=args.max_area)
+    out = []
+    for path in args.images:
+        img = read_image(path)
+        feats = extract(img, opts)
+        ids = None
+        if target is not None:
+            feats, ids = _fit_to_target(feats, target)
+        entry = {"path": path, "features": feats.to_dicts(), "reason": feats.reason}
+        if ids is not None:
+            for d, i in zip(entry["features"], ids):
+                d["id"] = int(i)
+        out.append(entry)
+        if args.overlay:
+            draw_overlay(img, feats, Path(args.overlay) / (Path(path).stem + "_overlay.png"), ids)
+        if args.json != "-":
+            extra = f" ({feats.reason})" if feats.reason else ""
+            print(f"{path}: {len(feats)} features{extra}")
+    write_json(args.json, {"images": out})
+    return 0
+
+
+def _fit_to_target(feats, target):
+    """Keep the features that identification assigns to the target's grid (when the
+    identification module is available), with their ids."""
+    try:
+        from vps_centroid.identify import identify
+    except ImportError:
+        return feats, None
+    ident = identify(feats, target)
+    if ident.reason is not None:
+        return feats.__class__.empty(feats.estimator, feats.polarity,
+                                     f"target not identified: {ident.reason}", feats.levels), []
+    return feats.select(ident.feature_index), ident.ids
