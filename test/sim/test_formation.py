@@ -1,0 +1,123 @@
+"""Image formation: area sampling of projected circles, against analytic and projected truth."""
+import math
+
+import numpy as np
+import pytest
+
+from vps_centroid.camera import CameraModel
+from vps_centroid.errors import ParameterError
+from vps_centroid.extract import extract
+from vps_centroid.geometry import Pose
+from vps_centroid.sim.formation import Formation
+from vps_centroid.sim.scene import render_target
+from vps_centroid.target import Target
+
+CAM = CameraModel(320, 240, 600.0, 600.0, 159.5, 119.5)
+DIST = CameraModel(320, 240, 600.0, 600.0, 159.5, 119.5, dist=(-0.25, 0.08, 0.001, -0.0008, 0.0))
+TARGET = Target(3, 3, 0.025, 0.009)
+
+
+def _moments(f: Formation, cov: np.ndarray):
+    """Coverage-weighted centroid (x, y) px and area px^2 of every region."""
+    h, w = f.shape
+    ys, xs = np.mgrid[0:h, 0:w]
+    m0 = cov.sum(axis=(1, 2))
+    cx = (cov * xs).sum(axis=(1, 2)) / m0 + f.origins[:, 0]
+    cy = (cov * ys).sum(axis=(1, 2)) / m0 + f.origins[:, 1]
+    return np.stack([cx, cy], axis=1), m0
+
+
+def test_front_on_exact_coverage_has_the_true_area_and_centre():
+    pose = Pose.facing(0.4, offset_m=(0.00123, -0.00071))
+    f = Formation(CAM, TARGET, pose)
+    assert f.method == "exact"
+    xy, area = _moments(f, f.coverage())
+    r_px = 600.0 * 0.009 / 0.4
+    np.testing.assert_allclose(area, math.pi * r_px ** 2, rtol=1e-12)
+    # the area-sampled first moment carries only section 3.1's tiny quantization error
+    err = np.abs(xy - f.centres_px[f.index])
+    assert err.max() < 1e-3 and err.max() > 1e-6
+
+
+def test_supersampled_front_on_matches_exact():
+    pose = Pose.facing(0.4, offset_m=(0.00123, -0.00071))
+    ex = Formation(CAM, TARGET, pose)
+    ss = Formation(CAM, TARGET, pose, method="supersample")
+    a, b = ex.coverage(), ss.coverage()
+    assert np.abs(a - b).max() < 0.03                 # 16 x 16 sub-pixels: 1/256 per crossing
+    xa, _ = _moments(ex, a)
+    xb, area_b = _moments(ss, b)
+    assert np.abs(xa - xb).max() < 2e-3
+    r_px = 600.0 * 0.009 / 0.4
+    np.testing.assert_allclose(area_b, math.pi * r_px ** 2, rtol=2e-3)
+
+
+@pytest.mark.parametrize("camera", [CAM, DIST], ids=["pinhole", "distorted"])
+def test_tilted_and_distorted_centroids_match_projected_truth(camera):
+    pose = Pose.facing(0.35, tilt_deg=35.0, tilt_axis=(1.0, 0.6, 0.0), offset_m=(0.01, 0.004))
+    frame = render_target(camera, TARGET, pose)
+    f = Formation(camera, TARGET, pose)
+    assert f.method == "supersample" and frame.visible.all()
+    xy, _ = _moments(f, f.coverage())
+    # the area centroid of the projection (shoelace of the projected boundary) ...
+    assert np.abs(xy - frame.area_centroids_px).max() < 3e-3
+    # ... is not the projected centre under tilt (section 2), by a measurable amount
+    bias = np.linalg.norm(frame.area_centroids_px - frame.centres_px, axis=1)
+    assert bias.min() > 0.02
+    # rendered, quantized to 8 bits, then extracted by the weighted estimator
+    feats = extract(frame.image, estimator="weighted")
+    assert len(feats) == TARGET.count
+    d = np.linalg.norm(feats.xy[:, None, :] - frame.area_centroids_px[None], axis=2)
+    assert d.min(axis=1).max() < 0.01
+
+
+@pytest.mark.parametrize("method", ["exact", "supersample"])
+def test_shift_lookups_equal_rendering_the_moved_scene(method):
+    # shifts in whole sub-pixels (1/16 px), so the supersampled grid is the same grid moved
+    dx, dy = 6 / 16, -10 / 16
+    pose = Pose.facing(0.4, offset_m=(0.0007, 0.0002))
+    f = Formation(CAM, TARGET, pose, method=method, max_shift_px=1.5)
+    moved = Pose.facing(0.4, offset_m=(0.0007 + dx * 0.4 / 600.0, 0.0002 + dy * 0.4 / 600.0))
+    g = Formation(CAM, TARGET, moved, method=method, max_shift_px=1.5)
+    np.testing.assert_allclose(f.coverage_image(dx=dx, dy=dy), g.coverage_image(), atol=1e-9)
+
+
+def test_line_jitter_moves_each_scan_line_by_its_own_shift():
+    pose = Pose.facing(0.4, offset_m=(0.0007, 0.0002))
+    f = Formation(CAM, TARGET, pose, max_shift_px=1.0)
+    rng = np.random.default_rng(3)
+    line = rng.normal(0.0, 0.2, CAM.height).clip(-0.8, 0.8)
+    cov = f.coverage(line, dx=0.1, dy=0.25)
+    h, _ = f.shape
+    for i in (2, h // 2, h - 5):
+        # row i of region k equals that row rendered with the whole frame moved by its shift
+        for k in range(len(f.index)):
+            row = f.origins[k, 1] + i
+            ref = f.coverage(None, dx=0.1 + line[row], dy=0.25)[k, i]
+            np.testing.assert_allclose(cov[k, i], ref, atol=1e-12)
+    _, a0 = _moments(f, f.coverage())
+    _, a1 = _moments(f, cov)
+    np.testing.assert_allclose(a1, a0, rtol=1e-9)   # moving lines sideways keeps the area
+
+
+def test_uint16_visibility_and_gray_levels():
+    pose = Pose.facing(0.4, offset_m=(0.09, 0.0))     # right column falls off the image
+    frame = render_target(CAM, TARGET, pose, dtype=np.uint16, bit_depth=12,
+                          plate_level=40.0, circle_level=200.0)
+    assert frame.image.dtype == np.uint16
+    assert frame.image.min() == round(40 * 4095 / 255) and frame.image.max() == round(200 * 4095 / 255)
+    cols = TARGET.grid_rc()[:, 1]
+    assert not frame.visible[cols == 2].any() and frame.visible[cols == 0].all()
+    assert np.isnan(frame.centres_px[~frame.visible]).all()
+    assert np.isfinite(frame.centres_px[frame.visible]).all()
+
+
+def test_dark_target_swaps_default_levels_and_exact_needs_front_on():
+    dark = Target(2, 2, 0.025, 0.009, polarity="dark")
+    frame = render_target(CAM, dark, Pose.facing(0.4))
+    assert frame.image.max() == 220 and frame.image.min() == 30
+    assert frame.image[0, 0] == 220
+    with pytest.raises(ParameterError, match="front-on"):
+        Formation(CAM, TARGET, Pose.facing(0.4, tilt_deg=5.0), method="exact")
+    with pytest.raises(ParameterError, match="supersample"):
+        Formation(CAM, TARGET, Pose.facing(0.4), supersample=0)

@@ -1,0 +1,364 @@
+"""Image formation: area sampling of every circle's projection, region by region.
+
+Each circle of the target is projected under the pose and through the lens; a pixel's
+value is proportional to the area of it covered by the projection (section 3.1). Only a
+rectangular *region* around each feature is computed; the plate elsewhere is flat.
+
+Per feature the coverage is held as a *summed-area table* (SAT) ``S(x, y)``: the covered
+area of ``(-inf, x] x (-inf, y]`` in px^2. A pixel whose sampling box is moved by
+``(dx, dy)`` (a per-scan-line shift for line jitter plus a whole-frame shift for sync
+wobble, drift, dropout, vibration) then costs four look-ups::
+
+    cov = S(x1 - dx, y1 - dy) - S(x0 - dx, y1 - dy) - S(x1 - dx, y0 - dy) + S(x0 - dx, y0 - dy)
+
+so effects that move the image act *during* image formation, exactly, at no extra
+rendering cost. Two ways to hold ``S``:
+
+``exact``
+    front-on target (plane parallel to the image plane) and no lens distortion: the
+    projection is an axis-aligned ellipse (a circle when fx = fy) and ``S`` is analytic,
+    the odd-extended quadrant area of :mod:`vps_centroid.sim.render`;
+``supersample``
+    anything else (tilt, distortion): each pixel is divided into ``s x s`` sub-pixels,
+    a sub-pixel counts when its centre back-projects (through the lens, onto the target
+    plane) inside the circle (Pathre's method, section 3.1, ``s = 16``), and ``S`` is the
+    integral image of those counts; look-ups between sub-pixel nodes are bilinear, which is
+    exact for the piecewise-constant sub-pixel image.
+
+Pixel convention (:mod:`vps_centroid.image`): pixel (i, j) covers
+[j - 0.5, j + 0.5] x [i - 0.5, i + 0.5]. A shift ``dx > 0`` moves the image content to the
+right (towards larger x).
+
+References
+----------
+Seed paper sections 2 (tilt, lens), 3.1 (area sampling, 16 x 16 sub-pixels after Pathre);
+F. C. Crow, "Summed-area tables for texture mapping", SIGGRAPH 1984.
+"""
+from __future__ import annotations
+
+import math
+
+import cv2
+import numpy as np
+
+from ..camera import CameraModel
+from ..errors import ParameterError
+from ..geometry import Pose
+from ..target import Target
+from .render import _quadrant_area
+
+__all__ = ["METHODS", "Formation", "project_truth"]
+
+METHODS = ("auto", "exact", "supersample")
+_BOUNDARY_POINTS = 2048
+
+
+def _boundary_cam(target: Target, pose: Pose, n: int = _BOUNDARY_POINTS) -> np.ndarray:
+    """(N, n, 3) circle boundaries in the camera frame (m)."""
+    t = np.linspace(0.0, 2.0 * math.pi, n, endpoint=False)
+    ring = np.stack([np.cos(t), np.sin(t), np.zeros_like(t)], axis=1) * target.radius_m
+    pts = target.points()[:, None, :] + ring[None, :, :]
+    return pose.apply(pts.reshape(-1, 3)).reshape(target.count, n, 3)
+
+
+def _project(camera: CameraModel, pts_cam: np.ndarray) -> np.ndarray:
+    shape = pts_cam.shape[:-1]
+    return camera.project(pts_cam.reshape(-1, 3)).reshape(*shape, 2)
+
+
+def project_truth(camera: CameraModel, target: Target, pose: Pose, *, margin_px: float = 0.0):
+    """Ground truth of one pose: projected centres, area centroids, visibility, boundaries.
+
+    Parameters
+    ----------
+    camera : CameraModel
+        The *true* lens (including any distortion the published model lacks).
+    target : Target
+    pose : Pose
+        Target frame in the camera optical frame.
+    margin_px : float
+        A feature is visible when its whole projected boundary lies at least this far
+        inside the image's outer pixel edges.
+
+    Returns
+    -------
+    centres : (N, 2) float64, (x, y) px
+        Projection of each circle's centre (raw image pixels, through distortion); NaN
+        when not visible.
+    area_centroids : (N, 2) float64, (x, y) px
+        Centroid of the area of each projected circle (what an unbiased area estimator
+        measures; differs from ``centres`` under tilt, section 2); NaN when not visible.
+    visible : (N,) bool
+    boundary : (N, n, 2) float64, px (NaN rows for circles behind the camera)
+    """
+    bcam = _boundary_cam(target, pose)
+    ccam = pose.apply(target.points())
+    front = (bcam[..., 2] > 1e-9).all(axis=1) & (ccam[:, 2] > 1e-9)
+    boundary = np.full(bcam.shape[:-1] + (2,), np.nan)
+    centres = np.full((target.count, 2), np.nan)
+    if front.any():
+        boundary[front] = _project(camera, bcam[front])
+        centres[front] = _project(camera, ccam[front])
+    w, h = camera.width, camera.height
+    lo, hix, hiy = -0.5 + margin_px, w - 0.5 - margin_px, h - 0.5 - margin_px
+    with np.errstate(invalid="ignore"):
+        inside = ((boundary[..., 0] >= lo) & (boundary[..., 0] <= hix)
+                  & (boundary[..., 1] >= lo) & (boundary[..., 1] <= hiy)).all(axis=1)
+    visible = front & inside
+    # area centroid of each closed boundary polygon (shoelace)
+    x, y = boundary[..., 0], boundary[..., 1]
+    xn, yn = np.roll(x, -1, axis=1), np.roll(y, -1, axis=1)
+    cr = x * yn - xn * y
+    a = 0.5 * cr.sum(axis=1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        cx = ((x + xn) * cr).sum(axis=1) / (6.0 * a)
+        cy = ((y + yn) * cr).sum(axis=1) / (6.0 * a)
+    area_c = np.stack([cx, cy], axis=1)
+    centres[~visible] = np.nan
+    area_c[~visible] = np.nan
+    return centres, area_c, visible, boundary
+
+
+class Formation:
+    """Per-feature coverage tables of one scene (camera, target, pose).
+
+    Build once per pose; then :meth:`coverage` / :meth:`coverage_image` give the covered
+    fraction of every pixel under any per-line and whole-frame shift.
+
+    Parameters
+    ----------
+    camera : CameraModel
+        The true lens used to form the image.
+    target : Target
+    pose : Pose
+        Target frame in the camera optical frame.
+    supersample : int
+        Sub-pixels per pixel side for the ``supersample`` method (16: Pathre's 16 x 16).
+    method : {"auto", "exact", "supersample"}
+        ``auto``: ``exact`` when the target is front-on and the lens undistorted,
+        ``supersample`` otherwise. ``exact`` on a scene that does not allow it raises.
+    max_shift_px : float
+        Largest |shift| (px, x or y) that :meth:`coverage` will be asked for; the regions
+        are made large enough to hold the shifted circles.
+
+    Attributes
+    ----------
+    index : (K,) int64
+        Feature ids that have a region (the projection reaches into the image).
+    origins : (K, 2) int64, (x0, y0) px
+        Image pixel of each region's top-left pixel.
+    shape : (h, w)
+        Common region size (px).
+    method : str
+        The method in use.
+    centres_px, area_centroids_px : (N, 2) float64; visible : (N,) bool
+        See :func:`project_truth`.
+
+    References
+    ----------
+    Seed paper section 3.1; Crow 1984 (summed-area tables).
+    """
+
+    def __init__(self, camera: CameraModel, target: Target, pose: Pose, *, supersample: int = 16,
+                 method: str = "auto", max_shift_px: float = 2.0):
+        if method not in METHODS:
+            raise ParameterError(f"formation method must be one of {METHODS}, got {method!r}")
+        if isinstance(supersample, bool) or not isinstance(supersample, (int, np.integer)) \
+                or not 1 <= supersample <= 64:
+            raise ParameterError(f"supersample must be a whole number in [1, 64], got {supersample!r}")
+        if not (math.isfinite(max_shift_px) and max_shift_px >= 0):
+            raise ParameterError(f"max_shift_px must be >= 0, got {max_shift_px!r}")
+        self.camera, self.target, self.pose = camera, target, pose
+        self.supersample = int(supersample)
+        self.max_shift_px = float(max_shift_px)
+        c, ac, vis, boundary = project_truth(camera, target, pose)
+        self.centres_px, self.area_centroids_px, self.visible = c, ac, vis
+        r = pose.rotation
+        front_on = abs(abs(r[2, 2]) - 1.0) < 1e-12 and abs(r[0, 2]) < 1e-9 and abs(r[1, 2]) < 1e-9
+        can_exact = front_on and not camera.has_distortion and pose.translation_m[2] > 0
+        if method == "exact" and not can_exact:
+            raise ParameterError("formation method 'exact' needs a front-on target and an undistorted lens "
+                                 f"(tilt {math.degrees(math.acos(min(1.0, abs(r[2, 2])))):.3g} deg, "
+                                 f"distortion {list(camera.dist)})")
+        self.method = "exact" if (method == "exact" or (method == "auto" and can_exact)) else "supersample"
+        # regions: the projected boundary's bounding box plus the largest shift and a guard pixel
+        pad = math.ceil(self.max_shift_px) + 2
+        with np.errstate(invalid="ignore"):
+            bx0 = np.floor(np.nanmin(boundary[..., 0], axis=1)) - pad
+            bx1 = np.ceil(np.nanmax(boundary[..., 0], axis=1)) + pad
+            by0 = np.floor(np.nanmin(boundary[..., 1], axis=1)) - pad
+            by1 = np.ceil(np.nanmax(boundary[..., 1], axis=1)) + pad
+        W, H = camera.width, camera.height
+        ok = np.isfinite(bx0) & (bx1 >= 0) & (by1 >= 0) & (bx0 <= W - 1) & (by0 <= H - 1)
+        self.index = np.nonzero(ok)[0]
+        if self.index.size == 0:
+            self.shape = (0, 0)
+            self.origins = np.zeros((0, 2), np.int64)
+            return
+        w = int(min((bx1 - bx0)[ok].max() + 1, W))
+        h = int(min((by1 - by0)[ok].max() + 1, H))
+        self.shape = (h, w)
+        # centre each region on its feature, then keep it inside the image
+        mx = 0.5 * (bx0 + bx1)[ok]
+        my = 0.5 * (by0 + by1)[ok]
+        x0 = np.clip(np.round(mx - (w - 1) / 2), 0, W - w).astype(np.int64)
+        y0 = np.clip(np.round(my - (h - 1) / 2), 0, H - h).astype(np.int64)
+        self.origins = np.stack([x0, y0], axis=1)
+        if self.method == "exact":
+            ccam = pose.apply(target.points()[self.index])
+            z = ccam[:, 2]
+            self._cxy = np.stack([camera.fx * ccam[:, 0] / z + camera.cx,
+                                  camera.fy * ccam[:, 1] / z + camera.cy], axis=1)
+            self._axes = np.stack([camera.fx * target.radius_m / z, camera.fy * target.radius_m / z], axis=1)
+        else:
+            self._sat = self._build_sat()
+            self._t_cache = None
+
+    # -- supersampled tables -------------------------------------------------------------
+    def _plane_xy(self, px: np.ndarray):
+        """Back-project image points (M, 2) px onto the target plane: (M, 2) m and a mask of
+        points whose ray meets the plane in front of the camera."""
+        cam = self.camera
+        if cam.has_distortion:
+            und = cv2.undistortPoints(np.ascontiguousarray(px).reshape(-1, 1, 2), cam.K, cam.D, None, None, None,
+                                      (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 30, 1e-10))
+            xn = und.reshape(-1, 2)
+        else:
+            xn = np.stack([(px[:, 0] - cam.cx) / cam.fx, (px[:, 1] - cam.cy) / cam.fy], axis=1)
+        d = np.concatenate([xn, np.ones((len(xn), 1))], axis=1)
+        r, t = self.pose.rotation, self.pose.translation_m
+        n = r[:, 2]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            lam = (n @ t) / (d @ n)
+            pt = (lam[:, None] * d - t) @ r                 # R^T (lam d - t)
+        ok = np.isfinite(lam) & (lam > 0)
+        return pt[:, :2], ok
+
+    def _build_sat(self) -> np.ndarray:
+        """Integral images of the sub-pixel coverage; only pixels the boundary may cross are
+        subdivided (a pixel with its four corners inside the convex projection is full, one
+        whose corners are all farther than a pixel's footprint outside is empty)."""
+        h, w = self.shape
+        s = self.supersample
+        r2 = self.target.radius_m
+        sub = (np.arange(s) + 0.5) / s - 0.5
+        pts_t = self.target.points()
+        sat = np.zeros((len(self.index), h * s + 1, w * s + 1), dtype=np.int32)
+        cj, ci = np.meshgrid(np.arange(w + 1) - 0.5, np.arange(h + 1) - 0.5)
+        for k, fid in enumerate(self.index):
+            x0, y0 = self.origins[k]
+            corners = np.stack([cj.ravel() + x0, ci.ravel() + y0], axis=1)
+            xy, ok = self._plane_xy(corners)
+            dist = np.where(ok, np.hypot(xy[:, 0] - pts_t[fid, 0], xy[:, 1] - pts_t[fid, 1]), np.inf)
+            dist = dist.reshape(h + 1, w + 1)
+            xy = np.where(ok[:, None], xy, np.nan).reshape(h + 1, w + 1, 2)
+            with np.errstate(invalid="ignore"):
+                step = np.nanmax(np.concatenate([
+                    np.hypot(*(xy[1:, :-1] - xy[:-1, :-1]).transpose(2, 0, 1)).ravel(),
+                    np.hypot(*(xy[:-1, 1:] - xy[:-1, :-1]).transpose(2, 0, 1)).ravel()]))
+            if not np.isfinite(step):
+                step = np.inf
+            quad = np.stack([dist[:-1, :-1], dist[:-1, 1:], dist[1:, :-1], dist[1:, 1:]])
+            full = (quad <= r2).all(axis=0)
+            empty = (quad > r2 + 2.0 * step).all(axis=0)
+            fine = np.zeros((h, w, s, s), dtype=bool)          # pixel (i, j), sub-row, sub-col
+            fine[full] = True
+            ii, jj = np.nonzero(~full & ~empty)
+            if ii.size:
+                gx = (jj[:, None, None] + x0 + sub[None, None, :]) + 0.0 * sub[None, :, None]
+                gy = (ii[:, None, None] + y0 + sub[None, :, None]) + 0.0 * sub[None, None, :]
+                p = np.stack([gx.ravel(), gy.ravel()], axis=1)
+                pxy, pok = self._plane_xy(p)
+                ins = pok & ((pxy[:, 0] - pts_t[fid, 0]) ** 2 + (pxy[:, 1] - pts_t[fid, 1]) ** 2 <= r2 * r2)
+                fine[ii, jj] = ins.reshape(-1, s, s)
+            fine = fine.transpose(0, 2, 1, 3).reshape(h * s, w * s)
+            sat[k, 1:, 1:] = np.cumsum(np.cumsum(fine, axis=0, dtype=np.int32), axis=1, dtype=np.int32)
+        return sat
+
+    # -- coverage ------------------------------------------------------------------------
+    def _row_shifts(self, line_dx, dx: float) -> np.ndarray:
+        h, _ = self.shape
+        if line_dx is None:
+            return np.full((len(self.index), h), float(dx))
+        line = np.asarray(line_dx, dtype=np.float64).reshape(-1)
+        if line.size != self.camera.height:
+            raise ParameterError(f"line_dx must have one shift per image row ({self.camera.height}), "
+                                 f"got {line.size}")
+        rows = self.origins[:, 1, None] + np.arange(h)[None, :]
+        return line[rows] + float(dx)
+
+    def coverage(self, line_dx=None, dx: float = 0.0, dy: float = 0.0) -> np.ndarray:
+        """Covered fraction of every region pixel under the given shifts.
+
+        Parameters
+        ----------
+        line_dx : (H,) float64, px, optional
+            Horizontal shift of each image row (scan line), line jitter.
+        dx, dy : float, px
+            Whole-frame shift.
+
+        Returns
+        -------
+        (K, h, w) float64 in [0, 1], region ``k`` at :attr:`origins` ``[k]``.
+        """
+        k = len(self.index)
+        h, w = self.shape
+        if k == 0:
+            return np.zeros((0, h, w))
+        sh = self._row_shifts(line_dx, dx)                               # (K, h)
+        if self.method == "exact":
+            ax = self._axes[:, 0, None, None]
+            ay = self._axes[:, 1, None, None]
+            xe = (self.origins[:, 0, None, None] + np.arange(w + 1)[None, None, :] - 0.5
+                  - sh[:, :, None] - self._cxy[:, 0, None, None]) / ax   # (K, h, w+1)
+            yt = (self.origins[:, 1, None, None] + np.arange(h)[None, :, None] - 0.5 - float(dy)
+                  - self._cxy[:, 1, None, None]) / ay                    # (K, h, 1)
+            q = _quadrant_area(xe, yt + 1.0 / ay, 1.0) - _quadrant_area(xe, yt, 1.0)
+            cov = (q[:, :, 1:] - q[:, :, :-1]) * (ax * ay)
+        else:
+            s = self.supersample
+            t = self._rows_at(float(dy))                                 # (K, h+1, w s+1)
+            u = (np.arange(w + 1)[None, None, :] - sh[:, :, None]) * s
+            np.clip(u, 0.0, w * s, out=u)
+            u0 = np.minimum(np.floor(u), w * s - 1).astype(np.intp)
+            fu = u - u0
+            top = np.take_along_axis(t[:, :-1, :], u0, axis=2) * (1 - fu) \
+                + np.take_along_axis(t[:, :-1, :], u0 + 1, axis=2) * fu
+            bot = np.take_along_axis(t[:, 1:, :], u0, axis=2) * (1 - fu) \
+                + np.take_along_axis(t[:, 1:, :], u0 + 1, axis=2) * fu
+            cov = ((bot[:, :, 1:] - bot[:, :, :-1]) - (top[:, :, 1:] - top[:, :, :-1])) / (s * s)
+        np.clip(cov, 0.0, 1.0, out=cov)
+        return cov
+
+    def _rows_at(self, dy: float) -> np.ndarray:
+        """The SAT interpolated at the region's row edges moved by ``dy`` (cached on dy)."""
+        if self._t_cache is not None and self._t_cache[0] == dy:
+            return self._t_cache[1]
+        h, _ = self.shape
+        s = self.supersample
+        v = np.clip((np.arange(h + 1) - dy) * s, 0.0, h * s)
+        v0 = np.minimum(np.floor(v), h * s - 1).astype(np.intp)
+        fv = (v - v0)[None, :, None]
+        sat = self._sat
+        if np.all(fv == 0):
+            t = sat[:, v0, :].astype(np.float64)
+        else:
+            t = sat[:, v0, :] * (1 - fv) + sat[:, v0 + 1, :] * fv
+        self._t_cache = (dy, t)
+        return t
+
+    def coverage_image(self, line_dx=None, dx: float = 0.0, dy: float = 0.0,
+                       out: np.ndarray | None = None) -> np.ndarray:
+        """(H, W) float64 covered fraction of the whole image (regions summed, clipped to 1)."""
+        H, W = self.camera.height, self.camera.width
+        if out is None:
+            out = np.zeros((H, W), dtype=np.float64)
+        else:
+            out[...] = 0.0
+        cov = self.coverage(line_dx, dx, dy)
+        h, w = self.shape
+        for k in range(len(self.index)):
+            x0, y0 = self.origins[k]
+            out[y0:y0 + h, x0:x0 + w] += cov[k]
+        np.minimum(out, 1.0, out=out)
+        return out
