@@ -7,7 +7,7 @@ import pytest
 from vps_analysis.bag import TruncatedRecordingWarning, open_bag
 from vps_centroid.errors import RecordingError
 
-from conftest import CAMERA, N_FRAMES, PERIOD_NS, T0_NS, frame, write_sample
+from bag_samples import CAMERA, N_FRAMES, PERIOD_NS, T0_NS, frame, write_sample
 
 
 def test_topics_and_counts_come_from_the_summary(sample_bag):
