@@ -123,30 +123,34 @@ def _cross(a, b) -> float:
 
 
 def _seed_basis(pts: np.ndarray, tree: cKDTree, idx: int):
-    """(a, b) lattice steps at blob ``idx`` if its 4 nearest neighbours form a cross."""
-    k = min(5, len(pts))
+    """(a, b) lattice steps at blob ``idx``: the Gauss-reduced pair of the shortest
+    antiparallel neighbour pairs among its 8 nearest neighbours (None at the grid's edge)."""
+    k = min(9, len(pts))
     if k < 5:
         return None
     d, nb = tree.query(pts[idx], k=k)
     v = pts[nb[1:]] - pts[idx]
     lens = np.linalg.norm(v, axis=1)
-    if lens.max() > 1.6 * lens.min():
-        return None
-    pairs, used = [], set()
-    for m in range(4):
-        if m in used:
-            continue
-        for n in range(m + 1, 4):
-            if n in used:
-                continue
-            if np.linalg.norm(v[m] + v[n]) < 0.3 * lens[m]:
+    pairs = []
+    for m in range(len(v)):
+        for n in range(m + 1, len(v)):
+            if np.linalg.norm(v[m] + v[n]) < 0.25 * min(lens[m], lens[n]) \
+                    and max(lens[m], lens[n]) < 1.5 * min(lens[m], lens[n]):
                 pairs.append((v[m] - v[n]) / 2.0)
-                used |= {m, n}
-                break
-    if len(pairs) != 2:
+    if len(pairs) < 2:
         return None
-    a, b = pairs
-    if abs(_cross(a, b)) < 0.5 * np.linalg.norm(a) * np.linalg.norm(b):
+    pairs.sort(key=lambda u: float(np.linalg.norm(u)))
+    a = pairs[0]
+    la = np.linalg.norm(a)
+    b = next((u for u in pairs[1:] if abs(_cross(a, u)) > 0.5 * la * np.linalg.norm(u)), None)
+    if b is None:
+        return None
+    for _ in range(4):                                # Gauss reduction
+        m = round(float(a @ b) / float(a @ a))
+        if m == 0:
+            break
+        b = b - m * a
+    if np.linalg.norm(b) > 3.0 * la:
         return None
     return _orient(a, b)
 
@@ -219,6 +223,40 @@ def _grow(pts: np.ndarray, area, tree: cKDTree, seed: int, a: np.ndarray, b: np.
     return at
 
 
+_UNIMODULAR = [np.array([[a, b], [c, d]]) for a in range(-2, 3) for b in range(-2, 3)
+               for c in range(-2, 3) for d in range(-2, 3) if a * d - b * c == 1]
+
+
+def _grid_axes(lat: np.ndarray) -> np.ndarray:
+    """Re-express lattice coordinates on the grid's own axes.
+
+    The growth may have used any basis of the lattice (under strong foreshortening the
+    shortest steps are a row step and a diagonal). Every basis is an integer unimodular
+    transform of the grid's; the grid's is the one whose coordinates fill the smallest
+    bounding box (exactly rows x cols for a full view). Ties prefer the identity."""
+    best, best_key = lat, None
+    for n, u in enumerate(_UNIMODULAR):
+        c = lat @ u.T
+        span = c.max(axis=0) - c.min(axis=0) + 1
+        key = (int(span[0] * span[1]), int(np.abs(u).sum()), n)
+        if best_key is None or key < best_key:
+            best, best_key = c, key
+    return best
+
+
+def _window_count(lat: np.ndarray, rows: int, cols: int) -> int:
+    """Most lattice points inside one rows x cols window (either way round)."""
+    best = 0
+    for w, h in ((cols, rows), (rows, cols)):
+        c0, r0 = lat.min(axis=0)
+        c1, r1 = lat.max(axis=0)
+        for oc in range(c0, max(c1 - w + 1, c0) + 1):
+            inc = (lat[:, 0] >= oc) & (lat[:, 0] < oc + w)
+            for orow in range(r0, max(r1 - h + 1, r0) + 1):
+                best = max(best, int((inc & (lat[:, 1] >= orow) & (lat[:, 1] < orow + h)).sum()))
+    return best
+
+
 def _homography(lat: np.ndarray, img: np.ndarray):
     if len(lat) < 4:
         return None
@@ -287,7 +325,7 @@ def identify(features, target: Target, *, areas=None, image_size=None, previous:
     spacing = float(np.median(nn_d))
     # seeds: blobs near the middle first
     order = np.argsort(np.linalg.norm(p - np.median(p, axis=0), axis=1))
-    best = {}
+    best, best_lat, best_fit = {}, None, -1
     tried = 0
     for basis_fn in (_seed_basis, _corner_basis):
         for s in order:
@@ -296,17 +334,21 @@ def identify(features, target: Target, *, areas=None, image_size=None, previous:
                 continue
             tried += 1
             at = _grow(p, ar, tree, int(s), basis[0], basis[1], 0.3)
-            if len(at) > len(best):
-                best = at
-            if len(best) >= 0.9 * len(p) or tried >= 12:
+            if len(at) < min_features:
+                continue
+            lat_s = _grid_axes(np.array(list(at.keys()), dtype=np.int64))
+            fit = _window_count(lat_s, target.rows, target.cols)
+            if fit > best_fit:
+                best, best_lat, best_fit = at, lat_s, fit
+            if best_fit >= 0.9 * len(p) or tried >= 12:
                 break
-        if len(best) >= min_features:
+        if best_fit >= min_features:
             break
-    if len(best) < min_features:
+    if best_fit < min_features:
         return Identification.failed(
-            f"the {len(p)} features do not form a grid (largest lattice {len(best)} features, "
+            f"the {len(p)} features do not form a grid (largest lattice {max(best_fit, 0)} features, "
             f"need {min_features})", spacing_px=spacing, unmatched=n_in)
-    lat = np.array(list(best.keys()), dtype=np.int64)
+    lat = best_lat
     blob = np.array(list(best.values()), dtype=np.int64)
     img = p[blob]
     rows, cols = target.rows, target.cols

@@ -71,8 +71,8 @@ class PoseOptions:
     compensate_tilt: bool = True
     compensate_distortion: bool = True
     max_iterations: int = 10
-    tolerance_m: float = 1e-9
-    tolerance_rad: float = 1e-9
+    tolerance_m: float = 1e-7
+    tolerance_rad: float = 1e-7
     min_features: int = 4
 
     def __post_init__(self):
