@@ -201,10 +201,13 @@ class Features:
 
 
 def _histogram(gray: np.ndarray) -> tuple[np.ndarray, float]:
-    """Histogram with 256 bins and the gray value per bin (1 for uint8, 256 for uint16)."""
+    """Histogram (of every second pixel of every second row for large images: the levels
+    do not need more) and the gray value per bin (1 for uint8, 16 for uint16)."""
+    step = 4 if gray.size > 1_000_000 else 2 if gray.size > 40_000 else 1
+    sample = gray[::step, ::step]
     if gray.dtype == np.uint8:
-        return cv2.calcHist([gray], [0], None, [256], [0, 256]).ravel(), 1.0
-    return cv2.calcHist([gray], [0], None, [4096], [0, 65536]).ravel(), 16.0
+        return cv2.calcHist([sample], [0], None, [256], [0, 256]).ravel(), 1.0
+    return cv2.calcHist([sample], [0], None, [4096], [0, 65536]).ravel(), 16.0
 
 
 def gray_levels(image, *, polarity: str = "bright") -> GrayLevels | None:
@@ -217,18 +220,19 @@ def gray_levels(image, *, polarity: str = "bright") -> GrayLevels | None:
     Seed paper section 3.2.1 ("the threshold will be set to midway between the gray
     levels of the black and white regions"); N. Otsu, IEEE SMC 9(1), 1979.
     """
-    gray = to_gray(image)
-    hist, width = _histogram(gray)
-    nz = np.nonzero(hist)[0]
-    if nz.size < 2:
+    return _levels_from_histogram(*_histogram(to_gray(image)), polarity)
+
+
+def _levels_from_histogram(hist: np.ndarray, width: float, polarity: str) -> GrayLevels | None:
+    if np.count_nonzero(hist) < 2:
         return None
     p = hist / hist.sum()
-    bins = np.arange(len(hist), dtype=np.float64)
-    w0 = np.cumsum(p)
-    mu = np.cumsum(p * bins)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        between = (mu[-1] * w0 - mu) ** 2 / (w0 * (1.0 - w0))
-    between[~np.isfinite(between)] = -1
+    w0 = np.cumsum(p)[:-1]
+    mu = np.cumsum(p * np.arange(len(hist)))
+    # Otsu: maximise the between-class variance; w0 in (0, 1) wherever both classes exist
+    denom = w0 * (1.0 - w0)
+    between = np.zeros_like(w0)
+    np.divide((mu[-1] * w0 - mu[:-1]) ** 2, denom, out=between, where=denom > 0)
     split = int(np.argmax(between))                      # class 0: bins <= split
     low = float(np.argmax(hist[: split + 1]))
     high = float(split + 1 + np.argmax(hist[split + 1:]))
@@ -263,37 +267,57 @@ def estimate_windows(windows: np.ndarray, *, estimator: str, threshold: float, b
     xy : (K, 2) float64, (x, y) px in window coordinates (NaN where it failed)
     area : (K,) float64, px^2
     """
-    win = np.asarray(windows, dtype=np.float64)
+    win = np.asarray(windows)
+    if win.dtype.kind not in "fui":
+        raise ParameterError(f"windows must be a numeric (K, H, W) stack, got dtype {win.dtype}")
     k, h, w = win.shape
     sign = 1.0 if polarity == "bright" else -1.0
-    valid = np.ones(win.shape, bool) if valid_mask is None else valid_mask
-    ys = np.arange(h, dtype=np.float64)[None, :, None]
-    xs = np.arange(w, dtype=np.float64)[None, None, :]
+    xs = np.arange(w, dtype=np.float64)
+    ys = np.arange(h, dtype=np.float64)
     if estimator == "binary":
-        m = (sign * (win - threshold) >= 0) & valid
+        m = (win >= threshold) if polarity == "bright" else (win <= threshold)
+        if valid_mask is not None:
+            m &= valid_mask
         if blob_mask is not None:
             m &= blob_mask
-        m00 = m.sum(axis=(1, 2)).astype(np.float64)
-        with np.errstate(invalid="ignore", divide="ignore"):
-            cx = (m * xs).sum(axis=(1, 2)) / m00
-            cy = (m * ys).sum(axis=(1, 2)) / m00
-        return np.stack([cx, cy], axis=1), m00
-    bg = np.broadcast_to(np.asarray(background, np.float64), (k,))[:, None, None]
-    fg = np.broadcast_to(np.asarray(foreground, np.float64), (k,))[:, None, None]
+        return _first_moments(m.view(np.uint8), xs, ys)
+    bg = np.broadcast_to(np.asarray(background, np.float64), (k,))
+    fg = np.broadcast_to(np.asarray(foreground, np.float64), (k,))
     if estimator == "weighted":
-        wt = np.where(valid, sign * (win - bg), 0.0)
-        m00 = wt.sum(axis=(1, 2))
+        # moments of (I - bg) from the marginals of I and of the window's support, so the
+        # stack is summed as it is (integers stay integers) and never copied to floats
+        if valid_mask is not None:
+            win = win * valid_mask
+            vcol = valid_mask.sum(axis=1).astype(np.float64)
+            vrow = valid_mask.sum(axis=2).astype(np.float64)
+        else:
+            vcol = np.full((k, w), float(h))
+            vrow = np.full((k, h), float(w))
+        col = win.sum(axis=1, dtype=np.float64 if win.dtype.kind == "f" else np.int64).astype(np.float64)
+        row = win.sum(axis=2, dtype=np.float64 if win.dtype.kind == "f" else np.int64).astype(np.float64)
+        m00 = sign * (col.sum(axis=1) - bg * vcol.sum(axis=1))
+        m10 = sign * (col @ xs - bg * (vcol @ xs))
+        m01 = sign * (row @ ys - bg * (vrow @ ys))
         with np.errstate(invalid="ignore", divide="ignore"):
-            cx = (wt * xs).sum(axis=(1, 2)) / m00
-            cy = (wt * ys).sum(axis=(1, 2)) / m00
-            area = m00 / (sign * (fg - bg)).ravel()
-        bad = ~(m00 > 0)
-        cx[bad] = np.nan
-        cy[bad] = np.nan
-        return np.stack([cx, cy], axis=1), area
+            xy = np.stack([m10 / m00, m01 / m00], axis=1)
+            area = m00 / (sign * (fg - bg))
+        xy[~(m00 > 0)] = np.nan
+        return xy, area
     if estimator == "ellipse":
-        return _ellipse_windows(win, threshold, valid)
+        valid = np.ones(win.shape, bool) if valid_mask is None else valid_mask
+        return _ellipse_windows(win.astype(np.float64), threshold, valid)
     raise ParameterError(f"estimator must be one of {ESTIMATORS}, got {estimator!r}")
+
+
+def _first_moments(weights: np.ndarray, xs: np.ndarray, ys: np.ndarray):
+    """(K, 2) centroids and (K,) m00 of a (K, H, W) weight stack, from its marginals
+    (two passes over the stack, sums in float64)."""
+    col = weights.sum(axis=1).astype(np.float64)         # (K, W)
+    row = weights.sum(axis=2).astype(np.float64)         # (K, H)
+    m00 = col.sum(axis=1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        xy = np.stack([col @ xs / m00, row @ ys / m00], axis=1)
+    return xy, m00
 
 
 def _ellipse_windows(win: np.ndarray, threshold: float, valid: np.ndarray):
@@ -328,23 +352,23 @@ def _ellipse_windows(win: np.ndarray, threshold: float, valid: np.ndarray):
 
 def _ellipse_like(mask: np.ndarray, contours: list, origins: np.ndarray, tol: float) -> np.ndarray:
     """(K,) bool: the outline of each blob lies on the ellipse of the blob's second moments
-    (vectorised over blobs: moments from the pixel masks, outlines concatenated)."""
+    (vectorised over blobs: moments from the pixel masks' marginals, outlines concatenated)."""
     k, h, w = mask.shape
-    m = mask.astype(np.float64)
-    ys = np.arange(h, dtype=np.float64)[None, :, None]
-    xs = np.arange(w, dtype=np.float64)[None, None, :]
-    m00 = np.maximum(m.sum(axis=(1, 2)), 1.0)
-    cx = (m * xs).sum(axis=(1, 2)) / m00
-    cy = (m * ys).sum(axis=(1, 2)) / m00
-    dx = xs - cx[:, None, None]
-    dy = ys - cy[:, None, None]
+    xs = np.arange(w, dtype=np.float64)
+    ys = np.arange(h, dtype=np.float64)
+    m8 = mask.view(np.uint8)
+    col = m8.sum(axis=1).astype(np.float64)              # (K, W)
+    row = m8.sum(axis=2).astype(np.float64)              # (K, H)
+    m00 = np.maximum(col.sum(axis=1), 1.0)
+    cx = col @ xs / m00
+    cy = row @ ys / m00
     # second moments of the blob's area (each pixel a unit square: + 1/12)
-    sxx = (m * dx * dx).sum(axis=(1, 2)) / m00 + 1 / 12
-    syy = (m * dy * dy).sum(axis=(1, 2)) / m00 + 1 / 12
-    sxy = (m * dx * dy).sum(axis=(1, 2)) / m00
+    sxx = col @ (xs * xs) / m00 - cx * cx + 1 / 12
+    syy = row @ (ys * ys) / m00 - cy * cy + 1 / 12
+    sxy = (m8 @ xs) @ ys / m00 - cx * cy
     det = np.maximum(sxx * syy - sxy * sxy, 1e-12)
     lengths = np.array([len(c) for c in contours])
-    pts = np.concatenate([c.reshape(-1, 2) for c in contours]).astype(np.float64)
+    pts = np.concatenate(contours).reshape(-1, 2).astype(np.float64)
     owner = np.repeat(np.arange(k), lengths)
     px = pts[:, 0] - origins[owner, 0] - cx[owner]
     py = pts[:, 1] - origins[owner, 1] - cy[owner]
@@ -366,99 +390,112 @@ def _extract_one(gray: np.ndarray, opts: ExtractOptions, polarity: str, levels: 
                               f"no contrast: background {levels.background:g}, circles "
                               f"{levels.foreground:g} (need {opts.min_contrast * scale:g})", levels)
     t = float(opts.threshold) if opts.threshold != "auto" else levels.threshold
-    cmp = cv2.CMP_GE if polarity == "bright" else cv2.CMP_LE
-    binary = cv2.compare(gray, t if gray.dtype == np.uint8 else t, cmp)
-    if gray.dtype != np.uint8:
-        binary = binary.astype(np.uint8)
+    bright = polarity == "bright"
+    # integer images: value >= t  <=>  value > ceil(t) - 1;  value <= t  <=>  not value > floor(t)
+    if bright:
+        binary = cv2.threshold(gray, math.ceil(t) - 1, 255, cv2.THRESH_BINARY)[1]
+    else:
+        binary = cv2.threshold(gray, math.floor(t), 255, cv2.THRESH_BINARY_INV)[1]
+    if binary.dtype != np.uint8:
+        binary = (binary > 0).view(np.uint8)
     contours, _ = cv2.findContours(binary, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
     rejected = {"area": 0, "border": 0, "shape": 0}
     if not contours:
         return Features.empty(opts.estimator, polarity, "no blobs above threshold", levels, rejected)
-    rects = np.array([cv2.boundingRect(c) for c in contours], dtype=np.int64).reshape(-1, 4)
+    rects = np.array(list(map(cv2.boundingRect, contours)), dtype=np.int64).reshape(-1, 4)
+    # cheap filters first, on every contour at once: box area and border contact
+    box = rects[:, 2] * rects[:, 3]
+    size_ok = (box >= opts.min_area_px) & (box * 0.5 <= opts.max_area_px)
+    border = ((rects[:, 0] == 0) | (rects[:, 1] == 0) | (rects[:, 0] + rects[:, 2] >= w_img)
+              | (rects[:, 1] + rects[:, 3] >= h_img)) if opts.reject_border else np.zeros(len(rects), bool)
+    rejected["area"] += int((~size_ok).sum())
+    rejected["border"] += int((size_ok & border).sum())
     keep = []
-    min_a, max_a = opts.min_area_px, opts.max_area_px
-    for n, c in enumerate(contours):
-        x, y, w, h = rects[n]
-        if w * h < min_a or (w * h) * 0.5 > max_a:
-            rejected["area"] += 1
-            continue
-        if opts.reject_border and (x == 0 or y == 0 or x + w >= w_img or y + h >= h_img):
-            rejected["border"] += 1
-            continue
-        a_poly = cv2.contourArea(c)
+    for n in np.nonzero(size_ok & ~border)[0]:
+        c = contours[n]
         perim = cv2.arcLength(c, True)
         # pixel-count area of a blob is about its contour polygon's area + perimeter / 2
-        a_pix = a_poly + 0.5 * perim + 1.0
-        if a_pix < min_a or a_pix > max_a:
+        a_pix = cv2.contourArea(c) + 0.5 * perim + 1.0
+        if a_pix < opts.min_area_px or a_pix > opts.max_area_px:
             rejected["area"] += 1
-            continue
-        circ = 4.0 * math.pi * a_pix / (perim + math.pi) ** 2 if perim > 0 else 0.0
-        if circ < opts.min_circularity:
+        elif 4.0 * math.pi * a_pix / (perim + math.pi) ** 2 < opts.min_circularity:
             rejected["shape"] += 1
-            continue
-        keep.append(n)
+        else:
+            keep.append(n)
     if not keep:
         return Features.empty(opts.estimator, polarity, "no blob passed the area/shape/border filters",
                               levels, rejected)
     keep = np.array(keep)
     rk = rects[keep]
+    k = len(keep)
     m = 0 if opts.estimator == "binary" else int(opts.margin_px)
     x0 = np.maximum(rk[:, 0] - m, 0)
     y0 = np.maximum(rk[:, 1] - m, 0)
     x1 = np.minimum(rk[:, 0] + rk[:, 2] + m, w_img)
     y1 = np.minimum(rk[:, 1] + rk[:, 3] + m, h_img)
-    hh, ww = int((y1 - y0).max()), int((x1 - x0).max())
-    k = len(keep)
-    stack = np.full((k, hh, ww), levels.background, dtype=np.float32)
-    valid = np.zeros((k, hh, ww), dtype=bool)
-    blob = np.zeros((k, hh, ww), dtype=bool)
-    # other contours whose bounding box reaches into a window: masked out of it
-    ox0, oy0 = rects[:, 0], rects[:, 1]
-    ox1, oy1 = rects[:, 0] + rects[:, 2], rects[:, 1] + rects[:, 3]
+    hgt, wid = y1 - y0, x1 - x0
+    hh, ww = int(hgt.max()), int(wid.max())
+    fill = min(max(int(round(levels.background)), 0), 255 if gray.dtype == np.uint8 else 65535)
+    stack = np.full((k, hh, ww), fill, dtype=gray.dtype)
     for n in range(k):
-        a, b, c_, d_ = y0[n], y1[n], x0[n], x1[n]
-        stack[n, : b - a, : d_ - c_] = gray[a:b, c_:d_]
-        valid[n, : b - a, : d_ - c_] = True
-        bx, by, bw, bh = rk[n]
-        blob[n, by - a: by - a + bh, bx - c_: bx - c_ + bw] = True
-        hit = (ox0 < d_) & (ox1 > c_) & (oy0 < b) & (oy1 > a)
-        hit[keep[n]] = False
-        if hit.any():
-            other = np.zeros((b - a, d_ - c_), np.uint8)
-            cv2.drawContours(other, [contours[j] for j in np.nonzero(hit)[0]], -1, 1, thickness=-1,
-                             offset=(-int(c_), -int(a)))
-            other = cv2.dilate(other, np.ones((3, 3), np.uint8), iterations=1)
-            own = np.zeros_like(other)
-            cv2.drawContours(own, [contours[keep[n]]], -1, 1, thickness=-1, offset=(-int(c_), -int(a)))
-            excl = (other > 0) & (own == 0)
-            valid[n, : b - a, : d_ - c_] &= ~excl
-            blob[n, : b - a, : d_ - c_] &= ~excl
-    # local background: mean of the window's outer ring (valid pixels only)
+        stack[n, : hgt[n], : wid[n]] = gray[y0[n]:y1[n], x0[n]:x1[n]]
+    # other contours whose bounding box reaches into a window are masked out of it
+    hits = ((rects[None, :, 0] < x1[:, None]) & (rects[None, :, 0] + rects[None, :, 2] > x0[:, None])
+            & (rects[None, :, 1] < y1[:, None]) & (rects[None, :, 1] + rects[None, :, 3] > y0[:, None]))
+    hits[np.arange(k), keep] = False
+    uniform = bool((hgt == hh).all() and (wid == ww).all())
+    valid = None
+    if not uniform or hits.any():
+        ii = np.arange(hh)[None, :, None]
+        jj = np.arange(ww)[None, None, :]
+        valid = (ii < hgt[:, None, None]) & (jj < wid[:, None, None])
+    for n in np.nonzero(hits.any(axis=1))[0]:
+        shape, off = (int(hgt[n]), int(wid[n])), (-int(x0[n]), -int(y0[n]))
+        other = np.zeros(shape, np.uint8)
+        cv2.drawContours(other, [contours[j] for j in np.nonzero(hits[n])[0]], -1, 1, thickness=-1, offset=off)
+        other = cv2.dilate(other, np.ones((3, 3), np.uint8))
+        own = np.zeros(shape, np.uint8)
+        cv2.drawContours(own, [contours[keep[n]]], -1, 1, thickness=-1, offset=off)
+        valid[n, : shape[0], : shape[1]] &= ~((other > 0) & (own == 0))
+    # pixels past the threshold in a window belong to its blob: other blobs' pixels are
+    # outside ``valid`` (so no separate bounding-box mask is needed)
+    inblob = (stack >= t) if bright else (stack <= t)
+    if valid is not None:
+        inblob &= valid
     if opts.estimator == "binary":
         bg = np.full(k, levels.background)
     else:
-        ring = np.zeros((k, hh, ww), dtype=bool)
-        hgt, wid = (y1 - y0), (x1 - x0)
-        ii = np.arange(hh)[None, :, None]
-        jj = np.arange(ww)[None, None, :]
-        ring = ((ii == 0) | (ii == hgt[:, None, None] - 1) | (jj == 0) | (jj == wid[:, None, None] - 1))
-        ring &= valid
-        cnt = ring.sum(axis=(1, 2))
-        ring_mean = np.where(ring, stack, 0).sum(axis=(1, 2)) / np.maximum(cnt, 1)
-        bg = np.where(cnt > 0, ring_mean, levels.background)
+        # local background: mean of each window's outer ring (valid pixels only)
+        if valid is None:
+            ring_sum = (stack[:, 0, :].sum(axis=1, dtype=np.float64) + stack[:, -1, :].sum(axis=1, dtype=np.float64)
+                        + stack[:, 1:-1, 0].sum(axis=1, dtype=np.float64)
+                        + stack[:, 1:-1, -1].sum(axis=1, dtype=np.float64))
+            cnt = np.full(k, 2 * ww + 2 * (hh - 2))
+        else:
+            rows_k = np.arange(k)
+            edge = np.zeros((k, hh, ww), bool)
+            edge[:, 0, :] = True
+            edge[:, :, 0] = True
+            edge[rows_k, hgt - 1, :] = True
+            edge[rows_k, :, wid - 1] = True
+            edge &= valid
+            cnt = edge.sum(axis=(1, 2))
+            ring_sum = (stack * edge).sum(axis=(1, 2), dtype=np.float64)
+        bg = np.where(cnt > 0, ring_sum / np.maximum(cnt, 1), levels.background)
     xy, area = estimate_windows(stack, estimator=opts.estimator, threshold=t, background=bg,
-                                foreground=levels.foreground, polarity=polarity, blob_mask=blob,
-                                valid_mask=valid)
+                                foreground=levels.foreground, polarity=polarity, valid_mask=valid)
     xy = xy + np.stack([x0, y0], axis=1)
-    inblob = blob & (((stack - t) * (1 if polarity == "bright" else -1)) >= 0)
-    mean_int = np.where(inblob, stack, 0).sum(axis=(1, 2)) / np.maximum(inblob.sum(axis=(1, 2)), 1)
+    n_in = inblob.sum(axis=(1, 2))
+    mean_int = (stack * inblob).sum(axis=(1, 2), dtype=np.uint64 if stack.dtype == np.uint16 else np.uint32) \
+        / np.maximum(n_in, 1)
     ok = np.isfinite(xy).all(axis=1)
     ok &= _ellipse_like(inblob, [contours[j] for j in keep], np.stack([x0, y0], axis=1),
                         opts.max_ellipse_deviation)
     rejected["shape"] += int((~ok).sum())
-    sgn = 1.0 if polarity == "bright" else -1.0
-    peak = np.where(inblob, sgn * (stack - t), -np.inf).max(axis=(1, 2))
-    shallow = peak < opts.min_peak_fraction * abs(levels.foreground - t)
+    # the blob's most extreme level must go well past the threshold (not a shallow dip)
+    masked = stack if valid is None else np.where(valid, stack, fill)
+    peak = masked.max(axis=(1, 2)) if bright else masked.min(axis=(1, 2))
+    shallow = np.abs(peak - t) < opts.min_peak_fraction * abs(levels.foreground - t)
     rejected["shape"] += int((shallow & ok).sum())
     ok &= ~shallow
     if not ok.any():
@@ -503,8 +540,9 @@ def extract(image, options: ExtractOptions | None = None, **overrides) -> Featur
     gray = to_gray(image)
     polarities = ("bright", "dark") if opts.polarity == "auto" else (opts.polarity,)
     best = None
+    hist, width = _histogram(gray)
     for pol in polarities:
-        levels = gray_levels(gray, polarity=pol)
+        levels = _levels_from_histogram(hist, width, pol)
         if levels is None:
             v = int(gray.flat[0])
             return Features.empty(opts.estimator, pol, f"image is uniform (every pixel {v})")

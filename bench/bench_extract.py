@@ -1,0 +1,84 @@
+"""Benchmark: the quantization sweep and full-frame extraction, beside OpenCV's
+SimpleBlobDetector measured in the same run on the same renders.
+
+Prints: sweep time (49 radii x 441 offsets x 3 estimators; target <= 10 s), the
+SimpleBlobDetector's centroid error at R = 20 on the sweep's renders, and the time per
+VGA frame with 36 circles for our weighted extractor and the detector (ratio >= 5).
+"""
+import sys
+import time
+
+import cv2
+import numpy as np
+
+from vps_analysis.quantization import quantization_study
+from vps_centroid.extract import ExtractOptions, extract
+from vps_centroid.sim.render import disc_coverage_stack, render_discs
+
+
+def blob_detector():
+    p = cv2.SimpleBlobDetector_Params()
+    p.filterByColor = True
+    p.blobColor = 255
+    p.minArea = 10
+    p.maxArea = 1e6
+    p.filterByCircularity = False
+    p.filterByInertia = False
+    p.filterByConvexity = False
+    return cv2.SimpleBlobDetector_create(p)
+
+
+def best_of(fn, repeat):
+    times = []
+    for _ in range(repeat):
+        t = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t)
+    return min(times), float(np.median(times))
+
+
+def main() -> int:
+    t = time.perf_counter()
+    q = quantization_study(np.arange(2, 51))
+    sweep_s = time.perf_counter() - t
+    print(f"quantization sweep 49 radii x 441 offsets x 3 estimators: {sweep_s:.2f} s (target <= 10 s)")
+    for e in q.std_x:
+        print(f"  {e:<8} std at R=20: {q.at(e, 20)[0]:.6f} px")
+
+    # SimpleBlobDetector on the same R = 20 renders
+    det = blob_detector()
+    off = np.linspace(-0.5, 0.5, 21)
+    dx, dy = np.meshgrid(off, off)
+    size = 45
+    c0 = (size - 1) / 2
+    centres = np.stack([c0 + dx.ravel(), c0 + dy.ravel()], axis=1)
+    stack = np.rint(disc_coverage_stack(centres, 20.0, (size, size), mode="pathre16") * 255).astype(np.uint8)
+    err = []
+    for img, c in zip(stack, centres):
+        kp = det.detect(np.pad(img, 10))
+        err.append(np.array(kp[0].pt) - 10 - c)
+    err = np.array(err)
+    print(f"  SimpleBlobDetector std at R=20 on the same renders: {np.std(err[:, 0]):.6f} px")
+
+    # full VGA frame, 36 circles of R = 15
+    rng = np.random.default_rng(0)
+    r, c = np.divmod(np.arange(36), 6)
+    truth = np.stack([100 + c * 85, 40 + r * 80], axis=1) + rng.uniform(-0.5, 0.5, (36, 2))
+    frame = render_discs((480, 640), truth, 15.0, foreground=220, background=30)
+    frame = np.clip(frame + rng.normal(0, 1.0, frame.shape), 0, 255).astype(np.uint8)
+    opts = ExtractOptions(estimator="weighted")
+    n_ours = len(extract(frame, opts))
+    n_sbd = len(det.detect(frame))
+    ours = best_of(lambda: extract(frame, opts), 300)
+    sbd = best_of(lambda: det.detect(frame), 100)
+    print(f"VGA frame, 36 circles: ours (weighted) {ours[1] * 1e3:.3f} ms median ({n_ours} found), "
+          f"SimpleBlobDetector {sbd[1] * 1e3:.3f} ms median ({n_sbd} found)")
+    print(f"  speed ratio SimpleBlobDetector / ours: {sbd[1] / ours[1]:.1f}x (target >= 5x)")
+    for est in ("binary", "ellipse"):
+        o = best_of(lambda: extract(frame, opts, estimator=est), 100)
+        print(f"  ours ({est}) {o[1] * 1e3:.3f} ms median: ratio {sbd[1] / o[1]:.1f}x")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
