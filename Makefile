@@ -24,7 +24,7 @@ test: venv
 	$(PY) -m pytest -q
 
 demo: venv
-	$(PY) -m vps_analysis demo --out $(OUT)
+	$(PY) -m vps_analysis.demo --out $(OUT)
 
 bench: venv
 	for b in bench/bench_*.py; do $(PY) $$b || exit 1; done

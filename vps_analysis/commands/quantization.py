@@ -52,6 +52,10 @@ def plot(result, path) -> None:
     for e in result.std_x:
         ax.loglog(result.radius_px, result.std_x[e], styles.get(e, "-"), label=f"{e} ({result.render[e]})")
     ax.plot([20.0], [PAPER_STD_R20], "ro", label=f"paper, R = 20 px: {PAPER_STD_R20} px")
+    from matplotlib.ticker import NullFormatter, ScalarFormatter
+    ax.set_xticks([2, 3, 5, 10, 20, 30, 50])
+    ax.xaxis.set_major_formatter(ScalarFormatter())
+    ax.xaxis.set_minor_formatter(NullFormatter())
     ax.set_xlabel("circle radius R (px)")
     ax.set_ylabel("std of centroid error in x or y (px)")
     ax.set_title("Spatial quantization error (seed paper Fig. 2), 21 x 21 sub-pixel offsets")
