@@ -9,6 +9,11 @@ BOOFCV_TARGET = REPO / "config" / "target_boofcv_10x8.yaml"
 
 
 @pytest.fixture
+def boofcv_target_path():
+    return BOOFCV_TARGET
+
+
+@pytest.fixture
 def boofcv_images():
     paths = sorted(BOOFCV.glob("image*.jpg"))
     assert len(paths) == 6, f"expected the 6 BoofCV photos in {BOOFCV}"

@@ -3,15 +3,14 @@ import json
 
 import pytest
 
-from conftest import BOOFCV_TARGET
 from vps_analysis.cli import main
 
 
 @pytest.mark.parametrize("with_target", [False, True])
-def test_real_photos_give_exactly_80_circles_each(tmp_path, boofcv_images, with_target):
+def test_real_photos_give_exactly_80_circles_each(tmp_path, boofcv_images, boofcv_target_path, with_target):
     out = tmp_path / "f.json"
     argv = ["extract", *map(str, boofcv_images), "--json", str(out)]
-    argv += ["--target", str(BOOFCV_TARGET)] if with_target else ["--polarity", "dark"]
+    argv += ["--target", str(boofcv_target_path)] if with_target else ["--polarity", "dark"]
     assert main(argv) == 0
     data = json.loads(out.read_text())
     assert [len(img["features"]) for img in data["images"]] == [80] * 6

@@ -17,9 +17,8 @@ def test_default_target_is_the_papers_6x6():
     np.testing.assert_allclose(pts[6] - pts[0], [0, t.pitch_m, 0])
 
 
-def test_boofcv_target_file(tmp_path):
-    from conftest import BOOFCV_TARGET
-    t = load_target(BOOFCV_TARGET)
+def test_boofcv_target_file(boofcv_target_path):
+    t = load_target(boofcv_target_path)
     assert (t.rows, t.cols, t.radius_m, t.pitch_m, t.polarity) == (8, 10, 0.0075, 0.025, "dark")
 
 
