@@ -1,0 +1,462 @@
+"""Per-feature time series from a recording: centroids re-extracted from the images (any
+estimator) or read from a ``centroids`` topic, stamped from the message headers.
+
+Streaming: one frame in memory at a time; the series are float64 arrays (T, F) grown in
+blocks. Re-extraction is *tracked*: the first frame (an *anchor*) goes through the full
+:func:`vps_centroid.extract.extract`; later frames are measured by the same estimator
+arithmetic (:func:`vps_centroid.extract.estimate_windows`) on fixed windows around each
+feature, with the anchor's gray levels and threshold. A frame whose windows do not hold
+their blob (moved, lost, area changed) becomes a new anchor, and so does every
+``anchor_every``-th frame. ``exact=True`` runs the full extraction on every frame.
+
+Features are matched across frames by nearest neighbour to their last known positions
+(within 0.4 of the smallest spacing); ids are the target's row-major ids when
+:func:`vps_centroid.identify.identify` labels the first anchor, else 0..F-1 in image
+order (by y then x).
+
+References
+----------
+Seed paper section 3.2.2 ("the N recorded centroids were read in").
+"""
+from __future__ import annotations
+
+import sys
+import warnings
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from vps_centroid.errors import ParameterError, RecordingError
+from vps_centroid.extract import ESTIMATORS, ExtractOptions, estimate_windows, extract
+
+from .stats.timebase import TimeBase, regularize, timebase_from_stamps
+
+__all__ = ["FeatureSeries", "series_from_arrays", "series_from_recording", "series_from_images",
+           "series_from_centroids"]
+
+
+@dataclass(frozen=True)
+class FeatureSeries:
+    """Per-feature series of one recording, in received order.
+
+    Attributes
+    ----------
+    ids : (F,) int64
+    stamps_ns : (T,) int64, header stamps
+    x, y : (T, F) float64, px (NaN: feature not found in that frame)
+    area : (T, F) float64, px^2
+    source : str, where the centroids came from
+    estimator : str or None
+    truncated : bool, the recording ended early (read up to ``stop_reason``)
+    stop_reason : str
+    frames_without_features : int
+    anchors : int, full extractions (tracked re-extraction)
+    warnings : tuple of str
+    """
+
+    ids: np.ndarray
+    stamps_ns: np.ndarray
+    x: np.ndarray
+    y: np.ndarray
+    area: np.ndarray
+    source: str = ""
+    estimator: str | None = None
+    truncated: bool = False
+    stop_reason: str = ""
+    frames_without_features: int = 0
+    anchors: int = 0
+    warnings: tuple = field(default=())
+
+    def __post_init__(self):
+        t = len(self.stamps_ns)
+        for name in ("x", "y", "area"):
+            v = getattr(self, name)
+            if v.shape != (t, len(self.ids)):
+                raise ParameterError(f"{name} must have shape {(t, len(self.ids))}, got {v.shape}")
+
+    @property
+    def n_frames(self) -> int:
+        return int(len(self.stamps_ns))
+
+    def timebase(self, frame_period_s: float | None = None) -> TimeBase:
+        return timebase_from_stamps(self.stamps_ns, frame_period_s=frame_period_s)
+
+    def regular(self, frame_period_s: float | None = None):
+        """(TimeBase, x, y, area) with the series on the regular frame grid (NaN slots)."""
+        tb = self.timebase(frame_period_s)
+        return tb, regularize(self.x, tb), regularize(self.y, tb), regularize(self.area, tb)
+
+
+class _Grow:
+    """Row-appendable float64 (T, F) buffer."""
+
+    def __init__(self, f: int):
+        self.buf = np.full((1024, f), np.nan)
+        self.n = 0
+
+    def add(self, row):
+        if self.n == self.buf.shape[0]:
+            self.buf = np.vstack([self.buf, np.full_like(self.buf, np.nan)])
+        self.buf[self.n] = row
+        self.n += 1
+
+    def get(self):
+        return self.buf[: self.n].copy()
+
+
+def series_from_arrays(stamps_ns, x, y, area=None, ids=None, *, source="arrays") -> FeatureSeries:
+    """A FeatureSeries from arrays (T,) and (T, F) (or (T,) for one feature)."""
+    x = np.asarray(x, float)
+    y = np.asarray(y, float)
+    if x.ndim == 1:
+        x, y = x[:, None], y[:, None]
+    a = np.full_like(x, np.nan) if area is None else np.asarray(area, float).reshape(x.shape)
+    ids = np.arange(x.shape[1]) if ids is None else np.asarray(ids, np.int64)
+    return FeatureSeries(ids, np.asarray(stamps_ns, np.int64), x, y, a, source)
+
+
+class _Matcher:
+    """Nearest-neighbour matching of each frame's blobs to the features' last positions."""
+
+    def __init__(self, ref_xy: np.ndarray):
+        self.last = np.asarray(ref_xy, float).copy()
+        if len(ref_xy) > 1:
+            d, _ = cKDTree(ref_xy).query(ref_xy, k=2)
+            self.max_d = 0.4 * float(d[:, 1].min())
+        else:
+            self.max_d = 20.0
+
+    def match(self, xy: np.ndarray) -> np.ndarray:
+        """(F,) index into xy for each feature (-1: not found)."""
+        out = np.full(len(self.last), -1)
+        if len(xy) == 0:
+            return out
+        d, j = cKDTree(xy).query(self.last, k=1)
+        ok = d <= self.max_d
+        # one blob for one feature: keep the nearest claimant
+        for jj in np.unique(j[ok]):
+            claim = np.flatnonzero(ok & (j == jj))
+            if claim.size > 1:
+                ok[claim[np.argsort(d[claim])[1:]]] = False
+        out[ok] = j[ok]
+        self.last[ok] = xy[j[ok]]
+        return out
+
+
+def _ids_for(first_xy, first_area, target, image_size) -> tuple[np.ndarray, np.ndarray, str]:
+    """Order features and give them ids: identification if it works, else image order."""
+    order = np.lexsort((first_xy[:, 0], first_xy[:, 1]))
+    if target is not None:
+        try:
+            from vps_centroid.identify import identify
+            ident = identify(first_xy, target, areas=first_area, image_size=image_size)
+        except Exception as err:  # noqa: BLE001 - identification is optional here
+            return order, np.arange(len(order)), f"identification failed ({err}); ids are image order"
+        if ident:
+            return np.asarray(ident.feature_index), np.asarray(ident.ids), ""
+        return order, np.arange(len(order)), f"identification failed ({ident.reason}); ids are image order"
+    return order, np.arange(len(order)), ""
+
+
+class _Tracker:
+    """Tracked re-extraction (see module doc)."""
+
+    def __init__(self, opts: ExtractOptions, slack_px: int = 3):
+        self.opts = opts
+        self.slack = int(slack_px)
+        self.win = None
+
+    def anchor(self, gray: np.ndarray, feats) -> None:
+        h_img, w_img = gray.shape
+        m = (0 if self.opts.estimator == "binary" else int(self.opts.margin_px)) + self.slack
+        bb = np.asarray(feats.bbox, np.int64)
+        hh = int(bb[:, 3].max()) + 2 * m
+        ww = int(bb[:, 2].max()) + 2 * m
+        cx = feats.xy[:, 0]
+        cy = feats.xy[:, 1]
+        x0 = np.rint(cx - (ww - 1) / 2).astype(np.int64)
+        y0 = np.rint(cy - (hh - 1) / 2).astype(np.int64)
+        inside = (x0 >= 0) & (y0 >= 0) & (x0 + ww <= w_img) & (y0 + hh <= h_img)
+        # windows must not reach into another blob's bounding box
+        ox = (x0[:, None] < bb[None, :, 0] + bb[None, :, 2]) & (x0[:, None] + ww > bb[None, :, 0])
+        oy = (y0[:, None] < bb[None, :, 1] + bb[None, :, 3]) & (y0[:, None] + hh > bb[None, :, 1])
+        hit = ox & oy
+        np.fill_diagonal(hit, False)
+        if not inside.all() or hit.any():
+            self.win = None
+            return
+        self.win = (x0, y0, hh, ww)
+        self.levels = feats.levels
+        self.polarity = feats.polarity
+        self.ref_area = np.asarray(feats.area, float).copy()
+        self.ii = np.arange(hh)[None, :, None]
+        self.jj = np.arange(ww)[None, None, :]
+        t = self.opts.threshold
+        self.t = float(t) if t != "auto" else feats.levels.threshold
+        edge = np.zeros((hh, ww), bool)
+        edge[0, :] = edge[-1, :] = edge[:, 0] = edge[:, -1] = True
+        self.edge = edge
+
+    def measure(self, gray: np.ndarray):
+        """(xy (K,2), area (K,)) in anchor feature order, or None when a window lost its blob."""
+        if self.win is None:
+            return None
+        x0, y0, hh, ww = self.win
+        stack = gray[y0[:, None, None] + self.ii, x0[:, None, None] + self.jj]
+        lv = self.levels
+        if self.opts.estimator == "binary":
+            bg = np.full(len(x0), lv.background)
+            on = (stack >= self.t) if self.polarity == "bright" else (stack <= self.t)
+            if on[:, self.edge].any():
+                return None  # the blob reaches the window edge: re-anchor
+        else:
+            bg = stack[:, self.edge].mean(axis=1, dtype=np.float64)
+        xy, area = estimate_windows(stack, estimator=self.opts.estimator, threshold=self.t,
+                                    background=bg, foreground=lv.foreground, polarity=self.polarity)
+        if not np.isfinite(xy).all() or np.any(np.abs(area / self.ref_area - 1) > 0.25):
+            return None
+        xy = xy + np.stack([x0, y0], axis=1)
+        ctr = np.stack([x0 + (ww - 1) / 2, y0 + (hh - 1) / 2], axis=1)
+        if np.any(np.abs(xy - ctr) > self.slack - 0.5):
+            return None  # moved towards the window's edge: re-anchor
+        return xy, area
+
+
+def series_from_images(frames, *, estimator: str = "binary", polarity: str = "bright",
+                       options: ExtractOptions | None = None, target=None, exact: bool = False,
+                       anchor_every: int = 500, progress: bool = False, total: int | None = None,
+                       source: str = "images") -> FeatureSeries:
+    """Re-extract per-feature series from an iterable of frames (``.stamp_ns``, ``.image``).
+
+    Parameters
+    ----------
+    frames : iterable of objects with ``stamp_ns`` (int) and ``image`` (2-D array)
+    estimator : {"binary", "weighted", "ellipse"}
+    polarity : {"bright", "dark", "auto"}
+    options : ExtractOptions, optional (estimator/polarity override its fields)
+    target : Target, optional, for row-major ids by identification
+    exact : bool, full extraction on every frame (slower)
+    anchor_every : int, frames between forced full extractions in tracked mode
+    progress : bool, tqdm progress bar on stderr
+    """
+    if estimator not in ESTIMATORS:
+        raise ParameterError(f"estimator must be one of {ESTIMATORS}, got {estimator!r}")
+    opts = options or ExtractOptions()
+    opts = ExtractOptions(**{**opts.__dict__, "estimator": estimator, "polarity": polarity})
+    tracker = _Tracker(opts)
+    stamps, X, Y, A = [], None, None, None
+    matcher = None
+    ids = None
+    perm = None
+    warn = []
+    empty = anchors = 0
+    since = 0
+    bar = None
+    if progress:
+        from tqdm import tqdm
+        bar = tqdm(total=total, unit="frame", file=sys.stderr, desc="extract", mininterval=1.0)
+    nfeat = 0
+    try:
+        for fr in frames:
+            img = fr.image
+            res = None
+            if matcher is not None and not exact and since < anchor_every:
+                res = tracker.measure(img)
+            if res is not None:
+                xy, area = res
+                since += 1
+                rowx, rowy, rowa = xy[:, 0], xy[:, 1], area
+                matcher.last[:] = xy
+            else:
+                f = extract(img, opts)
+                anchors += 1
+                since = 0
+                if len(f) == 0:
+                    empty += 1
+                    if matcher is None:
+                        stamps.append(int(fr.stamp_ns))
+                        if bar is not None:
+                            bar.update(1)
+                        continue
+                    rowx = rowy = rowa = np.full(nfeat, np.nan)
+                else:
+                    if matcher is None:
+                        perm, ids, w = _ids_for(f.xy, f.area, target, img.shape[::-1])
+                        if w:
+                            warn.append(w)
+                        nfeat = len(perm)
+                        matcher = _Matcher(f.xy[perm])
+                        X, Y, A = _Grow(nfeat), _Grow(nfeat), _Grow(nfeat)
+                        for _ in stamps:  # frames before the first with features
+                            X.add(np.nan), Y.add(np.nan), A.add(np.nan)
+                    j = matcher.match(f.xy)
+                    ok = j >= 0
+                    rowx = np.where(ok, f.xy[np.maximum(j, 0), 0], np.nan)
+                    rowy = np.where(ok, f.xy[np.maximum(j, 0), 1], np.nan)
+                    rowa = np.where(ok, f.area[np.maximum(j, 0)], np.nan)
+                    if not exact and ok.all():
+                        sub = type(f)(f.xy[j], f.area[j], f.bbox[j], f.mean_intensity[j], f.estimator,
+                                      f.polarity, f.levels)
+                        tracker.anchor(img, sub)
+                    else:
+                        tracker.win = None
+            stamps.append(int(fr.stamp_ns))
+            X.add(rowx), Y.add(rowy), A.add(rowa)
+            if bar is not None:
+                bar.update(1)
+    finally:
+        if bar is not None:
+            bar.close()
+    if matcher is None:
+        raise RecordingError(f"no circles found in any of {len(stamps)} frame(s) "
+                             f"(estimator {estimator}, polarity {polarity})")
+    if empty:
+        warn.append(f"{empty} frame(s) without any circle")
+    return FeatureSeries(np.asarray(ids, np.int64), np.asarray(stamps, np.int64), X.get(), Y.get(), A.get(),
+                         source, estimator, False, "", empty, anchors, tuple(warn))
+
+
+def series_from_centroids(clouds, *, source: str = "centroids") -> FeatureSeries:
+    """Per-feature series from an iterable of CentroidCloud (``stamp_ns``, ``ids``, ``xy``,
+    ``area``): features keyed by their ``id`` (the node's identification)."""
+    stamps, rows = [], []
+    all_ids: dict[int, int] = {}
+    for c in clouds:
+        ids = np.asarray(c.ids, np.int64)
+        for i in ids:
+            if int(i) not in all_ids:
+                all_ids[int(i)] = len(all_ids)
+        stamps.append(int(c.stamp_ns))
+        rows.append((ids, np.asarray(c.xy, float), np.asarray(c.area, float)))
+    if not stamps:
+        raise RecordingError("the centroids topic holds no message")
+    order = sorted(all_ids)
+    col = {i: k for k, i in enumerate(order)}
+    T, F = len(stamps), len(order)
+    x, y, a = (np.full((T, F), np.nan) for _ in range(3))
+    empty = 0
+    for t, (ids, xy, ar) in enumerate(rows):
+        if len(ids) == 0:
+            empty += 1
+            continue
+        k = np.array([col[int(i)] for i in ids])
+        x[t, k], y[t, k], a[t, k] = xy[:, 0], xy[:, 1], ar
+    if F == 0:
+        raise RecordingError(f"the centroids topic holds {T} message(s) but no feature")
+    warn = (f"{empty} centroid message(s) without features",) if empty else ()
+    return FeatureSeries(np.asarray(order, np.int64), np.asarray(stamps, np.int64), x, y, a, source,
+                         None, False, "", empty, 0, warn)
+
+
+def series_from_recording(path, *, source: str = "auto", estimator: str | None = None,
+                          polarity: str = "bright", image_topic: str | None = None,
+                          centroids_topic: str = "centroids", target=None, exact: bool = False,
+                          max_frames: int | None = None, progress: bool = True) -> FeatureSeries:
+    """Open a recording and build its per-feature series.
+
+    Parameters
+    ----------
+    path : .mcap file or rosbag2 directory
+    source : {"auto", "images", "centroids"}
+        ``auto``: re-extract when an estimator is asked or no centroids topic exists,
+        else read the centroids topic.
+    estimator : str or None (None: ``binary``, the paper's method, when extracting)
+    max_frames : int, optional, stop after this many frames
+
+    Raises
+    ------
+    RecordingError
+        Missing/unreadable file, no image and no centroids topic, no frame at all.
+    """
+    from .bag import TruncatedRecordingWarning, open_bag
+
+    if source not in ("auto", "images", "centroids"):
+        raise ParameterError(f"source must be auto, images or centroids, got {source!r}")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", TruncatedRecordingWarning)
+        bag = open_bag(path)
+    topics = bag.topics
+    has_c = any(t.lstrip("/") == centroids_topic.lstrip("/") and ty.endswith("PointCloud2")
+                for t, ty in topics.items())
+    has_i = image_topic is not None or any(ty == "sensor_msgs/msg/Image" for ty in topics.values())
+    if source == "auto":
+        source = "images" if (estimator is not None or not has_c) else "centroids"
+    if source == "centroids" and not has_c:
+        raise RecordingError(f"{bag.path.name} has no {centroids_topic!r} PointCloud2 topic "
+                             f"(topics: {sorted(topics) or 'none'})")
+    if source == "images" and not has_i:
+        raise RecordingError(f"{bag.path.name} has no sensor_msgs/msg/Image topic and no "
+                             f"{centroids_topic!r} topic to analyse (topics: {sorted(topics) or 'none'})")
+    total = None
+    if source == "centroids":
+        it = bag.centroids(centroids_topic)
+        name = centroids_topic
+    else:
+        name = bag.topic_of_type("sensor_msgs/msg/Image", image_topic)
+        it = bag.images(name)
+        if bag.message_count is not None:
+            total = _topic_count(bag, name)
+    if max_frames:
+        it = _limit(it, max_frames)
+        total = min(total, max_frames) if total else max_frames
+    guard = _Guard(it)
+    try:
+        if source == "centroids":
+            fs = series_from_centroids(guard, source=f"centroids topic {name}")
+        else:
+            fs = series_from_images(guard, estimator=estimator or "binary", polarity=polarity,
+                                    target=target, exact=exact, progress=progress, total=total,
+                                    source=f"images {name}")
+    except RecordingError as err:
+        if guard.error:
+            raise RecordingError(f"{guard.error} (before any usable frame)") from None
+        raise RecordingError(f"{bag.path.name}: {err}") from None
+    w = list(fs.warnings)
+    if guard.error:
+        w.insert(0, f"reading stopped at a damaged record: {guard.error}; analysed the "
+                    f"{fs.n_frames} frames before it")
+    if bag.truncated:
+        w.insert(0, f"recording truncated: {bag.stop_reason}; analysed the {fs.n_frames} frames before it")
+    return FeatureSeries(fs.ids, fs.stamps_ns, fs.x, fs.y, fs.area, fs.source, fs.estimator,
+                         bool(bag.truncated or guard.error), bag.stop_reason or guard.error,
+                         fs.frames_without_features, fs.anchors, tuple(w))
+
+
+def _topic_count(bag, name: str) -> int | None:
+    """Messages on one topic from the MCAP summary statistics (None when unknown)."""
+    try:
+        total = 0
+        for f in bag._files:  # summary statistics of each file
+            stats = f.summary.statistics if f.summary is not None else None
+            if stats is None:
+                return None
+            for cid, ch in f.channels.items():
+                if ch.topic == name:
+                    total += int(stats.channel_message_counts.get(cid, 0))
+        return total
+    except AttributeError:
+        return None
+
+
+class _Guard:
+    """Pass items through; a damaged record mid-file ends the stream, and ``error`` keeps
+    why (the frames before it are analysed)."""
+
+    def __init__(self, it):
+        self.it = it
+        self.error = ""
+
+    def __iter__(self):
+        try:
+            yield from self.it
+        except RecordingError as err:
+            self.error = str(err)
+
+
+def _limit(it, n):
+    for k, v in enumerate(it):
+        if k >= n:
+            break
+        yield v
+
