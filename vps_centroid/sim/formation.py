@@ -90,6 +90,8 @@ def project_truth(camera: CameraModel, target: Target, pose: Pose, *, margin_px:
         measures; differs from ``centres`` under tilt, section 2); NaN when not visible.
     visible : (N,) bool
     boundary : (N, n, 2) float64, px (NaN rows for circles behind the camera)
+    areas : (N,) float64, px^2
+        Area of each projected circle; NaN when not visible.
     """
     bcam = _boundary_cam(target, pose)
     ccam = pose.apply(target.points())
@@ -116,7 +118,35 @@ def project_truth(camera: CameraModel, target: Target, pose: Pose, *, margin_px:
     area_c = np.stack([cx, cy], axis=1)
     centres[~visible] = np.nan
     area_c[~visible] = np.nan
-    return centres, area_c, visible, boundary
+    areas = np.where(visible, np.abs(a), np.nan)
+    return centres, area_c, visible, boundary, areas
+
+
+def _prim(t: np.ndarray) -> np.ndarray:
+    """Integral of sqrt(1 - u^2) from 0 to t, for -1 <= t <= 1 (odd in t)."""
+    return 0.5 * (t * np.sqrt(np.maximum(1.0 - t * t, 0.0)) + np.arcsin(t))
+
+
+def _strip_area(x: np.ndarray, y0: np.ndarray, y1: np.ndarray) -> np.ndarray:
+    """``Q(x, y1) - Q(x, y0)`` for the unit disc's odd-extended quadrant area Q (render's
+    ``_quadrant_area`` with r = 1), x of shape (..., n), y0, y1 of shape (..., 1).
+
+    With ``xp = sqrt(1 - ay^2)`` and the odd primitive P above,
+    ``Q = sy (ay clip(x, -xp, xp) + P(x') - clip(P(x'), -P(xp), P(xp)))``, ``x' = clip(x, -1, 1)``:
+    the costly x terms are computed once for both edges and no sign() of big arrays."""
+    px = _prim(np.clip(x, -1.0, 1.0))
+    out = None
+    for y, sgn in ((y1, 1.0), (y0, -1.0)):
+        ay = np.minimum(np.abs(y), 1.0)
+        xp = np.sqrt(1.0 - ay * ay)
+        pxp = _prim(xp)
+        a = np.clip(x, -xp, xp)
+        a *= ay
+        a += px
+        a -= np.clip(px, -pxp, pxp)
+        a *= sgn * np.sign(y)
+        out = a if out is None else out + a
+    return out
 
 
 class Formation:
@@ -151,7 +181,7 @@ class Formation:
         Common region size (px).
     method : str
         The method in use.
-    centres_px, area_centroids_px : (N, 2) float64; visible : (N,) bool
+    centres_px, area_centroids_px : (N, 2) float64; visible : (N,) bool; areas_px2 : (N,)
         See :func:`project_truth`.
 
     References
@@ -171,8 +201,8 @@ class Formation:
         self.camera, self.target, self.pose = camera, target, pose
         self.supersample = int(supersample)
         self.max_shift_px = float(max_shift_px)
-        c, ac, vis, boundary = project_truth(camera, target, pose)
-        self.centres_px, self.area_centroids_px, self.visible = c, ac, vis
+        c, ac, vis, boundary, areas = project_truth(camera, target, pose)
+        self.centres_px, self.area_centroids_px, self.visible, self.areas_px2 = c, ac, vis, areas
         r = pose.rotation
         front_on = abs(abs(r[2, 2]) - 1.0) < 1e-12 and abs(r[0, 2]) < 1e-9 and abs(r[1, 2]) < 1e-9
         can_exact = front_on and not camera.has_distortion and pose.translation_m[2] > 0
@@ -309,11 +339,12 @@ class Formation:
         if self.method == "exact":
             ax = self._axes[:, 0, None, None]
             ay = self._axes[:, 1, None, None]
-            xe = (self.origins[:, 0, None, None] + np.arange(w + 1)[None, None, :] - 0.5
-                  - sh[:, :, None] - self._cxy[:, 0, None, None]) / ax   # (K, h, w+1)
+            base = (self.origins[:, 0, None, None] + np.arange(w + 1)[None, None, :] - 0.5
+                    - self._cxy[:, 0, None, None]) / ax                  # (K, 1, w+1)
+            xe = base - (sh / self._axes[:, 0, None])[:, :, None]         # (K, h, w+1)
             yt = (self.origins[:, 1, None, None] + np.arange(h)[None, :, None] - 0.5 - float(dy)
                   - self._cxy[:, 1, None, None]) / ay                    # (K, h, 1)
-            q = _quadrant_area(xe, yt + 1.0 / ay, 1.0) - _quadrant_area(xe, yt, 1.0)
+            q = _strip_area(xe, yt, yt + 1.0 / ay)
             cov = (q[:, :, 1:] - q[:, :, :-1]) * (ax * ay)
         else:
             s = self.supersample
@@ -346,6 +377,45 @@ class Formation:
             t = sat[:, v0, :] * (1 - fv) + sat[:, v0 + 1, :] * fv
         self._t_cache = (dy, t)
         return t
+
+    def ownership(self):
+        """Where each region writes: ``(image_index, stack_index)`` flat int arrays such that
+        ``image.ravel()[image_index] = stack.ravel()[stack_index]`` assembles a frame from a
+        (K, h, w) stack of region values. A pixel that a circle can reach (its projection
+        grown by the largest shift and a pixel) is taken from that circle's region; other
+        pixels (plate) from any region holding them. None when two circles can reach the
+        same pixel (then sum coverages with :meth:`coverage_image`)."""
+        if getattr(self, "_own", False) is not False:
+            return self._own
+        k = len(self.index)
+        h, w = self.shape
+        H, W = self.camera.height, self.camera.width
+        if k == 0:
+            self._own = (np.zeros(0, np.intp), np.zeros(0, np.intp))
+            return self._own
+        sup = self.coverage(None, 0.0, 0.0) > 0
+        grow = int(math.ceil(self.max_shift_px)) + 1
+        kernel = np.ones((2 * grow + 1, 2 * grow + 1), np.uint8)
+        sup = np.stack([cv2.dilate(c.astype(np.uint8), kernel) > 0 for c in sup])
+        count = np.zeros((H, W), np.int32)
+        label = np.full((H, W), -1, dtype=np.int64)
+        for n in range(k):
+            x0, y0 = self.origins[n]
+            sl = (slice(y0, y0 + h), slice(x0, x0 + w))
+            count[sl] += sup[n]
+            lab = label[sl]
+            lab[(lab < 0) | sup[n]] = n
+        if (count > 1).any():
+            self._own = None
+            return None
+        img_idx, st_idx = [], []
+        for n in range(k):
+            x0, y0 = self.origins[n]
+            ii, jj = np.nonzero(label[y0:y0 + h, x0:x0 + w] == n)
+            img_idx.append((ii + y0) * W + (jj + x0))
+            st_idx.append(n * h * w + ii * w + jj)
+        self._own = (np.concatenate(img_idx).astype(np.intp), np.concatenate(st_idx).astype(np.intp))
+        return self._own
 
     def coverage_image(self, line_dx=None, dx: float = 0.0, dy: float = 0.0,
                        out: np.ndarray | None = None) -> np.ndarray:

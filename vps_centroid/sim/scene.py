@@ -54,6 +54,8 @@ class Frame:
         Frame number in its sequence.
     stamp_s : float
         Acquisition time from the first frame (s).
+    areas_px2 : (N,) float64, px^2
+        Area of each projected circle; NaN when not visible.
     """
 
     image: np.ndarray
@@ -64,6 +66,7 @@ class Frame:
     shift_px: np.ndarray = field(default_factory=lambda: np.zeros(2))
     index: int = 0
     stamp_s: float = 0.0
+    areas_px2: np.ndarray | None = None
 
 
 def full_scale(dtype, bit_depth: int | None = None) -> float:
@@ -160,7 +163,8 @@ def render_target(camera: CameraModel, target: Target, pose: Pose, *, plate_leve
     cov = formation.coverage_image(line_dx_px, dx, dy)
     img = quantize(p + cov * (c - p), dtype, bit_depth)
     return Frame(img, formation.centres_px.copy(), formation.visible.copy(),
-                 formation.area_centroids_px.copy(), pose, np.array([dx, dy]))
+                 formation.area_centroids_px.copy(), pose, np.array([dx, dy]), 0, 0.0,
+                 formation.areas_px2.copy())
 
 
 def camera_for_radius(radius_px: float, target: Target, *, width: int = 640, height: int = 480,

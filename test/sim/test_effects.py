@@ -1,0 +1,165 @@
+"""The effect catalogue: validation, the statistics each model claims, where each acts."""
+import math
+
+import numpy as np
+import pytest
+
+from vps_centroid.errors import ParameterError
+from vps_centroid.extract import extract
+from vps_centroid.sim import effects as E
+from vps_centroid.sim.effects import EFFECTS, LineContext, VideoTiming, make_effect, parse_effect
+from vps_centroid.sim.scene import Scene
+from vps_centroid.sim.simulator import Simulator
+from vps_centroid.target import Target
+
+SMALL = Target(2, 2, 0.03, 0.0094)
+
+
+def _scene(**kw):
+    return Scene.stationary(radius_px=15.0, target=SMALL, width=160, height=120, **kw)
+
+
+def test_catalogue_names_are_the_design_names():
+    assert set(EFFECTS) == {"gray_noise", "line_jitter", "sync_wobble", "slow_drift", "dropout", "vibration",
+                            "lowpass", "gain", "coherent_noise", "lens_distortion"}
+
+
+@pytest.mark.parametrize("name, params, field", [
+    ("line_jitter", {"sigma_px": -0.1}, "line_jitter.sigma_px"),
+    ("line_jitter", {"line_correlation": 1.0}, "line_jitter.line_correlation"),
+    ("sync_wobble", {"period_s": 0.0}, "sync_wobble.period_s"),
+    ("slow_drift", {"period_s": -5.0}, "slow_drift.period_s"),
+    ("dropout", {"duration_s": 0.0}, "dropout.duration_s"),
+    ("vibration", {"sigma_y_px": float("nan")}, "vibration.sigma_y_px"),
+    ("gray_noise", {"sigma_gray": -1.0}, "gray_noise.sigma_gray"),
+    ("gain", {"amplitude_vpp": 0.0}, "gain.amplitude_vpp"),
+    ("coherent_noise", {"duty": 1.5}, "coherent_noise.duty"),
+    ("coherent_noise", {"waveform": "sine"}, "coherent_noise.waveform"),
+    ("lowpass", {}, "lowpass needs exactly one"),
+])
+def test_bad_parameters_name_the_field_and_value(name, params, field):
+    with pytest.raises(ParameterError, match=field.replace(".", r"\.")):
+        make_effect(name, **params)
+
+
+def test_parse_effect_and_unknown_names():
+    assert parse_effect("sync_wobble:amplitude_x_px=0.03,amplitude_kind=peak_to_peak,phase_rad=none") == (
+        "sync_wobble", {"amplitude_x_px": 0.03, "amplitude_kind": "peak_to_peak", "phase_rad": None})
+    with pytest.raises(ParameterError, match="unknown effect 'jitter'"):
+        parse_effect("jitter:sigma_px=1")
+    with pytest.raises(ParameterError, match="no parameter sigma"):
+        make_effect("line_jitter", sigma=0.1)
+    with pytest.raises(ParameterError, match="param=value"):
+        parse_effect("line_jitter:sigma_px")
+
+
+def test_line_jitter_has_its_sigma_and_line_correlation():
+    rng = np.random.default_rng(0)
+    d = np.concatenate([E.LineJitter(sigma_px=0.1, line_correlation=0.6).line_shifts(rng, 2000) for _ in range(20)])
+    assert abs(d.std() - 0.1) < 0.005
+    r1 = np.corrcoef(d[:-1], d[1:])[0, 1]
+    assert abs(r1 - 0.6) < 0.03
+
+
+def test_vibration_is_an_ou_process_with_its_correlation_time():
+    t = np.arange(20000) / 15.0
+    d = E.Vibration(sigma_x_px=0.02, sigma_y_px=0.01, correlation_time_s=0.5).frame_shifts(t, np.random.default_rng(1))
+    assert abs(d[:, 0].std() - 0.02) < 0.002 and abs(d[:, 1].std() - 0.01) < 0.001
+    r1 = np.corrcoef(d[:-1, 0], d[1:, 0])[0, 1]
+    assert abs(r1 - math.exp(-1 / 15.0 / 0.5)) < 0.02
+
+
+def test_periodic_drifts_and_the_dropout_window():
+    t = np.arange(3000) / 15.0
+    rng = np.random.default_rng(2)
+    w = E.SyncWobble(amplitude_x_px=0.03, amplitude_y_px=0.01, period_s=5.0, amplitude_kind="peak_to_peak")
+    d = w.frame_shifts(t, rng)
+    assert abs(np.ptp(d[:, 0]) - 0.03) < 1e-4 and abs(d[:, 0].std() - 0.015 / math.sqrt(2)) < 1e-4
+    spec = np.abs(np.fft.rfft(d[:, 0]))
+    assert abs(1.0 / np.fft.rfftfreq(len(t))[spec.argmax()] - 75.0) < 1.0        # 5 s at 15 fps
+    s = E.SlowDrift(amplitude_px=0.08, period_s=100.0).frame_shifts(t, rng)
+    assert np.all(s[:, 1] == 0) and abs(s[:, 0].max() - 0.08) < 1e-3
+    drop = E.Dropout(offset_y_px=-1.0, duration_s=30.0)
+    dd = drop.frame_shifts(t, np.random.default_rng(5))
+    assert np.all(dd[:, 0] == 0)
+    assert set(np.unique(dd[:, 1])) == {-1.0, 0.0} and (dd[:, 1] == -1).sum() == 450   # 30 s at 15 fps
+
+
+def test_common_random_numbers_across_parameter_values():
+    sc = _scene()
+    a = Simulator(sc, [E.GrayNoise(1.0), E.LineJitter(sigma_px=0.05)], seed=7)
+    b = Simulator(sc, [E.LineJitter(sigma_px=0.10), E.Vibration(0.01, 0.01)], seed=7)
+    la = [e for e, _ in a._by_stage("motion")][0].line_shifts(a._by_stage("motion")[0][1], 480)
+    lb = [e for e, _ in b._by_stage("motion")][0].line_shifts(b._by_stage("motion")[0][1], 480)
+    np.testing.assert_allclose(lb, 2.0 * la, atol=1e-15)
+
+
+def test_same_seed_same_bytes_different_seed_differs():
+    sc = _scene()
+    fx = [E.GrayNoise(1.0), E.LineJitter(0.05), E.Vibration(0.02, 0.02, 0.3)]
+    one = [f.image for f in Simulator(sc, fx, seed=11).run(4)]
+    two = [f.image for f in Simulator(sc, fx, seed=11).run(4)]
+    other = [f.image for f in Simulator(sc, fx, seed=12).run(4)]
+    assert all(np.array_equal(a, b) for a, b in zip(one, two))
+    assert not any(np.array_equal(a, b) for a, b in zip(one, other))
+    sim = Simulator(sc, fx, seed=11)
+    assert all(np.array_equal(a, f.image) for a, f in zip(one, sim.run(4)))   # a run repeats
+
+
+@pytest.mark.parametrize("level", [55.0, 135.0, 200.0, 245.0])
+def test_gray_noise_per_pixel_std_follows_fig3_model(level):
+    g = E.GrayNoise(sigma_gray=1.0, slope_per_gray=-0.003, reference_gray=128.0)
+    sc = _scene(plate_level=level, circle_level=10.0 if level > 100 else 250.0)
+    imgs = np.stack([f.image for f in Simulator(sc, [g], seed=3).run(60)]).astype(np.float64)
+    patch = imgs[:, :15, :15]                                   # a plate corner, far from circles
+    expect = math.sqrt(float(g.sigma_at(level)) ** 2 + 1.0 / 12.0)  # plus rounding to whole levels
+    assert abs(patch.std(axis=0, ddof=1).mean() - expect) < 0.06 * expect
+
+
+def test_coherent_square_wave_adds_pulses_along_the_line():
+    timing = VideoTiming()
+    ctx = LineContext(timing, 0.25, timing.pixel_times(480, 640))
+    cn = E.CoherentNoise(amplitude_mv=150.0, waveform="square", frequency_hz=25e3, duty=0.1)
+    v = cn.apply_signal(np.full((480, 640), 0.3), ctx, np.random.default_rng(0))
+    added = np.unique(np.round(v - 0.3, 9))
+    np.testing.assert_allclose(added, [0.0, 0.15])
+    assert abs((v > 0.35).mean() - 0.1) < 0.02
+    # a pulse is 4 us long: ~ 4e-6 * 640 / 52.66e-6 = 49 px along a line
+    row = (v[0] > 0.35).astype(int)
+    runs = np.diff(np.flatnonzero(np.diff(np.r_[0, row, 0])))[::2]
+    assert runs.size and abs(runs.max() - 4e-6 * timing.pixel_rate_hz(640)) <= 1.5
+    sw = E.CoherentNoise(amplitude_mv=100.0, waveform="sawtooth_sweep")
+    vs = sw.apply_signal(np.zeros((480, 640)), ctx, np.random.default_rng(0))
+    assert vs.min() >= 0.0 and vs.max() <= 0.1 and (vs > 0).mean() < 0.2
+
+
+def test_gain_scales_levels_and_lowpass_delays_edges_along_x_only():
+    sc = _scene()
+    base = next(Simulator(sc, [], seed=0).run(1))
+    half = next(Simulator(sc, [E.Gain(amplitude_vpp=0.75)], seed=0).run(1))
+    assert half.image.max() == 110 and half.image.min() == 15          # 220 and 30 halved
+    lp = E.Lowpass(cutoff_hz=0.5e6)
+    low = next(Simulator(sc, [lp], seed=0).run(1))
+    fp = VideoTiming().pixel_rate_hz(160)
+    alpha = 1 - math.exp(-2 * math.pi * 0.5e6 / fp)
+    delay = (1 - alpha) / alpha                                         # DC group delay (px)
+    fa = extract(base.image, estimator="weighted")
+    fb = extract(low.image, estimator="weighted")
+    j = np.linalg.norm(fb.xy[:, None] - fa.xy[None], axis=2).argmin(axis=1)
+    d = fb.xy - fa.xy[j]
+    assert 0.3 < delay < 1.0
+    assert np.all(np.abs(d[:, 0] - delay) < 0.05 * delay + 0.01) and np.all(np.abs(d[:, 1]) < 0.005)
+    assert low.image[0, 0] == base.image[0, 0]                          # the flat plate is untouched
+
+
+def test_lens_distortion_moves_truth_not_the_model():
+    sc = _scene()
+    ld = E.LensDistortion(k1=-0.2)
+    sim = Simulator(sc, [ld], seed=0)
+    f = next(sim.run(1))
+    assert sim.true_camera.dist[0] == -0.2 and sc.camera.dist[0] == 0.0
+    pts = f.pose.apply(sc.target.points())
+    np.testing.assert_allclose(f.centres_px, sim.true_camera.project(pts), atol=1e-9)
+    feats = extract(f.image, estimator="weighted")
+    d = np.linalg.norm(feats.xy[:, None] - f.area_centroids_px[None], axis=2).min(axis=1)
+    assert d.max() < 0.01

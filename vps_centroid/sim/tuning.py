@@ -1,0 +1,246 @@
+"""Measuring what the simulator gives: the repeatability statistics of section 3.2.2.
+
+:func:`measure_stationary` runs a stationary target through a chain of effects and
+measures, from the images, every feature's centroid and area per frame with the binary
+estimator (the paper's) and, as an independent cross-check, OpenCV's thresholded
+connected-component centroid. :func:`summarize` turns those series into the paper's
+numbers (std of x, y and area averaged over the features, autocorrelation, the effect of
+averaging blocks of M images, the dominant period).
+
+``python -m vps_centroid.sim.tuning`` prints the preset table (the tuning result written
+down in :mod:`vps_centroid.sim.presets`).
+
+References
+----------
+Seed paper section 3.2.2 (eq. 1 autocorrelation, eq. 2 significance, Fig. 7 averaging).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from ..extract import estimate_windows
+from ..errors import ParameterError
+from .scene import Scene, full_scale
+from .simulator import Simulator
+
+__all__ = ["Series", "measure_stationary", "summarize", "autocorrelation", "block_std", "dominant_period",
+           "measure_placements"]
+
+
+@dataclass(frozen=True)
+class Series:
+    """Per-frame measurements of every feature.
+
+    Attributes
+    ----------
+    x, y, area : (F, N) float64
+        Binary-estimator centroid (px) and pixel count (px^2).
+    cv_x, cv_y, cv_area : (F, N) float64
+        OpenCV thresholded connected-component centroid and area (NaN when unmatched).
+    truth : (N, 2) float64
+        True projected centres (px).
+    fps : float
+    """
+
+    x: np.ndarray
+    y: np.ndarray
+    area: np.ndarray
+    cv_x: np.ndarray
+    cv_y: np.ndarray
+    cv_area: np.ndarray
+    truth: np.ndarray
+    fps: float
+
+
+def measure_stationary(scene: Scene, effects, n_frames: int, *, seed=0, opencv: bool = True) -> Series:
+    """Run ``n_frames`` of a stationary scene and measure every visible feature.
+
+    The binary centroid is computed on each feature's formation region with the threshold
+    midway between the plate and circle levels (what ``extract``'s ``auto`` threshold finds
+    on these images), with :func:`vps_centroid.extract.estimate_windows`, the extractor's
+    own arithmetic.
+    """
+    sim = Simulator(scene, effects, seed=seed)
+    form = sim.formation(0)
+    vis = form.visible[form.index]
+    ids = form.index[vis]
+    origins = form.origins[vis]
+    h, w = form.shape
+    plate, circle = scene.levels
+    fs = full_scale(scene.dtype, scene.bit_depth)
+    thr = 0.5 * (plate + circle) * fs / 255.0
+    bright = circle > plate
+    truth = form.centres_px[ids]
+    F, N = int(n_frames), len(ids)
+    out = {k: np.full((F, N), np.nan) for k in ("x", "y", "area", "cv_x", "cv_y", "cv_area")}
+    rows = origins[:, 1, None] + np.arange(h)[None, :]
+    cols = origins[:, 0, None] + np.arange(w)[None, :]
+    for n, frame in enumerate(sim.run(F)):
+        img = frame.image
+        win = img[rows[:, :, None], cols[:, None, :]]
+        xy, area = estimate_windows(win, estimator="binary", threshold=thr, background=plate, foreground=circle,
+                                    polarity="bright" if bright else "dark")
+        out["x"][n] = xy[:, 0] + origins[:, 0]
+        out["y"][n] = xy[:, 1] + origins[:, 1]
+        out["area"][n] = area
+        if opencv:
+            t = math.ceil(thr) - 1 if bright else math.floor(thr)
+            mode = cv2.THRESH_BINARY if bright else cv2.THRESH_BINARY_INV
+            src = img if img.dtype == np.uint8 else img.astype(np.float32)
+            _, b = cv2.threshold(src, t, 255, mode)
+            nlab, _, stats, cents = cv2.connectedComponentsWithStats(b.astype(np.uint8), connectivity=8)
+            if nlab > 1:
+                c = cents[1:]
+                d = np.linalg.norm(c[None, :, :] - truth[:, None, :], axis=2)
+                j = d.argmin(axis=1)
+                ok = d[np.arange(N), j] < 3.0
+                out["cv_x"][n, ok] = c[j[ok], 0]
+                out["cv_y"][n, ok] = c[j[ok], 1]
+                out["cv_area"][n, ok] = stats[1:, cv2.CC_STAT_AREA][j[ok]]
+    return Series(truth=truth, fps=scene.fps, **out)
+
+
+def autocorrelation(x: np.ndarray, max_lag: int) -> np.ndarray:
+    """Paper eq. (1): r(u) = sum_{i=1}^{N-M} (x_i - m)(x_{i+u} - m) / (N s^2), u = 0..M.
+
+    x : (F,) or (F, N) (each column separately). Returns (M + 1,) or (M + 1, N)."""
+    a = np.asarray(x, dtype=np.float64)
+    one = a.ndim == 1
+    a = a.reshape(a.shape[0], -1)
+    F = a.shape[0]
+    M = int(max_lag)
+    if not 0 <= M < F:
+        raise ParameterError(f"max_lag must be in [0, {F - 1}], got {max_lag!r}")
+    d = a - a.mean(axis=0)
+    var = (d * d).mean(axis=0)
+    r = np.empty((M + 1, a.shape[1]))
+    for u in range(M + 1):
+        r[u] = (d[: F - M] * d[u: F - M + u]).sum(axis=0) / (F * var)
+    return r[:, 0] if one else r
+
+
+def block_std(x: np.ndarray, block: int) -> np.ndarray:
+    """Std of the means of consecutive blocks of ``block`` frames (Fig. 7), per column."""
+    a = np.asarray(x, dtype=np.float64)
+    a = a.reshape(a.shape[0], -1)
+    nb = a.shape[0] // int(block)
+    if nb < 2:
+        raise ParameterError(f"need at least 2 blocks of {block}, got {a.shape[0]} frames")
+    m = a[: nb * block].reshape(nb, block, -1).mean(axis=1)
+    return m.std(axis=0, ddof=1)
+
+
+def dominant_period(x: np.ndarray, *, min_period: float = 10.0) -> float:
+    """Period (frames) of the strongest spectral line of the feature-mean series, ignoring
+    periods shorter than ``min_period``; NaN when the series is too short."""
+    a = np.asarray(x, dtype=np.float64)
+    a = a.reshape(a.shape[0], -1)
+    m = a.mean(axis=1)
+    m = m - m.mean()
+    F = len(m)
+    if F < 4 * min_period:
+        return math.nan
+    spec = np.abs(np.fft.rfft(m * np.hanning(F))) ** 2
+    f = np.fft.rfftfreq(F)
+    ok = (f > 0) & (f <= 1.0 / min_period)
+    if not ok.any():
+        return math.nan
+    k = np.nonzero(ok)[0][np.argmax(spec[ok])]
+    return float(1.0 / f[k])
+
+
+def summarize(s: Series, *, max_lag: int = 30, block: int = 32) -> dict:
+    """The paper's numbers from a :class:`Series`: means over the features of the std of x,
+    y, area (binary and OpenCV), the block-of-``block`` std reduction, the autocorrelation
+    of x at lags up to ``max_lag`` (mean over features), and the dominant periods."""
+    def fmean(a):
+        return float(np.nanmean(a))
+    out = {
+        "frames": int(s.x.shape[0]), "features": int(s.x.shape[1]),
+        "std_x": fmean(np.nanstd(s.x, axis=0, ddof=1)),
+        "std_y": fmean(np.nanstd(s.y, axis=0, ddof=1)),
+        "std_area": fmean(np.nanstd(s.area, axis=0, ddof=1)),
+        "cv_std_x": fmean(np.nanstd(s.cv_x, axis=0, ddof=1)),
+        "cv_std_y": fmean(np.nanstd(s.cv_y, axis=0, ddof=1)),
+        "cv_std_area": fmean(np.nanstd(s.cv_area, axis=0, ddof=1)),
+        "mean_error_x": fmean(np.nanmean(s.x, axis=0) - s.truth[:, 0]),
+        "mean_error_y": fmean(np.nanmean(s.y, axis=0) - s.truth[:, 1]),
+    }
+    F = s.x.shape[0]
+    if F >= 2 * block:
+        for ax in ("x", "y"):
+            b = block_std(getattr(s, ax), block)
+            one = np.nanstd(getattr(s, ax), axis=0, ddof=1)
+            out[f"block{block}_reduction_{ax}"] = float(1.0 - np.nanmean(b) / np.nanmean(one))
+    if F > max_lag + 10:
+        for ax in ("x", "y", "area"):
+            r = autocorrelation(getattr(s, ax), max_lag).mean(axis=1)
+            out[f"acf_{ax}"] = r.tolist()
+    for ax in ("x", "y", "area"):
+        out[f"period_{ax}_frames"] = dominant_period(getattr(s, ax))
+    return out
+
+
+def measure_placements(preset: str, *, n_frames: int, placements: int, seed: int = 0, radius_px: float = 15.0,
+                       opencv: bool = True, max_lag: int = 30) -> dict:
+    """Summaries of a preset at ``placements`` random sub-pixel placements of the 6 x 6 target
+    (each placement gives every feature its own sub-pixel phase), with their spread."""
+    from .presets import preset_effects
+    rng = np.random.default_rng(seed)
+    runs = []
+    for p in range(int(placements)):
+        off = tuple(rng.uniform(0.0, 1.0, 2))
+        scene = Scene.stationary(radius_px=radius_px, offset_px=off)
+        ser = measure_stationary(scene, preset_effects(preset), n_frames, seed=seed * 1000 + p, opencv=opencv)
+        runs.append(summarize(ser, max_lag=max_lag))
+    keys = ["std_x", "std_y", "std_area", "cv_std_x", "cv_std_y", "cv_std_area", "block32_reduction_x",
+            "block32_reduction_y", "period_x_frames", "period_y_frames"]
+    res = {"preset": preset, "frames": n_frames, "placements": placements, "radius_px": radius_px}
+    for k in keys:
+        v = np.array([r.get(k, math.nan) for r in runs], dtype=np.float64)
+        res[k] = float(np.nanmean(v))
+        res[k + "_min"] = float(np.nanmin(v))
+        res[k + "_max"] = float(np.nanmax(v))
+    acf = np.array([r["acf_x"] for r in runs if "acf_x" in r])
+    if acf.size:
+        res["acf_x"] = acf.mean(axis=0).tolist()
+    return res
+
+
+def main(argv=None) -> int:
+    from .presets import PRESETS, PAPER
+    ap = argparse.ArgumentParser(prog="python -m vps_centroid.sim.tuning",
+                                 description="Measure the presets against section 3.2.2.")
+    ap.add_argument("--presets", nargs="*", default=[p for p in PRESETS if p != "vcr"])
+    ap.add_argument("--frames", type=int, default=1000)
+    ap.add_argument("--placements", type=int, default=4)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--json", default=None)
+    a = ap.parse_args(argv)
+    results = []
+    for p in a.presets:
+        r = measure_placements(p, n_frames=a.frames, placements=a.placements, seed=a.seed)
+        results.append(r)
+        ref = PAPER.get(p, {})
+        print(f"{p:14s} std x {r['std_x']:.4f} [{r['std_x_min']:.4f}-{r['std_x_max']:.4f}] (paper "
+              f"{ref.get('std_x', float('nan')):.4f})  y {r['std_y']:.4f} [{r['std_y_min']:.4f}-"
+              f"{r['std_y_max']:.4f}] ({ref.get('std_y', float('nan')):.4f})  area {r['std_area']:.3f} "
+              f"[{r['std_area_min']:.3f}-{r['std_area_max']:.3f}] ({ref.get('std_area', float('nan')):.3f})  "
+              f"cv x/y/area {r['cv_std_x']:.4f}/{r['cv_std_y']:.4f}/{r['cv_std_area']:.3f}  "
+              f"M=32 cut x {r['block32_reduction_x']:.2f} y {r['block32_reduction_y']:.2f}  "
+              f"period x {r['period_x_frames']:.0f}", file=sys.stdout, flush=True)
+    if a.json:
+        with open(a.json, "w") as fh:
+            json.dump(results, fh, indent=2)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
