@@ -17,14 +17,20 @@ from vps_centroid.sim.render import disc_coverage_stack, render_discs
 
 
 def blob_detector():
+    """OpenCV's SimpleBlobDetector as people use it: default parameters (thresholds 50..220
+    in steps of 10, inertia and convexity filters on), bright blobs, area up to 5000 px^2."""
     p = cv2.SimpleBlobDetector_Params()
-    p.filterByColor = True
     p.blobColor = 255
-    p.minArea = 10
-    p.maxArea = 1e6
-    p.filterByCircularity = False
-    p.filterByInertia = False
-    p.filterByConvexity = False
+    p.maxArea = 5000
+    return cv2.SimpleBlobDetector_create(p)
+
+
+def bare_blob_detector():
+    """The same with its shape filters off (its fastest configuration)."""
+    p = cv2.SimpleBlobDetector_Params()
+    p.blobColor = 255
+    p.maxArea = 5000
+    p.filterByCircularity = p.filterByInertia = p.filterByConvexity = False
     return cv2.SimpleBlobDetector_create(p)
 
 
@@ -52,13 +58,14 @@ def main() -> int:
     size = 45
     c0 = (size - 1) / 2
     centres = np.stack([c0 + dx.ravel(), c0 + dy.ravel()], axis=1)
-    stack = np.rint(disc_coverage_stack(centres, 20.0, (size, size), mode="pathre16") * 255).astype(np.uint8)
-    err = []
-    for img, c in zip(stack, centres):
-        kp = det.detect(np.pad(img, 10))
-        err.append(np.array(kp[0].pt) - 10 - c)
-    err = np.array(err)
-    print(f"  SimpleBlobDetector std at R=20 on the same renders: {np.std(err[:, 0]):.6f} px")
+    for mode in ("pathre16", "exact"):
+        stack = np.rint(disc_coverage_stack(centres, 20.0, (size, size), mode=mode) * 255).astype(np.uint8)
+        err = []
+        for img, c in zip(stack, centres):
+            kp = det.detect(np.pad(img, 10))
+            err.append(np.array(kp[0].pt) - 10 - c)
+        err = np.array(err)
+        print(f"  SimpleBlobDetector std at R=20 on the same {mode} renders: {np.std(err[:, 0]):.6f} px")
 
     # full VGA frame, 36 circles of R = 15
     rng = np.random.default_rng(0)
@@ -77,6 +84,10 @@ def main() -> int:
     for est in ("binary", "ellipse"):
         o = best_of(lambda: extract(frame, opts, estimator=est), 100)
         print(f"  ours ({est}) {o[1] * 1e3:.3f} ms median: ratio {sbd[1] / o[1]:.1f}x")
+    bare = bare_blob_detector()
+    b = best_of(lambda: bare.detect(frame), 100)
+    print(f"  SimpleBlobDetector without its shape filters: {b[1] * 1e3:.3f} ms median: "
+          f"ratio to ours (weighted) {b[1] / ours[1]:.1f}x")
     return 0
 
 

@@ -45,6 +45,10 @@ __all__ = [
 ]
 
 ESTIMATORS = ("binary", "weighted", "ellipse")
+# Circularity (4 pi A / (P + pi)^2) above which an outline is accepted as round without the
+# ellipse test: digital discs of radius >= 2 px give 0.89-0.96, a square 0.80-0.845, an
+# ellipse of axis ratio 0.7 at most 0.85.
+_ROUND = 0.87
 POLARITY_CHOICES = ("bright", "dark", "auto")
 
 
@@ -203,7 +207,7 @@ class Features:
 def _histogram(gray: np.ndarray) -> tuple[np.ndarray, float]:
     """Histogram (of every second pixel of every second row for large images: the levels
     do not need more) and the gray value per bin (1 for uint8, 16 for uint16)."""
-    step = 4 if gray.size > 1_000_000 else 2 if gray.size > 40_000 else 1
+    step = 4 if gray.size > 160_000 else 2 if gray.size > 40_000 else 1
     sample = gray[::step, ::step]
     if gray.dtype == np.uint8:
         return cv2.calcHist([sample], [0], None, [256], [0, 256]).ravel(), 1.0
@@ -280,21 +284,22 @@ def estimate_windows(windows: np.ndarray, *, estimator: str, threshold: float, b
             m &= valid_mask
         if blob_mask is not None:
             m &= blob_mask
-        return _first_moments(m.view(np.uint8), xs, ys)
+        col, row = _marginals(m)
+        m00 = col.sum(axis=1)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            xy = np.stack([col @ xs / m00, row @ ys / m00], axis=1)
+        return xy, m00
     bg = np.broadcast_to(np.asarray(background, np.float64), (k,))
     fg = np.broadcast_to(np.asarray(foreground, np.float64), (k,))
     if estimator == "weighted":
-        # moments of (I - bg) from the marginals of I and of the window's support, so the
-        # stack is summed as it is (integers stay integers) and never copied to floats
+        # moments of (I - bg) from the marginals of I and of the window's support
         if valid_mask is not None:
             win = win * valid_mask
-            vcol = valid_mask.sum(axis=1).astype(np.float64)
-            vrow = valid_mask.sum(axis=2).astype(np.float64)
+            vcol, vrow = _marginals(valid_mask)
         else:
             vcol = np.full((k, w), float(h))
             vrow = np.full((k, h), float(w))
-        col = win.sum(axis=1, dtype=np.float64 if win.dtype.kind == "f" else np.int64).astype(np.float64)
-        row = win.sum(axis=2, dtype=np.float64 if win.dtype.kind == "f" else np.int64).astype(np.float64)
+        col, row = _marginals(win)
         m00 = sign * (col.sum(axis=1) - bg * vcol.sum(axis=1))
         m10 = sign * (col @ xs - bg * (vcol @ xs))
         m01 = sign * (row @ ys - bg * (vrow @ ys))
@@ -309,15 +314,20 @@ def estimate_windows(windows: np.ndarray, *, estimator: str, threshold: float, b
     raise ParameterError(f"estimator must be one of {ESTIMATORS}, got {estimator!r}")
 
 
-def _first_moments(weights: np.ndarray, xs: np.ndarray, ys: np.ndarray):
-    """(K, 2) centroids and (K,) m00 of a (K, H, W) weight stack, from its marginals
-    (two passes over the stack, sums in float64)."""
-    col = weights.sum(axis=1).astype(np.float64)         # (K, W)
-    row = weights.sum(axis=2).astype(np.float64)         # (K, H)
-    m00 = col.sum(axis=1)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        xy = np.stack([col @ xs / m00, row @ ys / m00], axis=1)
-    return xy, m00
+def _marginals(stack: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Column sums (K, W) and row sums (K, H) of a (K, H, W) stack, as float64.
+
+    Computed as matrix products in float32 when every partial sum is an exact float32
+    integer (8-bit images, masks): several times faster than ``sum(axis=...)``.
+    """
+    k, h, w = stack.shape
+    exact32 = stack.dtype == np.bool_ or (stack.dtype.kind in "ui" and stack.dtype.itemsize == 1) or (
+        stack.dtype.kind in "ui" and max(h, w) * float(np.iinfo(stack.dtype).max) < 2 ** 24)
+    ft = np.float32 if exact32 else np.float64
+    f = stack.astype(ft, copy=False)
+    col = (np.ones(h, ft) @ f).astype(np.float64)
+    row = (f @ np.ones(w, ft)).astype(np.float64)
+    return col, row
 
 
 def _ellipse_windows(win: np.ndarray, threshold: float, valid: np.ndarray):
@@ -350,36 +360,40 @@ def _ellipse_windows(win: np.ndarray, threshold: float, valid: np.ndarray):
     return xy, area
 
 
-def _ellipse_like(mask: np.ndarray, contours: list, origins: np.ndarray, tol: float) -> np.ndarray:
-    """(K,) bool: the outline of each blob lies on the ellipse of the blob's second moments
-    (vectorised over blobs: moments from the pixel masks' marginals, outlines concatenated)."""
-    k, h, w = mask.shape
-    xs = np.arange(w, dtype=np.float64)
-    ys = np.arange(h, dtype=np.float64)
-    m8 = mask.view(np.uint8)
-    col = m8.sum(axis=1).astype(np.float64)              # (K, W)
-    row = m8.sum(axis=2).astype(np.float64)              # (K, H)
-    m00 = np.maximum(col.sum(axis=1), 1.0)
-    cx = col @ xs / m00
-    cy = row @ ys / m00
-    # second moments of the blob's area (each pixel a unit square: + 1/12)
-    sxx = col @ (xs * xs) / m00 - cx * cx + 1 / 12
-    syy = row @ (ys * ys) / m00 - cy * cy + 1 / 12
-    sxy = (m8 @ xs) @ ys / m00 - cx * cy
-    det = np.maximum(sxx * syy - sxy * sxy, 1e-12)
+def _ellipse_like(contours: list, tol: float) -> np.ndarray:
+    """(K,) bool: each outline lies on the ellipse of its own polygon's second moments.
+
+    Vectorised over all outlines at once (points concatenated; polygon moments by
+    Green's theorem): the relative spread of the Mahalanobis radius of the outline's
+    points must stay within ``tol`` plus a digitisation allowance of 1 px / radius.
+    """
     lengths = np.array([len(c) for c in contours])
     pts = np.concatenate(contours).reshape(-1, 2).astype(np.float64)
-    owner = np.repeat(np.arange(k), lengths)
-    px = pts[:, 0] - origins[owner, 0] - cx[owner]
-    py = pts[:, 1] - origins[owner, 1] - cy[owner]
-    # Mahalanobis radius; the boundary of a filled ellipse sits at 2 (variance = a^2 / 4)
-    d2 = (syy[owner] * px * px - 2 * sxy[owner] * px * py + sxx[owner] * py * py) / det[owner]
-    d = np.sqrt(np.maximum(d2, 0.0)) / 2.0
     starts = np.concatenate([[0], np.cumsum(lengths)[:-1]])
-    mean_d = np.add.reduceat(d, starts) / lengths
-    dev = np.maximum.reduceat(np.abs(d - mean_d[owner]), starts) / np.maximum(mean_d, 1e-9)
-    r_eq = np.sqrt(m00 / np.pi)
-    return dev <= tol + 1.0 / np.maximum(r_eq, 1.0)
+    nxt = np.arange(1, len(pts) + 1)
+    nxt[np.cumsum(lengths) - 1] = starts                 # each outline closes on itself
+    x, y = pts[:, 0], pts[:, 1]
+    xn, yn = x[nxt], y[nxt]
+    cr = x * yn - xn * y
+    xx, yy = x * x + x * xn + xn * xn, y * y + y * yn + yn * yn
+    xy_ = x * yn + 2 * x * y + 2 * xn * yn + xn * y
+    sums = np.add.reduceat(np.stack([np.ones_like(cr), x + xn, y + yn, xx, yy, xy_]) * cr, starts, axis=1)
+    a2 = sums[0]                                         # twice the signed area
+    with np.errstate(invalid="ignore", divide="ignore"):
+        cx, cy = sums[1] / (3 * a2), sums[2] / (3 * a2)
+        sxx = sums[3] / (6 * a2) - cx * cx
+        syy = sums[4] / (6 * a2) - cy * cy
+        sxy = sums[5] / (12 * a2) - cx * cy
+        det = sxx * syy - sxy * sxy
+        owner = np.repeat(np.arange(len(contours)), lengths)
+        px, py = x - cx[owner], y - cy[owner]
+        q = np.stack([syy, -2 * sxy, sxx]) / det       # (3, K)
+        d = np.sqrt(np.abs(q[0][owner] * px * px + q[1][owner] * px * py + q[2][owner] * py * py))
+        mean_d = np.add.reduceat(d, starts) / lengths
+        dev = np.maximum.reduceat(np.abs(d - mean_d[owner]), starts) / mean_d
+        r_eq = np.sqrt(np.abs(a2) / (2 * np.pi))
+        ok = (det > 0) & (dev <= tol + 1.0 / np.maximum(r_eq, 1.0))
+    return ok & np.isfinite(dev)
 
 
 def _extract_one(gray: np.ndarray, opts: ExtractOptions, polarity: str, levels: GrayLevels) -> Features:
@@ -410,7 +424,7 @@ def _extract_one(gray: np.ndarray, opts: ExtractOptions, polarity: str, levels: 
               | (rects[:, 1] + rects[:, 3] >= h_img)) if opts.reject_border else np.zeros(len(rects), bool)
     rejected["area"] += int((~size_ok).sum())
     rejected["border"] += int((size_ok & border).sum())
-    keep = []
+    keep, roundish = [], []
     for n in np.nonzero(size_ok & ~border)[0]:
         c = contours[n]
         perim = cv2.arcLength(c, True)
@@ -418,10 +432,13 @@ def _extract_one(gray: np.ndarray, opts: ExtractOptions, polarity: str, levels: 
         a_pix = cv2.contourArea(c) + 0.5 * perim + 1.0
         if a_pix < opts.min_area_px or a_pix > opts.max_area_px:
             rejected["area"] += 1
-        elif 4.0 * math.pi * a_pix / (perim + math.pi) ** 2 < opts.min_circularity:
-            rejected["shape"] += 1
         else:
-            keep.append(n)
+            circ = 4.0 * math.pi * a_pix / (perim + math.pi) ** 2
+            if circ < opts.min_circularity:
+                rejected["shape"] += 1
+            else:
+                keep.append(n)
+                roundish.append(circ >= _ROUND)
     if not keep:
         return Features.empty(opts.estimator, polarity, "no blob passed the area/shape/border filters",
                               levels, rejected)
@@ -485,12 +502,13 @@ def _extract_one(gray: np.ndarray, opts: ExtractOptions, polarity: str, levels: 
     xy, area = estimate_windows(stack, estimator=opts.estimator, threshold=t, background=bg,
                                 foreground=levels.foreground, polarity=polarity, valid_mask=valid)
     xy = xy + np.stack([x0, y0], axis=1)
-    n_in = inblob.sum(axis=(1, 2))
-    mean_int = (stack * inblob).sum(axis=(1, 2), dtype=np.uint64 if stack.dtype == np.uint16 else np.uint32) \
-        / np.maximum(n_in, 1)
+    n_in = _marginals(inblob)[1].sum(axis=1)
+    mean_int = _marginals(stack * inblob)[1].sum(axis=1) / np.maximum(n_in, 1)
     ok = np.isfinite(xy).all(axis=1)
-    ok &= _ellipse_like(inblob, [contours[j] for j in keep], np.stack([x0, y0], axis=1),
-                        opts.max_ellipse_deviation)
+    # the ellipse test only for blobs whose outline is not plainly round already
+    check = np.nonzero(~np.array(roundish))[0]
+    if check.size:
+        ok[check] &= _ellipse_like([contours[keep[j]] for j in check], opts.max_ellipse_deviation)
     rejected["shape"] += int((~ok).sum())
     # the blob's most extreme level must go well past the threshold (not a shallow dip)
     masked = stack if valid is None else np.where(valid, stack, fill)
