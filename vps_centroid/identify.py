@@ -179,46 +179,87 @@ def _orient(a, b):
     return np.asarray(a, float), np.asarray(b, float)
 
 
+def _local_prediction(at: dict, pts: np.ndarray, q: tuple):
+    """Image position of lattice node ``q`` from a homography fitted to the placed nodes
+    within two steps of it (None when fewer than 6, or all on one line)."""
+    near = [((q[0] + a, q[1] + b), at[(q[0] + a, q[1] + b)]) for a in range(-2, 3) for b in range(-2, 3)
+            if (q[0] + a, q[1] + b) in at]
+    if len(near) < 6:
+        return None
+    lat = np.array([k for k, _ in near], dtype=np.float64)
+    d = lat - lat.mean(axis=0)
+    if np.linalg.det(d.T @ d) < 1e-6:                 # all on one line
+        return None
+    img = pts[[v for _, v in near]]
+    h, _ = cv2.findHomography(lat, img, 0)
+    if h is None:
+        return None
+    uv = np.array([[q[0], q[1]], [q[0] + 1, q[1]], [q[0], q[1] + 1]], dtype=np.float64)
+    e = _apply_h(h, uv)
+    scale = min(np.linalg.norm(e[1] - e[0]), np.linalg.norm(e[2] - e[0]))
+    if not np.all(np.isfinite(e)) or not scale > 0:
+        return None
+    return e[0], scale
+
+
 def _grow(pts: np.ndarray, area, tree: cKDTree, seed: int, a: np.ndarray, b: np.ndarray,
           tol: float) -> dict:
-    """Breadth-first lattice growth from ``seed``. Returns {(i, j): blob index}."""
+    """Breadth-first lattice growth from ``seed``. Returns {(i, j): blob index}.
+
+    A node's position is predicted by a local homography of the placed nodes around it
+    once there are six (tolerance ``0.8 tol`` of the local step: perspective is exact in
+    it, lens distortion nearly so), else by linear extrapolation from the two nodes behind
+    it (``tol``), else by the parent's steps (``tol``). A node two steps away is tried
+    when the next one is missing (bridges one missing circle)."""
     coord_of = {seed: (0, 0)}
     at = {(0, 0): seed}
     step_of = {seed: (a, b)}
     queue = deque([seed])
-    ref_area = None if area is None else area[seed]
     while queue:
         p = queue.popleft()
         i, j = coord_of[p]
         sa, sb = step_of[p]
         for di, dj in ((1, 0), (-1, 0), (0, 1), (0, -1)):
-            q = (i + di, j + dj)
-            if q in at:
+            if (i + di, j + dj) in at:
                 continue
             back = at.get((i - di, j - dj))
             step = (pts[p] - pts[back]) if back is not None else (di * sa + dj * sb)
             found = None
             for mult in (1, 2):
-                pred = pts[p] + mult * step
-                d, n = tree.query(pred, k=1)
-                if d > tol * np.linalg.norm(step) or n in coord_of:
-                    continue
-                if ref_area is not None and not (0.4 < area[n] / max(area[p], 1e-9) < 2.5):
-                    continue
-                found = (n, (i + mult * di, j + mult * dj), step)
-                break
+                q = (i + mult * di, j + mult * dj)
+                if q in at:
+                    break
+                # cheapest prediction first; the local homography only when it misses
+                cands = []
+                if back is not None:
+                    cands.append((pts[p] + mult * step, 0.67 * tol * np.linalg.norm(step)))
+                for cand in cands + [None]:
+                    if cand is not None:
+                        pred, radius = cand
+                    else:
+                        loc = _local_prediction(at, pts, q)
+                        if loc is not None:
+                            pred, radius = loc[0], 0.8 * tol * loc[1]
+                        elif back is None:
+                            pred, radius = pts[p] + mult * step, tol * np.linalg.norm(step)
+                        else:
+                            break
+                    d, n = tree.query(pred, k=1)
+                    if d > radius or n in coord_of:
+                        continue
+                    if area is not None and not (0.4 < area[n] / max(area[p], 1e-9) < 2.5):
+                        continue
+                    found = (n, q, (pts[n] - pts[p]) / mult)
+                    break
+                if found is not None:
+                    break
             if found is None:
                 continue
             n, qq, st = found
-            if qq in at:
-                continue
             coord_of[n] = qq
             at[qq] = n
             # steps at the new blob: along this direction as measured, the other as the parent's
-            if di:
-                step_of[n] = (st * di, sb)
-            else:
-                step_of[n] = (sa, st * dj)
+            step_of[n] = (st * di, sb) if di else (sa, st * dj)
             queue.append(n)
     return at
 
@@ -242,6 +283,25 @@ def _grid_axes(lat: np.ndarray) -> np.ndarray:
         if best_key is None or key < best_key:
             best, best_key = c, key
     return best
+
+
+def _fill_ratio(lat: np.ndarray) -> float:
+    """Placed lattice points over the lattice points inside their convex hull: close to 1
+    for a real (possibly partial, occluded) grid, small for a chance chain of blobs."""
+    lo, hi = lat.min(axis=0), lat.max(axis=0)
+    if np.any(hi - lo < 1):
+        return 0.0
+    hull = cv2.convexHull(lat.astype(np.int32).reshape(-1, 1, 2), clockwise=False).reshape(-1, 2)
+    if len(hull) < 3:
+        return 0.0
+    gx, gy = np.meshgrid(np.arange(lo[0], hi[0] + 1), np.arange(lo[1], hi[1] + 1))
+    grid = np.stack([gx.ravel(), gy.ravel()], axis=1).astype(np.float64)
+    e0 = hull.astype(np.float64)
+    e1 = np.roll(e0, -1, axis=0)
+    cr = ((e1[:, 0] - e0[:, 0])[None] * (grid[:, 1:2] - e0[:, 1][None])
+          - (e1[:, 1] - e0[:, 1])[None] * (grid[:, 0:1] - e0[:, 0][None]))
+    inside = int(max(np.sum(np.all(cr >= -1e-9, axis=1)), np.sum(np.all(cr <= 1e-9, axis=1))))
+    return len(lat) / max(inside, 1)
 
 
 def _window_count(lat: np.ndarray, rows: int, cols: int) -> int:
@@ -270,7 +330,7 @@ def _apply_h(h: np.ndarray, uv: np.ndarray) -> np.ndarray:
 
 
 def identify(features, target: Target, *, areas=None, image_size=None, previous: Identification | None = None,
-             min_features: int = 4) -> Identification:
+             min_features: int = 4, min_fill: float = 0.6) -> Identification:
     """Match blobs to target ids (row-major, DESIGN.md target frame).
 
     Parameters
@@ -287,6 +347,9 @@ def identify(features, target: Target, *, areas=None, image_size=None, previous:
         The previous frame's result: keeps ids stable across frames.
     min_features : int
         Fewest identified circles accepted (4 for a planar pose).
+    min_fill : float
+        Fewest placed blobs, as a fraction of the lattice points inside their convex hull
+        (guards against chance chains of blobs in clutter).
 
     Returns
     -------
@@ -333,10 +396,12 @@ def identify(features, target: Target, *, areas=None, image_size=None, previous:
             if basis is None:
                 continue
             tried += 1
-            at = _grow(p, ar, tree, int(s), basis[0], basis[1], 0.3)
+            at = _grow(p, ar, tree, int(s), basis[0], basis[1], 0.15)
             if len(at) < min_features:
                 continue
             lat_s = _grid_axes(np.array(list(at.keys()), dtype=np.int64))
+            if _fill_ratio(lat_s) < min_fill:
+                continue
             fit = _window_count(lat_s, target.rows, target.cols)
             if fit > best_fit:
                 best, best_lat, best_fit = at, lat_s, fit

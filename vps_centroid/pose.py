@@ -44,7 +44,8 @@ from .identify import Identification
 from .target import Target
 from .tilt import distortion_bias_px, tilt_bias_px
 
-__all__ = ["PoseOptions", "PoseEstimate", "estimate_pose", "pose_jacobian", "camera_from_info"]
+__all__ = ["PoseOptions", "PoseEstimate", "estimate_pose", "pose_jacobian", "camera_from_info", "PoseTracker",
+           "TrackStep"]
 
 
 @dataclass(frozen=True)
@@ -326,3 +327,80 @@ def estimate_pose(identification, target: Target, camera: CameraModel | None,
     cov = 0.5 * (cov + cov.T)
     return PoseEstimate(pose, cov, rms, sigma, source, ids, corrected, res, it, bool(converged), None,
                         b_t, b_d)
+
+
+@dataclass(frozen=True)
+class TrackStep:
+    """What :meth:`PoseTracker.process` made of one frame."""
+
+    identification: Identification
+    estimate: PoseEstimate
+    averaged: object = None          # AveragedPose when a block completed, else None
+    block_restarted: bool = False
+
+
+class PoseTracker:
+    """Per-frame identification, pose and block averaging for a stream of frames: the one
+    implementation the live node and ``vps_analysis pose`` share.
+
+    Parameters
+    ----------
+    target : Target
+    camera : CameraModel or None
+        May be set later (:attr:`camera`); frames before it give "no camera info".
+    options : PoseOptions, optional
+    block_size : int
+        Frames per averaged pose (the paper's M of section 3.2.2).
+    move_threshold_m, move_threshold_rad : float
+        A frame whose pose differs from the first frame since the last restart by more
+        than this starts a new block (and drops the autocorrelation history), so averages never
+        straddle a move.
+    image_size : (width, height), optional
+        For identification of partial views (defaults to the camera's size).
+    """
+
+    def __init__(self, target: Target, camera: CameraModel | None = None, options: PoseOptions | None = None,
+                 *, block_size: int = 32, move_threshold_m: float = 2e-4,
+                 move_threshold_rad: float = math.radians(0.05), history_blocks: int = 8):
+        from .averaging import BlockAverager
+
+        if not (move_threshold_m > 0 and move_threshold_rad > 0):
+            raise ParameterError(f"move thresholds must be > 0, got {move_threshold_m!r}, {move_threshold_rad!r}")
+        self.target = target
+        self.camera = camera
+        self.options = options or PoseOptions()
+        self.move_threshold_m = float(move_threshold_m)
+        self.move_threshold_rad = float(move_threshold_rad)
+        self.averager = BlockAverager(block_size, history_blocks=history_blocks)
+        self.previous: Identification | None = None
+        self._block_first: Pose | None = None
+
+    def reset(self) -> None:
+        self.previous = None
+        self._block_first = None
+        self.averager.reset()
+
+    def process(self, features, *, stamp_s: float = float("nan")) -> TrackStep:
+        """One frame's features (``extract`` output) -> identification, pose, maybe an average."""
+        from .identify import identify
+
+        size = (self.camera.width, self.camera.height) if self.camera is not None else None
+        ident = identify(features, self.target, image_size=size, previous=self.previous,
+                         min_features=self.options.min_features)
+        if ident:
+            self.previous = ident
+        est = estimate_pose(ident, self.target, self.camera, self.options)
+        if not est:
+            return TrackStep(ident, est)
+        restarted = False
+        if self._block_first is not None:
+            moved = (np.linalg.norm(est.pose.translation_m - self._block_first.translation_m) > self.move_threshold_m
+                     or est.pose.angle_to(self._block_first) > self.move_threshold_rad)
+            if moved:
+                self.averager.reset()
+                self._block_first = None
+                restarted = True
+        if self._block_first is None:
+            self._block_first = est.pose
+        avg = self.averager.add(est.position_m, est.quaternion, stamp_s=stamp_s, rms_px=est.reprojection_rms_px)
+        return TrackStep(ident, est, avg, restarted)
