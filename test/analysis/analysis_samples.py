@@ -33,10 +33,11 @@ def write_discs(path, shifts, *, stamps_ns=None, images=True, centroids=False, n
             bag.add_topic("/centroids", "sensor_msgs/msg/PointCloud2")
         for i, s in enumerate(shifts):
             t = int(st[i])
+            log = T0_NS + i * PERIOD_NS  # log time in write order; header stamp ``t``
             if images:
-                bag.write("/camera/image_raw", t, image_msg(image(s, rng=rng, noise=noise), t))
+                bag.write("/camera/image_raw", log, image_msg(image(s, rng=rng, noise=noise), t))
             if centroids:
                 xy = CENTRES + s
-                bag.write("/centroids", t, pointcloud2(np.arange(36), xy, np.full(36, np.pi * RADIUS ** 2),
+                bag.write("/centroids", log, pointcloud2(np.arange(36), xy, np.full(36, np.pi * RADIUS ** 2),
                                                        stamp_ns=t))
     return st

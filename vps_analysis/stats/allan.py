@@ -26,12 +26,17 @@ __all__ = ["NOISE_SLOPES", "AllanDeviation", "allan_deviation", "name_slope", "o
            "octave_taus"]
 
 NOISE_SLOPES = {"white": -0.5, "flicker": 0.0, "random walk": 0.5, "drift": 1.0}
+#: slopes near -1 are not one of the four: a period being averaged out, or anti-correlated
+#: (phase-like) noise
+ANTI_SLOPE = -1.0
 
 
 def name_slope(slope: float) -> str:
     """The noise type whose ADEV slope is nearest ``slope`` (frequency-type data)."""
     if not np.isfinite(slope):
         return "unknown"
+    if slope < -0.75:
+        return "periodic or anti-correlated"
     return min(NOISE_SLOPES, key=lambda k: abs(NOISE_SLOPES[k] - slope))
 
 

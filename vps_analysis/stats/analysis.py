@@ -61,8 +61,10 @@ class RecordingAnalysis:
     block : BlockStd
     axes : dict axis -> AxisAnalysis
     max_lag : int, frames
-    common : dict axis -> (n_slots,) float, the common-mode series
+    common : dict axis -> (n_slots,) float, the common-mode series (dropouts masked)
     warnings : tuple of str
+    repeatability_clean : Repeatability or None, with dropout intervals left out (None
+        when there is no dropout)
     """
 
     timebase: TimeBase
@@ -72,6 +74,7 @@ class RecordingAnalysis:
     max_lag: int
     common: dict = field(repr=False, default_factory=dict)
     warnings: tuple = ()
+    repeatability_clean: Repeatability | None = None
 
 
 def common_mode(v: np.ndarray) -> np.ndarray:
@@ -113,6 +116,21 @@ def _mean_acf(v: np.ndarray, m: int):
     return np.hstack(ps).mean(axis=1), np.hstack(ss).mean(axis=1)
 
 
+def _local_slopes(tau: np.ndarray, adev: np.ndarray) -> np.ndarray:
+    """(K-1,) log-log slope between successive taus, each from a least-squares line over
+    the two octaves around it (one octave alone is too noisy to name)."""
+    if tau.size < 2:
+        return np.zeros(0)
+    lt, la = np.log(tau), np.log(adev)
+    out = []
+    for j in range(tau.size - 1):
+        lo, hi = max(j - 1, 0), min(j + 3, tau.size)
+        if hi - lo > 3:
+            lo, hi = (j, j + 3) if j + 3 <= tau.size else (hi - 3, hi)
+        out.append(np.polyfit(lt[lo:hi], la[lo:hi], 1)[0])
+    return np.array(out)
+
+
 def _mean_allan(v: np.ndarray, rate: float) -> AllanDeviation | None:
     """Overlapping ADEV per feature (vectorised, equal to allantools), averaged over features."""
     use = _usable(v, max(8, v.shape[0] // 2))
@@ -127,7 +145,7 @@ def _mean_allan(v: np.ndarray, rate: float) -> AllanDeviation | None:
     tau = octave_taus(cols.shape[0]).astype(float)
     adev = oadev_columns(cols, tau).mean(axis=1)
     n = (cols.shape[0] + 1 - 2 * tau).astype(np.int64)
-    slopes = np.diff(np.log(adev)) / np.diff(np.log(tau)) if tau.size > 1 else np.zeros(0)
+    slopes = _local_slopes(tau, adev)
     nslots = v.shape[0]
     regimes = []
     for j, s in enumerate(slopes):
@@ -183,13 +201,35 @@ def analyse(x, y, area, timebase: TimeBase, *, ids=None, block_sizes=range(1, 33
     m = int(min(max_lag, max(n - 3, 0)))
     if m < max_lag:
         warnings.append(f"max_lag clipped from {max_lag} to {m} frames (N = {n})")
+    # steps first: dropout intervals are masked out of every time-structure statistic
+    steps = {}
+    for name, v in (("x", x), ("y", y)):
+        cm = common_mode(v)
+        if n >= 32 and np.isfinite(cm).any() and np.nanstd(cm) > 0:
+            steps[name] = find_steps(cm, rate_hz=rate, axis=name)
+        else:
+            steps[name] = ((), ())
+    drop_mask = np.zeros(n, bool)
+    for name in steps:
+        for d in steps[name][0]:
+            i0 = max(int(np.floor(d.start_s * rate)) - 2, 0)
+            i1 = min(int(np.ceil((d.start_s + d.duration_s) * rate)) + 2, n)
+            drop_mask[i0:i1] = True
+    rep_clean = None
+    if drop_mask.any():
+        x, y, a = (np.where(drop_mask[:, None], np.nan, v) for v in (x, y, a))
+        rep_clean = repeatability(x, y, a, ids)
+        warnings.append(f"{int(drop_mask.sum())} frame(s) inside dropouts are left out of block "
+                        "averaging, ACF, Allan, period, randomness and drift (not of the std)")
+        bs = [m_ for m_ in block_sizes if n // m_ >= 3]
+        blk = block_std(x, y, a, bs) if bs else None
     axes, common = {}, {}
     for name, v in (("x", x), ("y", y), ("area", a)):
         cm = common_mode(v)
         common[name] = cm
-        finite = np.isfinite(v).any() and np.nanstd(v) > 0
+        finite = bool(np.isfinite(cm).any() and np.nanstd(cm) > 0 and np.nanstd(v) > 0)
         ac = al = pr = rd = wu = dr = None
-        drops, shifts = (), ()
+        drops, shifts = steps.get(name, ((), ()))
         if finite and n >= 5:
             mm = _mean_acf(v, m)
             if mm is not None:
@@ -200,13 +240,12 @@ def analyse(x, y, area, timebase: TimeBase, *, ids=None, block_sizes=range(1, 33
         if finite and n >= 10:
             rd = randomness(cm)
         if finite and n >= 32 and name != "area":
-            drops, shifts = find_steps(cm, rate_hz=rate, axis=name)
             wu = warmup(cm, rate_hz=rate)
             dr = drift(cm, rate_hz=rate)
         axes[name] = AxisAnalysis(name, ac, al, pr, rd, drops, shifts, wu, dr)
     if n < 16:
         warnings.append(f"only {n} frame(s): no period, randomness, drift or step analysis")
-    return RecordingAnalysis(timebase, rep, blk, axes, m, common, tuple(warnings))
+    return RecordingAnalysis(timebase, rep, blk, axes, m, common, tuple(warnings), rep_clean)
 
 
 def _period_frames(p: PeriodResult | None):
@@ -255,6 +294,9 @@ def summary_dict(ra: RecordingAnalysis) -> dict:
             "allan_regimes": {k: (ax[k].allan.to_dict()["regimes"] if ax[k].allan else None)
                               for k in ("x", "y")},
             "block_std_area": ra.block.std_area if ra.block else [],
+            "aggregate_excluding_dropouts": (
+                {"std_x": ra.repeatability_clean.std_x, "std_y": ra.repeatability_clean.std_y,
+                 "std_area": ra.repeatability_clean.std_area} if ra.repeatability_clean else None),
             "warnings": list(ra.warnings),
         },
     }

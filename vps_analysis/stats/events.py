@@ -274,17 +274,17 @@ class Drift:
 
 
 def drift(series, *, rate_hz: float, block_size: int | None = None) -> Drift:
-    """Block-averaged series (default block: 25 frames as Fig. 10, or N/1000 if larger)
-    with its spread and linear trend."""
+    """Block-averaged series (default block: 25 frames as Fig. 10, or N/1000 if larger,
+    or N/10 if smaller) with its spread and linear trend (NaN with fewer than 10 blocks)."""
     v = np.asarray(series, float)
     n = v.size
     m = int(block_size or max(25, n // 1000))
-    m = max(1, min(m, max(n // 3, 1)))
+    m = max(1, min(m, max(n // 10, 1)))  # at least 10 blocks for a trend
     bm = block_means(v, m)
     t = (np.arange(bm.size) + 0.5) * m / rate_hz
     ok = np.isfinite(bm)
     bm_ok, t_ok = bm[ok], t[ok]
-    if bm_ok.size < 3:
+    if bm_ok.size < 10:
         return Drift(m, t, bm, float("nan"), float("nan"), float("nan"), float("nan"))
     tm = t_ok / 60.0
     A = np.column_stack([np.ones_like(tm), tm - tm.mean()])

@@ -209,12 +209,15 @@ def periodogram(series, *, alpha: float = 0.001) -> tuple[Periodogram, np.ndarra
 
 
 def sine_fit(series, f0: float, f_lo: float, f_hi: float) -> tuple[float, float, float]:
-    """Least-squares sine ``c + a cos + b sin`` with the frequency refined in [f_lo, f_hi].
+    """Least-squares sine ``c + a cos + b sin`` with the frequency refined in [f_lo, f_hi],
+    on the finite samples only (dropped or masked frames are not invented).
 
     Returns (frequency cycles/frame, amplitude px (peak), explained sum of squares).
     """
-    y = np.asarray(series, float)
-    t = np.arange(y.size, dtype=float)
+    y_all = np.asarray(series, float)
+    ok = np.isfinite(y_all)
+    y = y_all[ok]
+    t = np.flatnonzero(ok).astype(float)
     yc = y - y.mean()
 
     def ess(f):
@@ -258,7 +261,7 @@ def dominant_period(series, *, rate_hz: float = 1.0, alpha: float = 0.001) -> Pe
     R = float(r[i])
     pv = _fwp(R, K)
     df = 1.0 / n
-    f_ref, amp, _ = sine_fit(y, float(pg.freq_per_frame[i]), max(pg.freq_per_frame[i] - df, 0.5 * df),
+    f_ref, amp, _ = sine_fit(np.asarray(series, float), float(pg.freq_per_frame[i]), max(pg.freq_per_frame[i] - df, 0.5 * df),
                              pg.freq_per_frame[i] + df)
     period = 1.0 / f_ref
     sig = pv < alpha

@@ -1,0 +1,47 @@
+"""``vps_analysis report RECORDING --out DIR``: everything section 3.2.2 computes, as one
+self-contained HTML page (and Markdown) with PNG figures like the paper's, a comparison
+with the paper's configurations and ``DIR/summary.json``."""
+from __future__ import annotations
+
+from pathlib import Path
+
+from ..cli import write_json
+from .repeatability import add_recording_arguments, analyse_series, check_enough, load_series
+
+NAME = "report"
+HELP = "HTML + Markdown report of a recording with the paper's figures and summary.json"
+
+
+def add_arguments(p) -> None:
+    add_recording_arguments(p)
+    p.add_argument("--out", required=True, metavar="DIR", help="output directory")
+    p.add_argument("--block-size", type=int, default=32, metavar="M")
+    p.add_argument("--max-lag", type=int, default=500, metavar="L")
+    p.add_argument("--alpha", type=float, default=0.001)
+    p.add_argument("--title", help="page title (default: the recording's name)")
+    p.add_argument("--json", metavar="F", help="also write summary.json's content to F")
+
+
+def run(args) -> int:
+    from ..report.figures import all_figures
+    from ..report.paper import CONFIGS
+    from ..report.text import summary_lines, write_html, write_markdown
+    from ..stats import summary_dict
+
+    fs = load_series(args)
+    ra, x, y, a = analyse_series(fs, args)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    data = summary_dict(ra)
+    data["source"] = fs.source
+    data["truncated"] = fs.truncated
+    check_enough(ra, fs, str(out / "summary.json"), data)
+    write_json(str(out / "summary.json"), data)
+    write_json(args.json, data)
+    figs = all_figures(ra, x, y, a, out, paper=CONFIGS[:3])
+    title = args.title or f"Repeatability of {Path(args.recording).name}"
+    write_markdown(ra, figs, out / "report.md", title=title, source=fs.source)
+    page = write_html(ra, figs, out / "report.html", title=title, source=fs.source)
+    print("\n".join(summary_lines(ra, fs.source)))
+    print(f"report: {page}  (Markdown: {out / 'report.md'}, data: {out / 'summary.json'})")
+    return 0

@@ -1,0 +1,214 @@
+"""The report's figures, reproducing the seed paper's for a recording (PNG, labelled with
+units). Each function takes the analysis results and a path and returns the path.
+
+References
+----------
+Seed paper Fig. 5 (x, y, area vs time), Fig. 6 (ACF with the 0.02 level), Fig. 7 (std vs
+number of images averaged), Fig. 10 (block-averaged x of the VCR configuration).
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from ..plotting import plt, save_figure
+from ..stats.analysis import RecordingAnalysis
+
+__all__ = ["fig_timeseries", "fig_acf", "fig_block_std", "fig_allan", "fig_periodogram", "fig_drift",
+           "representative_feature", "all_figures"]
+
+COLORS = {"x": "tab:blue", "y": "tab:orange", "area": "tab:green"}
+
+
+def representative_feature(ra: RecordingAnalysis) -> int:
+    """Column of the feature whose std x is the median (a typical circle, as Fig. 5 shows one)."""
+    s = np.array([f.std_x for f in ra.repeatability.features], float)
+    ok = np.flatnonzero(np.isfinite(s))
+    if ok.size == 0:
+        return 0
+    return int(ok[np.argsort(s[ok])[ok.size // 2]])
+
+
+def fig_timeseries(ra: RecordingAnalysis, x, y, area, path: Path) -> Path:
+    """Fig. 5: x(t), y(t), area(t) of one feature, deviation from its mean."""
+    k = representative_feature(ra)
+    f = ra.repeatability.features[k]
+    t = ra.timebase.slot_t_s
+    fig, axes = plt.subplots(3, 1, figsize=(8, 6.6), dpi=110, sharex=True)
+    for ax, (name, v, mean, unit) in zip(axes, (("x", x, f.mean_x, "px"), ("y", y, f.mean_y, "px"),
+                                                 ("area", area, f.mean_area, "px²"))):
+        col = v[:, k]
+        if np.isfinite(col).any():
+            ax.plot(t, col - mean, lw=0.5, color=COLORS[name])
+        else:
+            ax.text(0.5, 0.5, "no data", transform=ax.transAxes, ha="center")
+        ax.set_ylabel(f"{name} − mean ({unit})")
+        ax.grid(True, alpha=0.3)
+        std = getattr(f, f"std_{name}")
+        ax.set_title(f"{name}: mean {mean:.3f} {unit}, std {std:.4f} {unit}", fontsize=9, loc="left")
+    axes[-1].set_xlabel("time from the first frame (s)")
+    fig.suptitle(f"Fig. 5 style: feature id {f.id} over {ra.timebase.n_frames} frames", fontsize=11)
+    return save_figure(fig, path)
+
+
+def fig_acf(ra: RecordingAnalysis, path: Path) -> Path:
+    """Fig. 6: eq. (1) autocorrelation of x, y, area with the eq. (2) 95 % band."""
+    fig, ax = plt.subplots(figsize=(8, 4.5), dpi=110)
+    sig = None
+    for name in ("x", "y", "area"):
+        a = ra.axes[name].acf
+        if a is None:
+            continue
+        ax.plot(a.lags, a.paper, lw=1.0, color=COLORS[name], label=f"{name} (eq. 1)")
+        ax.plot(a.lags, a.standard, lw=0.6, ls="--", color=COLORS[name], alpha=0.6,
+                label=f"{name} (standard, r(0)=1)")
+        sig = a.significance
+    if sig is not None:
+        ax.axhspan(-sig, sig, color="gray", alpha=0.25, label=f"95 % level ±{sig:.4f} (eq. 2)")
+    else:
+        ax.text(0.5, 0.5, "too few frames for an autocorrelation", transform=ax.transAxes,
+                ha="center")
+    ax.axhline(0, color="k", lw=0.5)
+    ax.set_xlabel(f"lag (frames; {ra.timebase.frame_period_s:.4f} s per frame)")
+    ax.set_ylabel("autocorrelation r(u) (dimensionless)")
+    ax.set_title("Fig. 6 style: autocorrelation, mean over features", fontsize=10)
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=7, ncol=2)
+    return save_figure(fig, path)
+
+
+def fig_block_std(ra: RecordingAnalysis, path: Path, paper=None) -> Path:
+    """Fig. 7: std of block means vs M, x and y, beside white-noise 1/sqrt(M)."""
+    fig, axes = plt.subplots(1, 2, figsize=(9, 4), dpi=110)
+    b = ra.block
+    for ax, name in zip(axes, ("x", "y")):
+        if b is None:
+            ax.text(0.5, 0.5, "too few frames", transform=ax.transAxes, ha="center")
+        else:
+            s = getattr(b, f"std_{name}")
+            ax.plot(b.block_sizes, s, "o-", ms=3, color=COLORS[name], label="this recording")
+            ax.plot(b.block_sizes, b.white_expectation(name), ":", color="k",
+                    label="white noise: std(1)/√M")
+            red = 1 - s[-1] / s[0]
+            ax.set_title(f"{name}: std(M={b.block_sizes[-1]}) is {100 * red:.0f} % below std(1)",
+                         fontsize=9)
+        if paper:
+            for c in paper:
+                v = getattr(c, f"std_{name}_px")
+                if v is not None:
+                    ax.plot([1], [v], "s", mfc="none", ms=6, label=f"paper {c.name} (M=1)")
+        ax.set_xlabel("images averaged M")
+        ax.set_ylabel(f"std of {name} block means (px)")
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=7)
+    fig.suptitle("Fig. 7 style: effect of averaging M images", fontsize=11)
+    return save_figure(fig, path)
+
+
+def fig_allan(ra: RecordingAnalysis, path: Path) -> Path:
+    """Overlapping Allan deviation of x and y with the named slopes as guides."""
+    fig, ax = plt.subplots(figsize=(7, 4.5), dpi=110)
+    drawn = False
+    for name in ("x", "y"):
+        a = ra.axes[name].allan
+        if a is None or a.adev.size == 0:
+            continue
+        ax.loglog(a.tau_frames, a.adev, "o-", ms=3, color=COLORS[name], label=f"{name}")
+        drawn = True
+        t0, y0 = a.tau_frames[0], a.adev[0]
+    if drawn:
+        lo = min(float(np.min(ra.axes[k].allan.adev)) for k in ("x", "y") if ra.axes[k].allan is not None
+                 and ra.axes[k].allan.adev.size)
+        hi = max(float(np.max(ra.axes[k].allan.adev)) for k in ("x", "y") if ra.axes[k].allan is not None
+                 and ra.axes[k].allan.adev.size)
+        tt = np.array([t0, a.tau_frames[-1]])
+        for s, lab in ((-0.5, "white −½"), (0.0, "flicker 0"), (0.5, "random walk +½"), (1.0, "drift +1")):
+            ax.loglog(tt, y0 * (tt / t0) ** s, lw=0.6, ls=":", color="gray")
+            yl = y0 * (tt[-1] / t0) ** s
+            if lo / 3 < yl < hi * 3:
+                ax.annotate(lab, (tt[-1], yl), fontsize=7, color="gray")
+        ax.set_ylim(lo / 3, hi * 3)
+    else:
+        ax.text(0.5, 0.5, "too few frames", transform=ax.transAxes, ha="center")
+    ax.set_xlabel("averaging time τ (frames)")
+    ax.set_ylabel("overlapping Allan deviation (px)")
+    ax.set_title("Allan deviation (positions as frequency-type data), mean over features", fontsize=10)
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8)
+    return save_figure(fig, path)
+
+
+def fig_periodogram(ra: RecordingAnalysis, path: Path) -> Path:
+    """Periodogram of the common-mode x and y, background and the family-wise threshold."""
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4), dpi=110)
+    rate = ra.timebase.rate_hz
+    for ax, name in zip(axes, ("x", "y")):
+        p = ra.axes[name].period
+        if p is None or p.periodogram is None:
+            ax.text(0.5, 0.5, "too few frames", transform=ax.transAxes, ha="center")
+            continue
+        pg = p.periodogram
+        f_hz = pg.freq_per_frame * rate
+        ax.loglog(f_hz, pg.power / rate, lw=0.4, color=COLORS[name], label="periodogram (Hann)")
+        ax.loglog(f_hz, pg.background / rate, lw=1.0, color="k", label="red-noise background")
+        thr = np.log(max(p.n_frequencies, 1) / p.alpha)
+        ax.loglog(f_hz, pg.background / rate * thr, lw=0.8, ls="--", color="red",
+                  label=f"significance (p={p.alpha:g}, {p.n_frequencies} freqs)")
+        if p.significant:
+            ax.axvline(rate / p.period_frames, color="red", lw=0.8, alpha=0.6)
+            ttl = f"{name}: period {p.period_frames:.1f} frames = {p.period_s:.2f} s (p={p.p_value:.1e})"
+        else:
+            ttl = f"{name}: no significant period (best p={p.p_value:.2f})"
+        ax.set_title(ttl, fontsize=9)
+        ax.set_xlabel("frequency (Hz)")
+        ax.set_ylabel("power spectral density (px²/Hz)")
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(fontsize=7)
+    fig.suptitle("Periodogram of the common-mode series (mean over features)", fontsize=11)
+    return save_figure(fig, path)
+
+
+def fig_drift(ra: RecordingAnalysis, path: Path) -> Path:
+    """Fig. 10: block-averaged x (and y) vs time, with dropouts and shifts marked."""
+    fig, axes = plt.subplots(2, 1, figsize=(8, 5.5), dpi=110, sharex=True)
+    for ax, name in zip(axes, ("x", "y")):
+        a = ra.axes[name]
+        d = a.drift
+        if d is None:
+            ax.text(0.5, 0.5, "too few frames", transform=ax.transAxes, ha="center")
+            ax.set_ylabel(f"{name} block mean (px)")
+            continue
+        ax.plot(d.block_t_s, d.block_mean_px, lw=0.8, color=COLORS[name])
+        for ev in a.dropouts:
+            ax.axvspan(ev.start_s, ev.start_s + ev.duration_s, color="red", alpha=0.2)
+            ax.annotate(f"dropout {ev.offset_px:+.2f} px, {ev.duration_s:.0f} s", (ev.start_s, 0),
+                        xycoords=("data", "axes fraction"), fontsize=7, color="red", va="bottom")
+        for sh in a.shifts:
+            ax.axvline(sh.time_s, color="purple", lw=0.8)
+            ax.annotate(f"shift {sh.offset_px:+.3f} px", (sh.time_s, 0.9), xycoords=("data", "axes fraction"),
+                        fontsize=7, color="purple")
+        if a.warmup is not None and a.warmup.detected:
+            ax.axvline(a.warmup.settling_s, color="gray", ls="--", lw=0.8)
+            ax.annotate(f"settled after {a.warmup.settling_s / 60:.1f} min", (a.warmup.settling_s, 0.8),
+                        xycoords=("data", "axes fraction"), fontsize=7, color="gray")
+        ax.set_ylabel(f"{name} block mean (px)")
+        ax.set_title(f"{name}: blocks of {d.block_size} frames, peak-to-peak {d.peak_to_peak_px:.4f} px, "
+                     f"trend {d.slope_px_per_min:+.5f} px/min", fontsize=9)
+        ax.grid(True, alpha=0.3)
+    axes[-1].set_xlabel("time from the first frame (s)")
+    fig.suptitle("Fig. 10 style: block-averaged common-mode position", fontsize=11)
+    return save_figure(fig, path)
+
+
+def all_figures(ra: RecordingAnalysis, x, y, area, out: Path, paper=None) -> dict:
+    """Write every figure into ``out``; returns {key: path}."""
+    out = Path(out)
+    return {
+        "timeseries": fig_timeseries(ra, x, y, area, out / "fig5_timeseries.png"),
+        "acf": fig_acf(ra, out / "fig6_acf.png"),
+        "block_std": fig_block_std(ra, out / "fig7_block_std.png", paper),
+        "allan": fig_allan(ra, out / "allan.png"),
+        "periodogram": fig_periodogram(ra, out / "periodogram.png"),
+        "drift": fig_drift(ra, out / "fig10_drift.png"),
+    }

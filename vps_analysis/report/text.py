@@ -1,0 +1,223 @@
+"""Words and tables of the repeatability analysis: the short human summary, the paper
+comparison, the Markdown and the self-contained HTML page.
+
+References
+----------
+Seed paper section 3.2.2.
+"""
+from __future__ import annotations
+
+import base64
+import html
+from pathlib import Path
+
+import numpy as np
+
+from ..stats.analysis import RecordingAnalysis
+from .paper import CONFIGS, closest_config
+
+__all__ = ["summary_lines", "comparison_table", "findings", "write_markdown", "write_html"]
+
+
+def _f(v, fmt=".4f", none="–"):
+    if v is None or (isinstance(v, float) and not np.isfinite(v)):
+        return none
+    return format(v, fmt)
+
+
+def findings(ra: RecordingAnalysis) -> list[str]:
+    """One sentence per thing the analysis found (periods, randomness, dropouts, drift...)."""
+    out = []
+    tb = ra.timebase
+    for name in ("x", "y", "area"):
+        a = ra.axes[name]
+        unit = "px" if name != "area" else "px²"
+        if a.period is not None and a.period.n_frequencies > 0:
+            p = a.period
+            if p.significant:
+                extra = " (fewer than 5 cycles in the record: a drift)" if p.period_frames > tb.n_slots / 5 else ""
+                out.append(f"{name}: periodic, period {p.period_frames:.1f} frames = {p.period_s:.2f} s, "
+                           f"amplitude {p.amplitude_px:.4f} {unit} (peak), family-wise p = {p.p_value:.1e}"
+                           f"{extra}.")
+            else:
+                out.append(f"{name}: no significant period (largest peak at {p.candidate_period_frames:.1f} "
+                           f"frames, p = {p.p_value:.2f} after {p.n_frequencies} frequencies).")
+        if a.acf is not None:
+            L = a.acf.last_significant_lag
+            if L < 0:
+                out.append(f"{name}: autocorrelation inside the 95 % level ±{a.acf.significance:.4f} from lag 1.")
+            elif L >= a.acf.lags[-1]:
+                out.append(f"{name}: autocorrelation significant at every lag up to {L} "
+                           f"({L * tb.frame_period_s:.1f} s).")
+            else:
+                out.append(f"{name}: autocorrelation above the 95 % level up to lag {L} "
+                           f"({L * tb.frame_period_s:.1f} s); {100 * a.acf.fraction_significant:.0f} % "
+                           f"of lags 1-{a.acf.lags[-1]} beyond it.")
+        if a.randomness is not None and np.isfinite(a.randomness.runs_p):
+            r = a.randomness
+            verdict = "consistent with a random sequence" if r.is_random() else "not a random sequence"
+            out.append(f"{name}: {verdict} (runs test p = {r.runs_p:.2g}, Ljung-Box({r.ljung_box_lags}) "
+                       f"p = {r.ljung_box_p:.2g}).")
+        if a.allan is not None and a.allan.regimes:
+            regs = "; ".join(f"{n} (slope {s:+.2f}) for tau {t0:g}-{t1:g} frames"
+                             for t0, t1, s, n in a.allan.regimes)
+            out.append(f"{name}: Allan deviation {regs}.")
+        for d in a.dropouts:
+            out.append(f"{name}: dropout at {d.start_s:.1f} s for {d.duration_s:.1f} s, offset "
+                       f"{d.offset_px:+.3f} px.")
+        for s in a.shifts:
+            out.append(f"{name}: sudden lasting shift of {s.offset_px:+.3f} px at {s.time_s:.1f} s "
+                       "(camera sag, a bumped target or cable?).")
+        if a.warmup is not None and a.warmup.detected:
+            w = a.warmup
+            out.append(f"{name}: settling at the start: {w.amplitude_px:+.4f} px decaying with tau "
+                       f"{w.tau_s / 60:.1f} min, settled after about {w.settling_s / 60:.1f} min "
+                       "(the paper saw 25-30 min of warm-up).")
+        if a.drift is not None and a.drift.slope_significant:
+            out.append(f"{name}: linear trend {a.drift.slope_px_per_min:+.5f} px/min "
+                       f"(± {a.drift.slope_se_px_per_min:.5f}).")
+    return out
+
+
+def _period(ra, name):
+    p = ra.axes[name].period
+    return p.period_frames if p is not None and p.significant else None
+
+
+def comparison_table(ra: RecordingAnalysis) -> tuple[list[str], list[list[str]], str]:
+    """(header, rows, closest configuration name): ours beside each configuration of 3.2.2."""
+    rep = ra.repeatability
+    px = _period(ra, "x")
+    drop = any(ra.axes[k].dropouts for k in ("x", "y"))
+    best, _ = closest_config(rep.std_x, rep.std_y, rep.std_area, px, drop)
+    head = ["", "std x (px)", "std y (px)", "std area (px²)", "period x (frames)", "structure"]
+    ours_struct = "; ".join(f for f in findings(ra) if "period" in f and f.startswith(("x:", "y:")))
+    rows = [["this recording", _f(rep.std_x), _f(rep.std_y), _f(rep.std_area, ".3f"),
+             _f(px, ".1f", "none"), ours_struct[:160]]]
+    for c in CONFIGS:
+        mark = " ← closest" if c.name == best else ""
+        rows.append([f"paper: {c.name}{mark}", _f(c.std_x_px), _f(c.std_y_px), _f(c.std_area_px2, ".3f"),
+                     _f(c.period_frames, ".0f", "none"), c.structure])
+    return head, rows, best
+
+
+def summary_lines(ra: RecordingAnalysis, source: str = "") -> list[str]:
+    """The short human summary printed by ``repeatability`` and ``report``."""
+    tb = ra.timebase
+    rep = ra.repeatability
+    lines = [f"{tb.n_frames} frames of {len(rep.features)} feature(s) from {source or 'arrays'}; "
+             f"{tb.rate_hz:.3f} Hz, {tb.t_s[-1]:.1f} s, {tb.n_dropped} dropped frame(s)"]
+    lines.append(f"average std over features: x {_f(rep.std_x)} px, y {_f(rep.std_y)} px, "
+                 f"area {_f(rep.std_area, '.3f')} px^2 (paper's 'average standard deviations')")
+    rc = ra.repeatability_clean
+    if rc is not None:
+        lines.append(f"  without the dropout intervals: x {_f(rc.std_x)} px, y {_f(rc.std_y)} px, "
+                     f"area {_f(rc.std_area, '.3f')} px^2")
+    b = ra.block
+    if b is not None and b.block_sizes.size > 1:
+        lines.append(f"averaging M={b.block_sizes[-1]}: std x {_f(b.std_x[-1])} px "
+                     f"({100 * b.reduction_x:.0f} % lower), y {_f(b.std_y[-1])} px "
+                     f"({100 * b.reduction_y:.0f} % lower); white noise would give "
+                     f"{100 * (1 - 1 / np.sqrt(b.block_sizes[-1])):.0f} %")
+    lines += findings(ra)
+    for w in ra.warnings:
+        lines.append(f"note: {w}")
+    return lines
+
+
+def _md_table(head, rows):
+    out = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    out += ["| " + " | ".join(r) + " |" for r in rows]
+    return out
+
+
+def _feature_rows(ra, limit=40):
+    rows = []
+    for f in ra.repeatability.features[:limit]:
+        rows.append([str(f.id), _f(f.mean_x, ".3f"), _f(f.mean_y, ".3f"), _f(f.std_x), _f(f.std_y),
+                     _f(f.std_area, ".3f"), str(f.n_frames)])
+    return ["id", "mean x (px)", "mean y (px)", "std x (px)", "std y (px)", "std area (px²)", "frames"], rows
+
+
+FIG_TEXT = {
+    "timeseries": "x(t), y(t) and area(t) of a typical feature (the paper's Fig. 5).",
+    "acf": "Autocorrelation by eq. (1) (solid, r(0) = (N−M)/N) and the standard estimate (dashed), "
+           "with the eq. (2) 95 % level (the paper's Fig. 6).",
+    "block_std": "Std of the N/M block means against M (the paper's Fig. 7), beside what white noise gives.",
+    "allan": "Overlapping Allan deviation with the slopes of white (−½), flicker (0), random-walk (+½) "
+             "and drift (+1) noise.",
+    "periodogram": "Periodogram of the common-mode series with the red-noise background and the level a "
+                   "peak must pass after accounting for every frequency tried.",
+    "drift": "Block-averaged positions with dropouts and shifts marked (the paper's Fig. 10).",
+}
+
+
+def write_markdown(ra: RecordingAnalysis, figs: dict, path: Path, *, title: str, source: str) -> Path:
+    head, rows, best = comparison_table(ra)
+    lines = [f"# {title}", "", f"Source: {source}", ""]
+    lines += ["## Summary", ""] + [f"- {s}" for s in summary_lines(ra, source)] + [""]
+    lines += ["## Comparison with the seed paper (section 3.2.2)", "",
+              f"Closest configuration: **{best}**.", ""] + _md_table(head, rows) + [""]
+    lines += ["## Figures", ""]
+    for k, p in figs.items():
+        lines += [f"![{k}]({Path(p).name})", "", FIG_TEXT.get(k, ""), ""]
+    fh, fr = _feature_rows(ra)
+    lines += ["## Features", ""] + _md_table(fh, fr) + [""]
+    path.write_text("\n".join(lines))
+    return path
+
+
+CSS = """body{font-family:system-ui,-apple-system,'Segoe UI',sans-serif;max-width:1100px;margin:2em auto;
+padding:0 1em;color:#222;line-height:1.45}h1{font-size:1.6em;border-bottom:2px solid #ddd}h2{font-size:1.2em;
+margin-top:1.8em;border-bottom:1px solid #eee}table{border-collapse:collapse;font-size:.85em;margin:.6em 0}
+td,th{border:1px solid #ccc;padding:.25em .6em;text-align:right}td:first-child,th:first-child{text-align:left}
+td:last-child{text-align:left}tr.ours{background:#eef6ff;font-weight:600}tr.best{background:#f3fbef}
+.fig{margin:1em 0}.fig img{max-width:100%;border:1px solid #eee}.fig p{margin:.2em 0;color:#555;font-size:.9em}
+.key{display:grid;grid-template-columns:repeat(auto-fit,minmax(200px,1fr));gap:.6em}
+.card{border:1px solid #ddd;border-radius:6px;padding:.5em .8em}.card b{font-size:1.3em;display:block}
+.note{color:#8a5a00}ul{padding-left:1.2em}"""
+
+
+def write_html(ra: RecordingAnalysis, figs: dict, path: Path, *, title: str, source: str) -> Path:
+    """One self-contained page: figures embedded as base64 PNG, no external resource."""
+    e = html.escape
+    rep = ra.repeatability
+    head, rows, best = comparison_table(ra)
+    tb = ra.timebase
+    px = _period(ra, "x")
+    cards = [("std x", f"{_f(rep.std_x)} px"), ("std y", f"{_f(rep.std_y)} px"),
+             ("std area", f"{_f(rep.std_area, '.3f')} px²"),
+             ("period x", f"{px:.1f} frames" if px else "none significant"),
+             ("frames", f"{tb.n_frames} ({tb.n_dropped} dropped)"),
+             ("duration", f"{tb.t_s[-1]:.1f} s at {tb.rate_hz:.2f} Hz")]
+    parts = [f"<!doctype html><html lang=en><head><meta charset=utf-8><title>{e(title)}</title>"
+             f"<style>{CSS}</style></head><body>", f"<h1>{e(title)}</h1>", f"<p>Source: {e(source)}</p>",
+             "<div class=key>" + "".join(f"<div class=card>{e(k)}<b>{e(v)}</b></div>" for k, v in cards)
+             + "</div>", "<h2>What the analysis found</h2><ul>"]
+    for s in findings(ra):
+        parts.append(f"<li>{e(s)}</li>")
+    parts.append("</ul>")
+    if ra.warnings:
+        parts.append("<ul>" + "".join(f"<li class=note>note: {e(w)}</li>" for w in ra.warnings) + "</ul>")
+    parts.append(f"<h2>Comparison with the seed paper (section 3.2.2)</h2><p>Closest configuration: "
+                 f"<b>{e(best)}</b>. The paper gives numbers, not figure data; ours are means over "
+                 f"{len(rep.features)} feature(s).</p><table><tr>" + "".join(f"<th>{e(h)}</th>" for h in head)
+                 + "</tr>")
+    for i, r in enumerate(rows):
+        cls = " class=ours" if i == 0 else (" class=best" if "closest" in r[0] else "")
+        parts.append(f"<tr{cls}>" + "".join(f"<td>{e(c)}</td>" for c in r) + "</tr>")
+    parts.append("</table><h2>Figures</h2>")
+    for k, p in figs.items():
+        data = base64.b64encode(Path(p).read_bytes()).decode()
+        parts.append(f"<div class=fig><img alt='{e(k)}' src='data:image/png;base64,{data}'>"
+                     f"<p>{e(FIG_TEXT.get(k, ''))}</p></div>")
+    fh, fr = _feature_rows(ra)
+    parts.append("<h2>Features</h2><table><tr>" + "".join(f"<th>{e(h)}</th>" for h in fh) + "</tr>")
+    for r in fr:
+        parts.append("<tr>" + "".join(f"<td>{e(c)}</td>" for c in r) + "</tr>")
+    parts.append("</table>")
+    if len(rep.features) > len(fr):
+        parts.append(f"<p>… and {len(rep.features) - len(fr)} more in summary.json.</p>")
+    parts.append("</body></html>")
+    path.write_text("\n".join(parts))
+    return path
