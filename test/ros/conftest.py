@@ -1,0 +1,33 @@
+"""ROS test helpers: a private context per test, a random domain id in 60-99."""
+import os
+import random
+import warnings
+
+import pytest
+
+rclpy = pytest.importorskip("rclpy")
+
+# rclpy's type-support import pulls lark, which imports the deprecated sre_parse; with
+# filterwarnings=error that would fail the first test that creates a node. Import it once
+# here with that one warning ignored.
+with warnings.catch_warnings():
+    warnings.filterwarnings("ignore", r"module 'sre_\w+' is deprecated", DeprecationWarning)
+    import rosidl_generator_py  # noqa: F401
+
+os.environ.setdefault("AMENT_PREFIX_PATH", os.path.join(os.path.dirname(os.path.dirname(os.path.dirname(
+    os.path.abspath(__file__)))), ".venv"))
+os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+
+
+@pytest.fixture
+def domain_id():
+    return random.SystemRandom().randint(60, 99)
+
+
+@pytest.fixture
+def context(domain_id):
+    ctx = rclpy.context.Context()
+    rclpy.init(context=ctx, domain_id=domain_id)
+    yield ctx
+    ctx.try_shutdown()
+

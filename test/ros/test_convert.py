@@ -1,0 +1,127 @@
+"""Pure message <-> array conversions (rclpy message classes, no spinning)."""
+import numpy as np
+import pytest
+
+pytest.importorskip("rclpy")
+
+from sensor_msgs.msg import CameraInfo, Image  # noqa: E402
+
+from vps_centroid.camera import CameraModel  # noqa: E402
+from vps_centroid.errors import InvalidImageError, ParameterError  # noqa: E402
+from vps_centroid.geometry import Pose  # noqa: E402
+from vps_centroid.ros import convert  # noqa: E402
+
+pytestmark = pytest.mark.ros
+
+
+def _image(data, width=4, height=3, encoding="mono8", step=4, bigendian=0):
+    msg = Image(width=width, height=height, encoding=encoding, step=step, is_bigendian=bigendian)
+    msg.data = bytes(data)
+    return msg
+
+
+@pytest.mark.parametrize("dtype", [np.uint8, np.uint16])
+def test_gray_round_trips_through_an_image_message(dtype):
+    gray = (np.arange(12).reshape(3, 4) * 1000 % 256 if dtype == np.uint8
+            else np.arange(12).reshape(3, 4) * 5000).astype(dtype)
+    msg = convert.image_msg_from_gray(gray, 1_234_567_890_123, "cam")
+    assert convert.stamp_ns(msg) == 1_234_567_890_123 and msg.header.frame_id == "cam"
+    assert msg.encoding == ("mono8" if dtype == np.uint8 else "mono16") and msg.step == 4 * gray.itemsize
+    np.testing.assert_array_equal(convert.gray_from_image_msg(msg), gray)
+
+
+def test_padded_rows_big_endian_and_colour_images_are_read():
+    padded = _image(bytes([1, 2, 3, 4, 99, 99]) * 3, step=6)
+    np.testing.assert_array_equal(convert.gray_from_image_msg(padded), [[1, 2, 3, 4]] * 3)
+    be = _image(np.array([[256, 513]], ">u2").tobytes(), width=2, height=1, encoding="mono16", step=4, bigendian=1)
+    np.testing.assert_array_equal(convert.gray_from_image_msg(be), [[256, 513]])
+    rgb = _image(bytes([255, 0, 0] * 2), width=2, height=1, encoding="rgb8", step=6)
+    np.testing.assert_array_equal(convert.gray_from_image_msg(rgb), [[76, 76]])  # 0.299 * 255
+
+
+@pytest.mark.parametrize("msg, match", [
+    (_image(bytes(12), encoding="yuv422"), "unknown encoding 'yuv422'"),
+    (_image(bytes(12), step=3), "step 3 shorter than a row"),
+    (_image(bytes(11)), "buffer of 11 bytes too short"),
+    (_image(b"", width=0, height=0, step=0), "empty image"),
+    (_image(bytes(12), width=0, step=0), "empty"),
+])
+def test_bad_images_are_refused_with_the_reason(msg, match):
+    with pytest.raises(InvalidImageError, match=match):
+        convert.gray_from_image_msg(msg)
+
+
+def test_image_data_is_assigned_from_bytes():
+    msg = convert.image_msg_from_gray(np.zeros((1080, 1920), np.uint8), 0)
+    assert len(msg.data) == 1920 * 1080 and msg.data.typecode == "B"
+
+
+def test_camera_info_round_trips_to_the_camera_model():
+    cam = CameraModel(640, 480, 800.0, 802.0, 320.5, 240.5, (-0.1, 0.01, 0.001, -0.002, 0.0))
+    msg = convert.camera_info_msg(cam, 5)
+    assert list(msg.p) == [800.0, 0.0, 320.5, 0.0, 0.0, 802.0, 240.5, 0.0, 0.0, 0.0, 1.0, 0.0]
+    assert convert.camera_model_from_info(msg) == cam
+
+
+@pytest.mark.parametrize("k, width, match", [
+    ([0.0] * 9, 640, "degenerate CameraInfo: K"),
+    ([float("nan")] * 9, 640, "degenerate CameraInfo: K"),
+    ([800.0, 0, 320, 0, 800, 240, 0, 0, 1], 0, "image size 0x480"),
+])
+def test_degenerate_camera_info_is_refused_with_the_reason(k, width, match):
+    msg = CameraInfo(width=width, height=480, distortion_model="plumb_bob")
+    msg.k = k
+    with pytest.raises(ParameterError, match=match):
+        convert.camera_model_from_info(msg)
+
+
+def test_pointcloud2_uses_the_one_shared_layout_and_round_trips():
+    from vps_analysis.bag.messages import pack_centroids
+
+    xy = np.array([[10.25, 20.5], [30.0, 40.0]])
+    msg = convert.pointcloud2_msg([3, 4], xy, [100.0, 101.0], xy + 0.1, stamp_ns_=99, n=[25, 24],
+                                  std_xy=[[0.02, 0.01], [0.03, 0.02]])
+    data, fields, step = pack_centroids([3, 4], xy, [100.0, 101.0], xy + 0.1, n=[25, 24],
+                                        std_xy=[[0.02, 0.01], [0.03, 0.02]])
+    assert bytes(msg.data) == data and msg.point_step == step == 72 and msg.row_step == 144
+    assert [(f.name, f.offset, f.datatype) for f in msg.fields] == [(f.name, f.offset, f.datatype) for f in fields]
+    cloud = convert.centroids_from_pointcloud2(msg)
+    np.testing.assert_array_equal(cloud.xy, xy)
+    np.testing.assert_array_equal(cloud.n, [25, 24])
+    assert cloud.stamp_ns == 99
+
+
+def test_pose_messages_and_covariance():
+    pose = Pose.facing(0.4, tilt_deg=10.0)
+    ps = convert.pose_stamped_msg(pose, 7)
+    o = ps.pose.orientation
+    np.testing.assert_allclose([o.x, o.y, o.z, o.w], pose.quaternion, atol=1e-15)
+    cov = np.diag(np.arange(1.0, 7.0)) * 1e-8
+    pc = convert.pose_with_covariance_msg(pose, cov, 7)
+    np.testing.assert_array_equal(np.reshape(pc.pose.covariance, (6, 6)), cov)
+    with pytest.raises(ParameterError, match="finite"):
+        convert.pose_with_covariance_msg(pose, np.full((6, 6), np.nan), 7)
+
+
+def test_diagnostic_levels_are_bytes():
+    from diagnostic_msgs.msg import DiagnosticStatus
+
+    from vps_analysis.bag.messages import DiagnosticStatusSpec
+
+    arr = convert.diagnostic_array_msg([DiagnosticStatusSpec("a", 2, "no pose: 3 features", values={"found": 3})], 1)
+    assert arr.status[0].level == DiagnosticStatus.ERROR == b"\x02"
+    assert arr.status[0].values[0].key == "found" and arr.status[0].values[0].value == "3"
+
+
+def test_qos_yaml_and_type_hash_from_graph_info():
+    import yaml
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+    from rclpy.type_hash import TypeHash
+
+    prof = QoSProfile(depth=5, reliability=ReliabilityPolicy.BEST_EFFORT, durability=DurabilityPolicy.VOLATILE)
+    got = yaml.safe_load(convert.qos_profile_yaml_of([prof]))
+    assert got[0]["reliability"] == "best_effort" and got[0]["depth"] == 5
+    assert got[0]["deadline"] == {"sec": 9223372036, "nsec": 854775807}
+    th = TypeHash(version=1, value=bytes(range(32)))
+    assert convert.type_hash_text(th) == "RIHS01_" + bytes(range(32)).hex()
+    assert convert.type_hash_text(None) == ""

@@ -1,0 +1,227 @@
+"""Pure message <-> array conversions for the nodes (rclpy message classes, no spinning).
+
+Every function here is tested without a running graph. Image and PointCloud2 byte
+layouts are the ones of :mod:`vps_centroid.image` and :mod:`vps_analysis.bag.messages`
+(one implementation each); this module only moves bytes in and out of rclpy messages.
+Large ``uint8[]`` fields are assigned from ``bytes`` (rclpy copies those at memcpy speed;
+assigning a numpy array goes element by element, about 100x slower at 1080p).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from vps_analysis.bag.messages import PointFieldSpec, pack_centroids, unpack_centroids
+from vps_centroid.camera import CameraModel
+from vps_centroid.errors import InvalidImageError, ParameterError
+from vps_centroid.image import image_from_buffer
+
+__all__ = ["stamp_ns", "time_msg", "header_msg", "gray_from_image_msg", "image_msg_from_gray",
+           "camera_model_from_info", "camera_info_msg", "pointcloud2_msg", "centroids_from_pointcloud2",
+           "pose_stamped_msg", "pose_with_covariance_msg", "diagnostic_array_msg", "TypeHashText",
+           "type_hash_text", "qos_profile_yaml_of"]
+
+OK, WARN, ERROR, STALE = 0, 1, 2, 3
+
+
+def stamp_ns(msg_or_header) -> int:
+    """Integer nanoseconds of a message's header stamp (or of a Header / Time)."""
+    h = getattr(msg_or_header, "header", msg_or_header)
+    t = getattr(h, "stamp", h)
+    return int(t.sec) * 1_000_000_000 + int(t.nanosec)
+
+
+def time_msg(ns: int):
+    from builtin_interfaces.msg import Time
+
+    ns = int(ns)
+    return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+
+
+def header_msg(ns: int, frame_id: str = ""):
+    from std_msgs.msg import Header
+
+    return Header(stamp=time_msg(ns), frame_id=str(frame_id))
+
+
+# ---- images ----------------------------------------------------------------------
+def gray_from_image_msg(msg) -> np.ndarray:
+    """sensor_msgs/Image -> 2-D uint8/uint16 gray array (colour converted to luma).
+
+    Raises
+    ------
+    InvalidImageError
+        Unknown encoding, empty image, step shorter than a row, data shorter than
+        ``step * height`` (the message says which).
+    """
+    data = msg.data
+    if len(data) == 0:
+        raise InvalidImageError(f"empty image ({msg.width}x{msg.height} {msg.encoding!r}, no data)")
+    return image_from_buffer(data, width=int(msg.width), height=int(msg.height), encoding=str(msg.encoding),
+                             step=int(msg.step), is_bigendian=bool(msg.is_bigendian))
+
+
+def image_msg_from_gray(gray, stamp_ns_: int, frame_id: str = "camera"):
+    """2-D uint8/uint16 array -> sensor_msgs/Image (mono8 / mono16 little-endian)."""
+    from sensor_msgs.msg import Image
+
+    arr = np.asarray(gray)
+    if arr.ndim != 2 or arr.dtype not in (np.uint8, np.uint16) or arr.size == 0:
+        raise InvalidImageError(f"need a non-empty 2-D uint8/uint16 image, got shape {arr.shape} dtype {arr.dtype}")
+    arr = np.ascontiguousarray(arr, dtype=arr.dtype.newbyteorder("<") if arr.itemsize > 1 else arr.dtype)
+    msg = Image()
+    msg.header = header_msg(stamp_ns_, frame_id)
+    msg.height, msg.width = int(arr.shape[0]), int(arr.shape[1])
+    msg.encoding = "mono8" if arr.dtype == np.uint8 else "mono16"
+    msg.is_bigendian = 0
+    msg.step = int(arr.shape[1] * arr.itemsize)
+    msg.data = arr.tobytes()
+    return msg
+
+
+# ---- camera info -----------------------------------------------------------------
+def camera_model_from_info(msg) -> CameraModel:
+    """sensor_msgs/CameraInfo -> CameraModel.
+
+    Raises
+    ------
+    ParameterError
+        Zero size, K of zeros or NaN, non-finite D, an unsupported distortion model.
+    """
+    if int(msg.width) <= 0 or int(msg.height) <= 0:
+        raise ParameterError(f"CameraInfo with image size {msg.width}x{msg.height}")
+    k = np.asarray(msg.k, dtype=np.float64)
+    if not np.all(np.isfinite(k)) or not np.any(k):
+        raise ParameterError(f"degenerate CameraInfo: K = {k.tolist()}")
+    return CameraModel.from_camera_info(width=int(msg.width), height=int(msg.height), k=k,
+                                        d=np.asarray(msg.d, dtype=np.float64), p=np.asarray(msg.p),
+                                        distortion_model=str(msg.distortion_model))
+
+
+def camera_info_msg(camera: CameraModel, stamp_ns_: int, frame_id: str = "camera"):
+    """CameraModel -> sensor_msgs/CameraInfo (plumb_bob, R = I, P = [K | 0])."""
+    from sensor_msgs.msg import CameraInfo
+
+    k = camera.K
+    p = np.zeros((3, 4))
+    p[:, :3] = k
+    msg = CameraInfo()
+    msg.header = header_msg(stamp_ns_, frame_id)
+    msg.width, msg.height = int(camera.width), int(camera.height)
+    msg.distortion_model = "plumb_bob"
+    msg.d = [float(v) for v in camera.D]
+    msg.k = k.reshape(-1).tolist()
+    msg.r = np.eye(3).reshape(-1).tolist()
+    msg.p = p.reshape(-1).tolist()
+    return msg
+
+
+# ---- centroid clouds -------------------------------------------------------------
+def pointcloud2_msg(ids, xy, area=None, xy_corrected=None, *, stamp_ns_: int, frame_id: str = "camera",
+                    n=None, std_xy=None):
+    """Centroids -> sensor_msgs/PointCloud2 with the package layout
+    (:func:`vps_analysis.bag.messages.pack_centroids`)."""
+    from sensor_msgs.msg import PointCloud2, PointField
+
+    data, fields, step = pack_centroids(ids, xy, area, xy_corrected, n=n, std_xy=std_xy)
+    count = len(data) // step
+    msg = PointCloud2()
+    msg.header = header_msg(stamp_ns_, frame_id)
+    msg.height, msg.width = 1, count
+    msg.fields = [PointField(name=f.name, offset=f.offset, datatype=f.datatype, count=f.count) for f in fields]
+    msg.is_bigendian = False
+    msg.point_step, msg.row_step = step, step * count
+    msg.data = data
+    msg.is_dense = True
+    return msg
+
+
+def centroids_from_pointcloud2(msg):
+    """sensor_msgs/PointCloud2 -> :class:`vps_analysis.bag.messages.CentroidCloud`."""
+    fields = [PointFieldSpec(f.name, int(f.offset), int(f.datatype), int(f.count)) for f in msg.fields]
+    return unpack_centroids(bytes(msg.data), fields=fields, point_step=int(msg.point_step), width=int(msg.width),
+                            height=int(msg.height), is_bigendian=bool(msg.is_bigendian), stamp_ns=stamp_ns(msg),
+                            frame_id=msg.header.frame_id)
+
+
+# ---- poses -----------------------------------------------------------------------
+def _pose(pose):
+    from geometry_msgs.msg import Point, Pose, Quaternion
+
+    q = [float(v) for v in pose.quaternion]
+    t = [float(v) for v in pose.translation_m]
+    return Pose(position=Point(x=t[0], y=t[1], z=t[2]), orientation=Quaternion(x=q[0], y=q[1], z=q[2], w=q[3]))
+
+
+def pose_stamped_msg(pose, stamp_ns_: int, frame_id: str = "camera"):
+    """vps_centroid.geometry.Pose (target in camera optical frame) -> PoseStamped."""
+    from geometry_msgs.msg import PoseStamped
+
+    return PoseStamped(header=header_msg(stamp_ns_, frame_id), pose=_pose(pose))
+
+
+def pose_with_covariance_msg(pose, covariance, stamp_ns_: int, frame_id: str = "camera"):
+    """Pose + (6, 6) covariance (x, y, z m; rotations about x, y, z rad) ->
+    PoseWithCovarianceStamped."""
+    from geometry_msgs.msg import PoseWithCovariance, PoseWithCovarianceStamped
+
+    cov = np.asarray(covariance, dtype=np.float64)
+    if cov.shape != (6, 6) or not np.all(np.isfinite(cov)):
+        raise ParameterError(f"pose covariance must be a finite (6, 6) array, got shape {cov.shape}")
+    return PoseWithCovarianceStamped(header=header_msg(stamp_ns_, frame_id),
+                                     pose=PoseWithCovariance(pose=_pose(pose), covariance=cov.reshape(-1).tolist()))
+
+
+# ---- diagnostics -----------------------------------------------------------------
+def diagnostic_array_msg(statuses, stamp_ns_: int):
+    """DiagnosticStatusSpec items (:mod:`vps_analysis.bag.messages`) -> DiagnosticArray.
+
+    ``DiagnosticStatus.level`` is a byte in rclpy: it is set as ``bytes([level])``.
+    """
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+
+    out = DiagnosticArray(header=header_msg(stamp_ns_))
+    for s in statuses:
+        out.status.append(DiagnosticStatus(level=bytes([int(s.level)]), name=s.name, message=s.message,
+                                           hardware_id=s.hardware_id,
+                                           values=[KeyValue(key=k, value=v) for k, v in s.values]))
+    return out
+
+
+# ---- graph info for recordings ---------------------------------------------------
+TypeHashText = str
+
+
+def type_hash_text(type_hash) -> TypeHashText:
+    """rclpy TypeHash -> ``RIHS01_<hex>`` ('' when unknown)."""
+    if type_hash is None:
+        return ""
+    value = bytes(getattr(type_hash, "value", b""))
+    version = int(getattr(type_hash, "version", 0))
+    if version != 1 or not any(value):
+        return ""
+    return f"RIHS01_{value.hex()}"
+
+
+def _duration(d) -> dict:
+    ns = int(getattr(d, "nanoseconds", 0))
+    if ns <= 0 or ns >= 9223372036854775807:
+        return {"sec": 9223372036, "nsec": 854775807}
+    return {"sec": ns // 1_000_000_000, "nsec": ns % 1_000_000_000}
+
+
+def qos_profile_yaml_of(profiles) -> str:
+    """rclpy QoSProfile list (the publishers' offered QoS) -> rosbag2's YAML string."""
+    import yaml
+
+    def name(policy) -> str:
+        return getattr(policy, "name", str(policy)).lower()
+
+    items = []
+    for p in profiles:
+        items.append({
+            "history": name(p.history), "depth": int(p.depth), "reliability": name(p.reliability),
+            "durability": name(p.durability), "deadline": _duration(p.deadline), "lifespan": _duration(p.lifespan),
+            "liveliness": name(p.liveliness), "liveliness_lease_duration": _duration(p.liveliness_lease_duration),
+            "avoid_ros_namespace_conventions": bool(p.avoid_ros_namespace_conventions),
+        })
+    return yaml.safe_dump(items, default_flow_style=False, sort_keys=False).strip() if items else ""
