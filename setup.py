@@ -43,6 +43,7 @@ setup(
     entry_points={
         "console_scripts": [
             "vps_analysis = vps_analysis.cli:console_main",
+            "recorder = vps_centroid.ros.recorder:main",
         ],
     },
 )
