@@ -59,8 +59,9 @@ def findings(ra: RecordingAnalysis) -> list[str]:
             out.append(f"{name}: {verdict} (runs test p = {r.runs_p:.2g}, Ljung-Box({r.ljung_box_lags}) "
                        f"p = {r.ljung_box_p:.2g}).")
         if a.allan is not None and a.allan.regimes:
+            keep = [r for k, r in enumerate(a.allan.regimes) if k == 0 or r[1] / r[0] >= 4]
             regs = "; ".join(f"{n} (slope {s:+.2f}) for tau {t0:g}-{t1:g} frames"
-                             for t0, t1, s, n in a.allan.regimes)
+                             for t0, t1, s, n in keep)
             out.append(f"{name}: Allan deviation {regs}.")
         for d in a.dropouts:
             out.append(f"{name}: dropout at {d.start_s:.1f} s for {d.duration_s:.1f} s, offset "
@@ -79,6 +80,27 @@ def findings(ra: RecordingAnalysis) -> list[str]:
     return out
 
 
+def structure(ra: RecordingAnalysis) -> str:
+    """A one-line description in the words of the paper's configurations."""
+    parts = []
+    fp = ra.timebase.frame_period_s
+    for k in ("x", "y"):
+        p = _period(ra, k)
+        if p:
+            parts.append(f"{k} periodic, {p:.0f} images ({p * fp:.1f} s)")
+    if not parts:
+        parts.append("no periodicity")
+    for k in ("x", "y"):
+        a = ra.axes[k].acf
+        if a is not None and 0 <= a.last_significant_lag < a.lags[-1] and not _period(ra, k):
+            parts.append(f"{k} ACF above the level up to lag {a.last_significant_lag}")
+        for d in ra.axes[k].dropouts:
+            parts.append(f"{k} drops {d.offset_px:+.2f} px for {d.duration_s:.0f} s")
+        for sh in ra.axes[k].shifts:
+            parts.append(f"{k} shifts {sh.offset_px:+.3f} px")
+    return "; ".join(parts)
+
+
 def _period(ra, name):
     p = ra.axes[name].period
     return p.period_frames if p is not None and p.significant else None
@@ -91,9 +113,8 @@ def comparison_table(ra: RecordingAnalysis) -> tuple[list[str], list[list[str]],
     drop = any(ra.axes[k].dropouts for k in ("x", "y"))
     best, _ = closest_config(rep.std_x, rep.std_y, rep.std_area, px, drop)
     head = ["", "std x (px)", "std y (px)", "std area (px²)", "period x (frames)", "structure"]
-    ours_struct = "; ".join(f for f in findings(ra) if "period" in f and f.startswith(("x:", "y:")))
     rows = [["this recording", _f(rep.std_x), _f(rep.std_y), _f(rep.std_area, ".3f"),
-             _f(px, ".1f", "none"), ours_struct[:160]]]
+             _f(px, ".1f", "none"), structure(ra)]]
     for c in CONFIGS:
         mark = " ← closest" if c.name == best else ""
         rows.append([f"paper: {c.name}{mark}", _f(c.std_x_px), _f(c.std_y_px), _f(c.std_area_px2, ".3f"),
@@ -188,6 +209,8 @@ def write_html(ra: RecordingAnalysis, figs: dict, path: Path, *, title: str, sou
     cards = [("std x", f"{_f(rep.std_x)} px"), ("std y", f"{_f(rep.std_y)} px"),
              ("std area", f"{_f(rep.std_area, '.3f')} px²"),
              ("period x", f"{px:.1f} frames" if px else "none significant"),
+             *([("std y without dropouts", f"{_f(ra.repeatability_clean.std_y)} px")]
+               if ra.repeatability_clean is not None else []),
              ("frames", f"{tb.n_frames} ({tb.n_dropped} dropped)"),
              ("duration", f"{tb.t_s[-1]:.1f} s at {tb.rate_hz:.2f} Hz")]
     parts = [f"<!doctype html><html lang=en><head><meta charset=utf-8><title>{e(title)}</title>"
