@@ -1,0 +1,115 @@
+"""``vps_analysis pose`` and ``vps_analysis calibrate`` on small inputs made in tmp_path."""
+import json
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+
+from vps_analysis.bag import BagWriter, camera_info_msg, image_msg
+from vps_analysis.cli import main
+from vps_centroid.camera import CameraModel
+from vps_centroid.geometry import Pose
+from vps_centroid.target import load_target
+
+REPO = Path(__file__).resolve().parents[2]
+T = load_target()
+T0 = 1_700_000_000_000_000_000
+TRUE_POSE = Pose.facing(0.5, tilt_deg=30, tilt_axis=(1, 0.3, 0), offset_m=(0.004, -0.003))
+
+
+def write_recording(path, camera, n=24, info_camera=None, noise=1.5):
+    from vps_centroid.sim.formation import Formation
+    from vps_centroid.sim.scene import quantize
+    clean = 30.0 + 190.0 * Formation(camera, T, TRUE_POSE).coverage_image(None, 0.0, 0.0)
+    rng = np.random.default_rng(1)
+    with BagWriter(path) as bag:
+        bag.add_topic("/camera/image_raw", "sensor_msgs/msg/Image")
+        bag.add_topic("/camera/camera_info", "sensor_msgs/msg/CameraInfo")
+        for i in range(n):
+            t = T0 + i * 66_666_667
+            img = quantize(clean + rng.normal(0, noise, clean.shape), np.uint8)
+            bag.write("/camera/image_raw", t, image_msg(img, t))
+            bag.write("/camera/camera_info", t, camera_info_msg(info_camera or camera, t))
+    return path
+
+
+@pytest.fixture(scope="module")
+def recording(tmp_path_factory):
+    from vps_centroid.sim.scene import camera_for_radius
+    cam = camera_for_radius(15, T)
+    return write_recording(tmp_path_factory.mktemp("rec") / "rec.mcap", cam), cam
+
+
+def test_pose_cli_json(recording, tmp_path, capsys):
+    path, cam = recording
+    out = tmp_path / "pose.json"
+    assert main(["pose", str(path), "--block-size", "8", "--json", str(out)]) == 0
+    data = json.loads(out.read_text())
+    assert len(data["frames"]) == 24 and len(data["averaged"]) == 3
+    f0 = data["frames"][0]
+    assert f0["t"] == 0.0 and data["frames"][1]["t"] == pytest.approx(0.0667, abs=1e-4)
+    assert np.allclose(f0["position"], TRUE_POSE.translation_m, atol=1e-4)
+    assert np.allclose(np.abs(f0["orientation"]), np.abs(TRUE_POSE.quaternion), atol=1e-4)
+    assert np.array(f0["covariance"]).shape == (6, 6) and f0["reprojection_rms_px"] < 0.05
+    a0 = data["averaged"][0]
+    assert a0["t"] == pytest.approx(np.mean([f["t"] for f in data["frames"][:8]]))
+    assert np.array(a0["covariance"]).shape == (6, 6) and a0["n_frames"] == 8
+    assert "24 frames, 24 with a pose, 3 averaged" in capsys.readouterr().out
+
+
+def test_pose_cli_degenerate_camera_info_is_one_line_error(tmp_path, capsys):
+    from vps_centroid.sim.scene import camera_for_radius
+    cam = camera_for_radius(15, T)
+
+    class Zero:                        # what a driver without calibration publishes: K all zeros
+        K = np.zeros((3, 3))
+        D = np.zeros(5)
+        width, height = cam.width, cam.height
+    path = write_recording(tmp_path / "zero.mcap", cam, n=2, info_camera=Zero())
+    assert main(["pose", str(path)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("ERROR:") and "degenerate CameraInfo" in err[0]
+
+
+def test_pose_cli_no_target_in_view_reports_reasons(tmp_path, capsys):
+    cam = CameraModel(320, 240, 300.0, 300.0, 160.0, 120.0)
+    with BagWriter(tmp_path / "blank.mcap") as bag:
+        bag.add_topic("/camera/image_raw", "sensor_msgs/msg/Image")
+        bag.add_topic("/camera/camera_info", "sensor_msgs/msg/CameraInfo")
+        for i in range(3):
+            bag.write("/camera/image_raw", T0 + i, image_msg(np.full((240, 320), 40, np.uint8), T0 + i))
+            bag.write("/camera/camera_info", T0 + i, camera_info_msg(cam, T0 + i))
+    out = tmp_path / "p.json"
+    assert main(["pose", str(tmp_path / "blank.mcap"), "--json", str(out)]) == 2
+    data = json.loads(out.read_text())
+    assert all(f["position"] is None and "features" in f["reason"] for f in data["frames"])
+    assert "no frame gave a pose" in capsys.readouterr().err
+
+
+def test_calibrate_cli_on_boofcv_photos(boofcv_images, tmp_path, capsys):
+    out_yaml, out_json = tmp_path / "camera.yaml", tmp_path / "cal.json"
+    args = ["calibrate", *map(str, boofcv_images), str(tmp_path / "missing.jpg"),
+            "--target", str(REPO / "config" / "target_boofcv_10x8.yaml"), "--out", str(out_yaml),
+            "--json", str(out_json)]
+    assert main(args) == 0
+    data = json.loads(out_json.read_text())
+    assert data["images_used"] == 6 and len(data["images"]) == 7
+    assert data["images"][6] == {"path": str(tmp_path / "missing.jpg"), "used": False, "reason": "no such file",
+                                 "features": 0, "rms_px": None}
+    assert all(im["used"] and im["rms_px"] > 0 for im in data["images"][:6])
+    assert 0.3 < data["rms_px"] < 0.8 and data["std"]["fx"] > 0
+    from vps_centroid.calibrate import read_camera_yaml
+    assert read_camera_yaml(out_yaml).fx == pytest.approx(data["camera"]["fx"])
+    assert "6/7 images used" in capsys.readouterr().out
+
+
+def test_calibrate_cli_mixed_sizes_too_few(tmp_path, capsys):
+    a, b = tmp_path / "a.png", tmp_path / "b.png"
+    cv2.imwrite(str(a), np.full((48, 64), 200, np.uint8))
+    cv2.imwrite(str(b), np.full((40, 40), 200, np.uint8))
+    assert main(["calibrate", str(a), str(b), "--out", str(tmp_path / "c.yaml")]) == 2
+    captured = capsys.readouterr()
+    assert "40x40 differs from the first image's 64x48" in captured.out
+    assert captured.err.splitlines()[-1].startswith("ERROR: no calibration: only 0 usable images")
+    assert not (tmp_path / "c.yaml").exists()
