@@ -482,31 +482,30 @@ def identify(features, target: Target, *, areas=None, image_size=None, previous:
         if len(cands) == 1:
             chosen = cands[0]
     if chosen is None:
-        # convention: column direction closest to image +x
+        # convention: the column direction closest to image +x, measured at the centroid of the
+        # seen circles (the same image point for every offset of one rotation, so offsets tie)
+        centre = img.mean(axis=0)
         angles = []
         for cand in cands:
             _, k, oc, orow, inside, c, r = cand
-            hmat = _homography(np.stack([c[inside], r[inside]], axis=1), img[inside])
+            hmat = _homography(np.stack([c[inside], r[inside]], axis=1).astype(np.float64), img[inside])
             if hmat is None:
                 angles.append(np.pi)
                 continue
-            mid = np.array([[(cols - 1) / 2, (rows - 1) / 2], [(cols - 1) / 2 + 1, (rows - 1) / 2]])
-            e = _apply_h(hmat, mid)
+            hinv = np.linalg.inv(hmat)
+            uv = _apply_h(hinv, centre[None])[0]
+            e = _apply_h(hmat, np.array([uv, uv + [1.0, 0.0]]))
             d = e[1] - e[0]
             angles.append(abs(np.arctan2(d[1], d[0])))
         amin = min(angles)
-        narrowed = [c for c, a in zip(cands, angles) if a <= amin + 1e-9]
+        narrowed = [c for c, a in zip(cands, angles) if a <= amin + 1e-6]
         if len(narrowed) > 1:
             return Identification.failed(
                 f"partial view is ambiguous: {len(narrowed)} placements of the {top} visible circles "
                 f"on the {rows} x {cols} target fit equally (give the image size or a previous frame)",
                 spacing_px=spacing, unmatched=n_in)
         chosen = narrowed[0]
-        resolved = resolved or "convention"
-        if resolved == "border":
-            resolved = "border"
-        else:
-            resolved = "convention"
+        resolved = "convention"
     ids, bl, xy = ids_of(chosen)
     o = np.argsort(ids)
     fi = keep_idx[bl[o]]

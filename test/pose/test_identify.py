@@ -34,18 +34,20 @@ def test_sixty_degree_foreshortening_uses_grid_axes_not_diagonals():
     assert len(res) == 36 and np.array_equal(res.feature_index, res.ids)
 
 
-def test_partial_view_sixty_percent_placed_by_image_border():
-    px = project(BOOF, Pose.facing(0.5))
+@pytest.mark.parametrize("tilt_deg", [0, 25])
+def test_partial_view_sixty_percent_placed_by_image_border(tilt_deg):
+    px = project(BOOF, Pose.facing(0.5, tilt_deg=tilt_deg, tilt_axis=(0, 1, 0)))
     keep = px[:, 0] < 0.55 * 640            # right 40 % of the target is outside the image
     w = int(0.55 * 640)
     res = identify(px[keep], BOOF, image_size=(w, 480))
-    assert 0.55 <= keep.mean() <= 0.65
+    assert 0.55 <= keep.mean() <= 0.65 and len(res) == keep.sum()
     assert res.resolved_by in ("border", "convention")
     assert np.array_equal(np.nonzero(keep)[0][res.feature_index], res.ids)
 
 
-def test_partial_view_without_image_size_or_previous_is_refused_not_guessed():
-    px = project(BOOF, Pose.facing(0.5))
+@pytest.mark.parametrize("tilt_deg", [0, 30])
+def test_partial_view_without_image_size_or_previous_is_refused_not_guessed(tilt_deg):
+    px = project(BOOF, Pose.facing(0.5, tilt_deg=tilt_deg, tilt_axis=(1, 1, 0)))
     keep = px[:, 0] < 0.55 * 640
     res = identify(px[keep], BOOF)
     assert not res and "ambiguous" in res.reason and len(res.ids) == 0
