@@ -21,7 +21,10 @@ undistortion (so points at the edge of a distorted image count as they should). 
 ``PoseOptions.sigma_px`` when given, otherwise estimated from the whitened residuals with
 2N - 6 degrees of freedom (which also absorbs any unmodelled systematic error, so it is
 conservative when the model is wrong). The dependence of the corrections on the pose is
-second order and left out of A.
+second order and left out of A. Noise shared by all circles of a frame (a whole-image
+shift from sync wobble or vibration) leaves no residual and is therefore *not* in this
+covariance unless ``PoseOptions.common_shift_sigma_px`` says how large it is; the
+block-averaged covariance (:mod:`vps_centroid.averaging`) sees it in the scatter.
 
 References
 ----------
@@ -66,6 +69,11 @@ class PoseOptions:
         Convergence: change of the pose between rounds.
     min_features : int
         Fewest identified circles (>= 4).
+    common_shift_sigma_px : float
+        Std (raw px, per axis) of a whole-image shift shared by all circles of a frame
+        (sync wobble, vibration: DESIGN.md effect catalogue). Residuals cannot see it, since
+        it moves every centroid alike and looks like a pose change; give it to have it in
+        the per-frame covariance. 0 by default (then only per-circle noise is in it).
     """
 
     sigma_px: float | None = None
@@ -75,12 +83,15 @@ class PoseOptions:
     tolerance_m: float = 1e-7
     tolerance_rad: float = 1e-7
     min_features: int = 4
+    common_shift_sigma_px: float = 0.0
 
     def __post_init__(self):
         if self.sigma_px is not None and not (math.isfinite(self.sigma_px) and self.sigma_px > 0):
             raise ParameterError(f"sigma_px must be > 0 px or None, got {self.sigma_px!r}")
         if not (isinstance(self.max_iterations, int) and 1 <= self.max_iterations <= 100):
             raise ParameterError(f"max_iterations must be in [1, 100], got {self.max_iterations!r}")
+        if not (math.isfinite(self.common_shift_sigma_px) and self.common_shift_sigma_px >= 0):
+            raise ParameterError(f"common_shift_sigma_px must be >= 0 px, got {self.common_shift_sigma_px!r}")
         if not (isinstance(self.min_features, int) and self.min_features >= 4):
             raise ParameterError(f"min_features must be a whole number >= 4, got {self.min_features!r}")
         for name in ("tolerance_m", "tolerance_rad"):
@@ -321,9 +332,14 @@ def estimate_pose(identification, target: Target, camera: CameraModel | None,
     else:
         sigma, source = float("nan"), "residuals"
     try:
-        cov = sigma ** 2 * np.linalg.inv(normal)
+        ninv = np.linalg.inv(normal)
     except np.linalg.LinAlgError:
         return PoseEstimate.failed("pose is unobservable from these features (singular normal matrix)", ids)
+    cov = sigma ** 2 * ninv
+    if opts.common_shift_sigma_px > 0:
+        # a shift s of the whole raw image moves ideal point k by J_k s; the pose moves by G J s
+        g = ninv @ np.einsum("nai,nab,nbc->ic", jac, wk, ju)          # (6, 2)
+        cov = cov + opts.common_shift_sigma_px ** 2 * (g @ g.T)
     cov = 0.5 * (cov + cov.T)
     return PoseEstimate(pose, cov, rms, sigma, source, ids, corrected, res, it, bool(converged), None,
                         b_t, b_d)

@@ -181,3 +181,19 @@ def test_options_validated():
         PoseOptions(sigma_px=0.0)
     with pytest.raises(ValueError, match="min_features"):
         PoseOptions(min_features=3)
+
+
+def test_common_image_shift_covariance_matches_scatter():
+    cam = CameraModel(1280, 960, 1000.0, 1000.0, 640.0, 480.0, DIST)
+    pose = Pose.facing(0.5, tilt_deg=30, tilt_axis=(1, 0.3, 0), offset_m=(0.05, 0.03))
+    raw = synthetic_centroids(cam, pose)
+    rng = np.random.default_rng(2)
+    opts = PoseOptions(sigma_px=0.005, common_shift_sigma_px=0.03)
+    ests = [estimate_pose(IDS, T, cam, opts, image_xy=raw + rng.normal(0, 0.03, 2)
+                          + rng.normal(0, 0.005, raw.shape)) for _ in range(400)]
+    dev = np.array([np.r_[e.position_m - pose.translation_m, rot_deviation(e.pose, pose)] for e in ests])
+    pred = np.diag(ests[0].covariance)
+    ratio = dev.var(axis=0, ddof=1) / pred
+    assert np.all((ratio > 0.8) & (ratio < 1.25)), ratio
+    without = estimate_pose(IDS, T, cam, PoseOptions(sigma_px=0.005), image_xy=raw)
+    assert np.all(np.diag(without.covariance)[:2] < 0.1 * pred[:2])     # the shift dominates x, y
