@@ -36,6 +36,9 @@ def add_arguments(p) -> None:
                    help="use this calibration (camera_calibration_parsers YAML) instead of CameraInfo")
     p.add_argument("--block-size", type=int, default=32, help="frames per averaged pose (section 3.2.2's M)")
     p.add_argument("--sigma-px", type=float, help="centroid noise std (px); default: from the residuals")
+    p.add_argument("--common-shift-sigma-px", type=float, default=0.0,
+                   help="std of a whole-image shift per frame (sync, vibration) to include in the "
+                        "per-frame covariance (px; default 0: residuals cannot see it)")
     p.add_argument("--no-compensate", action="store_true", help="no tilt/distortion centroid correction")
     p.add_argument("--max-frames", type=int, help="stop after this many frames")
     p.add_argument("--json", metavar="F", help="write the poses as JSON to F ('-' for stdout)")
@@ -63,7 +66,8 @@ def run(args) -> int:
     camera = read_camera_yaml(args.camera) if args.camera else bag.camera_info(args.camera_info_topic)
     ex = ExtractOptions(estimator=args.estimator, polarity=args.polarity or target.polarity)
     popts = PoseOptions(sigma_px=args.sigma_px, compensate_tilt=not args.no_compensate,
-                        compensate_distortion=not args.no_compensate)
+                        compensate_distortion=not args.no_compensate,
+                        common_shift_sigma_px=args.common_shift_sigma_px)
     tracker = PoseTracker(target, camera, popts, block_size=args.block_size)
     frames, averaged = [], []
     t0 = None
