@@ -1,0 +1,145 @@
+"""A second, deliberately different generator of test recordings for the gap diagnosis.
+
+Independent of ``vps_centroid.sim`` (the one allowed second implementation): its own
+disc rendering (analytic coverage along x, 8 sub-rows per pixel in y), its own camera
+projection, and effect *variants* that are not the catalogue's models, so the diagnosis is
+tested on what it was not built around:
+
+- ``line_jitter``: per-line shifts correlated between lines by a Gaussian kernel (not AR(1));
+- ``sync_wobble``: a sine with a second harmonic (30 % of the fundamental);
+- ``slow_drift``: a triangular wave (not a sine);
+- ``dropout``: a y step with 0.2 s linear ramps at both ends;
+- ``vibration``: band-limited noise (4th-order Butterworth band-pass), both axes;
+- ``lens_distortion``: a polynomial radial lens (k1 r^2 + k2 r^4) moving each disc;
+- gray noise: Gaussian with std falling linearly with intensity.
+
+Ground truth (what was put in) is returned to the test and written to a JSON sidecar,
+never into the recording's topics the tool reads.
+"""
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from scipy import signal
+
+from vps_analysis.bag import BagWriter, camera_info_msg, image_msg
+from vps_centroid.camera import CameraModel
+from vps_centroid.target import load_target
+
+
+@dataclass
+class Spec:
+    """One test recording: effects {name: params} at magnitudes the tool is not told."""
+
+    effects: dict = field(default_factory=dict)
+    frames: int = 300
+    fps: float = 15.0
+    radius_px: float = 15.0
+    width: int = 640
+    height: int = 480
+    plate: float = 40.0
+    circle: float = 210.0
+    noise_sigma: float = 0.7          # gray levels at the plate, falling with intensity
+    noise_slope: float = -0.001
+    seed: int = 0
+    offset_px: tuple = (0.23, -0.31)
+
+
+def _disc_coverage(cx, cy, r, x0, y0, h, w, dx_rows, sub=8):
+    """(h, w) coverage of a disc in a window at (x0, y0), each row shifted by dx_rows (h,)."""
+    ys = y0 + np.arange(h)[:, None] + (np.arange(sub)[None, :] + 0.5) / sub - 0.5     # (h, sub)
+    half = np.sqrt(np.clip(r * r - (ys - cy) ** 2, 0.0, None))                      # (h, sub)
+    c = cx + dx_rows[:, None]
+    lo, hi = c - half, c + half                                                      # (h, sub)
+    xl = x0 + np.arange(w) - 0.5
+    ov = np.clip(np.minimum(hi[:, :, None], xl[None, None, :] + 1) - np.maximum(lo[:, :, None], xl[None, None, :]),
+                 0.0, 1.0)
+    return ov.mean(1)
+
+
+def _effect_series(spec: Spec, rng):
+    t = np.arange(spec.frames) / spec.fps
+    sh = np.zeros((spec.frames, 2))
+    e = spec.effects
+    if "sync_wobble" in e:
+        p = e["sync_wobble"]
+        w = 2 * math.pi * t / p["period_s"] + rng.uniform(0, 2 * math.pi)
+        for k, a in ((0, p.get("amplitude_x_px", 0.0)), (1, p.get("amplitude_y_px", 0.0))):
+            sh[:, k] += a * (np.sin(w) + 0.3 * np.sin(2 * w + 0.7))
+    if "slow_drift" in e:
+        p = e["slow_drift"]
+        ph = (t / p["period_s"] + rng.uniform()) % 1.0
+        sh[:, 0] += p["amplitude_px"] * (4 * np.abs(ph - 0.5) - 1.0)
+    if "dropout" in e:
+        p = e["dropout"]
+        s0, d = p["start_s"], p["duration_s"]
+        ramp = 0.2
+        up = np.clip((t - s0) / ramp, 0, 1) * np.clip((s0 + d - t) / ramp, 0, 1)
+        sh[:, 1] += p["offset_y_px"] * up
+    if "vibration" in e:
+        p = e["vibration"]
+        lo, hi = p.get("band_hz", (0.3, 2.0))
+        b, a = signal.butter(4, [lo / (spec.fps / 2), hi / (spec.fps / 2)], btype="band")
+        for k, s in ((0, p.get("sigma_x_px", 0.0)), (1, p.get("sigma_y_px", 0.0))):
+            v = signal.filtfilt(b, a, rng.standard_normal(spec.frames + 400))[200:-200]
+            sh[:, k] += s * v / v.std()
+    return sh
+
+
+def generate(spec: Spec, path) -> dict:
+    """Write the recording to ``path`` (.mcap); return the truth (also in ``path``.truth.json)."""
+    rng = np.random.default_rng(spec.seed)
+    tgt = load_target()
+    dist = 0.5
+    f = spec.radius_px * dist / tgt.radius_m
+    cam = CameraModel(spec.width, spec.height, f, f, (spec.width - 1) / 2, (spec.height - 1) / 2)
+    pts = tgt.points()
+    X = pts[:, 0] + spec.offset_px[0] * dist / f
+    Y = pts[:, 1] + spec.offset_px[1] * dist / f
+    xn, yn = X / dist, Y / dist
+    lens = spec.effects.get("lens_distortion")
+    if lens:
+        r2 = xn * xn + yn * yn
+        fac = 1 + lens.get("k1", 0.0) * r2 + lens.get("k2", 0.0) * r2 * r2
+        xn, yn = xn * fac, yn * fac
+    cx, cy = f * xn + cam.cx, f * yn + cam.cy
+    r = spec.radius_px
+    shifts = _effect_series(spec, rng)
+    L = int(math.ceil(r + 4))
+    H, W = spec.height, spec.width
+    lj = spec.effects.get("line_jitter")
+    if lj:
+        corr = lj.get("correlation_lines", 0.0)
+        if corr > 0:
+            k = np.exp(-0.5 * (np.arange(-int(4 * corr) - 1, int(4 * corr) + 2) / corr) ** 2)
+            k /= math.sqrt(np.sum(k * k))
+        else:
+            k = np.ones(1)
+    path = Path(path)
+    with BagWriter(path) as bag:
+        bag.add_topic("/camera/image_raw", "sensor_msgs/msg/Image")
+        bag.add_topic("/camera/camera_info", "sensor_msgs/msg/CameraInfo")
+        for n in range(spec.frames):
+            stamp = int(round(1e9 * n / spec.fps)) + 1_000_000_000
+            line = np.zeros(H)
+            if lj:
+                line = np.convolve(rng.standard_normal(H + len(k)), k, mode="same")[:H] * lj["sigma_px"]
+            img = np.full((H, W), spec.plate)
+            dx, dy = shifts[n]
+            for j in range(len(cx)):
+                x0, y0 = int(round(cx[j])) - L, int(round(cy[j])) - L
+                cov = _disc_coverage(cx[j] + dx, cy[j] + dy, r, x0, y0, 2 * L + 1, 2 * L + 1,
+                                     line[y0:y0 + 2 * L + 1])
+                img[y0:y0 + 2 * L + 1, x0:x0 + 2 * L + 1] += cov * (spec.circle - spec.plate)
+            sig = np.maximum(spec.noise_sigma + spec.noise_slope * (img - spec.plate), 0.0)
+            img = img + sig * rng.standard_normal(img.shape)
+            bag.write("/camera/image_raw", stamp, image_msg(np.clip(np.rint(img), 0, 255).astype(np.uint8), stamp))
+            if n % 15 == 0:
+                bag.write("/camera/camera_info", stamp, camera_info_msg(cam, stamp))
+    truth = {"effects": spec.effects, "frames": spec.frames, "fps": spec.fps, "seed": spec.seed}
+    Path(str(path) + ".truth.json").write_text(json.dumps(truth, indent=1))
+    return truth

@@ -1,0 +1,578 @@
+"""Sim-to-real gap diagnosis: where the baseline fails, which effect explains it, held out.
+
+The gap (fixed)
+---------------
+For a selection of the data (time blocks x features) and a model, every statistic ``s``
+of :mod:`vps_analysis.gap.signature` gives ``z_s = (recording_s - model_s) / u_s`` where
+``model_s`` is the mean over R independent replicas of the model (baseline simulations,
+plus the effect's displacement for a fitted effect) and the uncertainty is
+
+    u_s^2 = max(var_replicas_s, var_bootstrap_s) * (1 + 1/R) + u0_s^2
+
+``var_replicas`` is the spread of the statistic over the baseline replicas (a recording of
+this length, frame count, rate and estimator), ``var_bootstrap`` the recording's own
+sampling error by a moving-block bootstrap within each time block, ``u0`` a small
+allowance for the proxy's approximation (0.03 in log for std-like statistics, 0.02 for
+correlations, 0.3 gray for levels). The uncertainty is fixed per selection, the same before
+and after a fit, so the gap cannot shrink by inflating it. The gap is the mean of ``z^2``
+over the statistics; the floor is the same scalar of each baseline replica against the
+mean of the others (leave-one-out), averaged; ``floor_hi`` (the largest leave-one-out
+value times 1.5) is the level below which a recording counts as explained.
+
+Which effect
+------------
+Each centroid-moving catalogue effect is fitted (direct estimate from the recording's
+common mode, then Nelder-Mead on the gap of its fit selection through the proxies of
+:mod:`vps_analysis.gap.proxy`, common random numbers) and ranked by how much it lowers
+the gap. Greedy forward selection adds the best effect while the gap is above ``floor_hi``
+and the effect removes at least 30 % of the excess over the floor and lowers its own
+held-out gap.
+
+Held out
+--------
+Temporal effects (``line_jitter``, ``sync_wobble``, ``slow_drift``, ``vibration``): fitted
+on even time blocks, tested on odd ones (blocks of a quarter of the recording). Spatial and
+one-off effects (``lens_distortion``, ``dropout``: one event shared by every feature):
+fitted on one colour of a checkerboard of features, tested on the other. The combined
+model is tested on odd blocks x the other features, data no fit has seen.
+
+References
+----------
+Seed paper sections 2-3; DESIGN.md (effect catalogue, confounders).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy import optimize
+
+from vps_centroid.camera import CameraModel
+from vps_centroid.target import Target
+
+from .baseline import Baseline, simulate
+from .measure import Observations
+from .proxy import CENTROID_EFFECTS, Proxy
+from .signature import Selection, band_periods_s, blocks_of, signature, stat_info
+
+__all__ = ["GapSpace", "Diagnosis", "diagnose", "SPLITS"]
+
+SPLITS = {"line_jitter": "time", "sync_wobble": "time", "slow_drift": "time", "vibration": "time",
+          "dropout": "features", "lens_distortion": "features"}
+SPLIT_TEXT = {"time": "alternating time blocks (even fit, odd held out)",
+              "features": "interleaved features (checkerboard: one colour fit, the other held out)",
+              "time+features": "odd time blocks x held-out features"}
+WOBBLE_MAX_PERIOD_S = 20.0
+N_BOOT = 16
+#: static residuals below this (px) are not resolved: the replicas' quantization-phase spread
+#: and the recording's averaged noise live there, and no lens error that matters is smaller
+SPATIAL_TOL_PX = 0.002
+
+
+def _u0(name: str) -> float:
+    if name in ("plate_level", "circle_level"):
+        return 0.3
+    if name in ("spatial_rms", "radial_coef"):
+        return SPATIAL_TOL_PX
+    return 0.03 if stat_info(name).log else 0.02
+
+
+def _align(rep: Observations, ids) -> Observations:
+    """Re-index a replica's features to ``ids`` (NaN where the replica lacks one)."""
+    if np.array_equal(rep.ids, ids):
+        return rep
+    pos = {int(i): k for k, i in enumerate(rep.ids)}
+    F = rep.n_frames
+    xy = np.full((F, len(ids), 2), np.nan)
+    ar = np.full((F, len(ids)), np.nan)
+    ref = np.full((len(ids), 2), np.nan)
+    rad = np.full(len(ids), np.nan)
+    for j, i in enumerate(ids):
+        k = pos.get(int(i))
+        if k is not None:
+            xy[:, j], ar[:, j], ref[j], rad[j] = rep.xy[:, k], rep.area[:, k], rep.ref_xy[k], rep.radius_px[k]
+    return Observations(rep.t_s, xy, ar, np.asarray(ids), ref, rad, rep.pix, rep.image_size, rep.noise,
+                        rep.moving, rep.estimator, rep.levels)
+
+
+class GapSpace:
+    """Recording, replicas and uncertainties of one selection; evaluates the gap of a model."""
+
+    def __init__(self, rec: Observations, reps, proxies, sel: Selection, camera: CameraModel,
+                 target: Target, rng: np.random.Generator):
+        self.rec, self.reps, self.proxies, self.sel = rec, reps, proxies, sel
+        self.camera, self.target = camera, target
+        self.rec_stats = signature(rec, sel, camera, target)
+        self.rep_base = [signature(r, sel, camera, target) for r in reps]
+        boots = []
+        for _ in range(N_BOOT):
+            def res(n):
+                L = max(8, n // 10)
+                starts = rng.integers(0, n - L + 1, size=int(math.ceil(n / L)))
+                return np.concatenate([np.arange(s, s + L) for s in starts])[:n]
+            boots.append(signature(rec, sel, camera, target, resample=res))
+        names = [k for k in self.rec_stats if all(k in s and math.isfinite(s[k]) for s in self.rep_base)
+                 and math.isfinite(self.rec_stats[k]) and all(k in b for b in boots)]
+        self.names = names
+        R = len(reps)
+        rb = np.array([[s[k] for k in names] for s in self.rep_base])
+        bb = np.array([[b[k] for k in names] for b in boots])
+        var_rep = rb.var(0, ddof=1)
+        var_boot = bb.var(0, ddof=1)
+        u0 = np.array([_u0(k) for k in names])
+        self.u = np.sqrt(np.maximum(var_rep, var_boot) * (1 + 1.0 / R) + u0 ** 2)
+        self.rec_vec = np.array([self.rec_stats[k] for k in names])
+        self.base_vec = rb.mean(0)
+        self.rep_vecs = rb
+        loo = []
+        for k in range(R):
+            others = np.delete(rb, k, axis=0).mean(0)
+            loo.append(float(np.mean(((rb[k] - others) / self.u) ** 2)))
+        self.floor_values = loo
+        self.floor = float(np.mean(loo))
+        self.floor_hi = float(max(loo) * 1.5)
+
+    def model_vec(self, effects: list[tuple[str, dict]]) -> np.ndarray:
+        if not effects:
+            return self.base_vec
+        vals = []
+        for rep, px in zip(self.reps, self.proxies):
+            xy = rep.xy.copy()
+            for name, params in effects:
+                xy += px.displacement(name, params)
+            s = signature(rep, self.sel, self.camera, self.target, xy=xy)
+            vals.append([s.get(k, np.nan) for k in self.names])
+        return np.nanmean(np.array(vals), 0)
+
+    def z(self, model_vec) -> np.ndarray:
+        return (self.rec_vec - model_vec) / self.u
+
+    def gap(self, effects) -> float:
+        z = self.z(self.model_vec(effects))
+        z = np.where(np.isfinite(z), z, 10.0)
+        return float(np.mean(z * z))
+
+
+# -- direct estimates ---------------------------------------------------------------------
+def _sine_fit(t, v, periods):
+    """Best single sinusoid (least squares over a period grid, refined): (period, amp, phase)."""
+    best = (float("nan"), 0.0, 0.0, -1.0)
+
+    def power(T):
+        w = 2 * math.pi / T
+        A = np.stack([np.sin(w * t), np.cos(w * t), np.ones_like(t)], 1)
+        c, *_ = np.linalg.lstsq(A, v, rcond=None)
+        return float(np.sum((A @ c - c[2]) ** 2)), c
+
+    grid = periods
+    pw = [power(T)[0] for T in grid]
+    k = int(np.argmax(pw))
+    lo, hi = grid[max(k - 1, 0)], grid[min(k + 1, len(grid) - 1)]
+    r = optimize.minimize_scalar(lambda T: -power(T)[0], bounds=(lo, hi), method="bounded",
+                                 options={"xatol": 1e-4 * grid[k]})
+    T = float(r.x)
+    _, c = power(T)
+    return T, float(math.hypot(c[0], c[1])), float(math.atan2(c[1], c[0]))
+
+
+def _amp_at(t, v, T):
+    w = 2 * math.pi / T
+    A = np.stack([np.sin(w * t), np.cos(w * t), np.ones_like(t)], 1)
+    c, *_ = np.linalg.lstsq(A, v, rcond=None)
+    return float(math.hypot(c[0], c[1]))
+
+
+def _interval(t, v, step):
+    """The interval [start, end) maximising |mean inside - mean outside| * sqrt(weights)."""
+    n = v.size
+    c = np.concatenate([[0.0], np.cumsum(v)])
+    grid = np.unique(np.concatenate([np.arange(0, n, step), [n]]))
+    best = (0.0, 0, 0)
+    tot = c[-1]
+    for i in grid:
+        j = grid[grid > i + 2 * step]
+        if j.size == 0:
+            continue
+        k = j - i
+        s_in = c[j] - c[i]
+        m_in = s_in / k
+        m_out = np.where(n - k > 0, (tot - s_in) / np.maximum(n - k, 1), 0.0)
+        score = np.abs(m_in - m_out) * np.sqrt(k * (n - k) / n)
+        a = int(np.argmax(score))
+        if score[a] > best[0]:
+            best = (float(score[a]), int(i), int(j[a]))
+    _, i0, j0 = best
+    # refine edges frame by frame
+    for _ in range(2):
+        for which in (0, 1):
+            cand = range(max(0, (i0 if which == 0 else j0) - step), min(n, (i0 if which == 0 else j0) + step) + 1)
+            sc = []
+            for e in cand:
+                i, j = (e, j0) if which == 0 else (i0, e)
+                if j - i < 2 or j > n:
+                    sc.append(-1)
+                    continue
+                k = j - i
+                m_in = (c[j] - c[i]) / k
+                m_out = (tot - (c[j] - c[i])) / max(n - k, 1)
+                sc.append(abs(m_in - m_out) * math.sqrt(k * (n - k) / n))
+            e = list(cand)[int(np.argmax(sc))]
+            if which == 0:
+                i0 = e
+            else:
+                j0 = e
+    k = j0 - i0
+    off = (c[j0] - c[i0]) / k - (tot - (c[j0] - c[i0])) / max(n - k, 1)
+    return i0, j0, float(off)
+
+
+# -- the diagnosis ------------------------------------------------------------------------
+@dataclass
+class EffectFit:
+    name: str
+    params: dict
+    gap_before: float
+    gap_after: float
+    heldout_gap_before: float
+    heldout_gap_after: float
+    split: str
+    selected: bool = False
+    note: str = ""
+
+    def to_dict(self) -> dict:
+        return {"name": self.name, "params": self.params, "gap_before": self.gap_before,
+                "gap_after": self.gap_after, "heldout_gap_before": self.heldout_gap_before,
+                "heldout_gap_after": self.heldout_gap_after, "split": SPLIT_TEXT[self.split],
+                "selected": self.selected, "note": self.note}
+
+
+@dataclass
+class Diagnosis:
+    where: list
+    effects: list
+    diagnosis: list
+    unexplained: bool
+    floor: float
+    gap: float
+    gap_after: float
+    heldout: dict
+    not_identifiable: dict
+    confounders: list
+    remaining: list
+    baseline: dict
+    stats: dict = field(default_factory=dict)
+
+    def to_dict(self) -> dict:
+        return {"where": self.where, "effects": [e.to_dict() for e in self.effects],
+                "diagnosis": self.diagnosis, "unexplained": self.unexplained, "floor": self.floor,
+                "gap": self.gap, "gap_after": self.gap_after, "heldout": self.heldout,
+                "not_identifiable": self.not_identifiable, "confounders": self.confounders,
+                "remaining": self.remaining, "baseline": self.baseline}
+
+
+def _where(space: GapSpace, model_vec, fps, n_block, zmin=3.0):
+    z = space.z(model_vec)
+    out = []
+    order = np.argsort(-np.abs(z))
+    names = space.names
+    bands = band_periods_s(n_block, fps)
+
+    def band_text(ax):
+        ks = [i for i, n in enumerate(names) if n.startswith(f"psd_{ax}_")]
+        if not ks:
+            return ""
+        i = max(ks, key=lambda i: z[i])
+        if z[i] < zmin:
+            return ""
+        b = int(names[i].split("_")[-1])
+        lo, hi = bands[b]
+        return f", concentrated at periods of {lo:.2g}-{hi:.2g} s"
+
+    for i in order:
+        if not abs(z[i]) >= zmin:
+            break
+        n = names[i]
+        info = stat_info(n)
+        if info.log:
+            ratio = math.exp(space.rec_vec[i] - model_vec[i])
+            words = f"{info.text}: {ratio:.2g}x the prediction"
+            if n in ("std_x", "cm_std_x"):
+                words += band_text("x")
+            if n in ("std_y", "cm_std_y"):
+                words += band_text("y")
+            if n.startswith("psd"):
+                ax, b = n.split("_")[1], int(n.split("_")[2])
+                lo, hi = bands[b]
+                words = f"{ax} common-mode power at periods {lo:.2g}-{hi:.2g} s: {ratio:.2g}x the prediction"
+            if n.startswith("adev"):
+                ax, m = n.split("_")[1], int(n.split("_")[2])
+                words = f"{ax} Allan deviation at {m / fps:.2g} s: {ratio:.2g}x the prediction"
+        else:
+            words = f"{info.text}: {space.rec_vec[i]:.3g} against {model_vec[i]:.3g} predicted"
+            if n.startswith("acf"):
+                ax, L = n.split("_")[1], int(n.split("_")[2])
+                words = f"{ax} common-mode autocorrelation at lag {L}: {space.rec_vec[i]:.3g} against {model_vec[i]:.3g}"
+        out.append({"statistic": n, "recording": float(np.exp(space.rec_vec[i]) if info.log else space.rec_vec[i]),
+                    "baseline": float(np.exp(model_vec[i]) if info.log else model_vec[i]), "z": float(z[i]),
+                    "stage": info.stage, "words": words})
+    for ax in ("x", "y"):
+        if f"std_{ax}" in names and not any(w["statistic"].endswith(f"_{ax}") or f"_{ax}_" in w["statistic"]
+                                             for w in out):
+            i = names.index(f"std_{ax}")
+            out.append({"statistic": f"std_{ax}", "recording": float(np.exp(space.rec_vec[i])),
+                        "baseline": float(np.exp(model_vec[i])), "z": float(z[i]), "stage": "",
+                        "words": f"{ax} as predicted"})
+    return out
+
+
+class _Ctx:
+    def __init__(self, rec, reps, proxies, camera, target, n_blocks, rng, progress):
+        F = rec.n_frames
+        blocks = blocks_of(F, n_blocks)
+        allf = tuple(range(len(rec.ids)))
+        ids = rec.ids
+        rows = ids // target.cols
+        cols = ids % target.cols
+        A = tuple(int(i) for i in np.flatnonzero((rows + cols) % 2 == 0))
+        B = tuple(int(i) for i in np.flatnonzero((rows + cols) % 2 == 1))
+        even, odd = tuple(blocks[0::2]), tuple(blocks[1::2])
+        self.sel = {
+            "all": Selection(tuple(blocks), allf, "all"),
+            "time_fit": Selection(even, allf, "time_fit"), "time_held": Selection(odd, allf, "time_held"),
+            "features_fit": Selection(tuple(blocks), A, "features_fit"),
+            "features_held": Selection(tuple(blocks), B, "features_held"),
+            "both_held": Selection(odd, B, "both_held"),
+        }
+        self.spaces = {}
+        for k, s in self.sel.items():
+            if progress:
+                progress(f"signature {k}")
+            self.spaces[k] = GapSpace(rec, reps, proxies, s, camera, target, rng)
+        self.rec, self.blocks, self.A = rec, blocks, A
+
+
+def _cm(obs: Observations, sel: Selection, xy=None):
+    """Common mode (F_sel, 2) and times of the selection's frames (block means removed)."""
+    xy = obs.xy if xy is None else xy
+    fe = np.asarray(sel.features)
+    cms, ts = [], []
+    for a, b in sel.blocks:
+        r = xy[a:b][:, fe]
+        r = np.nan_to_num(r - np.nanmean(r, 0))
+        cms.append(r.mean(1))
+        ts.append(obs.t_s[a:b])
+    return np.concatenate(cms), np.concatenate(ts)
+
+
+def _fit_effect(name, ctx: _Ctx, fixed, rec: Observations, fps, progress):
+    """Fit one effect on its split's fit selection given the ``fixed`` effects."""
+    split = SPLITS[name]
+    sp_fit = ctx.spaces[f"{split}_fit"]
+    T = rec.t_s[-1] + 1.0 / fps
+    # residual common mode of the recording minus the mean model (for direct estimates)
+    cm_rec, t = _cm(rec, sp_fit.sel)
+    cm_rec_all, t_all = _cm(rec, ctx.sel["all"])
+    note = ""
+    x0, unpack = None, None
+    if name == "sync_wobble":
+        periods = np.geomspace(2.5 / fps, WOBBLE_MAX_PERIOD_S, 400)
+        Px, ax, _ = _sine_fit(t, cm_rec[:, 0], periods)
+        Py, ay, _ = _sine_fit(t, cm_rec[:, 1], periods)
+        P = Px if ax >= ay else Py
+        ax, ay = _amp_at(t, cm_rec[:, 0], P), _amp_at(t, cm_rec[:, 1], P)
+        x0 = np.log([max(ax, 1e-4), max(ay, 1e-4)])
+
+        def unpack(v):
+            return {"amplitude_x_px": float(math.exp(v[0])), "amplitude_y_px": float(math.exp(v[1])),
+                    "period_s": float(P), "amplitude_kind": "peak"}
+    elif name == "slow_drift":
+        periods = np.geomspace(WOBBLE_MAX_PERIOD_S, max(4 * T, 2 * WOBBLE_MAX_PERIOD_S), 300)
+        P, a, _ = _sine_fit(t, cm_rec[:, 0], periods)
+        x0 = np.log([max(a, 1e-4)])
+        if P > T:
+            note = (f"fitted period {P:.3g} s is longer than the recording ({T:.3g} s): a trend, not a "
+                    f"visible periodic drift (warm-up drift or a longer period)")
+
+        def unpack(v):
+            return {"amplitude_px": float(math.exp(v[0])), "period_s": float(P), "amplitude_kind": "peak"}
+    elif name == "dropout":
+        step = max(2, int(round(0.5 * fps)))
+        i0, j0, off = _interval(t_all, cm_rec_all[:, 1], step)
+        start, dur = float(rec.t_s[i0]), float((j0 - i0) / fps)
+        x0 = np.array([off])
+        # the x common mode over the same interval: a dropout moves only y
+        i0x, j0x, offx = _interval(t_all, cm_rec_all[:, 0], step)
+        if abs(offx) > 0.5 * abs(off) and abs(i0x - i0) < 3 * step:
+            note = "the step is in x as well as y: a camera sag or bump (confounder), not a TBC dropout"
+        if j0 >= rec.n_frames - step or i0 <= step:
+            note = ("the step does not come back within the recording: a shift (camera sag, bumped target) "
+                    "rather than a dropout")
+
+        def unpack(v):
+            return {"offset_y_px": float(v[0]), "start_s": start, "duration_s": max(dur, 1.0 / fps)}
+    elif name == "vibration":
+        base_cm = np.exp(np.array([sp_fit.base_vec[sp_fit.names.index(k)] for k in ("cm_std_x", "cm_std_y")]))
+        rec_cm = np.exp(np.array([sp_fit.rec_vec[sp_fit.names.index(k)] for k in ("cm_std_x", "cm_std_y")]))
+        ex = np.sqrt(np.maximum(rec_cm ** 2 - base_cm ** 2, 1e-8))
+        x0 = np.log([ex[0], ex[1], 0.3])
+
+        def unpack(v):
+            return {"sigma_x_px": float(math.exp(v[0])), "sigma_y_px": float(math.exp(v[1])),
+                    "correlation_time_s": float(math.exp(v[2]))}
+    elif name == "line_jitter":
+        i = sp_fit.names.index("dif_std_x")
+        ex2 = math.exp(2 * sp_fit.rec_vec[i]) - math.exp(2 * sp_fit.base_vec[i])
+        W = ctx.spaces["all"].proxies[0].W
+        g = float(np.mean(np.sum(W * W, 0)))
+        s0 = math.sqrt(max(ex2, 1e-8) / g)
+        x0 = np.array([math.log(s0), -3.0])
+
+        def unpack(v):
+            s_, rho = float(math.exp(v[0])), float(0.98 / (1 + math.exp(-v[1])))
+            # sigma and rho trade along a ridge at short correlation lengths; what a centroid
+            # sees is the white-line equivalent sigma * sqrt((1 + rho) / (1 - rho))
+            return {"sigma_px": s_, "line_correlation": rho,
+                    "white_equivalent_sigma_px": s_ * math.sqrt((1 + rho) / (1 - rho))}
+    elif name == "lens_distortion":
+        def unpack(v):
+            return {"k1": float(v[0])}
+        x0 = np.array([0.0])
+    else:
+        raise ValueError(name)
+
+    def obj(v):
+        return sp_fit.gap(fixed + [(name, unpack(v))])
+
+    if progress:
+        progress(f"fit {name}")
+    if name == "lens_distortion":
+        r = optimize.minimize_scalar(lambda k: obj([k]), bounds=(-0.6, 0.6), method="bounded",
+                                     options={"xatol": 1e-3, "maxiter": 40})
+        v = np.array([r.x])
+    elif name == "dropout":
+        r = optimize.minimize_scalar(lambda o: obj([o]), bracket=(x0[0] * 0.8, x0[0] * 1.2) if x0[0] else None,
+                                     options={"maxiter": 20}) if abs(x0[0]) > 0 else None
+        v = np.array([r.x]) if r is not None and r.fun < obj(x0) else x0
+    else:
+        r = optimize.minimize(obj, x0, method="Nelder-Mead",
+                              options={"maxfev": 30 * len(x0) + 20, "xatol": 0.02, "fatol": 0.01})
+        v = r.x
+    params = unpack(v)
+    return params, note
+
+
+def diagnose(rec: Observations, baseline: Baseline, camera: CameraModel, target: Target, *,
+             replicas: int = 6, n_blocks: int = 4, seed: int = 12345, progress=None,
+             max_effects: int = 3) -> Diagnosis:
+    """Diagnose the gap between a recording's observations and its baseline.
+
+    Parameters
+    ----------
+    rec : Observations of the recording
+    baseline : Baseline (from :func:`vps_analysis.gap.baseline.make_baseline`)
+    camera, target : the CameraInfo model and the target
+    replicas : int, independent baseline simulations (>= 3)
+    n_blocks : int, time blocks (even: fit, odd: held out)
+    seed : int, master seed of the replicas
+    progress : callable(str), optional
+    max_effects : int, most effects in a combination
+
+    Returns
+    -------
+    Diagnosis
+    """
+    reps = []
+    for k in range(replicas):
+        if progress:
+            progress(f"baseline replica {k + 1}/{replicas}")
+        reps.append(_align(simulate(baseline, seed=seed + k), rec.ids))
+    proxies = [Proxy(seed + k, r.t_s, r.ref_xy, r.radius_px, rec.image_size[1], camera, target, baseline.pose,
+                     rec.ids) for k, r in enumerate(reps)]
+    rng = np.random.default_rng(seed)
+    ctx = _Ctx(rec, reps, proxies, camera, target, n_blocks, rng, progress)
+    fps = rec.fps
+    s_all = ctx.spaces["all"]
+    T = rec.t_s[-1] + 1.0 / fps
+    not_ident = {
+        "gray_noise": "measured from the images (section 3.2.1) and part of the baseline, not fitted",
+        "gain": "not identifiable: the baseline uses the measured plate and circle levels, and a gain only "
+                "rescales them; it would need the camera's nominal levels",
+        "lowpass": "not fitted by this version (pixel-domain fit missing); see edge_ratio in 'where'",
+        "coherent_noise": "not fitted by this version (pixel-domain fit missing); see line_coherence and "
+                          "noise_plate in 'where'",
+    }
+    candidates = list(CENTROID_EFFECTS)
+    if T < 2 * WOBBLE_MAX_PERIOD_S:
+        candidates.remove("slow_drift")
+        not_ident["slow_drift"] = f"not identifiable: the recording ({T:.3g} s) is shorter than two of the " \
+                                  f"shortest drift periods ({2 * WOBBLE_MAX_PERIOD_S:.0f} s)"
+    if len(ctx.A) < 6 or len(rec.ids) - len(ctx.A) < 6:
+        candidates.remove("lens_distortion")
+        not_ident["lens_distortion"] = "not identifiable: too few features for a spatial split"
+    gap0 = s_all.gap([])
+    floor, floor_hi = s_all.floor, s_all.floor_hi
+    selected: list[tuple[str, dict]] = []
+    fits: dict[str, EffectFit] = {}
+    chosen: list[EffectFit] = []
+    confounders = []
+    cur = gap0
+    for rnd in range(max_effects):
+        if cur <= floor_hi:
+            break
+        round_fits = []
+        for name in candidates:
+            if name in [n for n, _ in selected]:
+                continue
+            params, note = _fit_effect(name, ctx, selected, rec, fps, progress)
+            split = SPLITS[name]
+            held = ctx.spaces[f"{split}_held"]
+            ef = EffectFit(name, params, cur, s_all.gap(selected + [(name, params)]), held.gap(selected),
+                           held.gap(selected + [(name, params)]), split, note=note)
+            round_fits.append(ef)
+            if rnd == 0:
+                fits[name] = ef
+        if not round_fits:
+            break
+        round_fits.sort(key=lambda e: e.gap_after)
+        best = round_fits[0]
+        ok = (cur - best.gap_after >= 0.3 * (cur - floor) and best.heldout_gap_after < best.heldout_gap_before)
+        if best.note and ("confounder" in best.note or "rather than" in best.note or "trend" in best.note):
+            confounders.append(f"{best.name}: {best.note}")
+            ok = False
+        if not ok:
+            break
+        best.selected = True
+        chosen.append(best)
+        fits[best.name] = best
+        selected.append((best.name, best.params))
+        cur = best.gap_after
+    effects = chosen + sorted([e for n, e in fits.items() if not e.selected], key=lambda e: e.gap_after)
+    splits = {SPLITS[n] for n, _ in selected}
+    if splits == {"time", "features"}:
+        key, split_name = "both_held", "time+features"
+    elif splits:
+        key = f"{splits.pop()}_held"
+        split_name = key.split("_")[0]
+    else:
+        key, split_name = "time_held", "time"
+    held = ctx.spaces[key]
+    hb, ha = held.gap([]), held.gap(selected)
+    unexplained = bool(ha > held.floor_hi)
+    remaining = _where(held, held.model_vec(selected), fps, held.sel.block_len) if unexplained else []
+    remaining = [w for w in remaining if w["stage"]]
+    if unexplained and not confounders:
+        if any(w["statistic"] in ("spatial_rms", "radial_coef") for w in remaining):
+            confounders.append("static pattern of the mean residual not explained by lens_distortion k1: wrong "
+                               "intrinsics, target-model error or an unmodelled lens (unexplained)")
+    where = _where(s_all, s_all.base_vec, fps, ctx.sel["all"].block_len)
+    return Diagnosis(where=where, effects=effects, diagnosis=[n for n, _ in selected], unexplained=unexplained,
+                     floor=floor, gap=gap0, gap_after=cur,
+                     heldout={"split": SPLIT_TEXT[split_name], "gap_before": hb, "gap_after": ha,
+                              "floor": held.floor, "floor_hi": held.floor_hi},
+                     not_identifiable=not_ident, confounders=confounders, remaining=remaining,
+                     baseline=baseline.describe(),
+                     stats={"names": s_all.names, "recording": s_all.rec_vec.tolist(),
+                            "baseline": s_all.base_vec.tolist(), "u": s_all.u.tolist(),
+                            "after": s_all.model_vec(selected).tolist(), "floor_hi": floor_hi,
+                            "floor_values": s_all.floor_values})

@@ -1,0 +1,326 @@
+"""Observations: the per-feature time series and pixel statistics of a run of images.
+
+One function, :func:`measure`, turns a stream of images (a recording, or a simulation of
+it) into :class:`Observations`, so the recording and its simulations are measured the same
+way (same extraction, same identification, same pixel regions).
+
+Pixel statistics per frame, from the difference with the previous frame in regions of
+nearly constant gray level (plate far from every circle, circle interiors):
+``plate_level``, ``circle_level`` (gray), ``noise_plate``, ``noise_circle`` (gray, std of
+the difference / sqrt 2), ``line_coherence`` (variance of the plate's line means of the
+difference over what independent pixels would give: 1 for white noise, large for
+interference along the video line), ``hcorr`` (correlation of horizontally adjacent plate
+differences), ``edge_ratio`` (width of the circles' left/right edges over their top/bottom
+edges: 1 for an isotropic system, > 1 when the signal is low-passed along lines).
+
+The §3.2.1 gray-noise measurement (per-pixel std over up to 100 images in those regions,
+its average, max and min) is kept in :class:`NoiseMeasurement` for the baseline.
+
+References
+----------
+Seed paper sections 3.2.1 (gray-level noise), 3.2.2 (repeatability of stationary circles),
+3.2.3 (video link).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from vps_centroid.errors import RecordingError
+from vps_centroid.extract import ExtractOptions, extract, gray_levels
+from vps_centroid.identify import identify
+from vps_centroid.target import Target
+
+__all__ = ["NoiseMeasurement", "Observations", "measure", "PIXEL_STATS"]
+
+#: pixel statistics on frame pairs (n - 1, n) with n % PIXEL_STRIDE == 0 (levels on n - 1 too)
+PIXEL_STRIDE = 4
+PIXEL_STATS = ("plate_level", "circle_level", "noise_plate", "noise_circle", "line_coherence", "hcorr",
+               "edge_ratio")
+
+
+@dataclass(frozen=True)
+class NoiseMeasurement:
+    """Gray-level noise by the §3.2.1 method (per-pixel temporal std over ``n_frames``).
+
+    Attributes
+    ----------
+    plate_level, circle_level : float
+        Median gray level of each region (8-bit scale of the image).
+    sigma_plate, sigma_circle : float
+        Mean per-pixel std (gray levels) in each region.
+    min_plate, max_plate, min_circle, max_circle : float
+        Extremes of the per-pixel std (Fig. 3).
+    n_frames : int
+    """
+
+    plate_level: float
+    circle_level: float
+    sigma_plate: float
+    sigma_circle: float
+    min_plate: float
+    max_plate: float
+    min_circle: float
+    max_circle: float
+    n_frames: int
+
+    def to_dict(self) -> dict:
+        return {k: float(v) if isinstance(v, float) else v for k, v in self.__dict__.items()}
+
+
+@dataclass
+class Observations:
+    """What was measured in a run of images.
+
+    Attributes
+    ----------
+    t_s : (F,) float64, s from the first frame
+    xy : (F, N, 2) float64, (x, y) px, NaN where the feature was not found
+    area : (F, N) float64, px^2
+    ids : (N,) int, target feature ids (row-major)
+    ref_xy : (N, 2) float64, px, median position
+    radius_px : (N,) float64, from the median area
+    pix : dict name -> (F,) float64 (NaN on the first frame / where not computed)
+    image_size : (width, height) px
+    noise : NoiseMeasurement or None
+    moving : bool
+        The target moved (median feature excursion > 2 px): temporal statistics are then of
+        residuals to a per-frame pose, and pixel statistics are not computed.
+    estimator : str
+    """
+
+    t_s: np.ndarray
+    xy: np.ndarray
+    area: np.ndarray
+    ids: np.ndarray
+    ref_xy: np.ndarray
+    radius_px: np.ndarray
+    pix: dict
+    image_size: tuple
+    noise: NoiseMeasurement | None
+    moving: bool
+    estimator: str
+    levels: tuple = field(default=(float("nan"), float("nan")))
+
+    @property
+    def n_frames(self) -> int:
+        return int(self.t_s.size)
+
+    @property
+    def fps(self) -> float:
+        d = np.diff(self.t_s)
+        return float(1.0 / np.median(d)) if d.size else float("nan")
+
+    def subset(self, frames=None, features=None) -> "Observations":
+        fr = slice(None) if frames is None else frames
+        fe = slice(None) if features is None else features
+        return Observations(self.t_s[fr], self.xy[fr][:, fe], self.area[fr][:, fe], self.ids[fe],
+                            self.ref_xy[fe], self.radius_px[fe], {k: v[fr] for k, v in self.pix.items()},
+                            self.image_size, self.noise, self.moving, self.estimator, self.levels)
+
+
+class _PixelProbe:
+    """Regions and index arrays for the per-frame pixel statistics (stationary target)."""
+
+    def __init__(self, shape, centres, radii, levels, polarity):
+        h, w = shape
+        yy, xx = np.mgrid[0:h, 0:w]
+        tree = cKDTree(centres)
+        d, k = tree.query(np.stack([xx.ravel(), yy.ravel()], 1).astype(np.float64))
+        d = d.reshape(h, w)
+        rk = radii[k].reshape(h, w)
+        border = np.zeros((h, w), bool)
+        border[4:-4, 4:-4] = True
+        self.plate = (d > 1.6 * rk + 4) & border
+        self.circle = d < 0.6 * rk
+        self.bg, self.fg = levels
+        rows = self.plate.sum(1)
+        good = np.flatnonzero(rows >= max(40, 0.25 * w))
+        if good.size > 64:
+            good = good[np.linspace(0, good.size - 1, 64).round().astype(int)]
+        self.rows = good
+        self.row_idx = [np.flatnonzero(self.plate[i]) + i * w for i in good]
+        self.row_count = np.array([len(r) for r in self.row_idx], dtype=np.float64)
+        self.plate_idx = np.concatenate(self.row_idx) if good.size else np.flatnonzero(self.plate.ravel())
+        pi = self.plate_idx
+        adj = np.flatnonzero(np.diff(pi) == 1)
+        self.h_a, self.h_b = pi[adj], pi[adj + 1]
+        ci = np.flatnonzero(self.circle.ravel())
+        self.circle_idx = ci[:: max(1, ci.size // 8000)]
+        # edge profiles: 5 lines through each circle, across both edges
+        idx_h, idx_v = [], []
+        L = int(math.ceil(float(np.nanmax(radii)))) + 5
+        for (cx, cy), r in zip(centres, radii):
+            ci, ri = int(round(cx)), int(round(cy))
+            if ri - L < 0 or ci - L < 0 or ri + L >= h or ci + L >= w:
+                continue
+            span = np.arange(-L, L + 1)
+            for o in range(-2, 3):
+                idx_h.append((ri + o) * w + ci + span)
+                idx_v.append((ri + span) * w + ci + o)
+        self.idx_h = np.array(idx_h) if idx_h else None
+        self.idx_v = np.array(idx_v) if idx_v else None
+        self.sign = 1.0 if polarity == "bright" else -1.0
+
+    def _fuzz(self, img, idx):
+        p = np.clip((img.ravel()[idx] - self.bg) / (self.fg - self.bg), 0.0, 1.0)
+        return float(np.mean(np.sum(4.0 * p * (1.0 - p), axis=1)))
+
+    def frame(self, img, prev) -> dict:
+        f = img.ravel()
+        pv = f[self.plate_idx].astype(np.float64)
+        out = {"plate_level": float(pv.mean()), "circle_level": float(f[self.circle_idx].mean())}
+        if self.idx_h is not None:
+            fy = self._fuzz(img, self.idx_v)
+            out["edge_ratio"] = self._fuzz(img, self.idx_h) / fy if fy > 0 else float("nan")
+        if prev is not None:
+            g = prev.ravel()
+            dp = pv - g[self.plate_idx]
+            vp = float(dp.var())
+            out["noise_plate"] = math.sqrt(vp / 2.0)
+            dc = f[self.circle_idx].astype(np.float64) - g[self.circle_idx]
+            out["noise_circle"] = math.sqrt(float(dc.var()) / 2.0)
+            if self.rows.size >= 8 and vp > 0:
+                cuts = np.cumsum(self.row_count).astype(int)[:-1]
+                m = np.array([c.mean() for c in np.split(dp, cuts)])
+                out["line_coherence"] = float(np.mean((m - dp.mean()) ** 2 * self.row_count) / vp)
+            if self.h_a.size > 10 and vp > 0:
+                a = f[self.h_a].astype(np.float64) - g[self.h_a]
+                b = f[self.h_b].astype(np.float64) - g[self.h_b]
+                a -= a.mean()
+                b -= b.mean()
+                out["hcorr"] = float(np.dot(a, b) / math.sqrt(np.dot(a, a) * np.dot(b, b)))
+        return out
+
+
+def _noise_measurement(stack_plate, stack_circle) -> NoiseMeasurement:
+    sp = stack_plate.std(axis=0, ddof=1)
+    sc = stack_circle.std(axis=0, ddof=1)
+    return NoiseMeasurement(float(np.median(stack_plate)), float(np.median(stack_circle)), float(sp.mean()),
+                            float(sc.mean()), float(sp.min()), float(sp.max()), float(sc.min()),
+                            float(sc.max()), int(stack_plate.shape[0]))
+
+
+def measure(frames, target: Target, *, estimator: str = "weighted", polarity: str | None = None,
+            n_frames: int | None = None, noise_frames: int = 100, progress=None,
+            rng: np.random.Generator | None = None) -> Observations:
+    """Measure a stream of images.
+
+    Parameters
+    ----------
+    frames : iterable of (t_s, image)
+        Time (s from any origin) and 2-D gray image.
+    target : Target
+    estimator : {"weighted", "binary", "ellipse"}
+    polarity : str, optional
+        Default: the target's.
+    n_frames : int, optional
+        Expected count (for the progress bar only).
+    noise_frames : int
+        Images used by the §3.2.1 noise measurement (100 as in the paper).
+    progress : callable(int), optional
+        Called with the number of frames done.
+    rng : Generator, optional
+        Picks the pixels sampled for the noise measurement (default seeded 0).
+
+    Returns
+    -------
+    Observations
+
+    Raises
+    ------
+    RecordingError
+        No image, or the target is not identified in the first usable images.
+    """
+    pol = polarity or target.polarity
+    opts = ExtractOptions(estimator=estimator, polarity=pol)
+    rng = rng or np.random.default_rng(0)
+    ts, xys, areas = [], [], []
+    pix_rows: list[dict] = []
+    prev_xy = None
+    probe = None
+    prev_img = None
+    stack_p, stack_c, p_idx, c_idx = [], [], None, None
+    shape = None
+    levels = (float("nan"), float("nan"))
+    spacing = float("nan")
+    n = 0
+    for t, img in frames:
+        n += 1
+        if progress is not None:
+            progress(n)
+        if shape is None:
+            shape = img.shape
+        feats = extract(img, opts)
+        cur = np.full((target.count, 2), np.nan)
+        car = np.full(target.count, np.nan)
+        if len(feats):
+            if prev_xy is not None:
+                ok = np.all(np.isfinite(prev_xy), 1)
+                tree = cKDTree(feats.xy)
+                d, k = tree.query(prev_xy[ok])
+                good = d < 0.3 * spacing
+                ids_ok = np.flatnonzero(ok)[good]
+                cur[ids_ok] = feats.xy[k[good]]
+                car[ids_ok] = feats.area[k[good]]
+            if prev_xy is None or np.isfinite(cur[:, 0]).sum() < 0.5 * np.isfinite(prev_xy[:, 0]).sum():
+                idn = identify(feats, target, image_size=(img.shape[1], img.shape[0]))
+                if idn:
+                    cur[:] = np.nan
+                    car[:] = np.nan
+                    ids = np.asarray(idn.ids)
+                    cur[ids] = idn.image_xy
+                    car[ids] = feats.area[np.asarray(idn.feature_index)]
+                    spacing = float(idn.spacing_px) if math.isfinite(getattr(idn, "spacing_px", float("nan"))) \
+                        else float(np.median(cKDTree(feats.xy).query(feats.xy, 2)[0][:, 1]))
+        if np.isfinite(cur[:, 0]).any():
+            prev_xy = np.where(np.isfinite(cur), cur, prev_xy if prev_xy is not None else np.nan)
+        if probe is None and np.isfinite(cur[:, 0]).sum() >= 4:
+            lv = gray_levels(img, polarity=pol)
+            if lv is not None:
+                levels = (float(lv.background), float(lv.foreground))
+                vis = np.isfinite(cur[:, 0])
+                rad = np.sqrt(np.where(np.isfinite(car[vis]), car[vis], np.nanmedian(car[vis])) / math.pi)
+                probe = _PixelProbe(img.shape, cur[vis], rad, levels, pol)
+                pf = probe.plate_idx
+                cf = np.flatnonzero(probe.circle.ravel())
+                p_idx = pf if pf.size <= 20000 else np.sort(rng.choice(pf, 20000, replace=False))
+                c_idx = cf if cf.size <= 20000 else np.sort(rng.choice(cf, 20000, replace=False))
+        row = {}
+        if probe is not None:
+            if n % PIXEL_STRIDE in (0, 1):
+                row = probe.frame(img, prev_img if n % PIXEL_STRIDE == 0 else None)
+            if len(stack_p) < noise_frames:
+                stack_p.append(img.ravel()[p_idx].astype(np.float32))
+                stack_c.append(img.ravel()[c_idx].astype(np.float32))
+            prev_img = img
+        pix_rows.append(row)
+        ts.append(float(t))
+        xys.append(cur)
+        areas.append(car)
+    if n == 0:
+        raise RecordingError("no images in the recording")
+    xy = np.array(xys)
+    area = np.array(areas)
+    seen = np.isfinite(xy[:, :, 0]).mean(0) > 0.5
+    if seen.sum() < 4:
+        raise RecordingError(f"the target was identified in too few frames ({int(np.isfinite(xy[:, :, 0]).any(1).sum())} "
+                             f"of {n}); check --target and --polarity")
+    ids = np.flatnonzero(seen)
+    xy, area = xy[:, ids], area[:, ids]
+    ref = np.nanmedian(xy, axis=0)
+    excursion = np.nanmedian(np.nanmax(np.linalg.norm(xy - ref, axis=2), axis=0))
+    moving = bool(excursion > 2.0)
+    t = np.array(ts)
+    t = t - t[0]
+    pix = {k: np.array([r.get(k, np.nan) for r in pix_rows]) for k in PIXEL_STATS}
+    noise = None
+    if not moving and len(stack_p) >= 3:
+        noise = _noise_measurement(np.array(stack_p), np.array(stack_c))
+    else:
+        pix = {k: np.full(n, np.nan) for k in PIXEL_STATS}
+    rad = np.sqrt(np.nanmedian(area, axis=0) / math.pi)
+    return Observations(t, xy, area, ids, ref, rad, pix, (shape[1], shape[0]), noise, moving, estimator, levels)

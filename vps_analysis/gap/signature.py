@@ -1,0 +1,270 @@
+"""The signature: statistics computed the same way on a recording and on its simulations.
+
+Every statistic is computed per contiguous time block and averaged over the blocks of a
+selection (so a held-out set of alternating blocks is measured like the fit set), on a
+selection of features. Std-like statistics are natural logs (their sampling error is then
+nearly constant in relative terms); correlations, coefficients and levels are linear.
+
+Centroid residuals ``r`` are each feature's position minus its mean over the block. The
+common mode ``cm`` is the mean of ``r`` over the selected features (whole-frame motion:
+sync wobble, drift, dropout, vibration); ``dif = r - cm`` is the per-feature part (line
+jitter, gray noise, quantization).
+
+Statistics (name: meaning -> the stage of the camera chain it points to)
+
+- ``std_x``, ``std_y``, ``std_area``: the paper's average standard deviations.
+- ``cm_std_x/y``: std of the common mode -> whole-frame motion (sync, TBC, mount).
+- ``dif_std_x/y``: per-feature std -> per-line timing (jitter) or gray noise.
+- ``corr_shared_x``, ``corr_apart_x``: mean correlation of ``dif`` x between features that
+  share scan lines / that do not -> line jitter (shared) vs correlated-between-lines jitter.
+- ``adev_{x,y}_{tau}``: overlapping Allan deviation of ``cm`` at tau frames.
+- ``acf_{x,y}_{lag}``: autocorrelation of ``cm``.
+- ``psd_{x,y}_{k}``: mean periodogram of ``cm`` in log-spaced period bands.
+- ``step_{x,y}``: largest difference of 1.5 s moving means of ``cm`` -> dropouts, sag.
+- ``spatial_rms``, ``radial_coef``: mean residual of the block-mean positions after a pose
+  fit through the CameraInfo; rms (px) and the coefficient (px at the farthest feature) of
+  the radial part growing as rho^3 -> the lens model.
+- ``plate_level``, ``circle_level``, ``noise_plate``, ``noise_circle``,
+  ``line_coherence``, ``hcorr``, ``edge_ratio``: pixel domain (see
+  :mod:`vps_analysis.gap.measure`) -> video signal amplitude, interference, cable.
+
+References
+----------
+Seed paper eq. (1) (autocorrelation), sections 3.2.1-3.2.3; D. W. Allan (1966); IEEE
+Std 1139 (overlapping Allan deviation).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from vps_centroid.camera import CameraModel
+from vps_centroid.target import Target
+
+from .measure import PIXEL_STATS, Observations
+
+__all__ = ["Selection", "StatInfo", "signature", "stat_info", "blocks_of", "ADEV_TAUS", "ACF_LAGS"]
+
+ADEV_TAUS = (1, 2, 4, 8, 16, 32, 64, 128)
+ACF_LAGS = (1, 2, 4, 8, 16, 32)
+N_BANDS = 7
+STEP_WINDOW_S = 1.5
+
+
+@dataclass(frozen=True)
+class Selection:
+    """Which data a signature is computed on.
+
+    Attributes
+    ----------
+    blocks : tuple of (start, stop) frame indices (contiguous time blocks)
+    features : (K,) int indices into the observations' features
+    name : str
+    """
+
+    blocks: tuple
+    features: tuple
+    name: str = "all"
+
+    @property
+    def block_len(self) -> int:
+        return int(min(b - a for a, b in self.blocks))
+
+
+def blocks_of(n_frames: int, n_blocks: int) -> list[tuple[int, int]]:
+    edges = np.linspace(0, n_frames, n_blocks + 1).round().astype(int)
+    return [(int(edges[i]), int(edges[i + 1])) for i in range(n_blocks)]
+
+
+@dataclass(frozen=True)
+class StatInfo:
+    name: str
+    log: bool
+    stage: str
+    text: str
+
+
+def _stage(name: str) -> tuple[str, str]:
+    if name.startswith(("cm_std", "adev", "acf", "psd")):
+        ax = name.split("_")[1] if not name.startswith("cm_") else name[-1]
+        return "frame timing / mount (whole-frame motion)", f"common-mode {ax} motion"
+    if name.startswith("step"):
+        return "TBC / VCR or mount (one-off step)", f"step in {name[-1]}"
+    if name.startswith(("dif_std", "corr")):
+        return "line timing (scan-line jitter)", {"dif_std_x": "per-feature x scatter", "dif_std_y":
+                                                  "per-feature y scatter", "corr_shared_x":
+                                                  "x correlation of features sharing scan lines",
+                                                  "corr_apart_x": "x correlation of features on different lines"}[name]
+    if name.startswith("std_"):
+        return "whole chain (repeatability)", {"std_x": "x repeatability", "std_y": "y repeatability",
+                                               "std_area": "area repeatability"}[name]
+    if name in ("spatial_rms", "radial_coef"):
+        return "lens / camera model (static)", {"spatial_rms": "mean residual after the pose fit",
+                                                "radial_coef": "radial (rho^3) residual pattern"}[name]
+    return "video signal / digitizer (pixel domain)", {
+        "plate_level": "plate gray level", "circle_level": "circle gray level",
+        "noise_plate": "gray noise on the plate", "noise_circle": "gray noise in the circles",
+        "line_coherence": "noise coherent along video lines", "hcorr": "noise correlation along lines",
+        "edge_ratio": "edge width along lines vs across"}.get(name, name)
+
+
+def stat_info(name: str) -> StatInfo:
+    log = name.startswith(("std_", "cm_std", "dif_std", "adev", "psd", "step", "noise_", "line_coh"))
+    stage, text = _stage(name)
+    return StatInfo(name, log, stage, text)
+
+
+def _band_edges(n: int, fps: float) -> np.ndarray:
+    """Frequency band edges (Hz) from 2 cycles per block to Nyquist, log-spaced."""
+    return np.geomspace(2.0 * fps / n, fps / 2.0, N_BANDS + 1)
+
+
+def band_periods_s(n: int, fps: float) -> list[tuple[float, float]]:
+    e = _band_edges(n, fps)
+    return [(1.0 / e[k + 1], 1.0 / e[k]) for k in range(N_BANDS)]
+
+
+def _adev(v: np.ndarray, m: int) -> np.ndarray:
+    """Overlapping Allan deviation of columns of v (F, C) at tau = m frames."""
+    c = np.concatenate([np.zeros((1, v.shape[1])), np.cumsum(v, 0)])
+    avg = (c[m:] - c[:-m]) / m
+    d = avg[m:] - avg[:-m]
+    return np.sqrt(0.5 * np.mean(d * d, 0))
+
+
+def _acf(v: np.ndarray, lags) -> np.ndarray:
+    v = v - v.mean(0)
+    n = v.shape[0]
+    f = np.fft.rfft(v, 2 * n, axis=0)
+    ac = np.fft.irfft(f * np.conj(f), axis=0)[:n]
+    ac = ac / np.maximum(ac[0], 1e-300)
+    return ac[list(lags)]
+
+
+def _spatial(xy_mean: np.ndarray, ids: np.ndarray, camera: CameraModel, target: Target):
+    ok = np.all(np.isfinite(xy_mean), 1)
+    if ok.sum() < 6:
+        return float("nan"), float("nan")
+    obj = target.points()[ids[ok]].astype(np.float64)
+    img = xy_mean[ok].reshape(-1, 1, 2)
+    good, rvec, tvec = cv2.solvePnP(obj, img, camera.K, camera.D, flags=cv2.SOLVEPNP_IPPE)
+    good, rvec, tvec = cv2.solvePnP(obj, img, camera.K, camera.D, rvec, tvec, True, cv2.SOLVEPNP_ITERATIVE)
+    proj, _ = cv2.projectPoints(obj, rvec, tvec, camera.K, camera.D)
+    e = xy_mean[ok] - proj.reshape(-1, 2)
+    rms = float(np.sqrt(np.mean(np.sum(e * e, 1))))
+    c = np.array([camera.cx, camera.cy])
+    d = xy_mean[ok] - c
+    rho = np.linalg.norm(d, axis=1)
+    u = d / np.maximum(rho, 1e-9)[:, None]
+    er = np.sum(e * u, 1)
+    b = (rho / max(rho.max(), 1e-9)) ** 3
+    b = b - b.mean()
+    coef = float(np.dot(b, er - er.mean()) / max(np.dot(b, b), 1e-12))
+    return rms, coef
+
+
+def signature(obs: Observations, sel: Selection, camera: CameraModel, target: Target, *, xy=None,
+              pixel: bool = True, resample=None) -> dict:
+    """Statistics of ``obs`` (or of positions ``xy`` (F, N, 2) replacing its own) on ``sel``.
+
+    Parameters
+    ----------
+    obs : Observations
+    sel : Selection
+    camera, target : for the pose fit of the spatial statistics
+    xy : (F, N, 2) float64 px, optional
+        Positions to use instead of ``obs.xy`` (a proxy model's).
+    pixel : bool
+        Include the pixel-domain statistics.
+    resample : callable(n) -> index array, optional
+        Frame resampling within each block (block bootstrap).
+
+    Returns
+    -------
+    dict name -> float
+    """
+    xy_all = obs.xy if xy is None else xy
+    fe = np.asarray(sel.features)
+    fps = obs.fps
+    acc: dict[str, list] = {}
+    ref_rows = obs.ref_xy[fe, 1]
+    rad = np.nanmedian(obs.radius_px[fe])
+    dy = np.abs(ref_rows[:, None] - ref_rows[None, :])
+    iu = np.triu_indices(len(fe), 1)
+    shared = dy[iu] < 0.5 * rad
+    apart = dy[iu] > 2.5 * rad
+    means = []
+    for a, b in sel.blocks:
+        idx = np.arange(a, b)
+        if resample is not None:
+            idx = a + resample(b - a)
+        xyb = xy_all[idx][:, fe]
+        arb = obs.area[idx][:, fe]
+        mu = np.nanmean(xyb, 0)
+        means.append((mu, b - a))
+        r = np.nan_to_num(xyb - mu)
+        cm = r.mean(1)
+        dif = r - cm[:, None]
+        n = r.shape[0]
+        s = acc.setdefault
+        sd = r.std(0)
+        s("std_x", []).append(math.log(max(sd[:, 0].mean(), 1e-9)))
+        s("std_y", []).append(math.log(max(sd[:, 1].mean(), 1e-9)))
+        s("std_area", []).append(math.log(max(float(np.nanmean(np.nanstd(arb, 0))), 1e-9)))
+        cs = cm.std(0)
+        s("cm_std_x", []).append(math.log(max(cs[0], 1e-9)))
+        s("cm_std_y", []).append(math.log(max(cs[1], 1e-9)))
+        ds = dif.std(0)
+        s("dif_std_x", []).append(math.log(max(ds[:, 0].mean(), 1e-9)))
+        s("dif_std_y", []).append(math.log(max(ds[:, 1].mean(), 1e-9)))
+        dx = dif[:, :, 0]
+        z = (dx - dx.mean(0)) / np.maximum(dx.std(0), 1e-12)
+        cc = (z.T @ z) / n
+        if shared.any():
+            s("corr_shared_x", []).append(float(cc[iu][shared].mean()))
+        if apart.any():
+            s("corr_apart_x", []).append(float(cc[iu][apart].mean()))
+        for m in ADEV_TAUS:
+            if 4 * m <= n:
+                ad = _adev(cm, m)
+                s(f"adev_x_{m}", []).append(math.log(max(ad[0], 1e-12)))
+                s(f"adev_y_{m}", []).append(math.log(max(ad[1], 1e-12)))
+        lags = [L for L in ACF_LAGS if L < n // 4]
+        if lags:
+            ac = _acf(cm, lags)
+            for j, L in enumerate(lags):
+                s(f"acf_x_{L}", []).append(float(ac[j, 0]))
+                s(f"acf_y_{L}", []).append(float(ac[j, 1]))
+        f = np.fft.rfftfreq(n, 1.0 / fps)
+        p = np.abs(np.fft.rfft(cm - cm.mean(0), axis=0)) ** 2 / n
+        edges = _band_edges(sel.block_len, fps)
+        for k in range(N_BANDS):
+            m_ = (f >= edges[k]) & (f < edges[k + 1] if k < N_BANDS - 1 else f <= edges[k + 1] + 1e-9)
+            if m_.any():
+                s(f"psd_x_{k}", []).append(math.log(max(float(p[m_, 0].mean()), 1e-20)))
+                s(f"psd_y_{k}", []).append(math.log(max(float(p[m_, 1].mean()), 1e-20)))
+        w = max(2, int(round(STEP_WINDOW_S * fps)))
+        if n > 3 * w:
+            c = np.concatenate([np.zeros((1, 2)), np.cumsum(cm, 0)])
+            mv = (c[w:] - c[:-w]) / w
+            d = np.abs(mv[w:] - mv[:-w]).max(0)
+            s("step_x", []).append(math.log(max(d[0], 1e-9)))
+            s("step_y", []).append(math.log(max(d[1], 1e-9)))
+        if pixel:
+            for k in PIXEL_STATS:
+                v = obs.pix[k][idx]
+                v = v[np.isfinite(v)]
+                if v.size:
+                    val = float(v.mean())
+                    s(k, []).append(math.log(max(val, 1e-9)) if stat_info(k).log else val)
+    out = {k: float(np.mean(v)) for k, v in acc.items()}
+    wsum = sum(w for _, w in means)
+    mu = sum(m * w for m, w in means) / wsum
+    rms, coef = _spatial(mu, obs.ids[fe], camera, target)
+    if math.isfinite(rms):
+        out["spatial_rms"] = rms
+        out["radial_coef"] = coef
+    return out
