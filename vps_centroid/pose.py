@@ -228,6 +228,24 @@ def _refine(obj, img, K, rvec, tvec):
     return rvec, tvec
 
 
+def _initial_pose(obj, img, K):
+    """IPPE (both solutions, the better one), falling back to SQPnP when OpenCV's IPPE
+    returns NaN (it does for some exactly symmetric views). A string on failure."""
+    for flags in (cv2.SOLVEPNP_IPPE, cv2.SOLVEPNP_SQPNP):
+        try:
+            ok, rvecs, tvecs, errs = cv2.solvePnPGeneric(obj, img, K, None, flags=flags)
+        except cv2.error as exc:
+            last = f"PnP failed: {str(exc).strip().splitlines()[-1]}"
+            continue
+        good = [m for m in range(len(rvecs)) if np.all(np.isfinite(rvecs[m])) and np.all(np.isfinite(tvecs[m]))]
+        if ok and good:
+            e = np.asarray(errs, dtype=np.float64).reshape(-1)
+            m = min(good, key=lambda g: e[g] if np.isfinite(e[g]) else np.inf)
+            return rvecs[m], tvecs[m]
+        last = "PnP found no finite solution"
+    return last
+
+
 def estimate_pose(identification, target: Target, camera: CameraModel | None,
                   options: PoseOptions | None = None, *, image_xy=None) -> PoseEstimate:
     """Pose of the target from one frame's identified centroids.
@@ -281,15 +299,12 @@ def estimate_pose(identification, target: Target, camera: CameraModel | None,
     if spread[-1] < 1e-6 * max(spread[0], 1e-12):
         return PoseEstimate.failed(f"the {len(ids)} identified features are collinear", ids)
     obj = obj_all.reshape(-1, 1, 3)
-    try:
-        ok_ippe, rvecs, tvecs, errs = cv2.solvePnPGeneric(obj, ideal.reshape(-1, 1, 2), K, None,
-                                                          flags=cv2.SOLVEPNP_IPPE)
-    except cv2.error as exc:
-        return PoseEstimate.failed(f"PnP failed: {str(exc).strip().splitlines()[-1]}", ids)
-    if not ok_ippe or len(rvecs) == 0:
-        return PoseEstimate.failed("PnP found no solution", ids)
-    m = int(np.argmin(np.asarray(errs).reshape(-1)))
-    rvec, tvec = _refine(obj, ideal.reshape(-1, 1, 2), K, rvecs[m], tvecs[m])
+    start = _initial_pose(obj, ideal.reshape(-1, 1, 2), K)
+    if isinstance(start, str):
+        return PoseEstimate.failed(start, ids)
+    rvec, tvec = _refine(obj, ideal.reshape(-1, 1, 2), K, *start)
+    if not (np.all(np.isfinite(rvec)) and np.all(np.isfinite(tvec))):
+        return PoseEstimate.failed("PnP refinement diverged", ids)
     b_t = np.zeros((len(ids), 2))
     b_d = np.zeros((len(ids), 2))
     corrected = ideal
@@ -308,6 +323,8 @@ def estimate_pose(identification, target: Target, camera: CameraModel | None,
             b_t = tilt_bias_px(camera, pose, obj_all, target.radius_m)
             corrected = corrected - b_t
         r2, t2 = _refine(obj, corrected.reshape(-1, 1, 2), K, rvec, tvec)
+        if not (np.all(np.isfinite(r2)) and np.all(np.isfinite(t2)) and np.all(np.isfinite(corrected))):
+            return PoseEstimate.failed("pose and correction did not converge (non-finite)", ids)
         dr = Pose.from_rvec_tvec(r2, t2).angle_to(pose)
         dt = float(np.linalg.norm(t2.reshape(3) - tvec.reshape(3)))
         rvec, tvec = r2, t2
@@ -405,7 +422,10 @@ class PoseTracker:
                          min_features=self.options.min_features)
         if ident:
             self.previous = ident
-        est = estimate_pose(ident, self.target, self.camera, self.options)
+        try:
+            est = estimate_pose(ident, self.target, self.camera, self.options)
+        except (ParameterError, PoseError, cv2.error) as exc:     # a stream must not stop on one frame
+            est = PoseEstimate.failed(f"pose failed: {exc}", ident.ids)
         if not est:
             return TrackStep(ident, est)
         restarted = False

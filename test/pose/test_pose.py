@@ -197,3 +197,22 @@ def test_common_image_shift_covariance_matches_scatter():
     assert np.all((ratio > 0.8) & (ratio < 1.25)), ratio
     without = estimate_pose(IDS, T, cam, PoseOptions(sigma_px=0.005), image_xy=raw)
     assert np.all(np.diag(without.covariance)[:2] < 0.1 * pred[:2])     # the shift dominates x, y
+
+
+def test_opencv_ippe_nan_falls_back_to_sqpnp(monkeypatch):
+    # OpenCV 5.1's SOLVEPNP_IPPE returned NaN on a simulated camera_sync frame (frame 1595 of
+    # a 30 deg view); the fallback must give the pose, not raise
+    import vps_centroid.pose as pose_mod
+    real = cv2.solvePnPGeneric
+
+    def nan_ippe(obj, img, k, d, flags):
+        if flags == cv2.SOLVEPNP_IPPE:
+            nan = np.full((3, 1), np.nan)
+            return 2, (nan, nan), (nan, nan), np.full((2, 1), np.nan)
+        return real(obj, img, k, d, flags=flags)
+    monkeypatch.setattr(pose_mod.cv2, "solvePnPGeneric", nan_ippe)
+    cam = CameraModel(640, 480, 797.87, 797.87, 319.5, 239.5)
+    pose = Pose.facing(0.5, tilt_deg=30)
+    est = estimate_pose(IDS, T, cam, image_xy=synthetic_centroids(cam, pose))
+    assert est and est.pose.angle_to(pose) < 1e-7
+    assert np.linalg.norm(est.position_m - pose.translation_m) < 1e-9
