@@ -8,7 +8,7 @@ from vps_centroid.errors import ParameterError
 from vps_centroid.extract import extract
 from vps_centroid.sim import effects as E
 from vps_centroid.sim.effects import EFFECTS, LineContext, VideoTiming, make_effect, parse_effect
-from vps_centroid.sim.scene import Scene
+from vps_centroid.sim.scene import Scene, stage_motion
 from vps_centroid.sim.simulator import Simulator
 from vps_centroid.target import Target
 
@@ -163,3 +163,17 @@ def test_lens_distortion_moves_truth_not_the_model():
     feats = extract(f.image, estimator="weighted")
     d = np.linalg.norm(feats.xy[:, None] - f.area_centroids_px[None], axis=2).min(axis=1)
     assert d.max() < 0.01
+
+
+def test_translation_stage_moves_truth_and_image_by_the_step():
+    sc0 = _scene()
+    poses = tuple(stage_motion(sc0.poses[0], step_m=0.0005, steps=3, frames_per_step=2))
+    sc = Scene(sc0.camera, sc0.target, poses)
+    frames = Simulator(sc, [], seed=0).render(6)
+    step_px = sc.camera.fx * 0.0005 / 0.5                                  # 0.5 mm at 0.5 m
+    x = np.array([f.centres_px[:, 0] for f in frames])
+    np.testing.assert_allclose(x[2] - x[0], step_px, rtol=1e-9)
+    np.testing.assert_allclose(x[1], x[0])
+    a = extract(frames[0].image, estimator="weighted").xy
+    b = extract(frames[4].image, estimator="weighted").xy
+    np.testing.assert_allclose(np.sort(b[:, 0]) - np.sort(a[:, 0]), 2 * step_px, atol=0.01)

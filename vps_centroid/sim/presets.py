@@ -5,26 +5,43 @@
                    sync wobble in x and y, white frame noise;
 ``board_sync``     digitizer-driven sync (Fig. 4b): horizontal frame noise, part of it
                    correlated over about a second (autocorrelation above 0.02 to lag ~30),
-                   no periodicity, little vertical motion;
+                   no periodicity, no vertical motion, little gray noise;
 ``external_sync``  external composite sync (Fig. 4c): line jitter, gray noise, a slight
                    10 s (150-image) wobble in x, white frame noise;
 ``vcr``            external sync recorded on a U-Matic VCR and played through a TBC
-                   (Fig. 4d): ``external_sync`` plus a horizontal drift with a period of
-                   10,000 frames and a 30 s drop of y by 1 px at a random time.
+                   (Fig. 4d): ``external_sync`` plus the TBC's residual horizontal timing
+                   noise, a horizontal drift with a period of 10,000 frames and a 30 s drop
+                   of y by 1 px at a random time (both with random phase: they differed
+                   between playbacks of one tape).
 
-Tuning (by measurement, ``python -m vps_centroid.sim.tuning``; the numbers below are
-written down from its output): a stationary 6 x 6 default target with circles of radius
-15 px on a 640 x 480 camera, front-on, at random sub-pixel placements; the binary centroid
-(threshold midway between the levels) of all 36 features, std over frames per feature,
-averaged over the features; OpenCV's connected-component centroid as a cross-check. See
-:data:`TUNED` for the measured values and the README in ``bags/`` for the command.
+Tuning (by measurement): a stationary 6 x 6 default target with circles of radius 15 px
+on a 640 x 480 camera, front-on, at 4 random sub-pixel placements (each feature of a
+placement has its own sub-pixel phase), 1000 frames each; the binary centroid (threshold
+midway between the levels) of all 36 features, std over frames per feature, averaged over
+the features; OpenCV's thresholded connected-component centroid as a cross-check (it gives
+the same numbers to 3 digits). Command and result (written down in :data:`TUNED`)::
 
-Why the vertical std of ``board_sync`` sits above the paper's: with the binary estimator at
-r = 15 px, a purely horizontal image motion already moves y (pixels flip at the two ends
-of a scan line at different moments, changing the row counts unevenly): averaged over
-sub-pixel phases, std y is about 0.42 std x for horizontal motion, so x = 0.0221 px brings
-y >= 0.009 px even with no vertical motion at all. The paper measured one circle at one
-phase, where this coupling can be smaller.
+    python -m vps_centroid.sim.tuning --frames 1000 --placements 4
+
+    preset         std x [min-max over placements]  std y                    std area             M=32 cut x/y  period x
+    camera_sync    0.0195 [0.0183-0.0206] (0.0187)  0.0172 [0.0163-0.0181] (0.0177)  1.041 [0.999-1.074] (1.128)  0.68 / 0.60  75
+    board_sync     0.0214 [0.0190-0.0246] (0.0221)  0.0095 [0.0091-0.0100] (0.0076)  0.732 [0.686-0.801] (0.813)  0.61 / 0.67  none
+    external_sync  0.0200 [0.0185-0.0211] (0.0202)  0.0130 [0.0127-0.0132] (0.0121)  1.038 [1.002-1.069] (1.078)  0.69 / 0.80  151
+
+(paper values in parentheses). ``board_sync``'s autocorrelation of x (3000 frames, mean over
+features) is 0.20 at lag 1, 0.09 at 20, 0.029 at 30, then within eq. (2)'s 95 % band.
+``vcr`` over 25,000 frames (:func:`vps_centroid.sim.tuning.vcr_study`): std x 0.064 px,
+drift period 10,000 frames from 25-frame block averages, a 30 s drop of y by 1.00 px,
+autocorrelation of x >= 0.34 at every lag up to 500, M = 32 cuts std x by 39 %.
+
+Section 3.2.4 from the simulator alone (:func:`vps_centroid.sim.tuning.radius_study`,
+``camera_sync``, a 2 x 2 target, radii 28-84 px, 300 frames x 2 placements): std x falls
+from 0.0149 to 0.0104 px, std y from 0.0137 to 0.0126 px; log-log slopes -0.31 (x) and
+-0.10 (y). Why: the per-line parts (line jitter, and the gray noise on the edges) average
+over the ~2r scan lines and ~2 pi r edge pixels of a circle, so they fall as r^-1/2; the
+whole-frame parts (sync wobble, vibration) move every line alike and do not fall with r.
+x is a mix of both, so its slope lies between -1/2 and 0; y is almost all whole-frame
+motion, so it barely falls, as Fig. 11 shows.
 
 References
 ----------
@@ -60,24 +77,26 @@ def _camera_sync() -> tuple[Effect, ...]:
 
 def _board_sync() -> tuple[Effect, ...]:
     return (
-        GrayNoise(sigma_gray=0.4, slope_per_gray=-0.0012, reference_gray=128.0),
-        Vibration(sigma_x_px=0.018, sigma_y_px=0.0, correlation_time_s=0.0),
-        Vibration(sigma_x_px=0.008, sigma_y_px=0.0, correlation_time_s=1.0),
+        GrayNoise(sigma_gray=0.3, slope_per_gray=-0.001, reference_gray=128.0),
+        Vibration(sigma_x_px=0.0165, sigma_y_px=0.0, correlation_time_s=0.0),
+        Vibration(sigma_x_px=0.0105, sigma_y_px=0.0, correlation_time_s=1.2),
     )
 
 
 def _external_sync() -> tuple[Effect, ...]:
     return (
         _GRAY,
-        LineJitter(sigma_px=0.028),
+        LineJitter(sigma_px=0.033),
         SyncWobble(amplitude_x_px=0.016, amplitude_y_px=0.0, period_s=10.0, amplitude_kind="peak_to_peak"),
-        Vibration(sigma_x_px=0.008, sigma_y_px=0.002, correlation_time_s=0.0),
+        Vibration(sigma_x_px=0.004, sigma_y_px=0.0, correlation_time_s=0.0),
     )
 
 
 def _vcr() -> tuple[Effect, ...]:
     return _external_sync() + (
-        SlowDrift(amplitude_px=0.08, period_s=10000.0 / 15.0, amplitude_kind="peak"),
+        # the time-base corrector's residual timing error: horizontal, frame to frame
+        Vibration(sigma_x_px=0.045, sigma_y_px=0.0, correlation_time_s=0.0),
+        SlowDrift(amplitude_px=0.05, period_s=10000.0 / 15.0, amplitude_kind="peak"),
         Dropout(offset_y_px=-1.0, duration_s=30.0, start_s=None),
     )
 
@@ -93,8 +112,13 @@ _BUILDERS = {
 #: preset names
 PRESETS = tuple(_BUILDERS)
 
-#: measured with the tuning script (filled in from its output; see module docstring)
-TUNED: dict = {}
+#: measured with the tuning script (module docstring): mean over 4 placements x 36 features
+TUNED: dict = {
+    "camera_sync": {"std_x": 0.0195, "std_y": 0.0172, "std_area": 1.041, "period_frames": 75},
+    "board_sync": {"std_x": 0.0214, "std_y": 0.0095, "std_area": 0.732},
+    "external_sync": {"std_x": 0.0200, "std_y": 0.0130, "std_area": 1.038, "period_frames": 151},
+    "vcr": {"std_x": 0.064, "drift_period_frames": 10000, "dropout_s": 30.0, "dropout_y_px": -1.00},
+}
 
 
 def preset_effects(name: str) -> tuple[Effect, ...]:

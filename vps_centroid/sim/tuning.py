@@ -120,9 +120,10 @@ def autocorrelation(x: np.ndarray, max_lag: int) -> np.ndarray:
         raise ParameterError(f"max_lag must be in [0, {F - 1}], got {max_lag!r}")
     d = a - a.mean(axis=0)
     var = (d * d).mean(axis=0)
-    r = np.empty((M + 1, a.shape[1]))
+    r = np.full((M + 1, a.shape[1]), np.nan)
+    ok = var > 0                                          # a constant column has no autocorrelation
     for u in range(M + 1):
-        r[u] = (d[: F - M] * d[u: F - M + u]).sum(axis=0) / (F * var)
+        r[u, ok] = (d[: F - M, ok] * d[u: F - M + u, ok]).sum(axis=0) / (F * var[ok])
     return r[:, 0] if one else r
 
 
@@ -147,10 +148,11 @@ def dominant_period(x: np.ndarray, *, min_period: float = 10.0) -> float:
     F = len(m)
     if F < 4 * min_period:
         return math.nan
-    spec = np.abs(np.fft.rfft(m * np.hanning(F))) ** 2
-    f = np.fft.rfftfreq(F)
+    pad = 8 * F                                          # zero-padded: periods between the FFT bins
+    spec = np.abs(np.fft.rfft(m * np.hanning(F), n=pad)) ** 2
+    f = np.fft.rfftfreq(pad)
     ok = (f > 0) & (f <= 1.0 / min_period)
-    if not ok.any():
+    if not ok.any() or np.ptp(m) < 1e-9:
         return math.nan
     k = np.nonzero(ok)[0][np.argmax(spec[ok])]
     return float(1.0 / f[k])
@@ -161,28 +163,48 @@ def summarize(s: Series, *, max_lag: int = 30, block: int = 32) -> dict:
     y, area (binary and OpenCV), the block-of-``block`` std reduction, the autocorrelation
     of x at lags up to ``max_lag`` (mean over features), and the dominant periods."""
     def fmean(a):
-        return float(np.nanmean(a))
+        a = np.asarray(a, dtype=np.float64)
+        return float(np.nanmean(a)) if np.isfinite(a).any() else math.nan
+
+    def fstd(a):
+        a = np.asarray(a, dtype=np.float64)
+        if not np.isfinite(a).any():
+            return np.full(a.shape[1], np.nan)
+        ok = np.isfinite(a).sum(axis=0) > 1
+        out = np.full(a.shape[1], np.nan)
+        out[ok] = np.nanstd(a[:, ok], axis=0, ddof=1)
+        return out
+
+    def fmeancol(a):
+        a = np.asarray(a, dtype=np.float64)
+        ok = np.isfinite(a).any(axis=0)
+        out = np.full(a.shape[1], np.nan)
+        out[ok] = np.nanmean(a[:, ok], axis=0)
+        return out
     out = {
         "frames": int(s.x.shape[0]), "features": int(s.x.shape[1]),
-        "std_x": fmean(np.nanstd(s.x, axis=0, ddof=1)),
-        "std_y": fmean(np.nanstd(s.y, axis=0, ddof=1)),
-        "std_area": fmean(np.nanstd(s.area, axis=0, ddof=1)),
-        "cv_std_x": fmean(np.nanstd(s.cv_x, axis=0, ddof=1)),
-        "cv_std_y": fmean(np.nanstd(s.cv_y, axis=0, ddof=1)),
-        "cv_std_area": fmean(np.nanstd(s.cv_area, axis=0, ddof=1)),
-        "mean_error_x": fmean(np.nanmean(s.x, axis=0) - s.truth[:, 0]),
-        "mean_error_y": fmean(np.nanmean(s.y, axis=0) - s.truth[:, 1]),
+        "std_x": fmean(fstd(s.x)),
+        "std_y": fmean(fstd(s.y)),
+        "std_area": fmean(fstd(s.area)),
+        "cv_std_x": fmean(fstd(s.cv_x)),
+        "cv_std_y": fmean(fstd(s.cv_y)),
+        "cv_std_area": fmean(fstd(s.cv_area)),
+        "mean_error_x": fmean(fmeancol(s.x) - s.truth[:, 0]),
+        "mean_error_y": fmean(fmeancol(s.y) - s.truth[:, 1]),
     }
+    moving = out["std_x"] > 1e-9 and out["std_y"] > 1e-9
     F = s.x.shape[0]
-    if F >= 2 * block:
+    if F >= 2 * block and moving:
         for ax in ("x", "y"):
             b = block_std(getattr(s, ax), block)
             one = np.nanstd(getattr(s, ax), axis=0, ddof=1)
             out[f"block{block}_reduction_{ax}"] = float(1.0 - np.nanmean(b) / np.nanmean(one))
-    if F > max_lag + 10:
+    else:
+        out[f"block{block}_reduction_x"] = out[f"block{block}_reduction_y"] = math.nan
+    if F > max_lag + 10 and moving:
         for ax in ("x", "y", "area"):
-            r = autocorrelation(getattr(s, ax), max_lag).mean(axis=1)
-            out[f"acf_{ax}"] = r.tolist()
+            r = autocorrelation(getattr(s, ax), max_lag)
+            out[f"acf_{ax}"] = (np.nanmean(r, axis=1) if np.isfinite(r).any() else r[:, 0]).tolist()
     for ax in ("x", "y", "area"):
         out[f"period_{ax}_frames"] = dominant_period(getattr(s, ax))
     return out
@@ -209,7 +231,7 @@ def measure_placements(preset: str, *, n_frames: int, placements: int, seed: int
         res[k + "_min"] = float(np.nanmin(v))
         res[k + "_max"] = float(np.nanmax(v))
     acf = np.array([r["acf_x"] for r in runs if "acf_x" in r])
-    if acf.size:
+    if acf.size and acf.ndim == 2:
         res["acf_x"] = acf.mean(axis=0).tolist()
     return res
 
@@ -244,3 +266,54 @@ def main(argv=None) -> int:
 
 if __name__ == "__main__":
     sys.exit(main())
+
+
+def vcr_study(*, n_frames: int = 25000, seed: int = 0, radius_px: float = 15.0, block: int = 25) -> dict:
+    """Section 3.2.2.4 from the ``vcr`` preset: std of x over ``n_frames``, the drift period
+    from ``block``-frame averages (the paper: 400 groups of 25), and the y drop (depth, length)."""
+    from .presets import preset_effects
+    scene = Scene.stationary(radius_px=radius_px, offset_px=(0.3, 0.6))
+    ser = measure_stationary(scene, preset_effects("vcr"), n_frames, seed=seed, opencv=False)
+    mx = ser.x.mean(axis=1)
+    my = ser.y.mean(axis=1)
+    nb = n_frames // block
+    bx = mx[: nb * block].reshape(nb, block).mean(axis=1)
+    by = my[: nb * block].reshape(nb, block).mean(axis=1)
+    base = np.median(by)
+    low = by < base - 0.5
+    drop_blocks = int(low.sum())
+    depth = float(np.median(by[low]) - base) if drop_blocks else 0.0
+    return {
+        "frames": n_frames,
+        "std_x": float(np.std(ser.x, axis=0, ddof=1).mean()),
+        "drift_period_frames": dominant_period(bx, min_period=20) * block,
+        "drop_y_px": depth,
+        "drop_duration_s": drop_blocks * block / scene.fps,
+        "block32_reduction_x": float(1.0 - np.mean(block_std(ser.x, 32)) / np.mean(np.std(ser.x, axis=0, ddof=1))),
+        "acf_x_min_to_500": float(autocorrelation(mx, 500).min()),
+    }
+
+
+def radius_study(*, radii=(28.0, 42.0, 56.0, 70.0, 84.0), preset: str = "camera_sync", n_frames: int = 400,
+                 placements: int = 2, seed: int = 0) -> dict:
+    """Section 3.2.4 (Fig. 11) from the simulator: std of x and y against circle radius for a
+    2 x 2 target near the image centre, and the slopes of log std against log radius."""
+    from ..target import Target
+    from .presets import preset_effects
+    rng = np.random.default_rng(seed)
+    tgt = Target(2, 2, 0.0265, 0.01)                   # pitch / radius as the default target
+    sx, sy = [], []
+    for r in radii:
+        vx, vy = [], []
+        for p in range(placements):
+            scene = Scene.stationary(radius_px=r, target=tgt, offset_px=tuple(rng.uniform(0, 1, 2)))
+            s = summarize(measure_stationary(scene, preset_effects(preset), n_frames, seed=seed + p, opencv=False))
+            vx.append(s["std_x"])
+            vy.append(s["std_y"])
+        sx.append(float(np.mean(vx)))
+        sy.append(float(np.mean(vy)))
+    lr = np.log(np.asarray(radii))
+    slope_x = float(np.polyfit(lr, np.log(sx), 1)[0])
+    slope_y = float(np.polyfit(lr, np.log(sy), 1)[0])
+    return {"preset": preset, "radii_px": list(radii), "std_x": sx, "std_y": sy, "slope_x": slope_x,
+            "slope_y": slope_y}
