@@ -134,3 +134,25 @@ def test_real_boofcv_photos_all_80_identified(boofcv_images):
         # row 0 at the top, column 0 at the left (the photos are roughly front-on)
         xy = res.xy_of([0, 9, 70])
         assert xy[0, 0] < xy[1, 0] and xy[0, 1] < xy[2, 1]
+
+
+def test_rendered_partial_view_with_spurious_bright_blob():
+    from vps_centroid.extract import extract
+    from vps_centroid.sim.render import render_discs
+    from vps_centroid.sim.scene import camera_for_radius, render_target
+    cam = camera_for_radius(12, SQUARE)
+    # a third of the target beyond the right border: column 4 cut by it, column 5 outside
+    pitch_px = SQUARE.pitch_m * cam.fx / 0.5
+    shift_m = (cam.width - cam.cx - 1.5 * pitch_px) * 0.5 / cam.fx
+    pose = Pose.facing(0.5, tilt_deg=15, tilt_axis=(1, 0, 0), offset_m=(shift_m, 0.0))
+    frame = render_target(cam, SQUARE, pose)
+    img = frame.image.copy()
+    blob = render_discs(img.shape, [(60.0, 60.0)], 7.0, foreground=220, background=0)
+    img = np.maximum(img, blob.astype(img.dtype))              # a bright reflection, smaller than a circle
+    feats = extract(img)
+    res = identify(feats, SQUARE, image_size=(cam.width, cam.height))
+    seen = np.nonzero(frame.visible)[0]
+    assert len(seen) == 24
+    assert np.array_equal(res.ids, seen)
+    assert np.allclose(res.image_xy, frame.area_centroids_px[seen], atol=0.05)
+    assert res.unmatched >= 1
