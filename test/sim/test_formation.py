@@ -121,3 +121,15 @@ def test_dark_target_swaps_default_levels_and_exact_needs_front_on():
         Formation(CAM, TARGET, Pose.facing(0.4, tilt_deg=5.0), method="exact")
     with pytest.raises(ParameterError, match="supersample"):
         Formation(CAM, TARGET, Pose.facing(0.4), supersample=0)
+
+
+def test_strip_area_is_renders_quadrant_area_difference():
+    from vps_centroid.sim.formation import _strip_area
+    from vps_centroid.sim.render import _quadrant_area
+
+    rng = np.random.default_rng(0)
+    x = rng.uniform(-1.6, 1.6, (5, 7, 33))
+    y0 = rng.uniform(-1.4, 1.2, (5, 7, 1))
+    y1 = y0 + rng.uniform(0.0, 0.3, (5, 7, 1))
+    ref = _quadrant_area(x, y1, 1.0) - _quadrant_area(x, y0, 1.0)
+    np.testing.assert_allclose(_strip_area(x, y0, y1), ref, atol=1e-14)

@@ -13,7 +13,7 @@ from vps_centroid.sim import effects as E
 from vps_centroid.sim.presets import PAPER, PRESETS, preset_effects
 from vps_centroid.sim.scene import Scene
 from vps_centroid.sim.simulator import Simulator
-from vps_centroid.sim.tuning import autocorrelation, dominant_period, measure_stationary, radius_study, summarize, vcr_study
+from vps_centroid.sim.tuning import autocorrelation, dominant_period, measure_stationary, radius_study, summarize
 
 PLACE = (0.37, 0.71)
 

@@ -45,7 +45,6 @@ from ..camera import CameraModel
 from ..errors import ParameterError
 from ..geometry import Pose
 from ..target import Target
-from .render import _quadrant_area
 
 __all__ = ["METHODS", "Formation", "project_truth"]
 
