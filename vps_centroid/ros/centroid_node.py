@@ -1,0 +1,485 @@
+"""Node ``centroid_node``: circle centroids, target pose and block averages from a camera.
+
+``ros2 run vps_centroid centroid_node --ros-args -r camera/image_raw:=/my_cam/image_raw
+-p block_size:=50 --params-file config/centroid_node.yaml``
+
+Subscribes ``camera/image_raw`` (sensor_msgs/Image: mono8, mono16, rgb8, bgr8) and
+``camera/camera_info`` (the latest valid one is used; no exact sync). Publishes, with
+reliable depth-10 QoS (DESIGN.md):
+
+``centroids``           PointCloud2 (id, x, y, area, x_corrected, y_corrected), header of the image
+``pose``                PoseStamped, every frame with a pose (target in the camera optical frame)
+``pose_averaged``       PoseWithCovarianceStamped every ``block_size`` frames with a pose; covariance
+                        of the mean from the block's own scatter with an effective sample size
+                        (:mod:`vps_centroid.averaging`); stamp = mean acquisition time of the block
+``centroids_averaged``  PointCloud2 + (n, std_x, std_y) every ``block_size`` identified frames;
+                        the block restarts when the target moves (pose or centroids)
+``/diagnostics``        DiagnosticArray: rate, latency, features, frames dropped (superseded in the
+                        node and missing from the stamps), rejected input and reasons for no pose
+
+Frames are never queued without bound: the image callback keeps only the latest frame and a
+worker thread processes it; a frame replaced before it was processed is dropped and counted
+(``frames_dropped_node``); frames lost before they reached the node (DDS, the driver) are
+counted from gaps in the header stamps (``frames_missing_stamps``). Bad input (an image the
+package cannot read, a degenerate CameraInfo, an image without circles) is rejected with its
+reason, counted and reported; the node keeps running.
+
+The processing is the core's (one implementation, live and offline): ``extract`` ->
+:class:`vps_centroid.pose.PoseTracker` (identify, pose with tilt/distortion compensation,
+block averaging). Parameters: :data:`vps_centroid.ros.params.CENTROID_PARAMETERS`.
+"""
+from __future__ import annotations
+
+import collections
+import threading
+import time
+import warnings
+
+import numpy as np
+import rclpy
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import CameraInfo, Image
+
+from vps_analysis.bag.messages import DiagnosticStatusSpec
+from vps_centroid.errors import VpsError
+from vps_centroid.extract import extract
+from vps_centroid.pose import PoseTracker
+
+from . import convert
+from .params import CENTROID_PARAMETERS, CentroidConfig, centroid_config_from_values, declare_all, values_of
+
+__all__ = ["CentroidNode", "CentroidAverager", "AveragedCentroids", "StampGapCounter", "main",
+           "OUTPUT_QOS", "image_qos"]
+
+#: DESIGN.md: outputs are reliable, depth 10 (both kinds of subscriber match)
+OUTPUT_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE)
+DIAG_NAME = "vps_centroid: centroid_node"
+
+
+def image_qos(reliability: str, depth: int) -> QoSProfile:
+    """Subscription QoS of the image topics: KEEP_LAST ``depth``, best effort or reliable."""
+    rel = ReliabilityPolicy.RELIABLE if reliability == "reliable" else ReliabilityPolicy.BEST_EFFORT
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=int(depth), reliability=rel)
+
+
+# ---- pure helpers (no rclpy) -----------------------------------------------------------
+class StampGapCounter:
+    """Frames missing from a stream, counted from its header stamps.
+
+    The frame period is the median of the last ``window`` positive stamp differences; a
+    difference of k periods (k >= 1.5 rounded) means k - 1 frames never arrived. Stamps that
+    repeat or go backwards are counted separately and do not count as gaps.
+    """
+
+    def __init__(self, window: int = 31):
+        self._deltas = collections.deque(maxlen=window)
+        self.last_ns: int | None = None
+        self.missing = 0
+        self.out_of_order = 0
+
+    @property
+    def period_s(self) -> float:
+        return float(np.median(self._deltas)) * 1e-9 if self._deltas else float("nan")
+
+    def add(self, stamp_ns: int) -> int:
+        """Record one arrival; returns the frames found missing before it."""
+        missing = 0
+        if self.last_ns is not None:
+            d = stamp_ns - self.last_ns
+            if d <= 0:
+                self.out_of_order += 1
+                return 0
+            if len(self._deltas) >= 3:
+                period = float(np.median(self._deltas))
+                k = int(round(d / period))
+                if d > 1.5 * period and k >= 2:
+                    missing = k - 1
+                else:
+                    self._deltas.append(d)
+            else:
+                self._deltas.append(d)
+        self.last_ns = stamp_ns
+        self.missing += missing
+        return missing
+
+
+class AveragedCentroids:
+    """One block of averaged centroids (arrays in id order)."""
+
+    def __init__(self, ids, xy, area, xy_corrected, n, std_xy, stamp_ns, frame_id, n_frames):
+        self.ids, self.xy, self.area, self.xy_corrected = ids, xy, area, xy_corrected
+        self.n, self.std_xy, self.stamp_ns, self.frame_id, self.n_frames = n, std_xy, stamp_ns, frame_id, n_frames
+
+
+class CentroidAverager:
+    """Per-feature averages of centroids over blocks of ``block_size`` frames.
+
+    A block restarts (the frames collected so far are dropped) when told to (the pose
+    tracker saw a move) or when the median displacement of the features common with the
+    block's first frame exceeds ``move_threshold_px``: an average never straddles a move.
+    """
+
+    def __init__(self, block_size: int, move_threshold_px: float):
+        self.block_size = int(block_size)
+        self.move_threshold_px = float(move_threshold_px)
+        self.restarts = 0
+        self._frames: list = []
+
+    def __len__(self) -> int:
+        return len(self._frames)
+
+    def reset(self) -> None:
+        self._frames = []
+
+    def _moved(self, ids, xy) -> bool:
+        first_ids, first_xy = self._frames[0][0], self._frames[0][1]
+        common, a, b = np.intersect1d(first_ids, ids, return_indices=True)
+        if len(common) == 0:
+            return True
+        d = np.linalg.norm(xy[b] - first_xy[a], axis=1)
+        return bool(np.median(d) > self.move_threshold_px)
+
+    def add(self, ids, xy, area, xy_corrected, stamp_ns: int, frame_id: str = "", *, restart: bool = False):
+        """Add one frame's identified centroids; returns :class:`AveragedCentroids` when the
+        block is full, else None."""
+        ids = np.asarray(ids, np.int64)
+        xy = np.asarray(xy, np.float64).reshape(-1, 2)
+        if self._frames and (restart or self._moved(ids, xy)):
+            self._frames = []
+            self.restarts += 1
+        self._frames.append((ids, xy, np.asarray(area, np.float64), np.asarray(xy_corrected, np.float64),
+                             int(stamp_ns)))
+        if len(self._frames) < self.block_size:
+            return None
+        frames, self._frames = self._frames, []
+        all_ids = np.unique(np.concatenate([f[0] for f in frames]))
+        m, k = len(frames), len(all_ids)
+        xs = np.full((m, k, 2), np.nan)
+        ar = np.full((m, k), np.nan)
+        xc = np.full((m, k, 2), np.nan)
+        for j, (fi, fxy, fa, fc, _) in enumerate(frames):
+            col = np.searchsorted(all_ids, fi)
+            xs[j, col], ar[j, col], xc[j, col] = fxy, fa, fc
+        n = np.sum(np.isfinite(xs[:, :, 0]), axis=0)
+        with warnings.catch_warnings():       # all-NaN columns (x_corrected unknown) give NaN
+            warnings.simplefilter("ignore", RuntimeWarning)
+            mean = np.nanmean(xs, axis=0)
+            std = np.nanstd(xs, axis=0, ddof=1)
+            area_m = np.nanmean(ar, axis=0)
+            corr = np.nanmean(xc, axis=0)
+        std[n < 2] = np.nan
+        t0 = frames[0][4]
+        stamp = t0 + int(round(float(np.mean([f[4] - t0 for f in frames]))))
+        return AveragedCentroids(all_ids, mean, area_m, corr, n.astype(np.uint32), std, stamp, frame_id, m)
+
+
+class _Stats:
+    """Counters and windows for /diagnostics (written by the worker and callbacks)."""
+
+    def __init__(self):
+        self.lock = threading.Lock()
+        self.received = 0
+        self.processed = 0
+        self.superseded = 0
+        self.gaps = StampGapCounter()
+        self.rejected_images = 0
+        self.last_image_error = ""
+        self.rejected_info = 0
+        self.last_info_error = ""
+        self.poses = 0
+        self.no_pose = 0
+        self.no_pose_reasons: collections.Counter = collections.Counter()
+        self.last_no_pose = ""
+        self.last_features = 0
+        self.last_identified = 0
+        self.last_extract_reason = ""
+        self.last_ok = False
+        self.averaged_poses = 0
+        self.averaged_centroids = 0
+        self.block_restarts = 0
+        self.latency_ms = collections.deque(maxlen=300)
+        self.processing_ms = collections.deque(maxlen=300)
+        self.done_times = collections.deque(maxlen=300)
+
+
+# ---- the node --------------------------------------------------------------------------
+class CentroidNode(Node):
+    """See the module docstring. ``close()`` (or ``destroy_node()``) stops the worker."""
+
+    def __init__(self, **kwargs):
+        super().__init__("centroid_node", **kwargs)
+        declare_all(self, CENTROID_PARAMETERS)
+        self._config: CentroidConfig = centroid_config_from_values(values_of(self, CENTROID_PARAMETERS))
+        self.stats = _Stats()
+        self._camera = None
+        self._info_key = None
+        self._tracker: PoseTracker | None = None
+        self._tracker_config = None
+        self._averager: CentroidAverager | None = None
+        self._base_ns: int | None = None
+        self._cv = threading.Condition()
+        self._pending = None
+        self._stop = False
+        p = self.get_parameter
+        qos = image_qos(p("image_reliability").value, p("image_depth").value)
+        from diagnostic_msgs.msg import DiagnosticArray
+        from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped
+        from sensor_msgs.msg import PointCloud2
+
+        self.pub_centroids = self.create_publisher(PointCloud2, "centroids", OUTPUT_QOS)
+        self.pub_pose = self.create_publisher(PoseStamped, "pose", OUTPUT_QOS)
+        self.pub_pose_avg = self.create_publisher(PoseWithCovarianceStamped, "pose_averaged", OUTPUT_QOS)
+        self.pub_centroids_avg = self.create_publisher(PointCloud2, "centroids_averaged", OUTPUT_QOS)
+        self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", OUTPUT_QOS)
+        self.create_subscription(CameraInfo, "camera/camera_info", self._on_camera_info,
+                                 image_qos(p("image_reliability").value, 1))
+        self.create_subscription(Image, "camera/image_raw", self._on_image, qos)
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        self._diag_period_s = float(p("diagnostics_period_s").value)
+        self._diag_last = (time.monotonic(), 0)
+        self.create_timer(self._diag_period_s, self._publish_diagnostics)
+        self._worker = threading.Thread(target=self._work, name="centroid_node_worker", daemon=True)
+        self._worker.start()
+        self.get_logger().info(
+            f"centroid_node: {self._config.extract.estimator} centroids of a {self._config.target.rows} x "
+            f"{self._config.target.cols} target, blocks of {self._config.block_size}, image QoS "
+            f"{p('image_reliability').value} depth {p('image_depth').value}")
+
+    # ---- parameters ---------------------------------------------------------------------
+    def _on_set_parameters(self, params) -> SetParametersResult:
+        try:
+            cfg = centroid_config_from_values(values_of(self, CENTROID_PARAMETERS, params), previous=self._config)
+        except (VpsError, ValueError, TypeError) as exc:
+            return SetParametersResult(successful=False, reason=str(exc))
+        self._config = cfg          # picked up by the worker at its next frame
+        return SetParametersResult(successful=True)
+
+    @property
+    def config(self) -> CentroidConfig:
+        return self._config
+
+    # ---- callbacks: message -> array -> core -> message ----------------------------------
+    def _on_camera_info(self, msg) -> None:
+        key = (msg.width, msg.height, tuple(msg.k), tuple(msg.d), tuple(msg.p), msg.distortion_model)
+        if key == self._info_key:
+            return
+        self._info_key = key
+        try:
+            camera = convert.camera_model_from_info(msg)
+        except (VpsError, ValueError, TypeError) as exc:
+            self._camera = None
+            with self.stats.lock:
+                self.stats.rejected_info += 1
+                self.stats.last_info_error = f"CameraInfo rejected: {exc}"
+            return
+        self._camera = camera
+        with self.stats.lock:
+            self.stats.last_info_error = ""
+
+    def _on_image(self, msg) -> None:
+        with self.stats.lock:
+            self.stats.received += 1
+            self.stats.gaps.add(convert.stamp_ns(msg))
+        with self._cv:
+            if self._pending is not None:
+                with self.stats.lock:
+                    self.stats.superseded += 1
+            self._pending = msg
+            self._cv.notify()
+
+    def _work(self) -> None:
+        while True:
+            with self._cv:
+                while self._pending is None and not self._stop:
+                    self._cv.wait(0.2)
+                if self._stop:
+                    return
+                msg, self._pending = self._pending, None
+            try:
+                self._process(msg)
+            except Exception as exc:  # noqa: BLE001 - a bad frame must never stop the node
+                with self.stats.lock:
+                    self.stats.rejected_images += 1
+                    self.stats.last_image_error = f"internal error on a frame: {type(exc).__name__}: {exc}"
+                self.get_logger().error(self.stats.last_image_error)
+
+    def _tracker_for(self, cfg: CentroidConfig) -> PoseTracker:
+        if self._tracker is None or self._tracker_config is not cfg:
+            self._tracker = PoseTracker(cfg.target, None, cfg.pose, block_size=cfg.block_size,
+                                        move_threshold_m=cfg.move_threshold_m,
+                                        move_threshold_rad=cfg.move_threshold_rad)
+            self._averager = CentroidAverager(cfg.block_size, cfg.move_threshold_px)
+            self._tracker_config = cfg
+        return self._tracker
+
+    def _process(self, msg) -> None:
+        t0 = time.perf_counter()
+        cfg = self._config
+        stamp = convert.stamp_ns(msg)
+        frame_id = msg.header.frame_id
+        try:
+            gray = convert.gray_from_image_msg(msg)
+        except (VpsError, ValueError) as exc:
+            with self.stats.lock:
+                self.stats.rejected_images += 1
+                self.stats.last_image_error = f"image rejected: {exc}"
+                self.stats.last_ok = False
+            return
+        tracker = self._tracker_for(cfg)
+        camera = self._camera
+        size_note = ""
+        if camera is not None and (camera.width, camera.height) != (gray.shape[1], gray.shape[0]):
+            size_note = (f"image {gray.shape[1]}x{gray.shape[0]} does not match CameraInfo "
+                         f"{camera.width}x{camera.height}")
+            camera = None
+        tracker.camera = camera
+        features = extract(gray, cfg.extract)
+        if self._base_ns is None:
+            self._base_ns = stamp
+        step = tracker.process(features, stamp_s=(stamp - self._base_ns) * 1e-9)
+        ident, est = step.identification, step.estimate
+        ids = np.asarray(ident.ids, np.int64)
+        xy = np.asarray(ident.image_xy, np.float64).reshape(-1, 2)
+        area = np.asarray(features.area, np.float64)[ident.feature_index] if len(ids) else np.zeros(0)
+        corrected = np.full((len(ids), 2), np.nan)
+        if est:
+            pos = np.searchsorted(ids, est.ids)
+            corrected[pos] = est.corrected_xy
+        self.pub_centroids.publish(convert.pointcloud2_msg(ids, xy, area, corrected, stamp_ns_=stamp,
+                                                           frame_id=frame_id))
+        if est:
+            self.pub_pose.publish(convert.pose_stamped_msg(est.pose, stamp, frame_id))
+        avg = step.averaged
+        if avg is not None:
+            avg_ns = self._base_ns + int(round(avg.stamp_s * 1e9))
+            self.pub_pose_avg.publish(convert.pose_with_covariance_msg(avg.pose, avg.covariance, avg_ns, frame_id))
+        cavg = None
+        if len(ids):
+            cavg = self._averager.add(ids, xy, area, corrected, stamp, frame_id, restart=step.block_restarted)
+            if cavg is not None:
+                self.pub_centroids_avg.publish(convert.pointcloud2_msg(
+                    cavg.ids, cavg.xy, cavg.area, cavg.xy_corrected, stamp_ns_=cavg.stamp_ns, frame_id=frame_id,
+                    n=cavg.n, std_xy=cavg.std_xy))
+        done_ns = self.get_clock().now().nanoseconds
+        reason = None
+        if not est:
+            reason = size_note or self.stats.last_info_error or est.reason
+            if features.reason and features.reason not in reason:
+                reason = f"{reason} ({features.reason})"
+        with self.stats.lock:
+            s = self.stats
+            s.processed += 1
+            s.last_image_error = ""
+            s.last_features = int(len(features.xy))
+            s.last_identified = int(len(ids))
+            s.last_extract_reason = features.reason or ""
+            s.last_ok = bool(est)
+            if est:
+                s.poses += 1
+            else:
+                s.no_pose += 1
+                s.last_no_pose = reason
+                key = reason.split(":")[0][:80]
+                if key in s.no_pose_reasons or len(s.no_pose_reasons) < 20:
+                    s.no_pose_reasons[key] += 1
+            s.averaged_poses += avg is not None
+            s.averaged_centroids += cavg is not None
+            s.block_restarts += bool(step.block_restarted)
+            s.latency_ms.append((done_ns - stamp) * 1e-6)
+            s.processing_ms.append((time.perf_counter() - t0) * 1e3)
+            s.done_times.append(time.monotonic())
+
+    # ---- diagnostics ----------------------------------------------------------------------
+    def diagnostic_status(self) -> DiagnosticStatusSpec:
+        """What /diagnostics says now."""
+        now = time.monotonic()
+        with self.stats.lock:
+            s = self.stats
+            window = self._diag_period_s * max(1, 3)
+            recent = [t for t in s.done_times if now - t <= window]
+            rate = (len(recent) - 1) / (recent[-1] - recent[0]) if len(recent) > 1 and recent[-1] > recent[0] else 0.0
+            lat = np.array(s.latency_ms) if s.latency_ms else np.array([np.nan])
+            proc = np.array(s.processing_ms) if s.processing_ms else np.array([np.nan])
+            dropped = s.superseded + s.gaps.missing
+            values = (
+                ("rate_hz", f"{rate:.2f}"),
+                ("latency_ms_p50", f"{np.percentile(lat, 50):.2f}"),
+                ("latency_ms_max", f"{np.max(lat):.2f}"),
+                ("processing_ms_p50", f"{np.percentile(proc, 50):.2f}"),
+                ("frames_received", str(s.received)),
+                ("frames_processed", str(s.processed)),
+                ("frames_dropped", str(dropped)),
+                ("frames_dropped_node", str(s.superseded)),
+                ("frames_missing_stamps", str(s.gaps.missing)),
+                ("stamps_out_of_order", str(s.gaps.out_of_order)),
+                ("camera_period_s", f"{s.gaps.period_s:.6f}"),
+                ("features_found", str(s.last_features)),
+                ("features_identified", str(s.last_identified)),
+                ("poses", str(s.poses)),
+                ("frames_without_pose", str(s.no_pose)),
+                ("no_pose_reason", s.last_no_pose if not s.last_ok else ""),
+                ("no_pose_reasons", "; ".join(f"{k}: {v}" for k, v in s.no_pose_reasons.most_common(5))),
+                ("images_rejected", str(s.rejected_images)),
+                ("image_error", s.last_image_error),
+                ("camera_info_rejected", str(s.rejected_info)),
+                ("camera_info_error", s.last_info_error),
+                ("averaged_poses", str(s.averaged_poses)),
+                ("averaged_centroids", str(s.averaged_centroids)),
+                ("block_restarts", str(s.block_restarts)),
+                ("block_size", str(self._config.block_size)),
+                ("estimator", self._config.extract.estimator),
+            )
+            if s.last_image_error:
+                level, message = convert.ERROR, s.last_image_error
+            elif s.processed == 0:
+                level, message = convert.WARN, "no image processed yet"
+            elif not s.last_ok:
+                level, message = convert.WARN, f"no pose: {s.last_no_pose}"
+            elif s.last_info_error:
+                level, message = convert.WARN, s.last_info_error
+            else:
+                level, message = convert.OK, f"pose from {s.last_identified} features"
+        return DiagnosticStatusSpec(DIAG_NAME, level, message, self.get_fully_qualified_name(), values)
+
+    def _publish_diagnostics(self) -> None:
+        self.pub_diag.publish(convert.diagnostic_array_msg([self.diagnostic_status()],
+                                                           self.get_clock().now().nanoseconds))
+
+    # ---- shutdown -------------------------------------------------------------------------
+    def close(self) -> None:
+        with self._cv:
+            self._stop = True
+            self._cv.notify_all()
+        if self._worker.is_alive() and threading.current_thread() is not self._worker:
+            self._worker.join(timeout=5.0)
+
+    def destroy_node(self):
+        self.close()
+        return super().destroy_node()
+
+
+def main(args=None) -> int:
+    """``centroid_node`` executable."""
+    rclpy.init(args=args)
+    node = None
+    try:
+        try:
+            node = CentroidNode()
+        except VpsError as err:
+            print(f"ERROR: {err}", flush=True)
+            return 2
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

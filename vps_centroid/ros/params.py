@@ -1,0 +1,146 @@
+"""Declared parameters of the nodes: one table per node, descriptors with ranges, and the
+pure conversion from parameter values to the core's option objects.
+
+A :class:`Spec` names a parameter, its default, a description (shown by ``ros2 param
+describe``), an optional numeric range (checked by rclpy itself on declare and on every
+set) and whether it is read-only after start-up (QoS and the like). The cross-field and
+enumerated checks that rclpy cannot express are in the ``*_from_values`` functions, which
+raise :class:`~vps_centroid.errors.ParameterError` with the offending value; the nodes call
+them from ``add_on_set_parameters_callback`` and refuse the change with that message, so
+the old value stays.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from vps_centroid.errors import ParameterError, TargetError
+from vps_centroid.extract import ESTIMATORS, ExtractOptions
+from vps_centroid.pose import PoseOptions
+from vps_centroid.target import Target, load_target
+
+__all__ = ["Spec", "declare_all", "values_of", "CENTROID_PARAMETERS", "CentroidConfig",
+           "centroid_config_from_values", "RELIABILITIES"]
+
+RELIABILITIES = ("best_effort", "reliable")
+POLARITIES = ("target", "bright", "dark", "auto")
+
+
+@dataclass(frozen=True)
+class Spec:
+    """One declared parameter."""
+
+    name: str
+    default: object
+    description: str
+    range: tuple | None = None          # (from, to) inclusive, int or float like default
+    read_only: bool = False
+    choices: tuple | None = None        # for string parameters: documented and checked
+
+    def descriptor(self):
+        from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+
+        text = self.description
+        if self.choices:
+            text += f" (one of: {', '.join(self.choices)})"
+        d = ParameterDescriptor(description=text, read_only=self.read_only)
+        if self.range is not None:
+            lo, hi = self.range
+            if isinstance(self.default, bool):
+                pass
+            elif isinstance(self.default, int):
+                d.integer_range = [IntegerRange(from_value=int(lo), to_value=int(hi), step=1)]
+            else:
+                d.floating_point_range = [FloatingPointRange(from_value=float(lo), to_value=float(hi), step=0.0)]
+        return d
+
+
+def declare_all(node, specs) -> None:
+    """Declare every parameter of ``specs`` on ``node`` (overrides and params files apply)."""
+    for s in specs:
+        node.declare_parameter(s.name, s.default, s.descriptor())
+
+
+def values_of(node, specs, changes=()) -> dict:
+    """Current values of ``specs`` with the not-yet-applied ``changes`` (rclpy Parameters)."""
+    vals = {s.name: node.get_parameter(s.name).value for s in specs}
+    for p in changes:
+        if p.name in vals:
+            vals[p.name] = p.value
+    for s in specs:
+        if s.choices and vals[s.name] not in s.choices:
+            raise ParameterError(f"{s.name} must be one of {', '.join(s.choices)}, got {vals[s.name]!r}")
+    return vals
+
+
+# ---- centroid_node -------------------------------------------------------------------
+CENTROID_PARAMETERS = (
+    Spec("estimator", "weighted", "centroid estimator ('binary' is the paper's method)", choices=ESTIMATORS),
+    Spec("threshold", -1.0, "gray level of the binarisation; < 0: automatic (midway between plate and circles)",
+         range=(-1.0, 65535.0)),
+    Spec("polarity", "target", "circle polarity; 'target' uses the target file's", choices=POLARITIES),
+    Spec("min_area_px", 12.0, "smallest accepted blob area (px^2)", range=(0.0, 1.0e8)),
+    Spec("max_area_px", 1.0e6, "largest accepted blob area (px^2)", range=(1.0, 1.0e8)),
+    Spec("block_size", 25, "frames per averaged pose and averaged centroids (the paper's M, section 3.2.2)",
+         range=(3, 100000)),
+    Spec("target_file", "", "target YAML (rows, cols, pitch, radius, polarity); empty: the packaged 6 x 6"),
+    Spec("compensate_tilt", True, "remove the perspective (tilt) and distortion bias of the centroids"),
+    Spec("sigma_px", 0.0, "centroid noise std for the per-frame pose covariance (px); 0: from the residuals",
+         range=(0.0, 100.0)),
+    Spec("move_threshold_mm", 0.2, "a pose this far (mm) from the block's first restarts the block",
+         range=(1e-6, 1e6)),
+    Spec("move_threshold_deg", 0.05, "a pose rotated this much (deg) from the block's first restarts the block",
+         range=(1e-6, 180.0)),
+    Spec("move_threshold_px", 0.5, "centroids moving this much (median, px) from the block's first restart "
+         "the centroid block", range=(1e-6, 1e6)),
+    Spec("image_reliability", "best_effort", "QoS reliability of the image and camera_info subscriptions",
+         read_only=True, choices=RELIABILITIES),
+    Spec("image_depth", 1, "QoS depth (KEEP_LAST) of the image subscription", range=(1, 100), read_only=True),
+    Spec("diagnostics_period_s", 1.0, "period of /diagnostics (s)", range=(0.01, 60.0), read_only=True),
+)
+
+
+@dataclass(frozen=True)
+class CentroidConfig:
+    """The processing options of ``centroid_node`` (one immutable snapshot per frame)."""
+
+    extract: ExtractOptions
+    pose: PoseOptions
+    target: Target
+    target_file: str
+    block_size: int
+    move_threshold_m: float
+    move_threshold_rad: float
+    move_threshold_px: float
+
+
+def centroid_config_from_values(values: dict, *, previous: CentroidConfig | None = None) -> CentroidConfig:
+    """Parameter values -> :class:`CentroidConfig`; raises ParameterError/TargetError with
+    the reason (the node refuses the change)."""
+    tfile = str(values["target_file"])
+    if previous is not None and previous.target_file == tfile:
+        target = previous.target
+    else:
+        try:
+            target = load_target(tfile or None)
+        except TargetError as exc:
+            raise ParameterError(f"target_file: {exc}") from None
+    thr = float(values["threshold"])
+    if not math.isfinite(thr):
+        raise ParameterError(f"threshold must be finite, got {thr!r}")
+    pol = values["polarity"]
+    if pol == "target":
+        pol = target.polarity
+    min_a, max_a = float(values["min_area_px"]), float(values["max_area_px"])
+    if not min_a < max_a:
+        raise ParameterError(f"min_area_px ({min_a!r}) must be smaller than max_area_px ({max_a!r})")
+    extract = ExtractOptions(estimator=values["estimator"], threshold="auto" if thr < 0 else thr, polarity=pol,
+                             min_area_px=min_a, max_area_px=max_a)
+    sigma = float(values["sigma_px"])
+    comp = bool(values["compensate_tilt"])
+    pose = PoseOptions(sigma_px=sigma if sigma > 0 else None, compensate_tilt=comp, compensate_distortion=comp)
+    block = int(values["block_size"])
+    if block < 3:
+        raise ParameterError(f"block_size must be >= 3, got {block!r}")
+    return CentroidConfig(extract, pose, target, tfile, block, float(values["move_threshold_mm"]) * 1e-3,
+                          math.radians(float(values["move_threshold_deg"])), float(values["move_threshold_px"]))
