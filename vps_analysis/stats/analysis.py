@@ -8,7 +8,10 @@ Which series each statistic uses:
 * period, randomness, dropouts/shifts, warm-up and drift: on the *common-mode* series,
   the mean over features of each feature's deviation from its own mean. Sync wobble,
   VCR drift and TBC dropouts move the whole frame, and the mean over F features has the
-  per-feature noise (quantization, line jitter) reduced, so it shows them best.
+  per-feature noise (quantization, line jitter) reduced, so it shows them best. When the
+  common mode shows no period, features are also searched one by one (Bonferroni over
+  them): the binary area's wobble has a sign that depends on each circle's sub-pixel
+  phase and cancels in the mean. Two tests at ``alpha`` each: false claims <= 2 alpha.
 
 References
 ----------
@@ -26,7 +29,7 @@ from .acf import Autocorrelation, acf_columns, acf_paper, acf_standard, signific
 from .allan import AllanDeviation, name_slope, oadev_columns, octave_taus
 from .basic import BlockStd, Repeatability, block_std, repeatability
 from .events import Drift, Warmup, drift, find_steps, warmup
-from .period import PeriodResult, dominant_period
+from .period import PeriodResult, dominant_period, dominant_period_columns
 from .randomness import Randomness, randomness
 from .timebase import TimeBase, fill_gaps
 
@@ -237,6 +240,11 @@ def analyse(x, y, area, timebase: TimeBase, *, ids=None, block_sizes=range(1, 33
             al = _mean_allan(v, rate)
         if finite and n >= 16:
             pr = dominant_period(cm, rate_hz=rate, alpha=alpha)
+            if not pr.significant and v.shape[1] > 1:
+                # a period whose phase differs between features cancels in the common mode
+                pc = dominant_period_columns(v, rate_hz=rate, alpha=alpha)
+                if pc.significant:
+                    pr = pc
         if finite and n >= 10:
             rd = randomness(cm)
         if finite and n >= 32 and name != "area":

@@ -37,7 +37,8 @@ from vps_centroid.errors import ParameterError
 
 from .timebase import fill_gaps
 
-__all__ = ["Periodogram", "PeriodResult", "dominant_period", "periodogram", "sine_fit"]
+__all__ = ["Periodogram", "PeriodResult", "dominant_period", "dominant_period_columns", "periodogram",
+           "sine_fit"]
 
 
 @dataclass(frozen=True)
@@ -92,6 +93,8 @@ class PeriodResult:
     others: tuple = ()
     filled_frames: int = 0
     periodogram: Periodogram | None = field(default=None, repr=False)
+    method: str = "common-mode periodogram"
+    effective_features: float = 1.0
 
     def to_dict(self) -> dict:
         return {"significant": self.significant, "period_frames": self.period_frames,
@@ -99,7 +102,8 @@ class PeriodResult:
                 "amplitude_px": self.amplitude_px, "ratio": self.ratio, "p_value": self.p_value,
                 "n_frequencies": self.n_frequencies, "alpha": self.alpha,
                 "others": [{"period_frames": p, "p_value": q} for p, q in self.others],
-                "filled_frames": self.filled_frames}
+                "filled_frames": self.filled_frames, "method": self.method,
+                "effective_features": self.effective_features}
 
 
 def _groups(n_bins: int) -> np.ndarray:
@@ -128,13 +132,13 @@ def _whittle_fit(f, p, mask, phi_max):
     cnt = cnt[ok]
     m = float(np.sum(pbar * cnt) / np.sum(cnt))
     floor = 1e-12 * m
-    phis = 1.0 - np.geomspace(1.0, max(1.0 - phi_max, 1e-9), 40)[:, None]      # (P, 1)
+    phis = 1.0 - np.geomspace(1.0, max(1.0 - phi_max, 1e-9), 28)[:, None]      # (P, 1)
     cosf = np.cos(2 * np.pi * fbar)[None, :]
     graw = 1.0 / (1 + phis * phis - 2 * phis * cosf)                             # (P, G)
     gk = graw / graw.mean(axis=1, keepdims=True)
     w_ = np.full((phis.shape[0], 1), 0.5 * m)
     a_ = np.full_like(w_, 0.5 * m)
-    for _ in range(15):
+    for _ in range(10):
         S = w_ + a_ * gk
         W = cnt / (S * S)
         s00, s01, s11 = W.sum(1, keepdims=True), (W * gk).sum(1, keepdims=True), \
@@ -232,7 +236,7 @@ def sine_fit(series, f0: float, f_lo: float, f_hi: float) -> tuple[float, float,
     return f, float(np.hypot(coef[1], coef[2])), e
 
 
-def dominant_period(series, *, rate_hz: float = 1.0, alpha: float = 0.001) -> PeriodResult:
+def dominant_period(series, *, rate_hz: float = 1.0, alpha: float = 0.001, refine: bool = True) -> PeriodResult:
     """Find the dominant period of ``series`` and say whether it is significant.
 
     Parameters
@@ -240,6 +244,8 @@ def dominant_period(series, *, rate_hz: float = 1.0, alpha: float = 0.001) -> Pe
     series : (N,) float, px, regular frame grid (NaN slots interpolated and counted)
     rate_hz : float, frame rate (for ``period_s``)
     alpha : float, family-wise false-claim probability
+    refine : bool, refine the candidate below one bin even when it is not significant
+        (a significant period is always refined)
 
     Returns
     -------
@@ -261,10 +267,13 @@ def dominant_period(series, *, rate_hz: float = 1.0, alpha: float = 0.001) -> Pe
     R = float(r[i])
     pv = _fwp(R, K)
     df = 1.0 / n
-    f_ref, amp, _ = sine_fit(np.asarray(series, float), float(pg.freq_per_frame[i]), max(pg.freq_per_frame[i] - df, 0.5 * df),
-                             pg.freq_per_frame[i] + df)
-    period = 1.0 / f_ref
     sig = pv < alpha
+    if sig or refine:
+        f_ref, amp, _ = sine_fit(np.asarray(series, float), float(pg.freq_per_frame[i]),
+                                 max(pg.freq_per_frame[i] - df, 0.5 * df), pg.freq_per_frame[i] + df)
+    else:
+        f_ref, amp = float(pg.freq_per_frame[i]), float("nan")
+    period = 1.0 / f_ref
     others = []
     if sig:
         order = np.argsort(r)[::-1]
@@ -280,3 +289,46 @@ def dominant_period(series, *, rate_hz: float = 1.0, alpha: float = 0.001) -> Pe
     return PeriodResult(bool(sig), float(period) if sig else None,
                         float(period / rate_hz) if sig else None, float(period), amp, R, pv, K,
                         float(alpha), tuple(others), filled, pg)
+
+
+def dominant_period_columns(values, *, rate_hz: float = 1.0, alpha: float = 0.001,
+                            max_columns: int = 6) -> PeriodResult:
+    """Period search feature by feature, for periods whose phase differs between features.
+
+    The binary area under a whole-frame wobble is periodic in every feature, but its sign
+    depends on each circle's sub-pixel phase, so it cancels in the common-mode series.
+    Up to ``max_columns`` features, spread over the set, are each searched as
+    :func:`dominant_period` does, at level ``alpha / n`` (Bonferroni over the features
+    tried, so the family-wise false-claim probability stays <= alpha). The reported
+    p-value is the smallest feature p-value times n; the period is the most significant
+    feature's, refined below one bin.
+
+    Parameters
+    ----------
+    values : (N, F) float (NaN slots interpolated per column)
+    """
+    v = np.asarray(values, float)
+    if v.ndim != 2:
+        raise ParameterError(f"values must be (N, F), got shape {v.shape}")
+    usable = [k for k in range(v.shape[1])
+              if np.count_nonzero(np.isfinite(v[:, k])) >= 16 and np.nanstd(v[:, k]) > 0]
+    if not usable:
+        raise ParameterError("no usable feature column for a period search")
+    pick = [usable[int(round(j))] for j in np.linspace(0, len(usable) - 1, min(max_columns, len(usable)))]
+    pick = list(dict.fromkeys(pick))
+    m = len(pick)
+    best = None
+    n_sig = 0
+    for k in pick:
+        r = dominant_period(v[:, k], rate_hz=rate_hz, alpha=alpha / m, refine=False)
+        n_sig += r.significant
+        if best is None or r.p_value < best[1].p_value:
+            best = (k, r)
+    k, r = best
+    pv = min(1.0, r.p_value * m)
+    if r.significant:
+        r = dominant_period(v[:, k], rate_hz=rate_hz, alpha=alpha / m, refine=True)
+    return PeriodResult(bool(pv < alpha), r.period_frames, r.period_s, r.candidate_period_frames, r.amplitude_px,
+                        r.ratio, pv, r.n_frequencies, float(alpha), r.others, r.filled_frames, r.periodogram,
+                        f"feature by feature ({m} features, Bonferroni); {n_sig} significant; best: column {k}",
+                        float(m))
