@@ -20,7 +20,10 @@ per-point weight that maps isotropic raw-pixel noise of std sigma through the
 undistortion (so points at the edge of a distorted image count as they should). sigma is
 ``PoseOptions.sigma_px`` when given, otherwise estimated from the whitened residuals with
 2N - 6 degrees of freedom (which also absorbs any unmodelled systematic error, so it is
-conservative when the model is wrong). The dependence of the corrections on the pose is
+conservative when the model is wrong: with the ``binary`` estimator the residuals are
+mostly its fixed quantization error, about 0.05 px at r = 15, and the covariance is then
+about 20 x the frame-to-frame scatter; it describes the error of one frame's pose, not its
+repeatability. With ``weighted`` centroids and gray noise the two agree within 20 %). The dependence of the corrections on the pose is
 second order and left out of A. Noise shared by all circles of a frame (a whole-image
 shift from sync wobble or vibration) leaves no residual and is therefore *not* in this
 covariance unless ``PoseOptions.common_shift_sigma_px`` says how large it is; the
