@@ -110,3 +110,22 @@ def test_radius_study_horizontal_falls_vertical_barely():
     res = radius_study(radii=(28.0, 56.0, 84.0), n_frames=200, placements=1)
     assert res["slope_x"] < -0.2 and res["slope_y"] > -0.15
     assert res["std_x"][-1] < 0.8 * res["std_x"][0]
+
+
+@pytest.mark.slow
+def test_video_link_effects_move_repeatability_as_section_323_says():
+    # common random numbers: the same seed gives the same jitter and noise draws in each run
+    scene = Scene.stationary(radius_px=15.0, offset_px=PLACE)
+    base = preset_effects("camera_sync")
+
+    def stds(extra):
+        s = summarize(measure_stationary(scene, base + tuple(extra), 200, seed=9, opencv=False))
+        return np.array([s["std_x"], s["std_y"]])
+
+    ref = stds([])
+    assert np.all(np.abs(stds([E.Gain(amplitude_vpp=0.6)]) - ref) < 0.004)            # 3.2.3.2
+    assert np.all(np.abs(stds([E.Lowpass(cable_length_m=213.0)]) - ref) < 0.007)       # 3.2.3.3, 700 ft
+    low = stds([E.CoherentNoise(amplitude_mv=15.0)])
+    high = stds([E.CoherentNoise(amplitude_mv=150.0)])
+    assert np.all(np.abs(low - ref) < 0.002)                                            # 3.2.3.1: the floor
+    assert np.all(high > low + 0.002)                                                   # more at 150 mV

@@ -405,7 +405,8 @@ class Gain(Effect):
 
     Moves: the gray levels and the contrast (so gray noise matters relatively more); the
     centroids barely (the paper: < 0.004 px from 1.5 down to 0.6 Vpp), since the threshold
-    sits midway between the measured levels.
+    sits midway between the measured levels. Measured on ``camera_sync``: 0.6 Vpp raises
+    std x by 0.0014 px and std y by 0.0024 px.
 
     Parameters
     ----------
@@ -442,9 +443,14 @@ class CoherentNoise(Effect):
     free of the video timing: its phase at the first frame is random, and each pixel gets
     the wave's value at its own time on the line (:class:`VideoTiming`).
 
-    Moves: std of x (edges of each line move with the wave's level at that line) and less
-    of y; gray-level std everywhere. The paper: ~0.05 px x, 0.03 px y at 150 mV, falling
-    to ~0.02 / 0.01 (the jitter floor) at 15 mV.
+    Moves: std of x and y (edge pixels inside a pulse cross the threshold), std of the
+    binary area; gray-level std everywhere. The paper: ~0.05 px x, 0.03 px y at 150 mV,
+    falling to ~0.02 / 0.01 (the jitter floor) at 15 mV. Measured here on ``camera_sync``
+    (r = 15 px, 36 features, 300 frames): 15 mV changes nothing (x 0.0203, y 0.0176 px);
+    150 mV square gives x 0.0235, y 0.0234, the sweep x 0.0222, y 0.0201. The additive
+    model so reaches the paper's y but only half its x increase: the rest is most likely
+    the interference disturbing the digitizer's line sync (more ``line_jitter``), which
+    this effect does not model.
 
     Parameters
     ----------
@@ -516,7 +522,9 @@ class Lowpass(Effect):
     per 100 m; the paper's 700 ft = 213 m gives 2.3 MHz). Give one of the two.
 
     Moves: blurs edges along x only and delays them (a constant x offset of
-    ``f_pixel / (2 pi f_c)`` px in the mean); repeatability barely (the paper: < 0.007 px).
+    ``(1 - alpha) / alpha`` px, about ``f_pixel / (2 pi f_c)``, in the mean); repeatability
+    barely (the paper: < 0.007 px; measured on ``camera_sync`` with 213 m: +0.0003 px in x,
+    +0.0005 px in y).
 
     Parameters
     ----------

@@ -25,7 +25,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from ..extract import estimate_windows
+from ..extract import estimate_windows, gray_levels
 from ..errors import ParameterError
 from .scene import Scene, full_scale
 from .simulator import Simulator
@@ -62,10 +62,11 @@ class Series:
 def measure_stationary(scene: Scene, effects, n_frames: int, *, seed=0, opencv: bool = True) -> Series:
     """Run ``n_frames`` of a stationary scene and measure every visible feature.
 
-    The binary centroid is computed on each feature's formation region with the threshold
-    midway between the plate and circle levels (what ``extract``'s ``auto`` threshold finds
-    on these images), with :func:`vps_centroid.extract.estimate_windows`, the extractor's
-    own arithmetic.
+    The binary centroid is computed on each feature's formation region with
+    :func:`vps_centroid.extract.estimate_windows` (the extractor's own arithmetic) at a
+    fixed threshold: ``extract``'s ``auto`` threshold (midway between the histogram's plate
+    and circle modes, section 3.2.1) found on the first frame, so it follows gain and
+    level changes made by the signal effects.
     """
     sim = Simulator(scene, effects, seed=seed)
     form = sim.formation(0)
@@ -74,9 +75,8 @@ def measure_stationary(scene: Scene, effects, n_frames: int, *, seed=0, opencv: 
     origins = form.origins[vis]
     h, w = form.shape
     plate, circle = scene.levels
-    fs = full_scale(scene.dtype, scene.bit_depth)
-    thr = 0.5 * (plate + circle) * fs / 255.0
     bright = circle > plate
+    thr = None
     truth = form.centres_px[ids]
     F, N = int(n_frames), len(ids)
     out = {k: np.full((F, N), np.nan) for k in ("x", "y", "area", "cv_x", "cv_y", "cv_area")}
@@ -84,6 +84,10 @@ def measure_stationary(scene: Scene, effects, n_frames: int, *, seed=0, opencv: 
     cols = origins[:, 0, None] + np.arange(w)[None, :]
     for n, frame in enumerate(sim.run(F)):
         img = frame.image
+        if thr is None:
+            lv = gray_levels(img, polarity="bright" if bright else "dark")
+            fs = full_scale(scene.dtype, scene.bit_depth)
+            thr = lv.threshold if lv is not None else 0.5 * (plate + circle) * fs / 255.0
         win = img[rows[:, :, None], cols[:, None, :]]
         xy, area = estimate_windows(win, estimator="binary", threshold=thr, background=plate, foreground=circle,
                                     polarity="bright" if bright else "dark")
