@@ -1,11 +1,18 @@
 """Identification: which extracted blob is which circle of the target.
 
-The blobs are put on an integer lattice by growing it from a seed blob whose four
-nearest neighbours form a cross (two antiparallel pairs), stepping to each neighbour by
-linear extrapolation from the blobs already placed (so perspective and lens distortion
-are followed locally), and bridging one missing circle by a double step. A blob that
-does not sit on the lattice (a spurious reflection, a screw head) is never reached, or
-is rejected because its area does not match its neighbours'.
+The blobs are put on an integer lattice by growing it breadth-first from a seed blob
+whose neighbours form two antiparallel pairs (its lattice steps, Gauss-reduced). Each
+next node is predicted by linear extrapolation from the two placed nodes behind it, or,
+when that misses, by a homography fitted to the placed nodes within two steps of it (so
+perspective is followed exactly and lens distortion nearly so); a node two steps away is
+tried when the next is missing (one missing circle is bridged). Tolerances are 10-15 %
+of the local step. A blob that does not sit on the lattice (a reflection, a screw head)
+is never reached, or is rejected because its area does not match its neighbour's. The
+growth may use any basis of the lattice (under strong foreshortening the shortest steps
+are a row step and a diagonal); the grid's own axes are the unimodular change of basis
+whose coordinates fill the smallest box. A lattice that fills less than ``min_fill`` of
+its convex hull (a chance chain of clutter) is rejected. Up to 12 seeds are tried; the
+lattice that fits the most blobs into the grid wins.
 
 The lattice is then mapped to target (row, col) by one of the grid's proper symmetries
 (rotations by 0, 90, 180, 270 degrees in the target plane; a mirror image is impossible
@@ -29,6 +36,11 @@ order:
 If several offsets remain (a partial view that the image border does not place, and
 no previous frame), identification fails with a reason rather than guessing.
 
+Limits: random clutter can still form a chance lattice of 4-9 blobs (measured: 50 draws
+of 30 uniform points give at most 9); :func:`vps_centroid.pose.estimate_pose`'s
+reprojection RMS exposes such a fit. A grid seen so obliquely that its rows are closer
+than 15 % of a step to the next row's prediction is not grown.
+
 References
 ----------
 Seed paper section 1 (the 36-circle planar target used for the pose); DESIGN.md
@@ -36,8 +48,8 @@ Seed paper section 1 (the 36-circle planar target used for the pose); DESIGN.md
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
 from collections import deque
+from dataclasses import dataclass
 
 import cv2
 import numpy as np
