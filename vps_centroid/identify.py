@@ -37,9 +37,9 @@ If several offsets remain (a partial view that the image border does not place, 
 no previous frame), identification fails with a reason rather than guessing.
 
 Limits: random clutter can still form a chance lattice of 4-9 blobs (measured: 50 draws
-of 30 uniform points give at most 9); :func:`vps_centroid.pose.estimate_pose`'s
-reprojection RMS exposes such a fit. A grid seen so obliquely that its rows are closer
-than 15 % of a step to the next row's prediction is not grown.
+of 30 uniform points: median 5, at most 9 in 300); :func:`vps_centroid.pose.estimate_pose`'s
+reprojection RMS exposes such a fit. Tested to 60 deg of tilt, k1 = -0.27 and the six
+real BoofCV photos (all 80 circles each).
 
 References
 ----------
