@@ -59,6 +59,21 @@ class Simulator:
     timing : VideoTiming
         Line timing used by the signal effects.
 
+    Notes
+    -----
+    Without signal effects only the feature regions are formed (the fast path: ~500
+    frames/s at 640 x 480 with 36 circles); the plate between them is copied from a pool
+    of three frames of pre-drawn gray noise read at a random offset per frame, while the
+    regions always get fresh draws. With signal effects (``gain``, ``coherent_noise``,
+    ``lowpass``) whole lines are formed, since they act along the whole video line.
+
+    Common random numbers: every effect draws from its own stream (:func:`effect_rng`), so
+    changing one effect's parameters leaves the others' draws alone, and an effect's own
+    standard variates do not depend on its parameter values. One exception: the regions
+    are sized by the largest possible shift (``ceil`` of the motion effects' bound), and the
+    gray noise drawn in them follows that size, so gray-noise draws stay common only while
+    that whole-pixel bound does.
+
     Examples
     --------
     >>> from vps_centroid.sim.effects import LineJitter
