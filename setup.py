@@ -44,6 +44,8 @@ setup(
         "console_scripts": [
             "vps_analysis = vps_analysis.cli:console_main",
             "recorder = vps_centroid.ros.recorder:main",
+            "centroid_node = vps_centroid.ros.centroid_node:main",
+            "synthetic_camera = vps_centroid.ros.synthetic_camera:main",
         ],
     },
 )

@@ -1,6 +1,7 @@
 """centroid_node with synthetic_camera in one executor: centroids and pose against the
 simulator's truth, block averages against the scatter of their own frames."""
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -181,3 +182,31 @@ def test_stamp_gaps_count_frames_that_never_arrived():
     assert sum(c.add(s) for s in stamps) == 3
     assert c.missing == 3 and c.out_of_order == 1
     assert abs(c.period_s - period * 1e-9) < 1e-9
+
+
+@pytest.mark.parametrize("node_cls, name, override", [(CentroidNode, "centroid_node", ("block_size", 50)),
+                                                      (SyntheticCamera, "synthetic_camera", ("seed", 5))])
+def test_the_params_file_in_config_loads_and_states_the_defaults(node_cls, name, override):
+    import random
+
+    import yaml
+
+    from vps_centroid.ros.params import CENTROID_PARAMETERS
+    from vps_centroid.ros.synthetic_camera import CAMERA_PARAMETERS
+
+    path = Path(__file__).resolve().parents[2] / "config" / f"{name}.yaml"
+    ctx = rclpy.context.Context()
+    rclpy.init(context=ctx, domain_id=random.SystemRandom().randint(60, 99),
+               args=["--ros-args", "--params-file", str(path), "-p", f"{override[0]}:={override[1]}"])
+    try:
+        node = node_cls(context=ctx)
+        specs = CENTROID_PARAMETERS if node_cls is CentroidNode else CAMERA_PARAMETERS
+        listed = yaml.safe_load(path.read_text())["/**"]["ros__parameters"]
+        assert set(listed) == {s.name for s in specs}
+        for s in specs:
+            assert s.default == listed[s.name], s.name
+            want = override[1] if s.name == override[0] else s.default   # -p after the file wins
+            assert node.get_parameter(s.name).value == want, s.name
+        node.destroy_node()
+    finally:
+        ctx.try_shutdown()

@@ -1,0 +1,21 @@
+# centroid_node parameters (ros2 run vps_centroid centroid_node --ros-args --params-file THIS).
+# Every value here is the default; ranges and descriptions: `ros2 param describe /centroid_node NAME`.
+# Changeable at run time (`ros2 param set`): all but image_reliability, image_depth and
+# diagnostics_period_s. An invalid value is refused with the reason and the old one kept.
+/**:
+  ros__parameters:
+    estimator: weighted          # binary (the paper's method) | weighted | ellipse
+    threshold: -1.0              # gray level; < 0: midway between plate and circle levels
+    polarity: target             # target (the target file's) | bright | dark | auto
+    min_area_px: 12.0            # px^2
+    max_area_px: 1000000.0       # px^2
+    block_size: 25               # frames per pose_averaged / centroids_averaged (section 3.2.2's M)
+    target_file: ""              # target YAML; "" = the packaged 6 x 6 (synthetic_camera's default)
+    compensate_tilt: true        # tilt and distortion bias correction (x_corrected, y_corrected, pose)
+    sigma_px: 0.0                # per-frame pose covariance noise (px); 0 = from the residuals
+    move_threshold_mm: 0.2       # a pose move beyond this restarts the averaging block
+    move_threshold_deg: 0.05
+    move_threshold_px: 0.5       # median centroid move that restarts the centroid block
+    image_reliability: best_effort   # best_effort (matches every publisher) | reliable
+    image_depth: 1               # KEEP_LAST depth; the node itself keeps only the latest frame
+    diagnostics_period_s: 1.0
