@@ -48,6 +48,9 @@ def test_twelve_rendered_views_recover_k_and_d_beside_opencv(views):
     assert abs(cam.dist[0] - TRUE.dist[0]) < 0.003
     assert abs(cam.cx - TRUE.cx) < 0.2 and abs(cam.cy - TRUE.cy) < 0.2
     assert res.rms_px < 0.02 and res.std["fx"] < 0.1
+    # without the tilt/distortion compensation the focal length is biased by about -0.013 %
+    raw = calibrate(views, GRID, CalibrationOptions(compensate=False)).camera
+    assert abs(raw.fx / TRUE.fx - 1) > 3 * abs(cam.fx / TRUE.fx - 1)
     # OpenCV's findCirclesGrid needs the whole grid: it misses the partial views
     found = [cv2.findCirclesGrid(v, (10, 8), flags=cv2.CALIB_CB_SYMMETRIC_GRID)[0] for v in views]
     assert sum(found) < 12
