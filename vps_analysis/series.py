@@ -144,9 +144,24 @@ class _Matcher:
         return out
 
 
+def _reading_order(xy: np.ndarray) -> np.ndarray:
+    """Indices of points in reading order: rows split where y jumps by more than half the
+    smallest neighbour spacing, then x within a row."""
+    if len(xy) < 2:
+        return np.arange(len(xy))
+    d, _ = cKDTree(xy).query(xy, k=2)
+    gap = 0.5 * float(np.min(d[:, 1]))
+    by_y = np.argsort(xy[:, 1], kind="stable")
+    row = np.concatenate([[0], np.cumsum(np.diff(xy[by_y, 1]) > gap)])
+    rows = np.empty(len(xy), np.int64)
+    rows[by_y] = row
+    return np.lexsort((xy[:, 0], rows))
+
+
 def _ids_for(first_xy, first_area, target, image_size) -> tuple[np.ndarray, np.ndarray, str]:
-    """Order features and give them ids: identification if it works, else image order."""
-    order = np.lexsort((first_xy[:, 0], first_xy[:, 1]))
+    """Order features and give them ids: identification if it works, else image order
+    (rows of about equal y, top to bottom, each left to right)."""
+    order = _reading_order(first_xy)
     if target is not None:
         try:
             from vps_centroid.identify import identify

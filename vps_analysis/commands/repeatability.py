@@ -55,7 +55,9 @@ def load_series(args):
 
     from ..series import series_from_recording
 
-    target = load_target(args.target) if getattr(args, "target", None) else None
+    # the package's default target unless told: identification gives row-major ids when
+    # the recording shows that grid, and falls back to reading order otherwise
+    target = load_target(getattr(args, "target", None) or None)
     return series_from_recording(args.recording, source=args.source, estimator=args.estimator,
                                  polarity=args.polarity, image_topic=args.image_topic,
                                  centroids_topic=args.centroids_topic, target=target,

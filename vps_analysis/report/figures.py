@@ -30,24 +30,47 @@ def representative_feature(ra: RecordingAnalysis) -> int:
     return int(ok[np.argsort(s[ok])[ok.size // 2]])
 
 
+def _running_mean(v: np.ndarray, w: int) -> np.ndarray:
+    ok = np.isfinite(v)
+    z = np.where(ok, v, 0.0)
+    k = np.ones(w)
+    num = np.convolve(z, k, mode="same")
+    den = np.convolve(ok.astype(float), k, mode="same")
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(den > 0.5 * w, num / den, np.nan)
+
+
 def fig_timeseries(ra: RecordingAnalysis, x, y, area, path: Path) -> Path:
-    """Fig. 5: x(t), y(t), area(t) of one feature, deviation from its mean."""
+    """Fig. 5: x(t), y(t), area(t) of one feature (deviation from its mean): the whole
+    record with a 1 s running mean, and the first 30 s in detail."""
     k = representative_feature(ra)
     f = ra.repeatability.features[k]
     t = ra.timebase.slot_t_s
-    fig, axes = plt.subplots(3, 1, figsize=(8, 6.6), dpi=110, sharex=True)
-    for ax, (name, v, mean, unit) in zip(axes, (("x", x, f.mean_x, "px"), ("y", y, f.mean_y, "px"),
-                                                 ("area", area, f.mean_area, "px²"))):
-        col = v[:, k]
+    rate = ra.timebase.rate_hz
+    w = max(int(round(rate)), 1)
+    zoom = t <= min(30.0, t[-1])
+    fig, axes = plt.subplots(3, 2, figsize=(10, 6.8), dpi=110, sharex="col",
+                             gridspec_kw={"width_ratios": [2.2, 1]})
+    for row, (name, v, mean, unit) in enumerate((("x", x, f.mean_x, "px"), ("y", y, f.mean_y, "px"),
+                                                  ("area", area, f.mean_area, "px²"))):
+        col = v[:, k] - mean
+        a0, a1 = axes[row]
         if np.isfinite(col).any():
-            ax.plot(t, col - mean, lw=0.5, color=COLORS[name])
+            a0.plot(t, col, lw=0.3, color=COLORS[name], alpha=0.45, label="each frame")
+            a0.plot(t, _running_mean(col, w), lw=0.9, color="k", label=f"{w}-frame (1 s) mean")
+            a1.plot(t[zoom], col[zoom], lw=0.7, color=COLORS[name])
         else:
-            ax.text(0.5, 0.5, "no data", transform=ax.transAxes, ha="center")
-        ax.set_ylabel(f"{name} − mean ({unit})")
-        ax.grid(True, alpha=0.3)
+            a0.text(0.5, 0.5, "no data", transform=a0.transAxes, ha="center")
+        a0.set_ylabel(f"{name} − mean ({unit})")
         std = getattr(f, f"std_{name}")
-        ax.set_title(f"{name}: mean {mean:.3f} {unit}, std {std:.4f} {unit}", fontsize=9, loc="left")
-    axes[-1].set_xlabel("time from the first frame (s)")
+        a0.set_title(f"{name}: mean {mean:.3f} {unit}, std {std:.4f} {unit}", fontsize=9, loc="left")
+        a1.set_title("first 30 s", fontsize=9, loc="left")
+        for a in (a0, a1):
+            a.grid(True, alpha=0.3)
+        if row == 0:
+            a0.legend(fontsize=7, loc="upper right")
+    axes[-1][0].set_xlabel("time from the first frame (s)")
+    axes[-1][1].set_xlabel("time from the first frame (s)")
     fig.suptitle(f"Fig. 5 style: feature id {f.id} over {ra.timebase.n_frames} frames", fontsize=11)
     return save_figure(fig, path)
 
