@@ -1,0 +1,117 @@
+"""The executables of a colcon-style install (lib/vps_centroid/NAME, as ``ros2 run`` starts
+them) as separate processes over DDS, LOCALHOST discovery, a domain id of their own:
+synthetic_camera -> centroid_node -> recorder, checked by a subscriber in this process."""
+import os
+import random
+import signal
+import subprocess
+import sys
+import sysconfig
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+rclpy = pytest.importorskip("rclpy")
+
+from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
+from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped  # noqa: E402
+from rclpy.executors import SingleThreadedExecutor  # noqa: E402
+
+from ros_helpers import spin_until  # noqa: E402
+from vps_analysis.bag import open_bag  # noqa: E402
+from vps_centroid.geometry import Pose  # noqa: E402
+
+pytestmark = [pytest.mark.ros, pytest.mark.slow]
+REPO = Path(__file__).resolve().parents[2]
+
+
+@pytest.fixture(scope="module")
+def install_prefix(tmp_path_factory):
+    """``setup.py install`` into a prefix the way colcon's ament_python build does it
+    (setup.cfg puts the console scripts in lib/vps_centroid)."""
+    base = tmp_path_factory.mktemp("colcon")
+    (base / "egg").mkdir()
+    cmd = [sys.executable, "setup.py", "-q", "egg_info", "--egg-base", str(base / "egg"), "build", "--build-base",
+           str(base / "build"), "install", "--prefix", str(base / "install"), "--record", str(base / "record.txt"),
+           "--single-version-externally-managed"]
+    proc = subprocess.run(cmd, cwd=REPO, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    return base / "install"
+
+
+def _env(prefix: Path, domain_id: int) -> dict:
+    site = sysconfig.get_path("purelib", vars={"base": str(prefix), "platbase": str(prefix)})
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
+               PYTHONUNBUFFERED="1", PYTHONPATH=os.pathsep.join([site, os.environ.get("PYTHONPATH", "")]),
+               AMENT_PREFIX_PATH=os.pathsep.join([str(prefix), os.environ.get("AMENT_PREFIX_PATH", "")]))
+    env.pop("FASTRTPS_DEFAULT_PROFILES_FILE", None)
+    return env
+
+
+def test_install_has_the_executables_where_ros2_run_looks(install_prefix):
+    for name in ("centroid_node", "synthetic_camera", "recorder", "vps_analysis"):
+        exe = install_prefix / "lib" / "vps_centroid" / name
+        assert exe.is_file() and os.access(exe, os.X_OK), exe
+    assert (install_prefix / "share" / "vps_centroid" / "config" / "centroid_node.yaml").is_file()
+    assert (install_prefix / "share" / "ament_index" / "resource_index" / "packages" / "vps_centroid").is_file()
+
+
+def test_camera_node_and_recorder_as_processes(install_prefix, tmp_path):
+    domain_id = random.SystemRandom().randint(60, 99)
+    env = _env(install_prefix, domain_id)
+    lib = install_prefix / "lib" / "vps_centroid"
+    out = tmp_path / "run.mcap"
+    share = install_prefix / "share" / "vps_centroid" / "config"
+    procs = {
+        "recorder": [str(lib / "recorder"), "--ros-args", "-p", f"output:={out}", "-p", "discovery_period_s:=0.2"],
+        "centroid_node": [str(lib / "centroid_node"), "--ros-args", "--params-file", str(share / "centroid_node.yaml"),
+                          "-p", "block_size:=5", "-p", "diagnostics_period_s:=0.3"],
+        "synthetic_camera": [str(lib / "synthetic_camera")],
+    }
+    running = {k: subprocess.Popen(v, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+               for k, v in procs.items()}
+    ctx = rclpy.context.Context()
+    rclpy.init(context=ctx, domain_id=domain_id)
+    node = rclpy.create_node("test_probe", context=ctx)
+    poses, averaged, diags = [], [], []
+    node.create_subscription(PoseStamped, "pose", poses.append, 50)
+    node.create_subscription(PoseWithCovarianceStamped, "pose_averaged", averaged.append, 50)
+    node.create_subscription(DiagnosticArray, "/diagnostics", diags.append, 50)
+    ex = SingleThreadedExecutor(context=ctx)
+    ex.add_node(node)
+    outputs = {}
+    try:
+        ok = spin_until(ex, lambda: len(averaged) >= 2 and len(diags) >= 1 and diags[-1].status[0].level == b"\x00"
+                        or any(p.poll() is not None for p in running.values()), 60)
+        assert ok and all(p.poll() is None for p in running.values()), "a process ended or nothing came"
+        spin_until(ex, lambda: False, 1.5)           # > the recorder's flush interval
+    finally:
+        for p in running.values():
+            if p.poll() is None:
+                p.send_signal(signal.SIGINT)
+        for k, p in running.items():
+            try:
+                outputs[k] = p.communicate(timeout=20)[0]
+            except subprocess.TimeoutExpired:
+                p.kill()
+                outputs[k] = p.communicate()[0]
+        ex.shutdown()
+        node.destroy_node()
+        ctx.try_shutdown()
+    for k, p in running.items():
+        assert p.returncode == 0, f"{k} exited {p.returncode}: {outputs[k][-1500:]}"
+    truth = Pose.facing(0.5)
+    for msg in poses:
+        t = np.array([msg.pose.position.x, msg.pose.position.y, msg.pose.position.z])
+        assert np.linalg.norm(t - truth.translation_m) < 1e-3
+    values = {kv.key: kv.value for kv in diags[-1].status[0].values}
+    assert values["features_identified"] == "36" and int(values["poses"]) >= 10
+    reader = open_bag(out)
+    assert {"/camera/image_raw", "/camera/camera_info", "/centroids", "/pose", "/pose_averaged",
+            "/centroids_averaged", "/diagnostics"} <= set(reader.topics)
+    counts = {}
+    for rec in reader.messages(["/pose", "/pose_averaged"]):
+        counts[rec.topic] = counts.get(rec.topic, 0) + 1
+    assert counts["/pose"] >= len(poses) - 5 and counts["/pose_averaged"] >= 2
+    assert "wrote" in outputs["recorder"]
