@@ -58,7 +58,8 @@ def fig_timeseries(ra: RecordingAnalysis, x, y, area, path: Path) -> Path:
         if np.isfinite(col).any():
             a0.plot(t, col, lw=0.3, color=COLORS[name], alpha=0.45, label="each frame")
             a0.plot(t, _running_mean(col, w), lw=0.9, color="k", label=f"{w}-frame (1 s) mean")
-            a1.plot(t[zoom], col[zoom], lw=0.7, color=COLORS[name])
+            a1.plot(t[zoom], col[zoom], lw=0.5, color=COLORS[name], alpha=0.6)
+            a1.plot(t[zoom], _running_mean(col, w)[zoom], lw=1.0, color="k")
         else:
             a0.text(0.5, 0.5, "no data", transform=a0.transAxes, ha="center")
         a0.set_ylabel(f"{name} − mean ({unit})")

@@ -36,9 +36,11 @@ def findings(ra: RecordingAnalysis) -> list[str]:
             p = a.period
             if p.significant:
                 extra = " (fewer than 5 cycles in the record: a drift)" if p.period_frames > tb.n_slots / 5 else ""
+                how = "" if p.method.startswith("common") else \
+                    f" [found {p.method.split(';')[0]}: its phase differs between features, the mean cancels it]"
                 out.append(f"{name}: periodic, period {p.period_frames:.1f} frames = {p.period_s:.2f} s, "
                            f"amplitude {p.amplitude_px:.4f} {unit} (peak), family-wise p = {p.p_value:.1e}"
-                           f"{extra}.")
+                           f"{extra}{how}.")
             else:
                 out.append(f"{name}: no significant period (largest peak at {p.candidate_period_frames:.1f} "
                            f"frames, p = {p.p_value:.2f} after {p.n_frequencies} frequencies).")
@@ -56,7 +58,7 @@ def findings(ra: RecordingAnalysis) -> list[str]:
         if a.randomness is not None and np.isfinite(a.randomness.runs_p):
             r = a.randomness
             verdict = "consistent with a random sequence" if r.is_random() else "not a random sequence"
-            out.append(f"{name}: {verdict} (runs test p = {r.runs_p:.2g}, Ljung-Box({r.ljung_box_lags}) "
+            out.append(f"{name}: common mode {verdict} (runs test p = {r.runs_p:.2g}, Ljung-Box({r.ljung_box_lags}) "
                        f"p = {r.ljung_box_p:.2g}).")
         if a.allan is not None and a.allan.regimes:
             keep = [r for k, r in enumerate(a.allan.regimes) if k == 0 or r[1] / r[0] >= 4]
