@@ -12,10 +12,20 @@ throughput (answers/s), p50 and p99 latency (ms). No pass/fail: numbers to compa
 with each other (e.g. centroid_node p50 / echo p50 at the same setting).
 
     .venv/bin/python bench/bench_latency.py [--seconds 3] [--node echo --node centroid]
+    .venv/bin/python bench/bench_latency.py --overload [--seconds 20]
+
+The source publishes a rendered 6 x 6 target (radius 15 px at VGA, 30 px at 1080p) and its
+CameraInfo with every image, so ``centroid_node`` does its full work (36 centroids, a pose);
+the echo node ignores the content. ``--overload`` (centroid_node, 1080p, SHM profile):
+first the node's capacity C (answers/s with images sent as fast as it can take them), then
+images at 2 C: latency in the first and last third of the run (bounded: no queue grows),
+the node's resident memory at the start and end (flat), and the frames the node reports
+dropped in /diagnostics against the frames it never answered.
 """
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import random
 import signal
@@ -61,11 +71,11 @@ def node_command(kind: str) -> list[str]:
     if kind == "echo":
         return [sys.executable, str(Path(__file__).resolve()), "--serve-echo"]
     if kind == "centroid":
-        return [sys.executable, "-m", "vps_centroid.ros.centroid_node"]
+        return [sys.executable, "-m", "vps_centroid.ros.centroid_node", "--ros-args", "-p", "diagnostics_period_s:=0.5"]
     raise SystemExit(f"ERROR: unknown node {kind!r} (echo or centroid)")
 
 
-def measure(kind: str, size: str, rate_hz: float, seconds: float, shm: bool) -> dict:
+def measure(kind: str, size: str, rate_hz: float, seconds: float, shm: bool, *, raw: bool = False) -> dict:
     domain = random.SystemRandom().randint(60, 99)
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
     env.pop("FASTRTPS_DEFAULT_PROFILES_FILE", None)
@@ -74,8 +84,8 @@ def measure(kind: str, size: str, rate_hz: float, seconds: float, shm: bool) -> 
     # the source/sink process must use the same profile: run it as a child too
     proc = subprocess.Popen(node_command(kind), env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     sink = subprocess.run(
-        [sys.executable, str(Path(__file__).resolve()), "--serve-source", size, str(rate_hz), str(seconds)],
-        env=env, capture_output=True, text=True, timeout=seconds + 60)
+        [sys.executable, str(Path(__file__).resolve()), "--serve-source", size, str(rate_hz), str(seconds),
+         str(proc.pid)], env=env, capture_output=True, text=True, timeout=seconds + 90)
     proc.send_signal(signal.SIGINT)
     try:
         proc.wait(timeout=10)
@@ -83,29 +93,67 @@ def measure(kind: str, size: str, rate_hz: float, seconds: float, shm: bool) -> 
         proc.kill()
     if sink.returncode != 0:
         raise SystemExit(f"ERROR: source failed: {sink.stderr.strip().splitlines()[-1:]}")
-    sent, *lat = sink.stdout.split()
-    lat_ms = np.array([float(v) for v in lat])
-    return {"sent": int(sent), "received": len(lat_ms), "rate": len(lat_ms) / seconds,
+    res = json.loads(sink.stdout.strip().splitlines()[-1])
+    if raw:
+        return res
+    lat_ms = np.array(res["lat"])
+    return {"sent": int(res["sent"]), "received": len(lat_ms), "rate": len(lat_ms) / seconds,
             "p50": float(np.percentile(lat_ms, 50)) if len(lat_ms) else float("nan"),
             "p99": float(np.percentile(lat_ms, 99)) if len(lat_ms) else float("nan")}
 
 
-def run_source(size: str, rate_hz: float, seconds: float) -> int:
-    """Publish images at rate_hz for seconds (after the node matched); print sent count and
-    the latencies (ms) of the answers."""
+def _rss_kb(pid: int) -> int:
+    try:
+        for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+            if line.startswith("VmRSS:"):
+                return int(line.split()[1])
+    except OSError:
+        pass
+    return -1
+
+
+def _target_frame(h: int, w: int):
+    """A rendered default target filling the image like a camera would see it, and its camera."""
+    from vps_centroid.sim import Scene, Simulator
+
+    scene = Scene.stationary(radius_px=15.0 * h / 480, width=w, height=h)
+    return next(Simulator(scene, seed=0).run(1)).image, scene.camera
+
+
+def run_source(size: str, rate_hz: float, seconds: float, node_pid: int = 0) -> int:
+    """Publish images (+ CameraInfo) at rate_hz for seconds (after the node matched); print one
+    JSON line: sent count, answer latencies (ms) and arrival times (s), the node's RSS (kB)
+    sampled every 0.5 s, and the last /diagnostics values (centroid_node only)."""
     import rclpy
+    from diagnostic_msgs.msg import DiagnosticArray
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.qos import QoSProfile, ReliabilityPolicy
-    from sensor_msgs.msg import Image, PointCloud2
+    from sensor_msgs.msg import CameraInfo, Image, PointCloud2
+
+    from vps_centroid.ros.convert import camera_info_msg
 
     rclpy.init()
     node = rclpy.create_node("bench_source")
     pub = node.create_publisher(Image, "camera/image_raw", QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT))
+    info_pub = node.create_publisher(CameraInfo, "camera/camera_info",
+                                     QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT))
     lat: list[float] = []
+    arrival: list[float] = []
+    diag: dict = {}
+    t_run = [time.monotonic()]
 
     def on_answer(msg):
         st = msg.header.stamp
         lat.append((time.time_ns() - (st.sec * 1_000_000_000 + st.nanosec)) / 1e6)
+        arrival.append(time.monotonic() - t_run[0])
+
+    def on_diag(msg):
+        for status in msg.status:
+            if "centroid_node" in status.name:
+                diag.clear()
+                diag.update({kv.key: kv.value for kv in status.values})
+
+    node.create_subscription(DiagnosticArray, "/diagnostics", on_diag, 10)
 
     sub = node.create_subscription(PointCloud2, "centroids", on_answer,
                                    QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
@@ -115,31 +163,42 @@ def run_source(size: str, rate_hz: float, seconds: float) -> int:
     while (pub.get_subscription_count() < 1 or sub.get_publisher_count() < 1) and time.monotonic() < end:
         ex.spin_once(timeout_sec=0.05)
     h, w = SIZES[size]
-    rng = np.random.default_rng(0)
-    payload = rng.integers(0, 256, h * w, dtype=np.uint8).tobytes()
+    image, camera = _target_frame(h, w)
     msg = Image(height=h, width=w, encoding="mono8", step=w)
-    msg.data = payload
+    msg.data = image.tobytes()
+    info = camera_info_msg(camera, 0, "camera")
+    rss: list[int] = []
+    next_rss = 0.0
     # warm-up: one second, not counted
     period = 1.0 / rate_hz
     sent = 0
     for phase, duration in (("warm", 1.0), ("run", seconds)):
         if phase == "run":
             lat.clear()
+            arrival.clear()
             sent = 0
+            t_run[0] = time.monotonic()
+            diag_start = dict(diag)
         t_next = time.monotonic()
         t_end = t_next + duration
         while time.monotonic() < t_end:
             now_ns = time.time_ns()
             msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(now_ns, 1_000_000_000)
+            info.header.stamp = msg.header.stamp
+            info_pub.publish(info)
             pub.publish(msg)
             sent += 1
+            if phase == "run" and node_pid and time.monotonic() >= next_rss:
+                rss.append(_rss_kb(node_pid))
+                next_rss = time.monotonic() + 0.5
             t_next += period
             while time.monotonic() < t_next:
                 ex.spin_once(timeout_sec=max(0.0, t_next - time.monotonic()))
-    t_end = time.monotonic() + 0.5
+    t_end = time.monotonic() + 1.2          # the last answers and one more /diagnostics
     while time.monotonic() < t_end:
         ex.spin_once(timeout_sec=0.05)
-    print(sent, *[f"{v:.3f}" for v in lat])
+    print(json.dumps({"sent": sent, "lat": [round(v, 3) for v in lat], "arrival": [round(v, 4) for v in arrival],
+                      "rss_kb": rss, "diag": diag, "diag_start": diag_start}))
     rclpy.try_shutdown()
     return 0
 
@@ -150,15 +209,19 @@ def main(argv=None) -> int:
     if argv[:1] == ["--serve-echo"]:
         return run_echo()
     if argv[:1] == ["--serve-source"]:
-        return run_source(argv[1], float(argv[2]), float(argv[3]))
+        return run_source(argv[1], float(argv[2]), float(argv[3]), int(argv[4]) if len(argv) > 4 else 0)
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seconds", type=float, default=3.0, help="measured time per setting (s)")
     parser.add_argument("--node", action="append", choices=("echo", "centroid"), help="node(s) under test")
     parser.add_argument("--sizes", nargs="+", default=list(SIZES), choices=list(SIZES))
     parser.add_argument("--rates", nargs="+", type=float, default=list(RATES))
+    parser.add_argument("--overload", action="store_true",
+                        help="centroid_node at 1080p at twice its capacity (latency, memory, drops)")
     args = parser.parse_args(argv)
     nodes = args.node or ["echo"]
     os.environ.setdefault("AMENT_PREFIX_PATH", str(REPO / ".venv"))
+    if args.overload:
+        return overload(args.seconds)
     print(f"{'node':9s} {'profile':8s} {'size':6s} {'fps':>5s} {'sent':>6s} {'recv':>6s} {'out/s':>7s} "
           f"{'p50 ms':>8s} {'p99 ms':>8s}")
     for size in args.sizes:
@@ -168,6 +231,42 @@ def main(argv=None) -> int:
                     r = measure(kind, size, rate, args.seconds, shm)
                     print(f"{kind:9s} {'shm' if shm else 'default':8s} {size:6s} {rate:5.0f} {r['sent']:6d} "
                           f"{r['received']:6d} {r['rate']:7.1f} {r['p50']:8.2f} {r['p99']:8.2f}", flush=True)
+    return 0
+
+
+def overload(seconds: float) -> int:
+    """centroid_node at 1080p: capacity C, then 2 C for ``seconds``."""
+    cap = measure("centroid", "1080p", 200.0, 4.0, True)
+    capacity = cap["rate"]
+    print(f"centroid_node capacity at 1080p (images offered at 200/s): {capacity:.1f} answers/s, "
+          f"p50 {cap['p50']:.1f} ms; echo at the same offer:", flush=True)
+    echo = measure("echo", "1080p", 200.0, 4.0, True)
+    print(f"  echo {echo['rate']:.1f} answers/s, p50 {echo['p50']:.1f} ms", flush=True)
+    rate = 2.0 * capacity
+    res = measure("centroid", "1080p", rate, seconds, True, raw=True)
+    lat, arr = np.array(res["lat"]), np.array(res["arrival"])
+    thirds = [lat[(arr >= seconds * k / 3) & (arr < seconds * (k + 1) / 3)] for k in range(3)]
+    d0, d1 = res["diag_start"], res["diag"]
+
+    def delta(key):
+        return int(d1.get(key, 0)) - int(d0.get(key, 0))
+
+    answered = len(lat)
+    print(f"overload: offered {res['sent']} images at {rate:.1f}/s (2 x capacity) for {seconds:.0f} s; "
+          f"answered {answered} ({answered / seconds:.1f}/s)")
+    for k, t in enumerate(thirds):
+        if len(t):
+            print(f"  latency third {k + 1}: p50 {np.percentile(t, 50):7.1f} ms  p99 {np.percentile(t, 99):7.1f} ms  "
+                  f"max {t.max():7.1f} ms  ({len(t)} answers)")
+    rss = [r for r in res["rss_kb"] if r > 0]
+    if rss:
+        q = max(1, len(rss) // 4)
+        print(f"  node RSS: first quarter mean {np.mean(rss[:q]) / 1024:.1f} MiB, last quarter mean "
+              f"{np.mean(rss[-q:]) / 1024:.1f} MiB (max {max(rss) / 1024:.1f} MiB, {len(rss)} samples)")
+    print(f"  /diagnostics during the run: received {delta('frames_received')}, processed "
+          f"{delta('frames_processed')}, dropped {delta('frames_dropped')} (in the node "
+          f"{delta('frames_dropped_node')}, missing from stamps {delta('frames_missing_stamps')}); "
+          f"not answered by the sink's count: {res['sent'] - answered}")
     return 0
 
 

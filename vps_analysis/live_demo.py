@@ -1,0 +1,165 @@
+"""The live pipeline of ``make demo``: synthetic_camera (camera_sync) -> centroid_node ->
+recorder, as separate processes for about 30 s, then the analysis of the recording.
+
+    python -m vps_analysis.live_demo --out DIR [--seconds 30] [--preset camera_sync]
+
+Each stage is its own process, as on a robot (``python -m vps_centroid.ros.NAME``, the
+same code as ``ros2 run vps_centroid NAME``), over DDS with LOCALHOST discovery, a domain
+id of its own and the Fast DDS profile ``config/fastdds_shm.xml`` (shared memory sized for
+1080p, UDP on 127.0.0.1 only) through ``FASTRTPS_DEFAULT_PROFILES_FILE``. The recording is
+``DIR/live.mcap``. When the run is over every process gets SIGINT and is waited for (the
+recorder finishes the file); a stage that exited early or with an error makes the demo exit
+non-zero. Then ``vps_analysis report`` writes ``DIR/live_report/`` (or, without the report
+command, a centroid summary: std per axis averaged over the features, printed and in
+``DIR/live_summary.json``).
+
+This module starts processes but imports no rclpy itself (the layering of vps_analysis).
+"""
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import json
+import os
+import random
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parents[1]
+PROFILE = REPO / "config" / "fastdds_shm.xml"
+
+__all__ = ["main", "run_pipeline", "centroid_summary"]
+
+
+def _env(domain_id: int, profile: Path | None) -> dict:
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
+               PYTHONUNBUFFERED="1")
+    env.setdefault("AMENT_PREFIX_PATH", str(Path(sys.prefix)))
+    env.pop("FASTRTPS_DEFAULT_PROFILES_FILE", None)
+    if profile is not None:
+        env["FASTRTPS_DEFAULT_PROFILES_FILE"] = str(profile)
+        env.setdefault("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp")
+    return env
+
+
+def run_pipeline(out: Path, *, seconds: float = 30.0, preset: str = "camera_sync", block_size: int = 25,
+                 domain_id: int | None = None, profile: Path | None = PROFILE, log=print) -> dict:
+    """Run camera -> node -> recorder for ``seconds``; returns {"recording", "failed", "logs"}.
+
+    ``failed`` lists the stages that ended before the SIGINT or exited non-zero."""
+    out.mkdir(parents=True, exist_ok=True)
+    rec = out / "live.mcap"
+    if rec.exists():
+        rec.unlink()
+    domain_id = domain_id if domain_id is not None else random.SystemRandom().randint(60, 99)
+    env = _env(domain_id, profile)
+    py = [sys.executable, "-m"]
+    stages = [  # started in this order: the recorder first so it sees the first frames
+        ("recorder", py + ["vps_centroid.ros.recorder", "--ros-args", "-p", f"output:={rec}"]),
+        ("centroid_node", py + ["vps_centroid.ros.centroid_node", "--ros-args", "-p", f"block_size:={block_size}"]),
+        ("synthetic_camera", py + ["vps_centroid.ros.synthetic_camera", "--ros-args", "-p", f"preset:={preset}"]),
+    ]
+    logs = {name: (out / f"{name}.log").open("w") for name, _ in stages}
+    procs = {}
+    failed = []
+    try:
+        for name, cmd in stages:
+            procs[name] = subprocess.Popen(cmd, env=env, stdout=logs[name], stderr=subprocess.STDOUT)
+            time.sleep(0.5)
+        log(f"  running {', '.join(procs)} (domain {domain_id}, profile {profile.name if profile else 'default'}) "
+            f"for {seconds:.0f} s ...", flush=True)
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            early = [n for n, p in procs.items() if p.poll() is not None]
+            if early:
+                failed.extend(f"{n} ended early (exit {procs[n].returncode})" for n in early)
+                break
+            time.sleep(0.2)
+    finally:
+        for name in reversed(list(procs)):          # camera first, recorder last: it records the tail
+            p = procs[name]
+            if p.poll() is None:
+                p.send_signal(signal.SIGINT)
+                try:
+                    p.wait(timeout=20)
+                except subprocess.TimeoutExpired:
+                    p.kill()
+                    p.wait()
+                    failed.append(f"{name} did not stop on SIGINT (killed)")
+            if p.returncode not in (0, None) and not any(f.startswith(name) for f in failed):
+                failed.append(f"{name} exited {p.returncode}")
+        for f in logs.values():
+            f.close()
+    return {"recording": rec, "failed": failed, "logs": {n: out / f"{n}.log" for n in logs}, "domain_id": domain_id}
+
+
+def centroid_summary(path: Path, topic: str = "centroids") -> dict:
+    """Std per axis of each feature over the recording's centroid clouds, averaged over the
+    features (the paper's section 3.2.2 statistic), with the frame count."""
+    from vps_analysis.bag import open_bag
+
+    bag = open_bag(path)
+    series: dict[int, list] = {}
+    frames = 0
+    for cloud in bag.centroids(topic):
+        frames += 1
+        for i, xy in zip(np.asarray(cloud.ids), np.asarray(cloud.xy)):
+            series.setdefault(int(i), []).append(xy)
+    stds = np.array([np.std(np.array(v), axis=0, ddof=1) for v in series.values() if len(v) > 2]).reshape(-1, 2)
+    means = np.array([np.mean(np.array(v), axis=0) for v in series.values()]).reshape(-1, 2)
+    return {"frames": frames, "features": len(series),
+            "std_x_px": float(stds[:, 0].mean()) if len(stds) else float("nan"),
+            "std_y_px": float(stds[:, 1].mean()) if len(stds) else float("nan"),
+            "mean_xy_px": means.tolist()}
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--out", required=True, type=Path)
+    p.add_argument("--seconds", type=float, default=30.0)
+    p.add_argument("--preset", default="camera_sync")
+    p.add_argument("--block-size", type=int, default=25)
+    p.add_argument("--no-profile", action="store_true", help="Fast DDS defaults instead of config/fastdds_shm.xml")
+    args = p.parse_args(argv)
+    t0 = time.perf_counter()
+    print(f"\n== Live pipeline: synthetic_camera ({args.preset}) -> centroid_node -> recorder, "
+          f"{args.seconds:.0f} s, separate processes", flush=True)
+    res = run_pipeline(args.out, seconds=args.seconds, preset=args.preset, block_size=args.block_size,
+                       profile=None if args.no_profile else PROFILE)
+    rec = res["recording"]
+    if res["failed"]:
+        for f in res["failed"]:
+            print(f"ERROR: {f} (log: {args.out})", file=sys.stderr)
+        return 1
+    if not rec.exists():
+        print(f"ERROR: the recorder wrote no file {rec}", file=sys.stderr)
+        return 1
+    tail = [ln for ln in res["logs"]["recorder"].read_text().splitlines() if "wrote" in ln]
+    print(f"  {tail[-1].split('] ', 1)[-1] if tail else 'recorded'}")
+    print(f"-> {rec}  ({rec.stat().st_size / 1e6:.1f} MB, {time.perf_counter() - t0:.1f} s)")
+    if importlib.util.find_spec("vps_analysis.commands.report") is not None:
+        report = args.out / "live_report"
+        print(f"\n== Report of the live recording (vps_analysis report {rec.name})", flush=True)
+        proc = subprocess.run([sys.executable, "-m", "vps_analysis", "report", str(rec), "--out", str(report)],
+                              text=True)
+        if proc.returncode != 0:
+            print(f"ERROR: vps_analysis report exited {proc.returncode}", file=sys.stderr)
+            return 1
+        return 0
+    s = centroid_summary(rec)
+    (args.out / "live_summary.json").write_text(json.dumps(s, indent=1))
+    print(f"  {s['frames']} centroid frames, {s['features']} features: std x {s['std_x_px']:.4f} px, "
+          f"std y {s['std_y_px']:.4f} px (mean over features)")
+    if s["frames"] < 2:
+        print("ERROR: fewer than 2 centroid frames were recorded", file=sys.stderr)
+        return 1
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
