@@ -359,7 +359,16 @@ def series_from_centroids(clouds, *, source: str = "centroids") -> FeatureSeries
         x[t, k], y[t, k], a[t, k] = xy[:, 0], xy[:, 1], ar
     if F == 0:
         raise RecordingError(f"the centroids topic holds {T} message(s) but no feature")
-    warn = (f"{empty} centroid message(s) without features",) if empty else ()
+    warn = [f"{empty} centroid message(s) without features"] if empty else []
+    seen = np.isfinite(x).sum(axis=0)
+    rare = seen < max(2, 0.01 * T)
+    if rare.any() and not rare.all():
+        warn.append(f"feature id(s) {[int(order[k]) for k in np.flatnonzero(rare)]} seen in fewer than 1 % "
+                    "of the frames were left out (spurious blobs or damaged data)")
+        keep = ~rare
+        order = [i for i, k in zip(order, keep) if k]
+        x, y, a = x[:, keep], y[:, keep], a[:, keep]
+    warn = tuple(warn)
     return FeatureSeries(np.asarray(order, np.int64), np.asarray(stamps, np.int64), x, y, a, source,
                          None, False, "", empty, 0, warn)
 

@@ -105,3 +105,25 @@ def test_truncated_recording_gives_partial_results(tmp_path, capsys):
     d = json.loads(out.read_text())
     assert d["truncated"] and 0 < d["extra"]["timebase"]["n_frames"] < 400
     assert "truncated" in capsys.readouterr().out
+
+
+def test_bytes_damaged_mid_file_give_results_with_notes_not_a_crash(tmp_path, capsys):
+    from vps_analysis.bag import BagWriter, pointcloud2
+    p = tmp_path / "src.mcap"
+    with BagWriter(p, compression=None, chunk_size=4096) as bag:
+        bag.add_topic("/centroids", "sensor_msgs/msg/PointCloud2")
+        for i in range(200):
+            t = T0_NS + i * PERIOD_NS
+            xy = np.random.default_rng(i).normal(100, 0.01, (4, 2)) + [[0, 0], [50, 0], [0, 50], [50, 50]]
+            bag.write("/centroids", t, pointcloud2(np.arange(4), xy, np.full(4, 300.0), stamp_ns=t))
+    data = bytearray(p.read_bytes())
+    off = len(data) // 2
+    data[off:off + 64] = b"\xff" * 64
+    bad = tmp_path / "bad.mcap"
+    bad.write_bytes(bytes(data))
+    rc = main(["repeatability", str(bad)])
+    out, err = capsys.readouterr()
+    if rc == 0:
+        assert "4 feature(s)" in out
+    else:
+        assert rc == 2 and err.startswith("ERROR:") and len(err.strip().splitlines()) == 1

@@ -176,7 +176,7 @@ def analyse(x, y, area, timebase: TimeBase, *, ids=None, block_sizes=range(1, 33
     timebase : TimeBase (its ``n_slots`` must match)
     ids : (F,) int
     block_sizes : iterable of int, the paper's M for block averaging (frames)
-    max_lag : int, the paper's M in eq. (1) (frames); clipped to N - 3
+    max_lag : int, the paper's M in eq. (1) (frames); clipped to N / 4
     alpha : float, family-wise false-claim probability of the period search
 
     Returns
@@ -201,9 +201,9 @@ def analyse(x, y, area, timebase: TimeBase, *, ids=None, block_sizes=range(1, 33
     if len(bs) < len(list(block_sizes)):
         warnings.append(f"block averaging limited to M <= {max(bs) if bs else 0}: "
                         f"{n} frames give fewer than 3 blocks beyond")
-    m = int(min(max_lag, max(n - 3, 0)))
+    m = int(min(max_lag, n // 4))  # lags beyond N/4 rest on too few pairs (eq. 2: N - M)
     if m < max_lag:
-        warnings.append(f"max_lag clipped from {max_lag} to {m} frames (N = {n})")
+        warnings.append(f"max_lag clipped from {max_lag} to {m} frames (N/4 with N = {n})")
     # steps first: dropout intervals are masked out of every time-structure statistic
     steps = {}
     for name, v in (("x", x), ("y", y)):
