@@ -356,6 +356,7 @@ class Vibration(Effect):
 
     An Ornstein-Uhlenbeck process per axis sampled at the frame times:
     ``d_n = a d_{n-1} + sqrt(1 - a^2) sigma e_n``, ``a = exp(-dt / tau)``; ``tau = 0`` is white.
+    Started in its stationary state; clipped at 6 sigma (so the regions can be sized).
 
     Moves: std of x and y (sigma), an exponential autocorrelation ``exp(-lag dt / tau)``
     and so how much block averaging helps (Fig. 7); binary area through the sub-pixel phase.
