@@ -186,3 +186,36 @@ def test_real_photos_exactly_80_dark_circles(boofcv_images):
             assert len(f) == 80, (path.name, estimator, f.rejected)
             # circles of radius 9-15 px (a few at the near edge larger): areas 250-1700 px^2
             assert 150 < np.median(f.area) < 1700
+
+
+@pytest.mark.parametrize("polarity", ["bright", "dark"])
+def test_plane_background_removes_the_bias_of_an_illumination_gradient(polarity):
+    rng = np.random.default_rng(5)
+    truth = np.array([50.3, 49.6])
+    fg, bg = (200.0, 40.0) if polarity == "bright" else (40.0, 200.0)
+    clean = render_discs((100, 100), [truth], 15.0, foreground=fg, background=bg, dtype=np.float64)
+    xx = np.arange(100)[None, :] - 50.0
+    light = 1.0 + 0.004 * xx                   # illumination rising 0.4 % per px to the right
+    lit = clean * light if polarity == "dark" else clean + 0.5 * xx
+    errs = {"level": [], "plane": []}
+    for _ in range(30):
+        img = np.clip(np.rint(lit + rng.normal(0, 1.0, lit.shape)), 0, 255).astype(np.uint8)
+        for mode in errs:
+            errs[mode].append(extract(img, polarity=polarity, background=mode).xy[0] - truth)
+    level, plane = np.mean(errs["level"], axis=0), np.mean(errs["plane"], axis=0)
+    assert abs(level[0]) > 0.1                 # a constant background is fooled by the gradient
+    assert np.abs(plane).max() < 0.01
+
+
+def test_real_photos_estimators_agree_with_the_plane_background(boofcv_images):
+    """On the real photos (uneven room light, shadows) weighted with the flat-fielded plane
+    background agrees with the threshold-based estimators to ~0.1 px."""
+    img = cv2.imread(str(boofcv_images[5]))
+    e = extract(img, polarity="dark", estimator="ellipse")
+    w = extract(img, polarity="dark", estimator="weighted")             # auto: plane for dark
+    lv = extract(img, polarity="dark", estimator="weighted", background="level")
+    def rms(a, b):
+        d = np.linalg.norm(a.xy[:, None] - b.xy[None], axis=2)
+        return float(np.sqrt(((a.xy - b.xy[d.argmin(axis=1)]) ** 2).sum(axis=1).mean()))
+    assert rms(w, e) < 0.15                    # measured 0.114
+    assert rms(lv, e) > 0.5                    # measured 0.81
