@@ -90,6 +90,15 @@ def fig_acf(ra: RecordingAnalysis, path: Path) -> Path:
         sig = a.significance
     if sig is not None:
         ax.axhspan(-sig, sig, color="gray", alpha=0.25, label=f"95 % level ±{sig:.4f} (eq. 2)")
+        rest = [np.nanmax(np.abs(ra.axes[k].acf.standard[1:])) for k in ("x", "y", "area")
+                if ra.axes[k].acf is not None and ra.axes[k].acf.lags.size > 1]
+        top = max(max(rest) if rest else 0.0, 2 * sig) * 1.25
+        if top < 0.6:  # zoom on lags >= 1; r(0) is off scale
+            ax.set_ylim(-top, top)
+            r0 = ", ".join(f"{k} {ra.axes[k].acf.paper[0]:.3f}" for k in ("x", "y", "area")
+                           if ra.axes[k].acf is not None)
+            ax.annotate(f"r(0) off scale (eq. 1: {r0})", (0.01, 0.97), xycoords="axes fraction",
+                        fontsize=7, va="top")
     else:
         ax.text(0.5, 0.5, "too few frames for an autocorrelation", transform=ax.transAxes,
                 ha="center")
