@@ -127,3 +127,17 @@ def test_bytes_damaged_mid_file_give_results_with_notes_not_a_crash(tmp_path, ca
         assert "4 feature(s)" in out
     else:
         assert rc == 2 and err.startswith("ERROR:") and len(err.strip().splitlines()) == 1
+
+
+def test_report_with_dropped_frames_says_so(tmp_path, capsys):
+    p = tmp_path / "g.mcap"
+    keep = np.delete(np.arange(700), np.r_[100:130, 400:401])
+    write_discs(p, _shifts(n=700)[keep], stamps_ns=T0_NS + keep * PERIOD_NS, centroids=True, images=False)
+    out = tmp_path / "rep"
+    assert main(["report", str(p), "--out", str(out), "--max-lag", "100"]) == 0
+    d = json.loads((out / "summary.json").read_text())
+    tb = d["extra"]["timebase"]
+    assert tb["n_dropped"] == 31 and len(tb["gaps"]) == 2
+    assert tb["gaps"][0]["start_s"] == pytest.approx(99 / 15)
+    assert "dropped frame(s) in 2 gap(s)" in capsys.readouterr().out
+    assert d["period_frames"]["x"] == pytest.approx(75, rel=0.05)
