@@ -38,9 +38,11 @@ def findings(ra: RecordingAnalysis) -> list[str]:
                 extra = " (fewer than 5 cycles in the record: a drift)" if p.period_frames > tb.n_slots / 5 else ""
                 how = "" if p.method.startswith("common") else \
                     f" [found {p.method.split(';')[0]}: its phase differs between features, the mean cancels it]"
+                also = "" if not p.others else "; also significant: " + ", ".join(
+                    f"{q:.1f} frames" for q, _ in p.others)
                 out.append(f"{name}: periodic, period {p.period_frames:.1f} frames = {p.period_s:.2f} s, "
                            f"amplitude {p.amplitude_px:.4f} {unit} (peak), family-wise p = {p.p_value:.1e}"
-                           f"{extra}{how}.")
+                           f"{extra}{how}{also}.")
             else:
                 out.append(f"{name}: no significant period (largest peak at {p.candidate_period_frames:.1f} "
                            f"frames, p = {p.p_value:.2f} after {p.n_frequencies} frequencies).")
