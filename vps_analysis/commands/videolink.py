@@ -114,6 +114,12 @@ def verdicts(res: dict) -> list[str]:
                 dep.append(f"x at {hi['label']} is {hi['std_x'] / 0.05:.1f}x the paper's 0.05 px")
             if hi["value"] >= 100 and not (0.5 * 0.03 <= hi["std_y"] <= 2 * 0.03):
                 dep.append(f"y at {hi['label']} is {hi['std_y'] / 0.03:.1f}x the paper's 0.03 px")
+            if lo["value"] <= 20:
+                for ax, ref in (("x", 0.02), ("y", 0.01)):
+                    if not (ref / 1.5 <= lo[f"std_{ax}"] <= ref * 1.5):
+                        dep.append(f"the {lo['label']} floor in {ax} ({lo[f'std_{ax}']:.4f} px vs the paper's "
+                                   f"{ref}) is the base preset's jitter: the paper's link tests used another "
+                                   "camera set-up")
             if hi["std_x"] <= lo["std_x"] * 1.2:
                 dep.append("the model's noise barely raises std x: a wave added to a high-contrast edge "
                            "moves the threshold crossing by (noise / contrast) x edge width, small for "
