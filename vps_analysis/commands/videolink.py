@@ -4,7 +4,8 @@ amplitude (1.5 -> 0.6 Vpp) and cable length (0-700 ft, as a low-pass), beside th
 findings, and where the model departs from them.
 
 Each point renders ``--frames`` images of a stationary 6 x 6 target (radius ``--radius``)
-through the ``--base`` preset plus the link effect, with the same seed for every point
+through the ``--base`` preset (default ``board_sync``, whose std matches the paper's
+low-noise floor of about 0.02 px x, 0.01 px y) plus the link effect, with the same seed for every point
 (common random numbers: the differences are the effect's, not the draws').
 """
 from __future__ import annotations
@@ -29,7 +30,9 @@ PAPER = {
 
 
 def add_arguments(p) -> None:
-    p.add_argument("--base", default="camera_sync", help="preset the link is added to")
+    p.add_argument("--base", default="board_sync",
+                   help="preset the link is added to (default board_sync: its 0.022 / 0.008 px is the "
+                        "paper's 15 mV floor of about 0.02 / 0.01 px)")
     p.add_argument("--frames", type=int, default=150, help="images per point")
     p.add_argument("--radius", type=float, default=15.0)
     p.add_argument("--seed", type=int, default=3)
