@@ -94,3 +94,23 @@ def test_budget_command_json(tmp_path):
     assert d["paper"]["predicted_px"] == pytest.approx(0.03528, abs=1e-5)
     assert d["moves"]["ratio"] == pytest.approx(1.65, abs=0.05)
     assert d["pose"]["n_features"] == 36
+
+
+def test_budget_stage_recording_moves_table1_style(tmp_path):
+    import sys
+    from pathlib import Path
+    sys.path.insert(0, str(Path(__file__).parent))
+    from analysis_samples import write_discs
+
+    rng = np.random.default_rng(4)
+    steps = np.repeat(np.arange(6) * 0.64, 10)
+    shifts = np.c_[steps + rng.normal(0, 0.01, steps.size), rng.normal(0, 0.01, steps.size)]
+    p = tmp_path / "stage.mcap"
+    write_discs(p, shifts, images=True)
+    out = tmp_path / "b.json"
+    assert main(["budget", "--stage", str(p), "--estimator-recording", "binary", "--average", "6",
+                 "--json", str(out)]) == 0
+    st = json.loads(out.read_text())["measured"]["stage"]
+    assert st["positions"] == 6
+    assert np.mean(st["mean_move_px"]) == pytest.approx(0.64, abs=0.03)
+    assert 0 < st["mean_std_px"] < 0.2
