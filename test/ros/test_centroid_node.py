@@ -210,3 +210,23 @@ def test_the_params_file_in_config_loads_and_states_the_defaults(node_cls, name,
         node.destroy_node()
     finally:
         ctx.try_shutdown()
+
+
+def test_averages_never_straddle_a_move_of_the_target(mcontext):
+    m = 5
+    # a translation stage: 0.5 mm (0.8 px) steps every 12 frames; blocks of 5 must restart
+    pipe = Pipeline(mcontext, [Parameter("fps", value=30.0), Parameter("stage_step_mm", value=0.5),
+                               Parameter("frames_per_step", value=12), Parameter("stage_steps", value=100),
+                               Parameter("effects", value=["gray_noise:sigma_gray=2.0"])],
+                    [Parameter("block_size", value=m)])
+    try:
+        assert spin_until(pipe.ex, lambda: pipe.node.stats.block_restarts >= 3
+                          and len(pipe.got["centroids_averaged"]) >= 3 and len(pipe.got["pose_averaged"]) >= 3, 40)
+    finally:
+        pipe.close()
+    for msg in pipe.got["centroids_averaged"]:
+        cloud = convert.centroids_from_pointcloud2(msg)
+        assert np.all(cloud.n >= 2) and np.nanmax(cloud.std_xy) < 0.1    # a straddled 0.8 px step: ~0.4
+    for msg in pipe.got["pose_averaged"]:
+        cov = np.array(msg.pose.covariance).reshape(6, 6)
+        assert np.sqrt(cov[0, 0]) < 5e-5                              # 0.5 mm steps averaged: > 1e-4 m

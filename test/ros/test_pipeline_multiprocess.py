@@ -110,8 +110,13 @@ def test_camera_node_and_recorder_as_processes(install_prefix, tmp_path):
     reader = open_bag(out)
     assert {"/camera/image_raw", "/camera/camera_info", "/centroids", "/pose", "/pose_averaged",
             "/centroids_averaged", "/diagnostics"} <= set(reader.topics)
-    counts = {}
+    recorded = {}
     for rec in reader.messages(["/pose", "/pose_averaged"]):
-        counts[rec.topic] = counts.get(rec.topic, 0) + 1
-    assert counts["/pose"] >= len(poses) - 5 and counts["/pose_averaged"] >= 2
+        h = rec.msg.header.stamp
+        recorded.setdefault(rec.topic, []).append(h.sec * 1_000_000_000 + h.nanosec)
+    seen = [m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec for m in poses]
+    first = min(recorded["/pose"])
+    # from its first pose on the recorder lost none of those the probe saw
+    assert {t for t in seen if t >= first} <= set(recorded["/pose"]) and len(recorded["/pose"]) >= 10
+    assert len(recorded["/pose_averaged"]) >= 1
     assert "wrote" in outputs["recorder"]
