@@ -25,7 +25,7 @@ def add_arguments(p) -> None:
     p.add_argument("--polarity", choices=("bright", "dark"), help="default: the target file's")
     p.add_argument("--image-topic", metavar="TOPIC", help="image topic (default: found by type)")
     p.add_argument("--replicas", type=int, default=6, help="independent baseline simulations (default 6)")
-    p.add_argument("--blocks", type=int, default=4, help="time blocks, even fit / odd held out (default 4)")
+    p.add_argument("--blocks", type=int, help="time blocks, even fit / odd held out (default 4 from 60 s, else 2)")
     p.add_argument("--max-frames", type=int, help="use only the first N frames")
     p.add_argument("--seed", type=int, default=12345, help="master seed of the simulations")
     p.add_argument("--summary", metavar="PAPER.yaml",
@@ -58,7 +58,7 @@ def run(args) -> int:
         raise CliError("give a RECORDING (or --summary PAPER.yaml)")
     if args.replicas < 3:
         raise CliError(f"--replicas must be >= 3, got {args.replicas}")
-    if args.blocks < 2:
+    if args.blocks is not None and args.blocks < 2:
         raise CliError(f"--blocks must be >= 2, got {args.blocks}")
     from tqdm import tqdm
 

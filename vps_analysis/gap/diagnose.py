@@ -17,7 +17,7 @@ correlations, 0.3 gray for levels). The uncertainty is fixed per selection, the 
 and after a fit, so the gap cannot shrink by inflating it. The gap is the mean of ``z^2``
 over the statistics; the floor is the same scalar of each baseline replica against the
 mean of the others (leave-one-out), averaged; ``floor_hi`` (the largest leave-one-out
-value times 1.5) is the level below which a recording counts as explained.
+value times 2) is the level below which a recording counts as explained.
 
 Which effect
 ------------
@@ -65,6 +65,10 @@ SPLIT_TEXT = {"time": "alternating time blocks (even fit, odd held out)",
               "time+features": "odd time blocks x held-out features"}
 WOBBLE_MAX_PERIOD_S = 20.0
 N_BOOT = 16
+#: explained when the gap is below this factor times the largest leave-one-out floor value
+FLOOR_HI_FACTOR = 2.0
+#: a step is a dropout only when its offset stands this many standard errors out of the noise
+STEP_SIGNIFICANCE = 6.0
 #: static residuals below this (px) are not resolved: the replicas' quantization-phase spread
 #: and the recording's averaged noise live there, and no lens error that matters is smaller
 SPATIAL_TOL_PX = 0.002
@@ -131,7 +135,7 @@ class GapSpace:
             loo.append(float(np.mean(((rb[k] - others) / self.u) ** 2)))
         self.floor_values = loo
         self.floor = float(np.mean(loo))
-        self.floor_hi = float(max(loo) * 1.5)
+        self.floor_hi = float(max(loo) * FLOOR_HI_FACTOR)
 
     def model_vec(self, effects: list[tuple[str, dict]]) -> np.ndarray:
         if not effects:
@@ -301,7 +305,9 @@ def _where(space: GapSpace, model_vec, fps, n_block, zmin=3.0):
                 words += band_text("x")
             if n in ("std_y", "cm_std_y"):
                 words += band_text("y")
-            if n.startswith("psd"):
+            if n.startswith("psd_peak"):
+                words = f"{n[-1]} common-mode spectral line (largest bin over median): {ratio:.2g}x the prediction"
+            elif n.startswith("psd"):
                 ax, b = n.split("_")[1], int(n.split("_")[2])
                 lo, hi = bands[b]
                 words = f"{ax} common-mode power at periods {lo:.2g}-{hi:.2g} s: {ratio:.2g}x the prediction"
@@ -405,7 +411,12 @@ def _fit_effect(name, ctx: _Ctx, fixed, rec: Observations, fps, progress):
         i0x, j0x, offx = _interval(t_all, cm_rec_all[:, 0], step)
         if abs(offx) > 0.5 * abs(off) and abs(i0x - i0) < 3 * step:
             note = "the step is in x as well as y: a camera sag or bump (confounder), not a TBC dropout"
-        if j0 >= rec.n_frames - step or i0 <= step:
+        sig_cm = math.exp(ctx.spaces["all"].base_vec[ctx.spaces["all"].names.index("cm_std_y")])
+        k_in = j0 - i0
+        zstep = abs(off) * math.sqrt(k_in * (rec.n_frames - k_in) / rec.n_frames) / max(sig_cm, 1e-9)
+        if zstep < STEP_SIGNIFICANCE:
+            note = f"no significant step (offset {off:.3g} px is {zstep:.1f} standard errors)"
+        elif j0 >= rec.n_frames - step or i0 <= step:
             note = ("the step does not come back within the recording: a shift (camera sag, bumped target) "
                     "rather than a dropout")
 
@@ -463,7 +474,7 @@ def _fit_effect(name, ctx: _Ctx, fixed, rec: Observations, fps, progress):
 
 
 def diagnose(rec: Observations, baseline: Baseline, camera: CameraModel, target: Target, *,
-             replicas: int = 6, n_blocks: int = 4, seed: int = 12345, progress=None,
+             replicas: int = 6, n_blocks: int | None = None, seed: int = 12345, progress=None,
              max_effects: int = 3) -> Diagnosis:
     """Diagnose the gap between a recording's observations and its baseline.
 
@@ -473,7 +484,8 @@ def diagnose(rec: Observations, baseline: Baseline, camera: CameraModel, target:
     baseline : Baseline (from :func:`vps_analysis.gap.baseline.make_baseline`)
     camera, target : the CameraInfo model and the target
     replicas : int, independent baseline simulations (>= 3)
-    n_blocks : int, time blocks (even: fit, odd: held out)
+    n_blocks : int, time blocks (even: fit, odd: held out); default 4 for recordings of
+        60 s or more, else 2 (blocks much longer than the periods the catalogue expects)
     seed : int, master seed of the replicas
     progress : callable(str), optional
     max_effects : int, most effects in a combination
@@ -482,6 +494,8 @@ def diagnose(rec: Observations, baseline: Baseline, camera: CameraModel, target:
     -------
     Diagnosis
     """
+    if n_blocks is None:
+        n_blocks = 4 if rec.n_frames / rec.fps >= 60.0 else 2
     reps = []
     for k in range(replicas):
         if progress:
@@ -517,6 +531,17 @@ def diagnose(rec: Observations, baseline: Baseline, camera: CameraModel, target:
     chosen: list[EffectFit] = []
     confounders = []
     cur = gap0
+
+    def flagged(e):
+        return bool(e.note) and ("confounder" in e.note or "rather than" in e.note or "trend" in e.note
+                                 or "no significant" in e.note)
+
+    def fit_eval(name, fixed, before):
+        params, note = _fit_effect(name, ctx, fixed, rec, fps, progress)
+        held = ctx.spaces[f"{SPLITS[name]}_held"]
+        return EffectFit(name, params, before, s_all.gap(fixed + [(name, params)]), held.gap(fixed),
+                         held.gap(fixed + [(name, params)]), SPLITS[name], note=note)
+
     for rnd in range(max_effects):
         if cur <= floor_hi:
             break
@@ -524,22 +549,20 @@ def diagnose(rec: Observations, baseline: Baseline, camera: CameraModel, target:
         for name in candidates:
             if name in [n for n, _ in selected]:
                 continue
-            params, note = _fit_effect(name, ctx, selected, rec, fps, progress)
-            split = SPLITS[name]
-            held = ctx.spaces[f"{split}_held"]
-            ef = EffectFit(name, params, cur, s_all.gap(selected + [(name, params)]), held.gap(selected),
-                           held.gap(selected + [(name, params)]), split, note=note)
+            ef = fit_eval(name, selected, cur)
             round_fits.append(ef)
             if rnd == 0:
                 fits[name] = ef
         if not round_fits:
             break
         round_fits.sort(key=lambda e: e.gap_after)
-        best = round_fits[0]
+        if flagged(round_fits[0]) and "no significant" not in round_fits[0].note:
+            confounders.append(f"{round_fits[0].name}: {round_fits[0].note}")
+        usable = [e for e in round_fits if not flagged(e)]
+        if not usable:
+            break
+        best = usable[0]
         ok = (cur - best.gap_after >= 0.3 * (cur - floor) and best.heldout_gap_after < best.heldout_gap_before)
-        if best.note and ("confounder" in best.note or "rather than" in best.note or "trend" in best.note):
-            confounders.append(f"{best.name}: {best.note}")
-            ok = False
         if not ok:
             break
         best.selected = True
@@ -547,6 +570,38 @@ def diagnose(rec: Observations, baseline: Baseline, camera: CameraModel, target:
         fits[best.name] = best
         selected.append((best.name, best.params))
         cur = best.gap_after
+        # swap step: an effect chosen early may have absorbed what a later one explains better
+        if len(selected) >= 2:
+            for i in range(len(selected) - 1):
+                others = selected[:i] + selected[i + 1:]
+                trial = []
+                for name in candidates:
+                    if name in [n for n, _ in selected]:
+                        continue
+                    e = fit_eval(name, others, cur)
+                    if not flagged(e):
+                        trial.append(e)
+                trial.sort(key=lambda e: e.gap_after)
+                if trial and trial[0].gap_after < 0.8 * cur and trial[0].heldout_gap_after < trial[0].heldout_gap_before:
+                    new = trial[0]
+                    # polish the kept effects given the newcomer
+                    kept = []
+                    for k, (n, _) in enumerate(others):
+                        rest = [x for j, x in enumerate(others) if j != k] + [(new.name, new.params)]
+                        kept.append(fit_eval(n, rest, cur))
+                    old = chosen[i]
+                    old.selected = False
+                    fits[old.name] = fits.get(old.name, old)
+                    new.selected = True
+                    chosen = [e for e in chosen if e.name != old.name]
+                    chosen = [next((k2 for k2 in kept if k2.name == e.name), e) for e in chosen] + [new]
+                    for e in chosen:
+                        e.selected = True
+                    selected = [(e.name, e.params) for e in chosen]
+                    cur = s_all.gap(selected)
+                    for e in chosen:
+                        fits[e.name] = e
+                    break
     effects = chosen + sorted([e for n, e in fits.items() if not e.selected], key=lambda e: e.gap_after)
     splits = {SPLITS[n] for n, _ in selected}
     if splits == {"time", "features"}:

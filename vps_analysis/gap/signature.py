@@ -20,6 +20,8 @@ Statistics (name: meaning -> the stage of the camera chain it points to)
 - ``adev_{x,y}_{tau}``: overlapping Allan deviation of ``cm`` at tau frames.
 - ``acf_{x,y}_{lag}``: autocorrelation of ``cm``.
 - ``psd_{x,y}_{k}``: mean periodogram of ``cm`` in log-spaced period bands.
+- ``psd_peak_{x,y}``: largest periodogram bin of ``cm`` over the median bin -> a periodic
+  (line) component vs broadband motion.
 - ``step_{x,y}``: largest difference of 1.5 s moving means of ``cm`` -> dropouts, sag.
 - ``spatial_rms``, ``radial_coef``: mean residual of the block-mean positions after a pose
   fit through the CameraInfo; rms (px) and the coefficient (px at the farthest feature) of
@@ -89,7 +91,7 @@ class StatInfo:
 
 def _stage(name: str) -> tuple[str, str]:
     if name.startswith(("cm_std", "adev", "acf", "psd")):
-        ax = name.split("_")[1] if not name.startswith("cm_") else name[-1]
+        ax = name.split("_")[1] if not name.startswith(("cm_", "psd_peak")) else name[-1]
         return "frame timing / mount (whole-frame motion)", f"common-mode {ax} motion"
     if name.startswith("step"):
         return "TBC / VCR or mount (one-off step)", f"step in {name[-1]}"
@@ -246,6 +248,11 @@ def signature(obs: Observations, sel: Selection, camera: CameraModel, target: Ta
             if m_.any():
                 s(f"psd_x_{k}", []).append(math.log(max(float(p[m_, 0].mean()), 1e-20)))
                 s(f"psd_y_{k}", []).append(math.log(max(float(p[m_, 1].mean()), 1e-20)))
+        if p.shape[0] > 8:
+            # line vs broadband: largest bin over the median bin (a sinusoid's line stands out)
+            pk = p[1:].max(0) / np.maximum(np.median(p[1:], 0), 1e-30)
+            s("psd_peak_x", []).append(math.log(max(float(pk[0]), 1e-9)))
+            s("psd_peak_y", []).append(math.log(max(float(pk[1]), 1e-9)))
         w = max(2, int(round(STEP_WINDOW_S * fps)))
         if n > 3 * w:
             c = np.concatenate([np.zeros((1, 2)), np.cumsum(cm, 0)])

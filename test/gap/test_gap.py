@@ -1,0 +1,98 @@
+"""End-to-end gap diagnosis on recordings of the second generator (small CI subset).
+
+The full test set (every centroid-moving effect, the pairs, clean recordings, at 750
+frames) is ``test/gap/run_testset.py``; its slow-marked test is at the bottom.
+"""
+import json
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import yaml
+
+sys.path.insert(0, str(Path(__file__).parent))
+from generator import Spec, generate  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[2]
+PY = sys.executable
+
+
+def _gap(path, out):
+    r = subprocess.run([PY, "-m", "vps_analysis", "gap", str(path), "--replicas", "4", "--json", str(out)],
+                       capture_output=True, text=True, cwd=ROOT, timeout=900)
+    assert r.returncode == 0, r.stderr[-2000:]
+    return json.loads(Path(out).read_text())
+
+
+@pytest.fixture(scope="module")
+def pair(tmp_path_factory):
+    d = tmp_path_factory.mktemp("gap")
+    truth = {"line_jitter": {"sigma_px": 0.05, "correlation_lines": 0.0},
+             "sync_wobble": {"amplitude_x_px": 0.012, "amplitude_y_px": 0.01, "period_s": 3.0}}
+    generate(Spec(effects=truth, frames=300, seed=11), d / "pair.mcap")
+    return truth, _gap(d / "pair.mcap", d / "pair.json")
+
+
+@pytest.fixture(scope="module")
+def clean(tmp_path_factory):
+    d = tmp_path_factory.mktemp("gapc")
+    generate(Spec(effects={}, frames=240, seed=12), d / "clean.mcap")
+    return _gap(d / "clean.mcap", d / "clean.json")
+
+
+def test_clean_recording_claims_nothing(clean):
+    assert clean["diagnosis"] == []
+    assert clean["unexplained"] is False
+    assert clean["floor"] > 0
+
+
+def test_pair_line_jitter_and_sync_wobble_both_named(pair):
+    truth, d = pair
+    assert set(d["diagnosis"]) == {"line_jitter", "sync_wobble"}
+    fits = {e["name"]: e["params"] for e in d["effects"] if e["selected"]}
+    w = fits["sync_wobble"]
+    assert abs(w["period_s"] / 3.0 - 1) < 0.05
+    # the second generator's wobble has a 30 % harmonic; the fundamental is what is fitted
+    assert abs(w["amplitude_x_px"] / 0.012 - 1) < 0.25
+    assert abs(fits["line_jitter"]["white_equivalent_sigma_px"] / 0.05 - 1) < 0.25
+
+
+def test_pair_heldout_gap_reduced_toward_floor(pair):
+    _, d = pair
+    h = d["heldout"]
+    assert h["gap_before"] > 10 * h["floor"]
+    assert (h["gap_before"] - h["gap_after"]) / (h["gap_before"] - h["floor"]) >= 0.5
+    assert d["where"][0]["z"] > 3
+    assert {"statistic", "recording", "baseline", "z"} <= set(d["where"][0])
+    for e in d["effects"]:
+        assert {"name", "params", "gap_before", "gap_after", "heldout_gap_before", "heldout_gap_after",
+                "split"} <= set(e)
+
+
+def test_missing_recording_is_one_error_line(tmp_path):
+    r = subprocess.run([PY, "-m", "vps_analysis", "gap", str(tmp_path / "nope.mcap")], capture_output=True,
+                       text=True, cwd=ROOT, timeout=120)
+    assert r.returncode != 0
+    assert r.stderr.strip().splitlines()[-1].startswith("ERROR:")
+
+
+def test_paper_measurements_file_holds_the_papers_numbers():
+    d = yaml.safe_load((ROOT / "bags" / "paper_measurements.yaml").read_text())
+    cs = d["configurations"]["camera_sync"]
+    assert (cs["std_x_px"], cs["std_y_px"], cs["std_area_px2"], cs["period_images"]) == (0.0187, 0.0177, 1.128, 75)
+    t1 = d["total_error"]["table1"]
+    assert len(t1) == 9
+    assert math.isclose(sum(v[1] for v in t1.values()) / 9, d["total_error"]["measured_mean_std_px"], abs_tol=1e-6)
+
+
+@pytest.mark.slow
+def test_full_testset(tmp_path):
+    import run_testset
+    run_testset.main(["--frames", "750", "--out", str(tmp_path)])
+    res = json.loads((tmp_path / "results.json").read_text())
+    for case, r in res.items():
+        assert r["pass_first"], case
+        if r["truth"]:
+            assert r["heldout_reduction_toward_floor"] >= 0.5, case
