@@ -101,7 +101,7 @@ def sweeps(args) -> dict:
     return out
 
 
-def verdicts(res: dict) -> list[str]:
+def verdicts(res: dict, n_frames: int = 150) -> list[str]:
     """Our findings beside the paper's, with where the model departs."""
     lines = []
     if "noise" in res:
@@ -135,9 +135,11 @@ def verdicts(res: dict) -> list[str]:
         dx = max(r["std_x"] for r in rows) - min(r["std_x"] for r in rows)
         dy = max(r["std_y"] for r in rows) - min(r["std_y"] for r in rows)
         ok = dx < limit and dy < limit
+        se = max(r["std_x"] for r in rows) / np.sqrt(2 * max(n_frames - 1, 1))
         lines.append(f"{sweep}: std changes by {dx:.4f} px in x, {dy:.4f} px in y over "
                      f"{rows[0]['label']} - {rows[-1]['label']}  [paper: {PAPER[sweep]}] -> "
-                     f"{'agrees' if ok else 'departs'}")
+                     f"{'agrees' if ok else 'departs'} (one std estimate from {n_frames} frames is itself "
+                     f"uncertain by about {se:.4f} px, more with correlated jitter)")
     return lines
 
 
@@ -174,11 +176,12 @@ def run(args) -> int:
     for k, rows in res.items():
         for r in rows:
             lines.append(f"  {k:<9} {r['label']:<22} std x {r['std_x']:.4f} px   std y {r['std_y']:.4f} px")
-    lines += verdicts(res)
+    lines += verdicts(res, args.frames)
     if args.plot:
         plot(res, args.plot)
         lines.append(f"-> {args.plot}")
-    write_json(args.json, {"results": res, "paper": PAPER, "findings": verdicts(res)})
+    write_json(args.json, {"results": res, "paper": PAPER, "findings": verdicts(res, args.frames),
+                           "frames": args.frames, "base": args.base})
     if args.json != "-":
         print("\n".join(lines))
     return 0
