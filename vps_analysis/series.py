@@ -205,8 +205,11 @@ class _Tracker:
         self.levels = feats.levels
         self.polarity = feats.polarity
         self.ref_area = np.asarray(feats.area, float).copy()
-        self.ii = np.arange(hh)[None, :, None]
-        self.jj = np.arange(ww)[None, None, :]
+        ii = np.arange(hh)[None, :, None]
+        jj = np.arange(ww)[None, None, :]
+        # flat pixel indices of every window: one gather per frame
+        self.flat = ((y0[:, None, None] + ii) * w_img + (x0[:, None, None] + jj)).astype(np.intp)
+        self.shape = gray.shape
         t = self.opts.threshold
         self.t = float(t) if t != "auto" else feats.levels.threshold
         edge = np.zeros((hh, ww), bool)
@@ -218,17 +221,42 @@ class _Tracker:
         if self.win is None:
             return None
         x0, y0, hh, ww = self.win
-        stack = gray[y0[:, None, None] + self.ii, x0[:, None, None] + self.jj]
+        if gray.shape != self.shape or not gray.flags.c_contiguous:
+            return None
+        stack = gray.ravel().take(self.flat)
         lv = self.levels
         if self.opts.estimator == "binary":
             bg = np.full(len(x0), lv.background)
+            ring = stack[:, self.edge]
+            if ((ring >= self.t) if self.polarity == "bright" else (ring <= self.t)).any():
+                return None  # the blob reaches the window edge: re-anchor
+            valid = None
+        else:
+            # extract's own window: the thresholded blob's bounding box plus the margin,
+            # with the background from that window's outer ring (so the result is extract's)
             on = (stack >= self.t) if self.polarity == "bright" else (stack <= self.t)
             if on[:, self.edge].any():
-                return None  # the blob reaches the window edge: re-anchor
-        else:
-            bg = stack[:, self.edge].mean(axis=1, dtype=np.float64)
+                return None
+            rows, cols = on.any(axis=2), on.any(axis=1)
+            if not (rows.any(axis=1).all() and cols.any(axis=1).all()):
+                return None
+            m = int(self.opts.margin_px)
+            r0 = rows.argmax(axis=1) - m
+            r1 = hh - rows[:, ::-1].argmax(axis=1) + m
+            c0 = cols.argmax(axis=1) - m
+            c1 = ww - cols[:, ::-1].argmax(axis=1) + m
+            if (r0 < 0).any() or (c0 < 0).any() or (r1 > hh).any() or (c1 > ww).any():
+                return None
+            ii = np.arange(hh)[None, :, None]
+            jj = np.arange(ww)[None, None, :]
+            R0, R1 = r0[:, None, None], r1[:, None, None]
+            C0, C1 = c0[:, None, None], c1[:, None, None]
+            valid = (ii >= R0) & (ii < R1) & (jj >= C0) & (jj < C1)
+            ring = valid & ((ii == R0) | (ii == R1 - 1) | (jj == C0) | (jj == C1 - 1))
+            bg = (stack * ring).sum(axis=(1, 2), dtype=np.float64) / ring.sum(axis=(1, 2))
         xy, area = estimate_windows(stack, estimator=self.opts.estimator, threshold=self.t,
-                                    background=bg, foreground=lv.foreground, polarity=self.polarity)
+                                    background=bg, foreground=lv.foreground, polarity=self.polarity,
+                                    valid_mask=valid)
         if not np.isfinite(xy).all() or np.any(np.abs(area / self.ref_area - 1) > 0.25):
             return None
         xy = xy + np.stack([x0, y0], axis=1)

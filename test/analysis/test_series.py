@@ -21,16 +21,18 @@ def _truth_cols(fs):
 
 @pytest.mark.parametrize("estimator", ["binary", "weighted", "ellipse"])
 def test_tracked_extraction_equals_full_extraction(estimator):
-    shifts = np.random.default_rng(0).normal(0, 0.3, (25, 2))
-    frames = [_F(i * PERIOD_NS, image(s)) for i, s in enumerate(shifts)]
+    rng = np.random.default_rng(0)
+    shifts = rng.normal(0, 0.3, (25, 2))
+    frames = [_F(i * PERIOD_NS, image(s, rng=rng, noise=1.0)) for i, s in enumerate(shifts)]
     fs = series_from_images(frames, estimator=estimator)
     assert fs.anchors < 5
     ex = series_from_images(frames, estimator=estimator, exact=True)
     assert ex.anchors == 25
-    assert np.allclose(fs.x, ex.x, atol=1e-9) and np.allclose(fs.y, ex.y, atol=1e-9)
+    tol = 1e-5 if estimator == "ellipse" else 1e-9  # fitEllipse works in float32
+    assert np.allclose(fs.x, ex.x, atol=tol) and np.allclose(fs.y, ex.y, atol=tol)
     direct = extract(frames[7].image, estimator=estimator)
     k = np.argmin(np.hypot(*(direct.xy - [fs.x[7, 3], fs.y[7, 3]]).T))
-    assert direct.xy[k, 0] == pytest.approx(fs.x[7, 3], abs=1e-9)
+    assert direct.xy[k, 0] == pytest.approx(fs.x[7, 3], abs=tol)
 
 
 def test_series_follow_the_true_shifts():
