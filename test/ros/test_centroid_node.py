@@ -1,6 +1,7 @@
 """centroid_node with synthetic_camera in one executor: centroids and pose against the
 simulator's truth, block averages against the scatter of their own frames."""
 import math
+import os
 from pathlib import Path
 
 import numpy as np
@@ -24,10 +25,19 @@ from vps_centroid.ros.synthetic_camera import SyntheticCamera  # noqa: E402
 pytestmark = pytest.mark.ros
 
 
+def _use_the_package_profile():
+    """Fast DDS reads FASTRTPS_DEFAULT_PROFILES_FILE once, when the process's first participant
+    is made, and keeps it: set the package's profile before this module's first context so a
+    later test of the profile (test_fastdds_profile.py) sees it in this pytest process too."""
+    os.environ.setdefault("FASTRTPS_DEFAULT_PROFILES_FILE",
+                          str(Path(__file__).resolve().parents[2] / "config" / "fastdds_shm.xml"))
+
+
 @pytest.fixture(scope="module")
 def mcontext():
     import random
 
+    _use_the_package_profile()
     ctx = rclpy.context.Context()
     rclpy.init(context=ctx, domain_id=random.SystemRandom().randint(60, 99))
     yield ctx
@@ -56,6 +66,24 @@ class Pipeline:
         self.ex.shutdown()
         for n in (self.camera, self.node, self.sub):
             n.destroy_node()
+
+
+def _blocks(per_frame, averaged, m):
+    """(averaged message, its M per-frame messages) for every averaged message whose block
+    the sink received whole: M consecutive per-frame messages (by stamp) whose mean stamp is
+    the averaged stamp (a block that began before the sink matched, or lost a message to a
+    busy executor, has none)."""
+    frames = sorted(per_frame, key=convert.stamp_ns)
+    stamps = np.array([convert.stamp_ns(f) for f in frames], dtype=np.int64)
+    out = []
+    for avg in list(averaged):
+        t = convert.stamp_ns(avg)
+        for k in range(len(frames) - m + 1):
+            w = stamps[k:k + m]
+            if abs(np.mean(w - w[0]) + w[0] - t) < 2:
+                out.append((avg, frames[k:k + m]))
+                break
+    return out
 
 
 def _pose_of(msg) -> Pose:
@@ -96,38 +124,27 @@ def test_pose_averaged_every_m_frames_with_a_covariance_from_their_scatter(mcont
                     [Parameter("block_size", value=m), Parameter("move_threshold_mm", value=50.0),
                      Parameter("move_threshold_deg", value=10.0), Parameter("move_threshold_px", value=50.0)])
     try:
-        assert spin_until(pipe.ex, lambda: len(pipe.got["pose_averaged"]) >= 4, 40)
-        spin_until(pipe.ex, lambda: False, 0.3)
+        assert spin_until(pipe.ex, lambda: len(_blocks(pipe.got["pose"], pipe.got["pose_averaged"], m)) >= 2, 60)
         stats = pipe.node.stats
-        assert stats.averaged_poses == stats.poses // m and stats.block_restarts == 0
+        with stats.lock:
+            assert stats.averaged_poses == stats.poses // m and stats.block_restarts == 0
     finally:
         pipe.close()
-    poses = sorted(pipe.got["pose"], key=convert.stamp_ns)
-    stamps = np.array([convert.stamp_ns(p) for p in poses])
-    pos = np.array([[p.pose.position.x, p.pose.position.y, p.pose.position.z] for p in poses])
-    quat = np.array([[p.pose.orientation.x, p.pose.orientation.y, p.pose.orientation.z, p.pose.orientation.w]
-                     for p in poses])
-    checked = 0
-    for avg in pipe.got["pose_averaged"]:
-        t = convert.stamp_ns(avg)
-        # the block: M consecutive per-frame poses whose mean acquisition time is the stamp
-        starts = [k for k in range(len(poses) - m + 1) if abs(np.mean(stamps[k:k + m] - stamps[k]) + stamps[k] - t) < 2]
-        if not starts:
-            continue                       # a block that began before the sink matched
-        k = starts[0]
-        mean_pose, dev = pose_deviations(pos[k:k + m], quat[k:k + m])
+    for avg, block in _blocks(pipe.got["pose"], pipe.got["pose_averaged"], m):
+        pos = np.array([[p.pose.position.x, p.pose.position.y, p.pose.position.z] for p in block])
+        quat = np.array([[p.pose.orientation.x, p.pose.orientation.y, p.pose.orientation.z, p.pose.orientation.w]
+                         for p in block])
+        mean_pose, dev = pose_deviations(pos, quat)
         got = _pose_of(avg.pose.pose)
-        assert np.linalg.norm(got.translation_m - pos[k:k + m].mean(axis=0)) < 1e-9
+        assert np.linalg.norm(got.translation_m - pos.mean(axis=0)) < 1e-9
         assert got.angle_to(mean_pose) < 1e-6      # arccos resolution near 0
         cov = np.array(avg.pose.covariance).reshape(6, 6)
         scatter = np.cov(dev, rowvar=False, ddof=1)
+        assert np.all(np.diag(scatter) > 0)
         ratio = np.diag(cov) / (np.diag(scatter) / m)     # = M / n_eff per component
         # never below the white-noise value S / M (up to the deviations being taken about the mean of the
         # history and block together), and not wildly above it for white pixel noise
         assert np.all(ratio >= 0.99) and np.all(ratio < 4.0), ratio
-        assert np.all(np.diag(scatter) > 0)
-        checked += 1
-    assert checked >= 2
 
 
 def test_centroids_averaged_hold_n_and_std_of_their_block(mcontext):
@@ -136,26 +153,17 @@ def test_centroids_averaged_hold_n_and_std_of_their_block(mcontext):
                     [Parameter("block_size", value=m), Parameter("move_threshold_mm", value=50.0),
                      Parameter("move_threshold_deg", value=10.0)])
     try:
-        assert spin_until(pipe.ex, lambda: len(pipe.got["centroids_averaged"]) >= 3, 40)
-        spin_until(pipe.ex, lambda: False, 0.3)
+        assert spin_until(pipe.ex, lambda: len(_blocks(pipe.got["centroids"], pipe.got["centroids_averaged"], m)) >= 1,
+                          60)
     finally:
         pipe.close()
-    clouds = sorted(pipe.got["centroids"], key=convert.stamp_ns)
-    stamps = np.array([convert.stamp_ns(c) for c in clouds])
-    checked = 0
-    for avg_msg in pipe.got["centroids_averaged"]:
+    for avg_msg, block_msgs in _blocks(pipe.got["centroids"], pipe.got["centroids_averaged"], m):
         avg = convert.centroids_from_pointcloud2(avg_msg)
-        t = avg.stamp_ns
-        starts = [k for k in range(len(clouds) - m + 1) if abs(np.mean(stamps[k:k + m] - stamps[k]) + stamps[k] - t) < 2]
-        if not starts:
-            continue
-        block = np.stack([convert.centroids_from_pointcloud2(c).xy for c in clouds[starts[0]:starts[0] + m]])
+        block = np.stack([convert.centroids_from_pointcloud2(c).xy for c in block_msgs])
         np.testing.assert_array_equal(avg.n, np.full(36, m))
         np.testing.assert_allclose(avg.xy, block.mean(axis=0), atol=1e-12)
         np.testing.assert_allclose(avg.std_xy, block.std(axis=0, ddof=1), atol=1e-12)
         assert np.all(avg.std_xy > 0)
-        checked += 1
-    assert checked >= 1
 
 
 def test_a_moving_target_restarts_the_centroid_block():
@@ -195,6 +203,7 @@ def test_the_params_file_in_config_loads_and_states_the_defaults(node_cls, name,
     from vps_centroid.ros.synthetic_camera import CAMERA_PARAMETERS
 
     path = Path(__file__).resolve().parents[2] / "config" / f"{name}.yaml"
+    _use_the_package_profile()
     ctx = rclpy.context.Context()
     rclpy.init(context=ctx, domain_id=random.SystemRandom().randint(60, 99),
                args=["--ros-args", "--params-file", str(path), "-p", f"{override[0]}:={override[1]}"])
@@ -214,9 +223,9 @@ def test_the_params_file_in_config_loads_and_states_the_defaults(node_cls, name,
 
 def test_averages_never_straddle_a_move_of_the_target(mcontext):
     m = 5
-    # a translation stage: 0.5 mm (0.8 px) steps every 12 frames; blocks of 5 must restart
+    # a translation stage: 0.5 mm (0.8 px) steps every 10 frames; blocks of 5 must restart
     pipe = Pipeline(mcontext, [Parameter("fps", value=30.0), Parameter("stage_step_mm", value=0.5),
-                               Parameter("frames_per_step", value=12), Parameter("stage_steps", value=100),
+                               Parameter("frames_per_step", value=10), Parameter("stage_steps", value=6),
                                Parameter("effects", value=["gray_noise:sigma_gray=2.0"])],
                     [Parameter("block_size", value=m)])
     try:

@@ -1,6 +1,9 @@
 """centroid_node on bad input, bad parameters and overload: it keeps running, publishes what
 it honestly can and says why in /diagnostics."""
+import os
 import random
+
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -20,6 +23,14 @@ from vps_centroid.ros.centroid_node import CentroidNode  # noqa: E402
 from vps_centroid.sim import Scene, Simulator  # noqa: E402
 
 pytestmark = pytest.mark.ros
+
+
+def _use_the_package_profile():
+    """Fast DDS reads FASTRTPS_DEFAULT_PROFILES_FILE once, when the process's first participant
+    is made, and keeps it: set the package's profile before this module's first context so a
+    later test of the profile (test_fastdds_profile.py) sees it in this pytest process too."""
+    os.environ.setdefault("FASTRTPS_DEFAULT_PROFILES_FILE",
+                          str(Path(__file__).resolve().parents[2] / "config" / "fastdds_shm.xml"))
 PERIOD_NS = 66_666_667
 
 
@@ -76,6 +87,7 @@ class Rig:
 
 @pytest.fixture(scope="module")
 def rig():
+    _use_the_package_profile()
     ctx = rclpy.context.Context()
     rclpy.init(context=ctx, domain_id=random.SystemRandom().randint(60, 99))
     r = Rig(ctx)
