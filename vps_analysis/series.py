@@ -5,7 +5,8 @@ Streaming: one frame in memory at a time; the series are float64 arrays (T, F) g
 blocks. Re-extraction is *tracked*: the first frame (an *anchor*) goes through the full
 :func:`vps_centroid.extract.extract`; later frames are measured by the same estimator
 arithmetic (:func:`vps_centroid.extract.estimate_windows`) on fixed windows around each
-feature, with the anchor's gray levels and threshold. A frame whose windows do not hold
+feature, with each frame's gray levels and threshold found as ``extract`` finds them (or
+the fixed ``threshold`` of the options). A frame whose windows do not hold
 their blob (moved, lost, area changed) becomes a new anchor, and so does every
 ``anchor_every``-th frame. ``exact=True`` runs the full extraction on every frame.
 
@@ -28,7 +29,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from vps_centroid.errors import ParameterError, RecordingError
-from vps_centroid.extract import ESTIMATORS, ExtractOptions, estimate_windows, extract
+from vps_centroid.extract import ESTIMATORS, ExtractOptions, estimate_windows, extract, gray_levels
 
 from .stats.timebase import TimeBase, regularize, timebase_from_stamps
 
@@ -224,7 +225,14 @@ class _Tracker:
         if gray.shape != self.shape or not gray.flags.c_contiguous:
             return None
         stack = gray.ravel().take(self.flat)
-        lv = self.levels
+        if self.opts.threshold == "auto":
+            # extract's per-frame levels (histogram modes either side of Otsu): same threshold
+            lv = gray_levels(gray, polarity=self.polarity)
+            if lv is None:
+                return None
+            self.t = lv.threshold
+        else:
+            lv = self.levels
         if self.opts.estimator == "binary":
             bg = np.full(len(x0), lv.background)
             ring = stack[:, self.edge]
