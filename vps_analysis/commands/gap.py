@@ -8,6 +8,7 @@ from __future__ import annotations
 import sys
 import time
 
+from vps_centroid.errors import RecordingError
 from vps_centroid.extract import ESTIMATORS
 from vps_centroid.target import load_target
 
@@ -73,12 +74,21 @@ def run(args) -> int:
     camera = bag.camera_info()
     t0 = time.time()
     bar = tqdm(desc="measure recording", unit="frame", file=sys.stderr, leave=False)
-    rec = measure(_frames(bag, args.image_topic, args.max_frames), target, estimator=args.estimator,
-                  polarity=args.polarity, progress=lambda n: bar.update(1))
+    try:
+        rec = measure(_frames(bag, args.image_topic, args.max_frames), target, estimator=args.estimator,
+                      polarity=args.polarity, progress=lambda n: bar.update(1))
+        moving = rec.moving
+    except RecordingError as err:
+        if "too few frames" not in str(err):
+            raise
+        moving = True
     bar.close()
-    if rec.moving:
+    if moving:
         from ..gap.moving import diagnose_moving
-        res = diagnose_moving(rec, camera, target, progress=lambda s: print(f"gap: {s}", file=sys.stderr))
+        print("gap: the target moves (or is seen intermittently): per-frame residual diagnosis", file=sys.stderr)
+        res = diagnose_moving(_frames(bag, args.image_topic, args.max_frames), target, camera,
+                              estimator=args.estimator, polarity=args.polarity, seed=args.seed,
+                              progress=lambda s: print(f"gap: {s}", file=sys.stderr))
         if args.json:
             write_json(args.json, res)
         for line in res["conclusions"]:

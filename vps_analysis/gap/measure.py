@@ -305,7 +305,8 @@ def measure(frames, target: Target, *, estimator: str = "weighted", polarity: st
         raise RecordingError("no images in the recording")
     xy = np.array(xys)
     area = np.array(areas)
-    seen = np.isfinite(xy[:, :, 0]).mean(0) > 0.5
+    with_target = np.isfinite(xy[:, :, 0]).sum(1) >= 4
+    seen = np.isfinite(xy[with_target][:, :, 0]).mean(0) > 0.5 if with_target.any() else np.zeros(xy.shape[1], bool)
     if seen.sum() < 4:
         raise RecordingError(f"the target was identified in too few frames ({int(np.isfinite(xy[:, :, 0]).any(1).sum())} "
                              f"of {n}); check --target and --polarity")
@@ -313,7 +314,7 @@ def measure(frames, target: Target, *, estimator: str = "weighted", polarity: st
     xy, area = xy[:, ids], area[:, ids]
     ref = np.nanmedian(xy, axis=0)
     excursion = np.nanmedian(np.nanmax(np.linalg.norm(xy - ref, axis=2), axis=0))
-    moving = bool(excursion > 2.0)
+    moving = bool(excursion > 2.0 or with_target.mean() < 0.5)
     t = np.array(ts)
     t = t - t[0]
     pix = {k: np.array([r.get(k, np.nan) for r in pix_rows]) for k in PIXEL_STATS}

@@ -1,0 +1,62 @@
+"""Benchmark: gap diagnosis of a 1,500-frame VGA recording (target: <= 10 min on this machine).
+
+    .venv/bin/python bench/bench_gap.py [--frames 1500] [--replicas 6]
+
+Prints the wall time of the whole diagnosis (measure + baseline replicas + fits) and, as a
+peer measured in the same run, the time of one measurement pass over the recording
+(extraction + identification + pixel statistics), with the ratio.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "test" / "gap"))
+
+from generator import Spec, generate  # noqa: E402
+
+from vps_analysis.bag import open_bag  # noqa: E402
+from vps_analysis.gap.baseline import make_baseline  # noqa: E402
+from vps_analysis.gap.diagnose import diagnose  # noqa: E402
+from vps_analysis.gap.measure import measure  # noqa: E402
+from vps_centroid.target import load_target  # noqa: E402
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--frames", type=int, default=1500)
+    ap.add_argument("--replicas", type=int, default=6)
+    a = ap.parse_args(argv)
+    with tempfile.TemporaryDirectory() as d:
+        path = Path(d) / "bench.mcap"
+        generate(Spec(effects={"sync_wobble": {"amplitude_x_px": 0.012, "amplitude_y_px": 0.006, "period_s": 6.0},
+                               "line_jitter": {"sigma_px": 0.04}}, frames=a.frames, seed=5), path)
+        tgt = load_target()
+        bag = open_bag(path)
+        cam = bag.camera_info()
+
+        def frames():
+            first = None
+            for fr in bag.images():
+                first = fr.stamp_ns if first is None else first
+                yield (fr.stamp_ns - first) * 1e-9, fr.image
+        t0 = time.perf_counter()
+        rec = measure(frames(), tgt)
+        t_measure = time.perf_counter() - t0
+        bl = make_baseline(rec, cam, tgt)
+        d_ = diagnose(rec, bl, cam, tgt, replicas=a.replicas)
+        total = time.perf_counter() - t0
+    print(f"frames {a.frames} (640x480, 36 circles r=15), replicas {a.replicas}")
+    print(f"one measurement pass: {t_measure:.1f} s ({a.frames / t_measure:.0f} frames/s)")
+    print(f"whole gap diagnosis: {total:.1f} s = {total / 60:.2f} min (target <= 10 min) = "
+          f"{total / t_measure:.1f}x one measurement pass")
+    print(f"diagnosis {d_.diagnosis}, gap {d_.gap:.3g} -> {d_.gap_after:.3g}, floor {d_.floor:.3g}")
+    return 0 if total <= 600 else 1
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
