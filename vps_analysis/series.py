@@ -454,7 +454,7 @@ def series_from_recording(path, *, source: str = "auto", estimator: str | None =
         name = centroids_topic
     else:
         name = bag.topic_of_type("sensor_msgs/msg/Image", image_topic)
-        it = bag.images(name)
+        it = _prefetch(bag.images(name))
         if bag.message_count is not None:
             total = _topic_count(bag, name)
     if max_frames:
@@ -512,6 +512,51 @@ class _Guard:
             yield from self.it
         except RecordingError as err:
             self.error = str(err)
+
+
+def _prefetch(it, depth: int = 8):
+    """Iterate ``it`` in a reader thread, ``depth`` items ahead: decompressing and decoding
+    the next frames overlaps the extraction of this one (both release the GIL for most
+    of their work). Exceptions reach the consumer; stopping early stops the thread."""
+    import queue
+    import threading
+
+    q: queue.Queue = queue.Queue(maxsize=depth)
+    stop = threading.Event()
+    done = object()
+
+    def work():
+        try:
+            for item in it:
+                while not stop.is_set():
+                    try:
+                        q.put((item, None), timeout=0.1)
+                        break
+                    except queue.Full:
+                        continue
+                if stop.is_set():
+                    return
+            q.put((done, None))
+        except BaseException as err:  # noqa: BLE001 - handed to the consumer
+            q.put((done, err))
+
+    th = threading.Thread(target=work, name="vps-reader", daemon=True)
+    th.start()
+    try:
+        while True:
+            item, err = q.get()
+            if item is done:
+                if err is not None:
+                    raise err
+                return
+            yield item
+    finally:
+        stop.set()
+        while th.is_alive():
+            try:
+                q.get_nowait()
+            except queue.Empty:
+                th.join(timeout=0.05)
 
 
 def _limit(it, n):
