@@ -39,6 +39,7 @@ import numpy as np
 import rclpy
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.executors import ExternalShutdownException
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import CameraInfo, Image
@@ -301,6 +302,8 @@ class CentroidNode(Node):
             try:
                 self._process(msg)
             except Exception as exc:  # noqa: BLE001 - a bad frame must never stop the node
+                if not self.context.ok():
+                    return            # shutting down (SIGINT): the publishers are gone
                 with self.stats.lock:
                     self.stats.rejected_images += 1
                     self.stats.last_image_error = f"internal error on a frame: {type(exc).__name__}: {exc}"
@@ -474,6 +477,10 @@ def main(args=None) -> int:
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except _rclpy.RCLError:
+        if rclpy.ok():
+            raise
+        pass  # SIGINT shut the context down mid-spin (wait set or publish): a shutdown, not an error
     finally:
         if node is not None:
             node.destroy_node()
