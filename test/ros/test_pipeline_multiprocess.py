@@ -120,3 +120,24 @@ def test_camera_node_and_recorder_as_processes(install_prefix, tmp_path):
     assert {t for t in seen if t >= first} <= set(recorded["/pose"]) and len(recorded["/pose"]) >= 10
     assert len(recorded["/pose_averaged"]) >= 1
     assert "wrote" in outputs["recorder"]
+
+
+def test_live_demo_pipeline_records_and_summarises(tmp_path):
+    from vps_analysis.live_demo import centroid_summary, run_pipeline
+
+    res = run_pipeline(tmp_path, seconds=6.0, preset="camera_sync", block_size=10)
+    assert res["failed"] == [], [p.read_text()[-800:] for p in res["logs"].values()]
+    s = centroid_summary(res["recording"])
+    assert s["features"] == 36 and s["frames"] >= 20
+    # camera_sync, weighted centroids: about 0.01 px (the binary estimator gives the paper's 0.019)
+    assert 0.002 < s["std_x_px"] < 0.03 and 0.002 < s["std_y_px"] < 0.03
+
+
+def test_live_demo_exits_non_zero_when_a_stage_fails(tmp_path, capsys):
+    from vps_analysis import live_demo
+
+    # block_size 1 is outside centroid_node's declared range: the node refuses to start
+    assert live_demo.main(["--out", str(tmp_path), "--seconds", "4", "--block-size", "1"]) == 1
+    err = capsys.readouterr().err
+    assert "centroid_node ended early (exit 2)" in err
+    assert "block_size" in (tmp_path / "centroid_node.log").read_text()

@@ -28,6 +28,7 @@ import types
 import numpy as np
 import rclpy
 from rcl_interfaces.msg import SetParametersResult
+from rclpy.exceptions import InvalidParameterValueException
 from rclpy.executors import ExternalShutdownException
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
@@ -187,7 +188,7 @@ def main(args=None) -> int:
     try:
         try:
             node = SyntheticCamera()
-        except VpsError as err:
+        except (VpsError, InvalidParameterValueException) as err:   # a bad value at start: one line
             print(f"ERROR: {err}", flush=True)
             return 2
         rclpy.spin(node)
