@@ -93,7 +93,8 @@ def simulator_from_values(values: dict, *, seed_offset: int = 0) -> Simulator:
     args = types.SimpleNamespace(
         target=values["target_file"] or None, radius=float(values["radius_px"]), distance=float(values["distance_m"]),
         width=int(values["width"]), height=int(values["height"]), offset_px=f"{float(off[0])},{float(off[1])}",
-        tilt_deg=float(values["tilt_deg"]), tilt_axis=values["tilt_axis"], frames_per_step=int(values["frames_per_step"]),
+        tilt_deg=float(values["tilt_deg"]), tilt_axis=values["tilt_axis"],
+        frames_per_step=int(values["frames_per_step"]),
         stage_step_mm=step if step != 0 else None,
         frames=int(values["stage_steps"]) * int(values["frames_per_step"]), fps=float(values["fps"]),
         plate_level=None, circle_level=None, encoding=values["encoding"])
