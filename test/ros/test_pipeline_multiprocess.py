@@ -17,6 +17,8 @@ rclpy = pytest.importorskip("rclpy")
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
+from rclpy.parameter import Parameter  # noqa: E402
+from rclpy.parameter_client import AsyncParameterClient  # noqa: E402
 
 from ros_helpers import spin_until  # noqa: E402
 from vps_analysis.bag import open_bag  # noqa: E402
@@ -81,10 +83,22 @@ def test_camera_node_and_recorder_as_processes(install_prefix, tmp_path):
     ex = SingleThreadedExecutor(context=ctx)
     ex.add_node(node)
     outputs = {}
+    refused, kept = [], []
     try:
         ok = spin_until(ex, lambda: len(averaged) >= 2 and len(diags) >= 1 and diags[-1].status[0].level == b"\x00"
                         or any(p.poll() is not None for p in running.values()), 60)
         assert ok and all(p.poll() is None for p in running.values()), "a process ended or nothing came"
+        # what `ros2 param set /centroid_node estimator bogus` does: refused with a reason, old value kept
+        client = AsyncParameterClient(node, "centroid_node")
+        assert client.wait_for_services(timeout_sec=10.0)
+        for param, value in (("estimator", "bogus"), ("block_size", 1), ("image_depth", 3)):
+            fut = client.set_parameters([Parameter(param, value=value)])
+            ex.spin_until_future_complete(fut, timeout_sec=10.0)
+            (res,) = fut.result().results
+            refused.append((param, res.successful, res.reason))
+        fut = client.get_parameters(["estimator", "block_size", "image_depth"])
+        ex.spin_until_future_complete(fut, timeout_sec=10.0)
+        kept = [v.string_value or v.integer_value for v in fut.result().values]
         spin_until(ex, lambda: False, 1.5)           # > the recorder's flush interval
     finally:
         for p in running.values():
@@ -101,6 +115,9 @@ def test_camera_node_and_recorder_as_processes(install_prefix, tmp_path):
         ctx.try_shutdown()
     for k, p in running.items():
         assert p.returncode == 0, f"{k} exited {p.returncode}: {outputs[k][-1500:]}"
+    assert [ok for _, ok, _ in refused] == [False, False, False] and all(r for _, _, r in refused), refused
+    assert "estimator must be one of" in refused[0][2] and "read-only" in refused[2][2]
+    assert kept == ["weighted", 5, 1]
     truth = Pose.facing(0.5)
     for msg in poses:
         t = np.array([msg.pose.position.x, msg.pose.position.y, msg.pose.position.z])
