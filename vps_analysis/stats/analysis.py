@@ -98,8 +98,8 @@ def common_mode(v: np.ndarray) -> np.ndarray:
 def _usable(v: np.ndarray, need: int) -> np.ndarray:
     ok = np.isfinite(v)
     cnt = ok.sum(axis=0)
-    spread = np.array([np.ptp(v[ok[:, k], k]) if cnt[k] else 0.0 for k in range(v.shape[1])])
-    return (cnt >= need) & (spread > 0)
+    spread = np.where(ok, v, -np.inf).max(axis=0) - np.where(ok, v, np.inf).min(axis=0)
+    return (cnt >= need) & (cnt > 0) & (spread > 0)
 
 
 def _mean_acf(v: np.ndarray, m: int):
@@ -205,9 +205,9 @@ def analyse(x, y, area, timebase: TimeBase, *, ids=None, block_sizes=range(1, 33
     if m < max_lag:
         warnings.append(f"max_lag clipped from {max_lag} to {m} frames (N/4 with N = {n})")
     # steps first: dropout intervals are masked out of every time-structure statistic
-    steps = {}
+    steps, cms = {}, {}
     for name, v in (("x", x), ("y", y)):
-        cm = common_mode(v)
+        cm = cms[name] = common_mode(v)
         if n >= 32 and np.isfinite(cm).any() and np.nanstd(cm) > 0:
             steps[name] = find_steps(cm, rate_hz=rate, axis=name)
         else:
@@ -228,7 +228,7 @@ def analyse(x, y, area, timebase: TimeBase, *, ids=None, block_sizes=range(1, 33
         blk = block_std(x, y, a, bs) if bs else None
     axes, common = {}, {}
     for name, v in (("x", x), ("y", y), ("area", a)):
-        cm = common_mode(v)
+        cm = cms[name] if (name in cms and not drop_mask.any()) else common_mode(v)
         common[name] = cm
         finite = bool(np.isfinite(cm).any() and np.nanstd(cm) > 0 and np.nanstd(v) > 0)
         ac = al = pr = rd = wu = dr = None
@@ -237,7 +237,7 @@ def analyse(x, y, area, timebase: TimeBase, *, ids=None, block_sizes=range(1, 33
             mm = _mean_acf(v, m)
             if mm is not None:
                 ac = Autocorrelation(np.arange(m + 1), mm[0], mm[1], significance_level(n, m), n)
-            al = _mean_allan(v, rate)
+            al = _mean_allan(v, rate) if name != "area" else None  # summary and Fig. have x, y
         if finite and n >= 16:
             pr = dominant_period(cm, rate_hz=rate, alpha=alpha)
             if not pr.significant and v.shape[1] > 1:

@@ -202,9 +202,28 @@ def block_std(x, y, area=None, block_sizes=range(1, 33)) -> BlockStd:
         raise ParameterError(f"block_sizes must be >= 1, got {list(block_sizes)!r}")
     out = {"x": [], "y": [], "a": []}
     nblk = []
+    sums = {}
+    for key, v in (("x", x), ("y", y), ("a", a)):
+        # cumulative sums (NaN as 0, with a count): every block mean for every M from them
+        ok = np.isfinite(v)
+        mu = np.where(ok, v, 0.0).sum(axis=0) / np.maximum(ok.sum(axis=0), 1)  # centred: no precision loss
+        z = np.vstack([np.zeros((1, v.shape[1])), np.cumsum(np.where(ok, v - mu, 0.0), axis=0)])
+        c = np.vstack([np.zeros((1, v.shape[1]), np.int64), np.cumsum(ok, axis=0)])
+        sums[key] = (z, c)
     for m in ms:
-        for key, v in (("x", x), ("y", y), ("a", a)):
-            out[key].append(_mean_col_std(block_means(v, m)))
-        nblk.append(int(np.count_nonzero(np.isfinite(block_means(x[:, 0], m)))))
+        for key in ("x", "y", "a"):
+            z, c = sums[key]
+            nb = (z.shape[0] - 1) // m
+            bs = z[m:nb * m + 1:m] - z[0:(nb - 1) * m + 1:m]
+            if c[-1].min() == z.shape[0] - 1:  # no missing slot: every block complete
+                out[key].append(float(np.mean(np.std(bs, axis=0, ddof=1))) / m if nb >= 3 else float("nan"))
+                if key == "x":
+                    nblk.append(int(nb))
+                continue
+            full = (c[m:nb * m + 1:m] - c[0:(nb - 1) * m + 1:m]) == m
+            bm = np.where(full, bs / m, np.nan)
+            out[key].append(_mean_col_std(bm))
+            if key == "x":
+                nblk.append(int(np.count_nonzero(full[:, 0])))
     return BlockStd(ms, np.array(out["x"]), np.array(out["y"]), np.array(out["a"]),
                     np.array(nblk))

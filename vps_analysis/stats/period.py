@@ -292,7 +292,7 @@ def dominant_period(series, *, rate_hz: float = 1.0, alpha: float = 0.001, refin
 
 
 def dominant_period_columns(values, *, rate_hz: float = 1.0, alpha: float = 0.001,
-                            max_columns: int = 6) -> PeriodResult:
+                            max_columns: int = 4) -> PeriodResult:
     """Period search feature by feature, for periods whose phase differs between features.
 
     The binary area under a whole-frame wobble is periodic in every feature, but its sign
