@@ -48,8 +48,10 @@ def _env(domain_id: int, profile: Path | None) -> dict:
 
 
 def run_pipeline(out: Path, *, seconds: float = 30.0, preset: str = "camera_sync", block_size: int = 25,
-                 domain_id: int | None = None, profile: Path | None = PROFILE, log=print) -> dict:
-    """Run camera -> node -> recorder for ``seconds``; returns {"recording", "failed", "logs"}.
+                 domain_id: int | None = None, profile: Path | None = PROFILE, startup_timeout_s: float = 60.0,
+                 log=print) -> dict:
+    """Run camera -> node -> recorder for ``seconds`` (counted from when the recorder has
+    subscribed to the camera and the node); returns {"recording", "failed", "logs"}.
 
     ``failed`` lists the stages that ended before the SIGINT or exited non-zero."""
     out.mkdir(parents=True, exist_ok=True)
@@ -71,6 +73,18 @@ def run_pipeline(out: Path, *, seconds: float = 30.0, preset: str = "camera_sync
         for name, cmd in stages:
             procs[name] = subprocess.Popen(cmd, env=env, stdout=logs[name], stderr=subprocess.STDOUT)
             time.sleep(0.5)
+        # the clock starts when the recorder has subscribed to the camera's and the node's topics
+        ready = ("recording /camera/image_raw", "recording /centroids ")
+        give_up = time.monotonic() + startup_timeout_s
+        while not all(r in (out / "recorder.log").read_text() for r in ready):
+            early = [n for n, p in procs.items() if p.poll() is not None]
+            if early or time.monotonic() > give_up:
+                failed.extend(f"{n} ended early (exit {procs[n].returncode})" for n in early)
+                if not early:
+                    failed.append(f"the pipeline did not come up within {startup_timeout_s:.0f} s")
+                return {"recording": rec, "failed": failed, "logs": {n: out / f"{n}.log" for n in logs},
+                        "domain_id": domain_id}
+            time.sleep(0.2)
         log(f"  running {', '.join(procs)} (domain {domain_id}, profile {profile.name if profile else 'default'}) "
             f"for {seconds:.0f} s ...", flush=True)
         end = time.monotonic() + seconds
