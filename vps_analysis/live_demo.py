@@ -6,8 +6,9 @@ recorder, as separate processes for about 30 s, then the analysis of the recordi
 Each stage is its own process, as on a robot (``python -m vps_centroid.ros.NAME``, the
 same code as ``ros2 run vps_centroid NAME``), over DDS with LOCALHOST discovery, a domain
 id of its own and the Fast DDS profile ``config/fastdds_shm.xml`` (shared memory sized for
-1080p, UDP on 127.0.0.1 only) through ``FASTRTPS_DEFAULT_PROFILES_FILE``. The recording is
-``DIR/live.mcap``. When the run is over every process gets SIGINT and is waited for (the
+1080p, UDP on 127.0.0.1 only) through ``FASTRTPS_DEFAULT_PROFILES_FILE``. centroid_node uses the binary
+estimator (the paper's method, ``--estimator`` to change it), so the report compares like
+with like. The recording is ``DIR/live.mcap``. When the run is over every process gets SIGINT and is waited for (the
 recorder finishes the file); a stage that exited early or with an error makes the demo exit
 non-zero. Then ``vps_analysis report`` writes ``DIR/live_report/`` (or, without the report
 command, a centroid summary: std per axis averaged over the features, printed and in
@@ -48,6 +49,7 @@ def _env(domain_id: int, profile: Path | None) -> dict:
 
 
 def run_pipeline(out: Path, *, seconds: float = 30.0, preset: str = "camera_sync", block_size: int = 25,
+                 estimator: str = "binary",
                  domain_id: int | None = None, profile: Path | None = PROFILE, startup_timeout_s: float = 60.0,
                  log=print) -> dict:
     """Run camera -> node -> recorder for ``seconds`` (counted from when the recorder has
@@ -63,7 +65,8 @@ def run_pipeline(out: Path, *, seconds: float = 30.0, preset: str = "camera_sync
     py = [sys.executable, "-m"]
     stages = [  # started in this order: the recorder first so it sees the first frames
         ("recorder", py + ["vps_centroid.ros.recorder", "--ros-args", "-p", f"output:={rec}"]),
-        ("centroid_node", py + ["vps_centroid.ros.centroid_node", "--ros-args", "-p", f"block_size:={block_size}"]),
+        ("centroid_node", py + ["vps_centroid.ros.centroid_node", "--ros-args", "-p", f"block_size:={block_size}",
+                                "-p", f"estimator:={estimator}"]),
         ("synthetic_camera", py + ["vps_centroid.ros.synthetic_camera", "--ros-args", "-p", f"preset:={preset}"]),
     ]
     logs = {name: (out / f"{name}.log").open("w") for name, _ in stages}
@@ -138,12 +141,16 @@ def main(argv=None) -> int:
     p.add_argument("--seconds", type=float, default=30.0)
     p.add_argument("--preset", default="camera_sync")
     p.add_argument("--block-size", type=int, default=25)
+    p.add_argument("--estimator", default="binary",
+                   help="centroid_node's estimator (default binary: the paper's method, so the report's "
+                        "comparison with section 3.2.2 is like for like)")
     p.add_argument("--no-profile", action="store_true", help="Fast DDS defaults instead of config/fastdds_shm.xml")
     args = p.parse_args(argv)
     t0 = time.perf_counter()
     print(f"\n== Live pipeline: synthetic_camera ({args.preset}) -> centroid_node -> recorder, "
           f"{args.seconds:.0f} s, separate processes", flush=True)
     res = run_pipeline(args.out, seconds=args.seconds, preset=args.preset, block_size=args.block_size,
+                       estimator=args.estimator,
                        profile=None if args.no_profile else PROFILE)
     rec = res["recording"]
     if res["failed"]:

@@ -146,7 +146,7 @@ def test_live_demo_pipeline_records_and_summarises(tmp_path):
     assert res["failed"] == [], [p.read_text()[-800:] for p in res["logs"].values()]
     s = centroid_summary(res["recording"])
     assert s["features"] == 36 and s["frames"] >= 20
-    # camera_sync, weighted centroids: about 0.01 px (the binary estimator gives the paper's 0.019)
+    # camera_sync, binary centroids (the demo default): about the paper's 0.019 px
     assert 0.002 < s["std_x_px"] < 0.03 and 0.002 < s["std_y_px"] < 0.03
 
 
