@@ -69,6 +69,15 @@ def plot(trend, path, std_area=None) -> None:
     ax.loglog(r, trend.std_x_px, "o-", label=f"x (horizontal): slope {trend.slope_x:+.2f}")
     ax.loglog(r, trend.std_y_px, "s-", label=f"y (vertical): slope {trend.slope_y:+.2f}")
     ax.loglog(r, trend.std_x_px[0] * (r / r[0]) ** -0.5, ":", color="gray", label="independent lines: r^-1/2")
+    from matplotlib.ticker import FormatStrFormatter as matplotlib_fmt
+    from matplotlib.ticker import NullFormatter, ScalarFormatter
+    ax.set_xticks(r)
+    vals = np.concatenate([trend.std_x_px, trend.std_y_px])
+    ax.set_yticks(np.geomspace(vals.min(), vals.max(), 5))
+    for axis in (ax.xaxis, ax.yaxis):
+        axis.set_major_formatter(ScalarFormatter())
+        axis.set_minor_formatter(NullFormatter())
+    ax.yaxis.set_major_formatter(matplotlib_fmt("%.4f"))
     ax.set_xlabel("target radius in the image (px)")
     ax.set_ylabel("std of the centroid (px)")
     ax.set_title("Fig. 11 style: effect of target area on repeatability", fontsize=10)
