@@ -114,3 +114,18 @@ def test_budget_stage_recording_moves_table1_style(tmp_path):
     assert st["positions"] == 6
     assert np.mean(st["mean_move_px"]) == pytest.approx(0.64, abs=0.03)
     assert 0 < st["mean_std_px"] < 0.2
+
+
+def test_budget_measures_sigma_j_from_a_stationary_recording(tmp_path):
+    import sys
+    from pathlib import Path
+    sys.path.insert(0, str(Path(__file__).parent))
+    from analysis_samples import write_discs
+
+    p = tmp_path / "still.mcap"
+    write_discs(p, np.random.default_rng(8).normal(0, 0.02, (500, 2)), centroids=True, images=False)
+    out = tmp_path / "b.json"
+    assert main(["budget", "--recording", str(p), "--average", "50", "--json", str(out)]) == 0
+    st = json.loads(out.read_text())["measured"]["stationary"]
+    assert st["sigma_1_px"] == pytest.approx(0.02, rel=0.1)
+    assert st["sigma_j_px"] == pytest.approx(0.02 / np.sqrt(50), rel=0.35)

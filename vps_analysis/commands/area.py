@@ -8,6 +8,8 @@ images each, ``--repeats`` runs averaged as the paper did.
 """
 from __future__ import annotations
 
+import sys
+
 import numpy as np
 
 from vps_centroid.extract import ESTIMATORS
@@ -102,6 +104,8 @@ def run(args) -> int:
             reps = [simulate_radius(r, preset=args.preset, frames=args.frames, seed=args.seed + 1000 * k + int(r),
                                     estimator=args.estimator) for k in range(args.repeats)]
             m = np.mean(np.array(reps), axis=0)
+            print(f"  r = {r:g} px: std x {m[0]:.4f}, y {m[1]:.4f} px ({args.repeats} run(s) of {args.frames} "
+                  "frames)", file=sys.stderr)
             rows.append({"source": f"simulated {args.preset}, r = {r:g} px", "radius_px": float(m[3]),
                          "std_x": float(m[0]), "std_y": float(m[1]), "std_area": float(m[2])})
     else:
