@@ -14,7 +14,7 @@
     compensate_tilt: true        # tilt and distortion bias correction (x_corrected, y_corrected, pose)
     sigma_px: 0.0                # per-frame pose covariance noise (px); 0 = from the residuals
     move_threshold_mm: 0.2       # a pose move beyond this restarts the averaging block
-    move_threshold_deg: 0.05
+    move_threshold_deg: 0.25       # ~10 sigma of single-frame out-of-plane rotation noise
     move_threshold_px: 0.5       # median centroid move that restarts the centroid block
     image_reliability: best_effort   # best_effort (matches every publisher) | reliable
     image_depth: 1               # KEEP_LAST depth; the node itself keeps only the latest frame

@@ -89,7 +89,10 @@ CENTROID_PARAMETERS = (
          range=(0.0, 100.0)),
     Spec("move_threshold_mm", 0.2, "a pose this far (mm) from the block's first restarts the block",
          range=(1e-6, 1e6)),
-    Spec("move_threshold_deg", 0.05, "a pose rotated this much (deg) from the block's first restarts the block",
+    # 0.25 deg: about 10 sigma of the out-of-plane rotation noise of single binary-centroid poses
+    # (camera_sync, 6 x 6 target of 200 px: 0.023 deg); the pose tracker's 0.05 deg restarted
+    # blocks on noise alone (76 restarts in 466 frames of the live demo)
+    Spec("move_threshold_deg", 0.25, "a pose rotated this much (deg) from the block's first restarts the block",
          range=(1e-6, 180.0)),
     Spec("move_threshold_px", 0.5, "centroids moving this much (median, px) from the block's first restart "
          "the centroid block", range=(1e-6, 1e6)),
