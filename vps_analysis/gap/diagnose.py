@@ -30,10 +30,13 @@ held-out gap.
 
 Held out
 --------
-Temporal effects (``line_jitter``, ``sync_wobble``, ``slow_drift``, ``vibration``): fitted
-on even time blocks, tested on odd ones (blocks of a quarter of the recording). Spatial and
-one-off effects (``lens_distortion``, ``dropout``: one event shared by every feature):
-fitted on one colour of a checkerboard of features, tested on the other. The combined
+Temporal effects with periods or correlation times well below the block length
+(``line_jitter``, ``sync_wobble``, ``vibration``): fitted on even time blocks, tested on odd
+ones (4 blocks from 60 s of recording, else 2). Spatial, one-off and long-period effects
+(``lens_distortion``; ``dropout``, one event; ``slow_drift``, whose period is comparable to
+the recording, so no time block is much longer than it): fitted on one colour of a
+checkerboard of features, tested on the other (the effect is shared by every feature, so
+this tests that the fitted model, not the features' own noise, carries it). The combined
 model is tested on odd blocks x the other features, data no fit has seen.
 
 References
@@ -58,7 +61,7 @@ from .signature import Selection, band_periods_s, blocks_of, signature, stat_inf
 
 __all__ = ["GapSpace", "Diagnosis", "diagnose", "SPLITS"]
 
-SPLITS = {"line_jitter": "time", "sync_wobble": "time", "slow_drift": "time", "vibration": "time",
+SPLITS = {"line_jitter": "time", "sync_wobble": "time", "slow_drift": "features", "vibration": "time",
           "dropout": "features", "lens_distortion": "features"}
 SPLIT_TEXT = {"time": "alternating time blocks (even fit, odd held out)",
               "features": "interleaved features (checkerboard: one colour fit, the other held out)",
@@ -159,15 +162,25 @@ class GapSpace:
 
 
 # -- direct estimates ---------------------------------------------------------------------
-def _sine_fit(t, v, periods):
-    """Best single sinusoid (least squares over a period grid, refined): (period, amp, phase)."""
-    best = (float("nan"), 0.0, 0.0, -1.0)
+def _offsets(t):
+    """(F, B) indicator columns of the contiguous time blocks in ``t`` (block means were removed)."""
+    cut = np.flatnonzero(np.diff(t) > 1.5 * np.median(np.diff(t))) + 1 if t.size > 2 else np.array([], int)
+    ids = np.zeros(t.size, int)
+    for c in cut:
+        ids[c:] += 1
+    return np.eye(ids.max() + 1)[ids]
+
+
+def _sine_fit(t, v, periods, blocks=None):
+    """Best single sinusoid (least squares over a period grid, refined, with one offset per
+    time block): (period, amp, phase)."""
+    B = _offsets(t) if blocks is None else blocks
 
     def power(T):
         w = 2 * math.pi / T
-        A = np.stack([np.sin(w * t), np.cos(w * t), np.ones_like(t)], 1)
+        A = np.concatenate([np.stack([np.sin(w * t), np.cos(w * t)], 1), B], 1)
         c, *_ = np.linalg.lstsq(A, v, rcond=None)
-        return float(np.sum((A @ c - c[2]) ** 2)), c
+        return -float(np.sum((v - A @ c) ** 2)), c          # (minus) residual sum of squares
 
     grid = periods
     pw = [power(T)[0] for T in grid]
@@ -180,9 +193,9 @@ def _sine_fit(t, v, periods):
     return T, float(math.hypot(c[0], c[1])), float(math.atan2(c[1], c[0]))
 
 
-def _amp_at(t, v, T):
+def _amp_at(t, v, T, blocks=None):
     w = 2 * math.pi / T
-    A = np.stack([np.sin(w * t), np.cos(w * t), np.ones_like(t)], 1)
+    A = np.concatenate([np.stack([np.sin(w * t), np.cos(w * t)], 1), _offsets(t) if blocks is None else blocks], 1)
     c, *_ = np.linalg.lstsq(A, v, rcond=None)
     return float(math.hypot(c[0], c[1]))
 
@@ -362,13 +375,15 @@ def _cm(obs: Observations, sel: Selection, xy=None):
     """Common mode (F_sel, 2) and times of the selection's frames (block means removed)."""
     xy = obs.xy if xy is None else xy
     fe = np.asarray(sel.features)
-    cms, ts = [], []
-    for a, b in sel.blocks:
+    cms, ts, bid = [], [], []
+    for k, (a, b) in enumerate(sel.blocks):
         r = xy[a:b][:, fe]
         r = np.nan_to_num(r - np.nanmean(r, 0))
         cms.append(r.mean(1))
         ts.append(obs.t_s[a:b])
-    return np.concatenate(cms), np.concatenate(ts)
+        bid.append(np.full(b - a, k))
+    bid = np.concatenate(bid)
+    return np.concatenate(cms), np.concatenate(ts), np.eye(bid.max() + 1)[bid]
 
 
 def _fit_effect(name, ctx: _Ctx, fixed, rec: Observations, fps, progress):
@@ -377,16 +392,16 @@ def _fit_effect(name, ctx: _Ctx, fixed, rec: Observations, fps, progress):
     sp_fit = ctx.spaces[f"{split}_fit"]
     T = rec.t_s[-1] + 1.0 / fps
     # residual common mode of the recording minus the mean model (for direct estimates)
-    cm_rec, t = _cm(rec, sp_fit.sel)
-    cm_rec_all, t_all = _cm(rec, ctx.sel["all"])
+    cm_rec, t, blk = _cm(rec, sp_fit.sel)
+    cm_rec_all, t_all, _ = _cm(rec, ctx.sel["all"])
     note = ""
     x0, unpack = None, None
     if name == "sync_wobble":
         periods = np.geomspace(2.5 / fps, WOBBLE_MAX_PERIOD_S, 400)
-        Px, ax, _ = _sine_fit(t, cm_rec[:, 0], periods)
-        Py, ay, _ = _sine_fit(t, cm_rec[:, 1], periods)
+        Px, ax, _ = _sine_fit(t, cm_rec[:, 0], periods, blk)
+        Py, ay, _ = _sine_fit(t, cm_rec[:, 1], periods, blk)
         P = Px if ax >= ay else Py
-        ax, ay = _amp_at(t, cm_rec[:, 0], P), _amp_at(t, cm_rec[:, 1], P)
+        ax, ay = _amp_at(t, cm_rec[:, 0], P, blk), _amp_at(t, cm_rec[:, 1], P, blk)
         x0 = np.log([max(ax, 1e-4), max(ay, 1e-4)])
 
         def unpack(v):
@@ -394,7 +409,7 @@ def _fit_effect(name, ctx: _Ctx, fixed, rec: Observations, fps, progress):
                     "period_s": float(P), "amplitude_kind": "peak"}
     elif name == "slow_drift":
         periods = np.geomspace(WOBBLE_MAX_PERIOD_S, max(4 * T, 2 * WOBBLE_MAX_PERIOD_S), 300)
-        P, a, _ = _sine_fit(t, cm_rec[:, 0], periods)
+        P, a, _ = _sine_fit(t, cm_rec[:, 0], periods, blk)
         x0 = np.log([max(a, 1e-4)])
         if P > T:
             note = (f"fitted period {P:.3g} s is longer than the recording ({T:.3g} s): a trend, not a "

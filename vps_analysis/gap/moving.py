@@ -184,12 +184,32 @@ def diagnose_moving(frames, target: Target, camera: CameraModel, *, estimator="w
                           "words": f"{n}: {a:.3g} against {b:.3g} predicted"})
     words.sort(key=lambda w: -abs(w["z"]))
     use_lens = (g0 - g1) >= 0.3 * (g0 - floor) and ha < hb and g0 > 2 * max(loo)
+    # confounder outside the catalogue: wrong intrinsics. Many poses of a planar target pin the
+    # focal length down (Zhang); refit f (principal point, no distortion) and f + k1, k2.
+    say("check the intrinsics (confounder): refit the focal length over the identified frames")
+    sel = rec[:: max(1, len(rec) // 15)]
+    obj = [target.points()[f["ids"]].astype(np.float32) for f in sel]
+    img = [f["xy"].astype(np.float32).reshape(-1, 1, 2) for f in sel]
+    base_fl = (cv2.CALIB_USE_INTRINSIC_GUESS | cv2.CALIB_ZERO_TANGENT_DIST | cv2.CALIB_FIX_K3)
+    rms_k = float(np.sqrt(np.mean(np.concatenate([f["res"] for f in sel]) ** 2) * 2))
+    rms_f, K_f, _, _, _ = cv2.calibrateCamera(obj, img, (camera.width, camera.height), camera.K.copy(), np.zeros(5),
+                                              flags=base_fl | cv2.CALIB_FIX_PRINCIPAL_POINT | cv2.CALIB_FIX_K1
+                                              | cv2.CALIB_FIX_K2 | cv2.CALIB_FIX_ASPECT_RATIO)
+    rms_fd, K_fd, D_fd, _, _ = cv2.calibrateCamera(obj, img, (camera.width, camera.height), camera.K.copy(),
+                                                   np.zeros(5), flags=base_fl)
+    confounders = []
+    if rms_f < 0.7 * rms_k and abs(K_f[0, 0] / camera.fx - 1) > 0.02:
+        confounders.append(f"wrong intrinsics: the images fit a focal length of {K_f[0, 0]:.0f} px (CameraInfo "
+                           f"{camera.fx:.0f} px), rms {rms_k:.2f} -> {rms_f:.2f} px; with the principal point and "
+                           f"k1, k2 free: f {K_fd[0, 0]:.0f}, {K_fd[1, 1]:.0f} px, c ({K_fd[0, 2]:.0f}, {K_fd[1, 2]:.0f}), "
+                           f"k1 {D_fd.ravel()[0]:.3f}, k2 {D_fd.ravel()[1]:.3f}, rms {rms_fd:.2f} px")
     unexplained = (ha if use_lens else hb) > 2 * max(loo)
     concl = [f"moving target: {len(rec)} frames with >= {MIN_IDS} identified circles; gray levels {levels[0]:.0f}/"
              f"{levels[1]:.0f}, noise {noise:.2f} gray (neighbour residual)",
              f"gap {g0:.3g} (floor {floor:.3g}); with lens_distortion k1 = {r.x:.4f}: {g1:.3g}; held out "
              f"(interleaved frames) {hb:.3g} -> {ha:.3g}"]
     concl += [f"  where: {w['words']} (z = {w['z']:.1f})" for w in words if abs(w["z"]) > 3]
+    concl += [f"  confounder: {c}" for c in confounders]
     if unexplained:
         concl.append("unexplained: the residual stays above the floor. Outside the catalogue and likely here: motion "
                      "blur and rolling shutter of a hand-held consumer camera, H.264 compression, print/clipboard "
@@ -201,4 +221,4 @@ def diagnose_moving(frames, target: Target, camera: CameraModel, *, estimator="w
             "not_identifiable": {n: "the target moves: whole-frame motion is the hand's" for n in
                                  ("sync_wobble", "slow_drift", "dropout", "vibration")} |
             {"line_jitter": "per-frame residual only (no repeatability of a stationary circle)"},
-            "n_frames_used": len(rec), "levels": levels, "noise_gray": noise, "conclusions": concl}
+            "confounders": confounders, "n_frames_used": len(rec), "levels": levels, "noise_gray": noise, "conclusions": concl}
