@@ -5,7 +5,10 @@ Steps (each prints what it did and where the files are):
    paper's R = 20 px value;
 2. extraction on a rendered 6 x 6 target with gray noise, checked against the renderer's
    truth;
-3. extraction on the real BoofCV photos (10 x 8 dark circles), with overlay images.
+3. extraction on the real BoofCV photos (10 x 8 dark circles), with overlay images;
+4. the live pipeline: synthetic_camera (camera_sync) -> centroid_node -> recorder as
+   separate processes over DDS for about 30 s, then ``vps_analysis report`` of the
+   recording (:mod:`vps_analysis.live_demo`).
 """
 from __future__ import annotations
 
@@ -78,6 +81,8 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="python -m vps_analysis.demo", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--out", default="demo_out", help="output folder (default demo_out)")
+    p.add_argument("--seconds", type=float, default=30.0, help="length of the live run (default 30 s)")
+    p.add_argument("--no-live", action="store_true", help="skip the live pipeline (needs rclpy)")
     args = p.parse_args(argv)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -88,6 +93,11 @@ def main(argv: list[str] | None = None) -> int:
     except VpsError as exc:
         print(f"ERROR: {exc}", file=sys.stderr)
         return 2
+    if not args.no_live:
+        from . import live_demo
+        rc = live_demo.main(["--out", str(out / "live"), "--seconds", str(args.seconds)])
+        if rc != 0:
+            return rc
     print(f"\nDone. Everything is in {out.resolve()}")
     return 0
 
