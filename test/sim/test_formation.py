@@ -133,3 +133,84 @@ def test_strip_area_is_renders_quadrant_area_difference():
     y1 = y0 + rng.uniform(0.0, 0.3, (5, 7, 1))
     ref = _quadrant_area(x, y1, 1.0) - _quadrant_area(x, y0, 1.0)
     np.testing.assert_allclose(_strip_area(x, y0, y1), ref, atol=1e-14)
+
+
+# -- optical blur (Gaussian PSF on the irradiance, before pixel sampling) -------------------
+
+def _norm_cdf(t):
+    from scipy.special import ndtr
+    return ndtr(t)
+
+
+@pytest.mark.parametrize("method", ["exact", "supersample"])
+def test_blur_keeps_area_and_centre(method):
+    pose = Pose.facing(0.4, offset_m=(0.00123, -0.00071))
+    f = Formation(CAM, TARGET, pose, method=method, blur_sigma_px=0.8, max_shift_px=0.5)
+    assert f.method == method and f.blur_sigma_px == 0.8
+    xy, area = _moments(f, f.coverage(dx=0.3, dy=-0.2))
+    r_px = 600.0 * 0.009 / 0.4
+    tol = 1e-6 if method == "exact" else 2e-3
+    np.testing.assert_allclose(area, math.pi * r_px ** 2, rtol=tol)
+    assert np.abs(xy - f.centres_px[f.index] - [0.3, -0.2]).max() < (1e-4 if method == "exact" else 2e-3)
+    # and it really blurs: the edge spreads over more pixels than a sharp edge touches
+    sharp = Formation(CAM, TARGET, pose, method=method, max_shift_px=0.5)
+    partial = lambda c: int(((c > 0.01) & (c < 0.99)).sum())  # noqa: E731
+    assert partial(f.coverage()) > 2 * partial(sharp.coverage())
+
+
+def test_blurred_point_source_is_the_pixel_integrated_gaussian():
+    # a circle of radius 0.2 px is nearly a point: pixel value = area * box-integrated Gaussian
+    # (variance sigma^2 + r^2 / 4 per axis for a disc), independent of how the tables are built
+    tiny = Target(2, 2, 0.04, 0.0002)                                 # 40 px apart
+    cam = CameraModel(128, 96, 400.0, 400.0, 63.5, 47.5)              # r = 400 * 0.0002 / 0.4 = 0.2 px
+    pose = Pose.facing(0.4, offset_m=(0.27 * 0.4 / 400.0, -0.41 * 0.4 / 400.0))
+    sigma = 1.1
+    f = Formation(cam, tiny, pose, blur_sigma_px=sigma)
+    img = f.coverage_image()
+    s = math.sqrt(sigma ** 2 + 0.2 ** 2 / 4)
+    jj, ii = np.arange(128), np.arange(96)
+    ref = np.zeros_like(img)
+    for cx, cy in f.centres_px:
+        gx = _norm_cdf((jj + 0.5 - cx) / s) - _norm_cdf((jj - 0.5 - cx) / s)
+        gy = _norm_cdf((ii + 0.5 - cy) / s) - _norm_cdf((ii - 0.5 - cy) / s)
+        ref += math.pi * 0.2 ** 2 * gy[:, None] * gx[None, :]
+    assert np.abs(img - ref).max() < 1e-3 * ref.max()       # 3e-4 measured; sigma off by 5 %: 8e-2
+
+
+@pytest.mark.parametrize("method", ["exact", "supersample"])
+def test_blurred_shift_lookups_equal_rendering_the_moved_scene(method):
+    dx, dy = 6 / 16, -10 / 16                       # whole cells of both tables (1/8 and 1/16 px)
+    pose = Pose.facing(0.4, offset_m=(0.0007, 0.0002))
+    f = Formation(CAM, TARGET, pose, method=method, max_shift_px=1.5, blur_sigma_px=0.6)
+    moved = Pose.facing(0.4, offset_m=(0.0007 + dx * 0.4 / 600.0, 0.0002 + dy * 0.4 / 600.0))
+    g = Formation(CAM, TARGET, moved, method=method, max_shift_px=1.5, blur_sigma_px=0.6)
+    np.testing.assert_allclose(f.coverage_image(dx=dx, dy=dy), g.coverage_image(), atol=1e-6)
+
+
+def test_blur_zero_is_the_analytic_path_and_bad_blur_is_refused():
+    pose = Pose.facing(0.4)
+    a = Formation(CAM, TARGET, pose)
+    b = Formation(CAM, TARGET, pose, blur_sigma_px=0.0)
+    assert b._analytic and np.array_equal(a.coverage(), b.coverage())
+    for bad in (-0.1, float("nan"), 9.0, True):
+        with pytest.raises(ParameterError, match="blur_sigma_px"):
+            Formation(CAM, TARGET, pose, blur_sigma_px=bad)
+    frame = render_target(CAM, TARGET, pose, blur_sigma_px=0.7)
+    sharp = render_target(CAM, TARGET, pose)
+    between = lambda im: int(((im > 30) & (im < 220)).sum())  # noqa: E731
+    assert between(frame.image) > 1.5 * between(sharp.image)
+    assert np.array_equal(frame.centres_px, sharp.centres_px)
+
+
+@pytest.mark.parametrize("blur", [0.7, 1.0], ids=["own-regions", "summed-regions"])
+def test_simulator_fast_paths_with_blur_equal_rendering_the_whole_image(blur):
+    from vps_centroid.sim import Scene, Simulator
+    # at 0.7 px each pixel still belongs to one circle; at 1.0 px neighbouring tails meet
+    # and the simulator sums the regions: both must equal the whole-image rendering
+    scene = Scene.stationary(radius_px=15.0, offset_px=(0.3, 0.2), blur_sigma_px=blur)
+    sim = Simulator(scene, [], seed=0)
+    assert (sim.formation(0).ownership() is None) == (blur == 1.0)
+    ref = render_target(scene.camera, scene.target, scene.poses[0], blur_sigma_px=blur)
+    assert np.array_equal(sim.render(1)[0].image, ref.image)
+    with pytest.raises(ParameterError, match="blur_sigma_px"):
+        Scene.stationary(radius_px=15.0, blur_sigma_px=-1.0)

@@ -49,20 +49,33 @@ def test_camera_sync_gives_section_322_numbers_and_opencv_agrees():
 
 
 def test_board_sync_x_and_area_match_and_y_sits_at_the_binary_coupling_floor():
-    s = _summary("board_sync", 300)
+    scene = Scene.stationary(radius_px=15.0, offset_px=PLACE)
+    ser = measure_stationary(scene, preset_effects("board_sync"), 300, seed=1, opencv=False)
+    s = summarize(ser)
     ref = PAPER["board_sync"]
     assert _near(s["std_x"], ref["std_x"]) and _near(s["std_area"], ref["std_area"])
     # documented miss: y is above the paper's 0.0076 (by 26 % averaged over placements, 13 %
-    # at this one) because purely horizontal motion already moves the binary y by ~0.42 of x
+    # at this one) because purely horizontal motion already moves the binary y by ~0.4 of x
     # at r = 15 (next test)
     assert ref["std_y"] < s["std_y"] < 1.4 * ref["std_y"]
+    # ... but that is a mean over 36 sub-pixel phases; the paper measured one circle, and
+    # about half of single circles are within 15 % of (or below) its 0.0076 (47 % here)
+    sy = np.std(ser.y, axis=0, ddof=1)
+    assert 0.25 < np.mean(sy <= 1.15 * ref["std_y"]) < 0.75 and sy.min() < 0.5 * ref["std_y"]
 
 
-def test_horizontal_motion_alone_moves_the_binary_y_by_about_0_42_of_x():
-    scene = Scene.stationary(radius_px=15.0, offset_px=PLACE)
-    s = summarize(measure_stationary(scene, [E.Vibration(sigma_x_px=0.02, sigma_y_px=0.0)], 300, seed=2,
-                                     opencv=False))
-    assert 0.35 < s["std_y"] / s["std_x"] < 0.5
+def test_horizontal_motion_alone_moves_the_binary_y_by_about_0_4_of_x_with_or_without_blur():
+    # the coupling is the lattice of pixel centres in a thresholded circle: optical blur (a
+    # Gaussian PSF on the irradiance) leaves the 50 % contour a circle, so it stays
+    # (measured here 0.368 sharp, 0.364 at 1 px; over 4 placements 0.42 -> 0.35, no trend)
+    ratios = []
+    for blur in (0.0, 1.0):
+        scene = Scene.stationary(radius_px=15.0, offset_px=PLACE, blur_sigma_px=blur)
+        s = summarize(measure_stationary(scene, [E.Vibration(sigma_x_px=0.02, sigma_y_px=0.0)], 300, seed=2,
+                                         opencv=False))
+        ratios.append(s["std_y"] / s["std_x"])
+    assert all(0.3 < r < 0.45 for r in ratios)
+    assert abs(ratios[1] - ratios[0]) < 0.05
 
 
 def test_vcr_drift_and_dropout_over_25000_frames_of_shifts():

@@ -25,6 +25,14 @@ rendering cost. Two ways to hold ``S``:
     integral image of those counts; look-ups between sub-pixel nodes are bilinear, which is
     exact for the piecewise-constant sub-pixel image.
 
+Optical blur (``blur_sigma_px > 0``): the lens's point-spread function, a Gaussian of
+``blur_sigma_px`` per axis, acts on the *irradiance*, before the pixels integrate it (and
+before line jitter moves the sampling of each line). The sub-pixel image (exact cell areas
+for a front-on target, ``s = 8`` sub-pixels per side, or the ``supersample`` counts) is
+convolved with the Gaussian (sampled at the sub-pixel spacing, kernel to 4 sigma) and ``S``
+is the integral image of the result, looked up as above. With ``blur_sigma_px = 0`` nothing
+changes (the analytic or integer tables as before).
+
 Pixel convention (:mod:`vps_centroid.image`): pixel (i, j) covers
 [j - 0.5, j + 0.5] x [i - 0.5, i + 0.5]. A shift ``dx > 0`` moves the image content to the
 right (towards larger x).
@@ -46,10 +54,19 @@ from ..errors import ParameterError
 from ..geometry import Pose
 from ..target import Target
 
-__all__ = ["METHODS", "Formation", "project_truth"]
+__all__ = ["METHODS", "Formation", "project_truth", "check_blur"]
 
 METHODS = ("auto", "exact", "supersample")
 _BOUNDARY_POINTS = 2048
+_BLUR_SUB = 8          # sub-pixels per side of the blurred table of a front-on target
+
+
+def check_blur(blur_sigma_px) -> float:
+    """Validated optical blur sigma (px, >= 0, at most 5)."""
+    if isinstance(blur_sigma_px, bool) or not isinstance(blur_sigma_px, (int, float, np.floating, np.integer)) \
+            or not (math.isfinite(blur_sigma_px) and 0.0 <= blur_sigma_px <= 5.0):
+        raise ParameterError(f"blur_sigma_px must be in [0, 5] px, got {blur_sigma_px!r}")
+    return float(blur_sigma_px)
 
 
 def _boundary_cam(target: Target, pose: Pose, n: int = _BOUNDARY_POINTS) -> np.ndarray:
@@ -169,6 +186,9 @@ class Formation:
     max_shift_px : float
         Largest |shift| (px, x or y) that :meth:`coverage` will be asked for; the regions
         are made large enough to hold the shifted circles.
+    blur_sigma_px : float
+        Optical blur: std (px) of the lens's Gaussian point-spread function, applied to the
+        irradiance before pixel sampling (0: perfectly sharp, the analytic fast path).
 
     Attributes
     ----------
@@ -189,7 +209,7 @@ class Formation:
     """
 
     def __init__(self, camera: CameraModel, target: Target, pose: Pose, *, supersample: int = 16,
-                 method: str = "auto", max_shift_px: float = 2.0):
+                 method: str = "auto", max_shift_px: float = 2.0, blur_sigma_px: float = 0.0):
         if method not in METHODS:
             raise ParameterError(f"formation method must be one of {METHODS}, got {method!r}")
         if isinstance(supersample, bool) or not isinstance(supersample, (int, np.integer)) \
@@ -200,6 +220,7 @@ class Formation:
         self.camera, self.target, self.pose = camera, target, pose
         self.supersample = int(supersample)
         self.max_shift_px = float(max_shift_px)
+        self.blur_sigma_px = check_blur(blur_sigma_px)
         c, ac, vis, boundary, areas = project_truth(camera, target, pose)
         self.centres_px, self.area_centroids_px, self.visible, self.areas_px2 = c, ac, vis, areas
         r = pose.rotation
@@ -211,7 +232,7 @@ class Formation:
                                  f"distortion {list(camera.dist)})")
         self.method = "exact" if (method == "exact" or (method == "auto" and can_exact)) else "supersample"
         # regions: the projected boundary's bounding box plus the largest shift and a guard pixel
-        pad = math.ceil(self.max_shift_px) + 2
+        pad = math.ceil(self.max_shift_px) + 2 + math.ceil(4.0 * self.blur_sigma_px)
         with np.errstate(invalid="ignore"):
             bx0 = np.floor(np.nanmin(boundary[..., 0], axis=1)) - pad
             bx1 = np.ceil(np.nanmax(boundary[..., 0], axis=1)) + pad
@@ -233,15 +254,61 @@ class Formation:
         x0 = np.clip(np.round(mx - (w - 1) / 2), 0, W - w).astype(np.int64)
         y0 = np.clip(np.round(my - (h - 1) / 2), 0, H - h).astype(np.int64)
         self.origins = np.stack([x0, y0], axis=1)
+        self._analytic = self.method == "exact" and self.blur_sigma_px == 0.0
+        self._t_cache = None
         if self.method == "exact":
             ccam = pose.apply(target.points()[self.index])
             z = ccam[:, 2]
             self._cxy = np.stack([camera.fx * ccam[:, 0] / z + camera.cx,
                                   camera.fy * ccam[:, 1] / z + camera.cy], axis=1)
             self._axes = np.stack([camera.fx * target.radius_m / z, camera.fy * target.radius_m / z], axis=1)
+            if not self._analytic:
+                self._sat_s = max(_BLUR_SUB, min(32, math.ceil(2.0 / self.blur_sigma_px)))
+                self._box = self._box_table(self._build_exact_sat(self._sat_s), self._sat_s)
         else:
-            self._sat = self._build_sat()
-            self._t_cache = None
+            self._sat_s = self.supersample
+            if self.blur_sigma_px > 0.0:
+                self._box = self._box_table(self._build_sat(), self._sat_s)
+            else:
+                self._sat = self._build_sat()
+
+    def _box_table(self, sat: np.ndarray, s: int) -> np.ndarray:
+        """Pixel-box integrals at every sub-pixel offset, ``B[v, u] = S(v+s, u+s) - S(v, u+s)
+        - S(v+s, u) + S(v, u)`` (cell units; (K, (h-1) s + 1, (w-1) s + 1) float32, with
+        zero margins of ``_box_pad`` cells). A box
+        at a fractional offset is the bilinear interpolation of ``B`` (the four SAT corners
+        share one fractional part), exactly as the bilinear SAT look-up, in 4 gathers and
+        with nothing to redo when the whole-frame dy changes."""
+        b = sat[:, s:, s:] - sat[:, :-s, s:] - sat[:, s:, :-s] + sat[:, :-s, :-s]
+        # zero margins (beyond the region the blurred irradiance is ~0): no clipping per pixel
+        self._box_pad = pad = int(math.ceil((self.max_shift_px + 1.0) * s)) + 1
+        out = np.zeros((b.shape[0], b.shape[1] + 2 * pad, b.shape[2] + 2 * pad), dtype=np.float32)
+        out[:, pad:-pad, pad:-pad] = b
+        return out
+
+    def _blur_cells(self, cells: np.ndarray, s: int) -> np.ndarray:
+        """Gaussian PSF on a (h s, w s) sub-pixel irradiance image (values per cell in [0, 1])."""
+        sig = self.blur_sigma_px * s
+        return cv2.GaussianBlur(cells.astype(np.float32), (0, 0), sigmaX=sig, sigmaY=sig,
+                                borderType=cv2.BORDER_REPLICATE)
+
+    def _build_exact_sat(self, s: int) -> np.ndarray:
+        """Blurred integral images of a front-on target: exact cell areas of the ellipse on a
+        grid of ``s x s`` cells per pixel, convolved with the PSF, summed (cell units)."""
+        h, w = self.shape
+        sat = np.zeros((len(self.index), h * s + 1, w * s + 1), dtype=np.float64)
+        f = np.arange(w * s + 1) / s - 0.5
+        g = np.arange(h * s) / s - 0.5
+        for k in range(len(self.index)):
+            ax, ay = self._axes[k]
+            xe = (self.origins[k, 0] + f - self._cxy[k, 0]) / ax
+            yt = ((self.origins[k, 1] + g - self._cxy[k, 1]) / ay)[:, None]
+            q = _strip_area(xe[None, :], yt, yt + 1.0 / (s * ay))
+            cells = (q[:, 1:] - q[:, :-1]) * (ax * ay * s * s)          # covered fraction of each cell
+            np.clip(cells, 0.0, 1.0, out=cells)
+            b = self._blur_cells(cells, s)
+            sat[k, 1:, 1:] = np.cumsum(np.cumsum(b, axis=0, dtype=np.float64), axis=1)
+        return sat
 
     # -- supersampled tables -------------------------------------------------------------
     def _plane_xy(self, px: np.ndarray):
@@ -272,7 +339,8 @@ class Formation:
         r2 = self.target.radius_m
         sub = (np.arange(s) + 0.5) / s - 0.5
         pts_t = self.target.points()
-        sat = np.zeros((len(self.index), h * s + 1, w * s + 1), dtype=np.int32)
+        sat = np.zeros((len(self.index), h * s + 1, w * s + 1),
+                       dtype=np.float64 if self.blur_sigma_px > 0.0 else np.int32)
         cj, ci = np.meshgrid(np.arange(w + 1) - 0.5, np.arange(h + 1) - 0.5)
         for k, fid in enumerate(self.index):
             x0, y0 = self.origins[k]
@@ -301,7 +369,10 @@ class Formation:
                 ins = pok & ((pxy[:, 0] - pts_t[fid, 0]) ** 2 + (pxy[:, 1] - pts_t[fid, 1]) ** 2 <= r2 * r2)
                 fine[ii, jj] = ins.reshape(-1, s, s)
             fine = fine.transpose(0, 2, 1, 3).reshape(h * s, w * s)
-            sat[k, 1:, 1:] = np.cumsum(np.cumsum(fine, axis=0, dtype=np.int32), axis=1, dtype=np.int32)
+            if self.blur_sigma_px > 0.0:
+                sat[k, 1:, 1:] = np.cumsum(np.cumsum(self._blur_cells(fine, s), axis=0, dtype=np.float64), axis=1)
+            else:
+                sat[k, 1:, 1:] = np.cumsum(np.cumsum(fine, axis=0, dtype=np.int32), axis=1, dtype=np.int32)
         return sat
 
     # -- coverage ------------------------------------------------------------------------
@@ -335,7 +406,7 @@ class Formation:
         if k == 0:
             return np.zeros((0, h, w))
         sh = self._row_shifts(line_dx, dx)                               # (K, h)
-        if self.method == "exact":
+        if self._analytic:
             ax = self._axes[:, 0, None, None]
             ay = self._axes[:, 1, None, None]
             base = (self.origins[:, 0, None, None] + np.arange(w + 1)[None, None, :] - 0.5
@@ -345,8 +416,33 @@ class Formation:
                   - self._cxy[:, 1, None, None]) / ay                    # (K, h, 1)
             q = _strip_area(xe, yt, yt + 1.0 / ay)
             cov = (q[:, :, 1:] - q[:, :, :-1]) * (ax * ay)
+        elif getattr(self, "_box", None) is not None:
+            s = self._sat_s
+            box, pad = self._box, self._box_pad
+            nv, nu = box.shape[1], box.shape[2]
+            # box at sub-pixel (v, u) = ((i - dy) s, (j - shift) s) + pad; fractional parts are
+            # per row (v: whole frame, u: per scan line), the zero padding holds any shift
+            v = np.clip((np.arange(h) - float(dy)) * s + pad, 0.0, nv - 1.001)     # (h,)
+            v0 = np.floor(v)
+            fv = v - v0
+            b = np.clip(pad - sh * s, 0.0, nu - 1.001 - (w - 1) * s)              # (K, h)
+            b0 = np.floor(b)
+            fu = b - b0
+            row = (np.arange(k)[:, None] * (nv * nu) + v0[None, :] * nu + b0).astype(np.intp)
+            flat = row[:, :, None] + (np.arange(w, dtype=np.intp) * s)[None, None, :]
+            bf = box.reshape(-1)
+            n2 = 1.0 / (s * s)
+            w00 = ((1 - fu) * (1 - fv) * n2)[:, :, None]
+            w01 = (fu * (1 - fv) * n2)[:, :, None]
+            w10 = ((1 - fu) * fv * n2)[:, :, None]
+            w11 = (fu * fv * n2)[:, :, None]
+            cov = bf[flat] * w00
+            cov += bf[flat + 1] * w01
+            flat += nu
+            cov += bf[flat] * w10
+            cov += bf[flat + 1] * w11
         else:
-            s = self.supersample
+            s = self._sat_s
             t = self._rows_at(float(dy))                                 # (K, h+1, w s+1)
             u = (np.arange(w + 1)[None, None, :] - sh[:, :, None]) * s
             np.clip(u, 0.0, w * s, out=u)
@@ -365,7 +461,7 @@ class Formation:
         if self._t_cache is not None and self._t_cache[0] == dy:
             return self._t_cache[1]
         h, _ = self.shape
-        s = self.supersample
+        s = self._sat_s
         v = np.clip((np.arange(h + 1) - dy) * s, 0.0, h * s)
         v0 = np.minimum(np.floor(v), h * s - 1).astype(np.intp)
         fv = (v - v0)[None, :, None]
@@ -376,6 +472,22 @@ class Formation:
             t = sat[:, v0, :] * (1 - fv) + sat[:, v0 + 1, :] * fv
         self._t_cache = (dy, t)
         return t
+
+    def union(self):
+        """Pixels of all regions together, for summing overlapping regions: ``(image_index,
+        stack_to_union)`` with ``image_index`` (M,) the flat image pixels any region covers
+        and ``stack_to_union`` (K h w,) the position in ``image_index`` of every stack pixel,
+        so ``np.bincount(stack_to_union, weights=stack.ravel(), minlength=M)`` sums the
+        regions' coverages pixel by pixel (blurred circles whose tails reach each other)."""
+        if getattr(self, "_union", None) is not None:
+            return self._union
+        h, w = self.shape
+        W = self.camera.width
+        ii, jj = np.mgrid[0:h, 0:w]
+        flat = ((self.origins[:, 1, None, None] + ii[None]) * W + self.origins[:, 0, None, None] + jj[None]).ravel()
+        img_idx, inv = np.unique(flat, return_inverse=True)
+        self._union = (img_idx.astype(np.intp), inv.astype(np.intp).ravel())
+        return self._union
 
     def ownership(self):
         """Where each region writes: ``(image_index, stack_index)`` flat int arrays such that
@@ -392,7 +504,7 @@ class Formation:
         if k == 0:
             self._own = (np.zeros(0, np.intp), np.zeros(0, np.intp))
             return self._own
-        sup = self.coverage(None, 0.0, 0.0) > 0
+        sup = self.coverage(None, 0.0, 0.0) > (1e-6 if self.blur_sigma_px > 0 else 0.0)
         grow = int(math.ceil(self.max_shift_px)) + 1
         kernel = np.ones((2 * grow + 1, 2 * grow + 1), np.uint8)
         sup = np.stack([cv2.dilate(c.astype(np.uint8), kernel) > 0 for c in sup])

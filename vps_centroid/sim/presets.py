@@ -43,6 +43,37 @@ whole-frame parts (sync wobble, vibration) move every line alike and do not fall
 x is a mix of both, so its slope lies between -1/2 and 0; y is almost all whole-frame
 motion, so it barely falls, as Fig. 11 shows.
 
+board_sync's std y (0.0095 against 0.0076, +25 %) is the one miss, and it is the binary
+estimator's, not the chain's: purely horizontal whole-frame motion already moves the binary
+y by about 0.42 of x at r = 15 px (mean over 4 placements x 36 phases; a pixel centre that
+crosses the thresholded contour at angle theta moves the centroid by (cos, sin) theta, and
+only pairs mirrored about the centre row cancel), so x = 0.022 px forces y of about 0.009.
+What was measured against it (``python -m vps_centroid.sim.tuning --coupling`` and
+``--blur-px``, same placements and draws at every setting)::
+
+    horizontal-only vibration 0.022 px, y/x:   sharp 0.42 | optical blur sigma 0.3 px 0.40,
+        0.5 px 0.38, 0.7 px 0.36, 1.0 px 0.35, 1.5 px 0.38 (sharp circles of r = 14.9-15.3 px
+        give 0.36-0.40: blur moves the ratio about as much as a tenth of a pixel of radius)
+    board_sync, 1000 frames x 4 placements:  sharp x 0.0214 y 0.0095 area 0.732 |
+        blur 0.5 px: 0.0217 / 0.0090 / 0.763 | 0.7 px: 0.0222 / 0.0090 / 0.766 |
+        1.0 px: 0.0230 / 0.0095 / 0.830
+    blur 0.7 px on the others:  camera_sync 0.0201 / 0.0187 / 1.123 (all within 8 %),
+        external_sync 0.0206 / 0.0146 (+21 %) / 1.123
+    interlace (even and odd fields shifted independently, 0.022 px each): y/x 0.52
+    distribution of the whole-frame x shift at std 0.022: Gaussian 0.42, Laplace 0.40,
+        sparse (25 % of frames moved, std 0.044) 0.35; larger motion, std 0.04 / 0.06: 0.32 / 0.26
+
+Optical blur (:class:`vps_centroid.sim.scene.Scene` ``blur_sigma_px``, a Gaussian PSF on
+the irradiance before the pixels sample it) leaves the 50 % contour of a circle a circle,
+so the lattice coupling stays; with the digitizer noise it spreads edge noise over more
+pixels, which adds isotropic noise (external_sync's y rises). It is therefore *not* part of
+the presets (they stay sharp and bit-identical to the recordings in ``bags/``). Interlace
+makes the coupling worse. What does explain the paper's number: it is one circle at one
+sub-pixel phase (section 3.2.2 measured "a stationary target circle"), and the ratio is a
+property of the phase: over single circles of ``board_sync`` std y runs from 0.0036
+(10th percentile) through 0.0087 (median) to 0.0155 (90th), and half of them are within
+15 % of, or below, 0.0076.
+
 References
 ----------
 Seed paper section 3.2.2 (Fig. 4, 5-10), DESIGN.md "Paper presets".

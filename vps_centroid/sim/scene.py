@@ -23,7 +23,7 @@ from ..camera import CameraModel
 from ..errors import ParameterError
 from ..geometry import Pose
 from ..target import Target
-from .formation import METHODS, Formation
+from .formation import METHODS, Formation, check_blur
 
 __all__ = ["Frame", "Scene", "render_target", "full_scale", "quantize", "default_levels",
            "stage_motion", "camera_for_radius"]
@@ -108,7 +108,8 @@ def default_levels(target: Target, plate_level, circle_level) -> tuple[float, fl
 def render_target(camera: CameraModel, target: Target, pose: Pose, *, plate_level: float | None = None,
                   circle_level: float | None = None, dtype=np.uint8, supersample: int = 16,
                   method: str = "auto", bit_depth: int | None = None, line_dx_px=None,
-                  shift_px=(0.0, 0.0), formation: Formation | None = None) -> Frame:
+                  shift_px=(0.0, 0.0), formation: Formation | None = None,
+                  blur_sigma_px: float = 0.0) -> Frame:
     """Render a target seen by a camera at a pose, with ground truth.
 
     Parameters
@@ -133,6 +134,9 @@ def render_target(camera: CameraModel, target: Target, pose: Pose, *, plate_leve
         Whole-frame shift (dx, dy).
     formation : Formation, optional
         Precomputed tables for this (camera, target, pose), to render many frames fast.
+    blur_sigma_px : float
+        Optical blur (Gaussian PSF std, px) of the irradiance before pixel sampling; 0:
+        sharp. Ignored when ``formation`` is given (it carries its own).
 
     Returns
     -------
@@ -159,7 +163,7 @@ def render_target(camera: CameraModel, target: Target, pose: Pose, *, plate_leve
     if formation is None:
         need = max(abs(dx), abs(dy), float(np.max(np.abs(line_dx_px))) + abs(dx) if line_dx_px is not None else 0.0)
         formation = Formation(camera, target, pose, supersample=supersample, method=method,
-                              max_shift_px=need)
+                              max_shift_px=need, blur_sigma_px=blur_sigma_px)
     cov = formation.coverage_image(line_dx_px, dx, dy)
     img = quantize(p + cov * (c - p), dtype, bit_depth)
     return Frame(img, formation.centres_px.copy(), formation.visible.copy(),
@@ -220,6 +224,10 @@ class Scene:
         Significant bits of uint16 output.
     supersample : int
     method : {"auto", "exact", "supersample"}
+    blur_sigma_px : float
+        Optics: std (px) of the lens's Gaussian point-spread function (defocus, aberrations),
+        applied to the irradiance before the pixels sample it; 0 (default): perfectly sharp
+        edges, the analytic fast path. See :mod:`vps_centroid.sim.formation`.
     """
 
     camera: CameraModel
@@ -232,6 +240,7 @@ class Scene:
     bit_depth: int | None = None
     supersample: int = 16
     method: str = "auto"
+    blur_sigma_px: float = 0.0
 
     def __post_init__(self):
         poses = (self.poses,) if isinstance(self.poses, Pose) else tuple(self.poses)
@@ -245,6 +254,7 @@ class Scene:
         default_levels(self.target, self.plate_level, self.circle_level)
         if self.method not in METHODS:
             raise ParameterError(f"formation method must be one of {METHODS}, got {self.method!r}")
+        object.__setattr__(self, "blur_sigma_px", check_blur(self.blur_sigma_px))
 
     @property
     def levels(self) -> tuple[float, float]:

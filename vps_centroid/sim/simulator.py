@@ -62,7 +62,9 @@ class Simulator:
     Notes
     -----
     Without signal effects only the feature regions are formed (the fast path: ~500
-    frames/s at 640 x 480 with 36 circles); the plate between them is copied from a pool
+    frames/s at 640 x 480 with 36 circles; with optical blur, whose tails may reach a
+    neighbour's region, the regions' coverages are summed pixel by pixel, ~200 frames/s);
+    the plate between them is copied from a pool
     of three frames of pre-drawn gray noise read at a random offset per frame, while the
     regions always get fresh draws. With signal effects (``gain``, ``coherent_noise``,
     ``lowpass``) whole lines are formed, since they act along the whole video line.
@@ -120,7 +122,7 @@ class Simulator:
         if f is None:
             s = self.scene
             f = Formation(self.true_camera, s.target, s.poses[pose_index], supersample=s.supersample,
-                          method=s.method, max_shift_px=self.max_shift_px)
+                          method=s.method, max_shift_px=self.max_shift_px, blur_sigma_px=s.blur_sigma_px)
             if len(self._formations) > 8:
                 self._formations.clear()
             self._formations[pose_index] = f
@@ -175,7 +177,21 @@ class Simulator:
                 line = d if line is None else line + d
             dx, dy = shifts[n]
             own = None if signal_fx else form.ownership()
-            if own is not None:
+            if own is None and not signal_fx and form.blur_sigma_px > 0.0:
+                # blurred circles whose tails meet: regions summed pixel by pixel, plate copied
+                if pool is not None:
+                    o = int(offsets.integers(0, pool.size - H * W + 1))
+                    img = pool[o:o + H * W].reshape(H, W).copy()
+                else:
+                    img = base.copy()
+                uidx, inv = form.union()
+                c = np.bincount(inv, weights=form.coverage(line, dx, dy).ravel(), minlength=uidx.size)
+                np.minimum(c, 1.0, out=c)
+                g = plate + c * (circle - plate)
+                for e, r in noise_fx:
+                    g = e.apply_gray(g, r)
+                img.ravel()[uidx] = quantize(g, s.dtype, s.bit_depth)
+            elif own is not None:
                 # fast path: only the feature regions are formed; the plate is copied
                 if pool is not None:
                     o = int(offsets.integers(0, pool.size - H * W + 1))

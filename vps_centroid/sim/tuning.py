@@ -31,7 +31,7 @@ from .scene import Scene, full_scale
 from .simulator import Simulator
 
 __all__ = ["Series", "measure_stationary", "summarize", "autocorrelation", "block_std", "dominant_period",
-           "measure_placements"]
+           "measure_placements", "coupling_study"]
 
 
 @dataclass(frozen=True)
@@ -215,20 +215,22 @@ def summarize(s: Series, *, max_lag: int = 30, block: int = 32) -> dict:
 
 
 def measure_placements(preset: str, *, n_frames: int, placements: int, seed: int = 0, radius_px: float = 15.0,
-                       opencv: bool = True, max_lag: int = 30) -> dict:
+                       opencv: bool = True, max_lag: int = 30, blur_sigma_px: float = 0.0) -> dict:
     """Summaries of a preset at ``placements`` random sub-pixel placements of the 6 x 6 target
-    (each placement gives every feature its own sub-pixel phase), with their spread."""
+    (each placement gives every feature its own sub-pixel phase), with their spread.
+    ``blur_sigma_px``: optical blur of the scene (Gaussian PSF, px; 0 = sharp)."""
     from .presets import preset_effects
     rng = np.random.default_rng(seed)
     runs = []
     for p in range(int(placements)):
         off = tuple(rng.uniform(0.0, 1.0, 2))
-        scene = Scene.stationary(radius_px=radius_px, offset_px=off)
+        scene = Scene.stationary(radius_px=radius_px, offset_px=off, blur_sigma_px=blur_sigma_px)
         ser = measure_stationary(scene, preset_effects(preset), n_frames, seed=seed * 1000 + p, opencv=opencv)
         runs.append(summarize(ser, max_lag=max_lag))
     keys = ["std_x", "std_y", "std_area", "cv_std_x", "cv_std_y", "cv_std_area", "block32_reduction_x",
             "block32_reduction_y", "period_x_frames", "period_y_frames"]
-    res = {"preset": preset, "frames": n_frames, "placements": placements, "radius_px": radius_px}
+    res = {"preset": preset, "frames": n_frames, "placements": placements, "radius_px": radius_px,
+           "blur_sigma_px": float(blur_sigma_px)}
     for k in keys:
         v = np.array([r.get(k, math.nan) for r in runs], dtype=np.float64)
         res[k] = float(np.nanmean(v))
@@ -249,10 +251,23 @@ def main(argv=None) -> int:
     ap.add_argument("--placements", type=int, default=4)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--json", default=None)
+    ap.add_argument("--blur-px", type=float, default=0.0, help="optical blur of the scene (Gaussian PSF sigma, px)")
+    ap.add_argument("--coupling", action="store_true",
+                    help="instead: the binary y response to horizontal-only motion against optical blur")
     a = ap.parse_args(argv)
+    if a.coupling:
+        res = coupling_study(n_frames=a.frames, placements=a.placements, seed=a.seed)
+        for row in res["rows"]:
+            print(f"blur {row['blur_sigma_px']:.2f} px  std x {row['std_x']:.4f}  y {row['std_y']:.4f}  "
+                  f"y/x {row['ratio']:.3f}  single circles y/x p10 {row['ratio_p10']:.2f} median "
+                  f"{row['ratio_median']:.2f} p90 {row['ratio_p90']:.2f}", file=sys.stdout, flush=True)
+        if a.json:
+            with open(a.json, "w") as fh:
+                json.dump(res, fh, indent=2)
+        return 0
     results = []
     for p in a.presets:
-        r = measure_placements(p, n_frames=a.frames, placements=a.placements, seed=a.seed)
+        r = measure_placements(p, n_frames=a.frames, placements=a.placements, seed=a.seed, blur_sigma_px=a.blur_px)
         results.append(r)
         ref = PAPER.get(p, {})
         print(f"{p:14s} std x {r['std_x']:.4f} [{r['std_x_min']:.4f}-{r['std_x_max']:.4f}] (paper "
@@ -266,6 +281,38 @@ def main(argv=None) -> int:
         with open(a.json, "w") as fh:
             json.dump(results, fh, indent=2)
     return 0
+
+
+def coupling_study(*, blurs=(0.0, 0.3, 0.5, 0.7, 1.0, 1.5), n_frames: int = 300, placements: int = 4,
+                   sigma_x_px: float = 0.022, seed: int = 0, radius_px: float = 15.0) -> dict:
+    """The binary centroid's axis coupling against optical blur: purely horizontal white
+    whole-frame motion (``Vibration(sigma_x_px, 0)``), std of the measured y over std of x,
+    mean over the features of ``placements`` random placements of the 6 x 6 target (the same
+    placements and draws at every blur), with the spread of the ratio over single circles.
+
+    References
+    ----------
+    Seed paper section 3.2.2.2 (board-driven sync: std y 0.0076 against x 0.0221 px).
+    """
+    from .effects import Vibration
+    rng = np.random.default_rng(seed)
+    offs = [tuple(rng.uniform(0.0, 1.0, 2)) for _ in range(int(placements))]
+    rows = []
+    for b in blurs:
+        sx, sy, ratios = [], [], []
+        for p, off in enumerate(offs):
+            scene = Scene.stationary(radius_px=radius_px, offset_px=off, blur_sigma_px=b)
+            ser = measure_stationary(scene, [Vibration(sigma_x_px=sigma_x_px, sigma_y_px=0.0)], n_frames,
+                                     seed=seed * 1000 + p, opencv=False)
+            fx, fy = np.std(ser.x, axis=0, ddof=1), np.std(ser.y, axis=0, ddof=1)
+            sx.append(fx.mean())
+            sy.append(fy.mean())
+            ratios.append(fy / fx)
+        r = np.concatenate(ratios)
+        rows.append({"blur_sigma_px": float(b), "std_x": float(np.mean(sx)), "std_y": float(np.mean(sy)),
+                     "ratio": float(np.mean(sy) / np.mean(sx)), "ratio_p10": float(np.percentile(r, 10)),
+                     "ratio_median": float(np.median(r)), "ratio_p90": float(np.percentile(r, 90))})
+    return {"sigma_x_px": sigma_x_px, "frames": n_frames, "placements": placements, "rows": rows}
 
 
 if __name__ == "__main__":
