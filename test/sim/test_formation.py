@@ -179,11 +179,11 @@ def test_blurred_point_source_is_the_pixel_integrated_gaussian():
 
 @pytest.mark.parametrize("method", ["exact", "supersample"])
 def test_blurred_shift_lookups_equal_rendering_the_moved_scene(method):
-    dx, dy = 6 / 16, -10 / 16                       # whole cells of both tables (1/8 and 1/16 px)
+    dx, dy = 6 / 16, -10 / 16                       # whole cells of both tables (1/16 px at sigma 0.5)
     pose = Pose.facing(0.4, offset_m=(0.0007, 0.0002))
-    f = Formation(CAM, TARGET, pose, method=method, max_shift_px=1.5, blur_sigma_px=0.6)
+    f = Formation(CAM, TARGET, pose, method=method, max_shift_px=1.5, blur_sigma_px=0.5)
     moved = Pose.facing(0.4, offset_m=(0.0007 + dx * 0.4 / 600.0, 0.0002 + dy * 0.4 / 600.0))
-    g = Formation(CAM, TARGET, moved, method=method, max_shift_px=1.5, blur_sigma_px=0.6)
+    g = Formation(CAM, TARGET, moved, method=method, max_shift_px=1.5, blur_sigma_px=0.5)
     np.testing.assert_allclose(f.coverage_image(dx=dx, dy=dy), g.coverage_image(), atol=1e-6)
 
 

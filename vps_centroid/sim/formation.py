@@ -28,10 +28,14 @@ rendering cost. Two ways to hold ``S``:
 Optical blur (``blur_sigma_px > 0``): the lens's point-spread function, a Gaussian of
 ``blur_sigma_px`` per axis, acts on the *irradiance*, before the pixels integrate it (and
 before line jitter moves the sampling of each line). The sub-pixel image (exact cell areas
-for a front-on target, ``s = 8`` sub-pixels per side, or the ``supersample`` counts) is
-convolved with the Gaussian (sampled at the sub-pixel spacing, kernel to 4 sigma) and ``S``
-is the integral image of the result, looked up as above. With ``blur_sigma_px = 0`` nothing
-changes (the analytic or integer tables as before).
+for a front-on target, ``s = clip(ceil(8 / sigma), 8, 16)`` sub-pixels per side, or the
+``supersample`` counts) is convolved with the Gaussian (sampled at the sub-pixel spacing,
+kernel to 4 sigma) and ``S`` is the integral image of the result, looked up as above (as a
+table of pixel-box integrals at every sub-pixel offset, 4 gathers per pixel). Treating the
+blurred irradiance as constant over a sub-pixel costs at most about 5e-4 of the contrast
+(0.1 gray at 190 levels) for sigma 0.5-1 px, measured against s = 32; a
+point source comes out as the pixel-integrated Gaussian to 3e-4 of its peak. With
+``blur_sigma_px = 0`` nothing changes (the analytic or integer tables as before).
 
 Pixel convention (:mod:`vps_centroid.image`): pixel (i, j) covers
 [j - 0.5, j + 0.5] x [i - 0.5, i + 0.5]. A shift ``dx > 0`` moves the image content to the
@@ -263,7 +267,7 @@ class Formation:
                                   camera.fy * ccam[:, 1] / z + camera.cy], axis=1)
             self._axes = np.stack([camera.fx * target.radius_m / z, camera.fy * target.radius_m / z], axis=1)
             if not self._analytic:
-                self._sat_s = max(_BLUR_SUB, min(32, math.ceil(2.0 / self.blur_sigma_px)))
+                self._sat_s = max(_BLUR_SUB, min(16, math.ceil(8.0 / self.blur_sigma_px)))
                 self._box = self._box_table(self._build_exact_sat(self._sat_s), self._sat_s)
         else:
             self._sat_s = self.supersample
