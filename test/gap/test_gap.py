@@ -4,6 +4,7 @@ The full test set (every centroid-moving effect, the pairs, clean recordings, at
 frames) is ``test/gap/run_testset.py``; its slow-marked test is at the bottom.
 """
 import json
+import os
 import math
 import subprocess
 import sys
@@ -88,6 +89,9 @@ def test_paper_measurements_file_holds_the_papers_numbers():
 
 
 @pytest.mark.slow
+@pytest.mark.skipif(not os.environ.get("VPS_GAP_TESTSET"),
+                    reason="the full test set takes ~30 min on 2 cores: VPS_GAP_TESTSET=1 to run it "
+                           "(results of the last run: test/gap/testset_results_750.json)")
 def test_full_testset(tmp_path):
     import run_testset
     run_testset.main(["--frames", "750", "--out", str(tmp_path)])

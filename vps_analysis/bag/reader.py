@@ -21,7 +21,7 @@ import numpy as np
 
 from vps_centroid.errors import RecordingError
 
-from .messages import CentroidCloud, unpack_centroids
+from .messages import unpack_centroids
 
 __all__ = ["open_bag", "BagReader", "Record", "Frame", "TruncatedRecordingWarning", "IMAGE_TYPE",
            "CAMERA_INFO_TYPE", "POINTCLOUD2_TYPE"]

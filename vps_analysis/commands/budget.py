@@ -126,7 +126,7 @@ def run(args) -> int:
     pose = pose_budget(total_px, target=tgt, radius_px=args.radius, distance_m=args.distance)
     lines.append(f"Pose ({pose.n_features} features, {args.distance} m, centroid error {total_px:.4f} px, target "
                  f"tolerance ±0.006 in uniform):")
-    lines.append(f"  position std x, y, z: " + ", ".join(f"{1e3 * v:.4f}" for v in pose.position_std_m) + " mm; "
+    lines.append("  position std x, y, z: " + ", ".join(f"{1e3 * v:.4f}" for v in pose.position_std_m) + " mm; "
                  "rotation std about x, y, z: " + ", ".join(f"{v:.4f}" for v in pose.rotation_std_deg) + " deg")
     lines.append(f"  centroid error alone: z {1e3 * pose.position_std_centroid_only_m[2]:.4f} mm, "
                  f"tilt {pose.rotation_std_centroid_only_deg[0]:.4f} deg; target tolerance alone: z "

@@ -166,7 +166,7 @@ def diagnose_moving(frames, target: Target, camera: CameraModel, *, estimator="w
                                  options={"xatol": 2e-3, "maxiter": 25})
     g1, m1 = lens_gap(float(r.x))
     # held out: interleaved frames (fit on even identified frames, test on odd)
-    ev, od = rec[0::2], rec[1::2]
+    od = rec[1::2]
     rs_od = _stats(od, camera)
     rec_od = np.array([rs_od[n] for n in names])
     rep_od = [[f for f in rep[1::2]] for rep in reps]

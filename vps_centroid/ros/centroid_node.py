@@ -36,11 +36,7 @@ import time
 import warnings
 
 import numpy as np
-import rclpy
 from rcl_interfaces.msg import SetParametersResult
-from rclpy.exceptions import InvalidParameterValueException
-from rclpy.executors import ExternalShutdownException
-from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import CameraInfo, Image
@@ -51,6 +47,7 @@ from vps_centroid.extract import extract
 from vps_centroid.pose import PoseTracker
 
 from . import convert
+from .spin import spin_node
 from .params import CENTROID_PARAMETERS, CentroidConfig, centroid_config_from_values, declare_all, values_of
 
 __all__ = ["CentroidNode", "CentroidAverager", "AveragedCentroids", "StampGapCounter", "main",
@@ -467,26 +464,7 @@ class CentroidNode(Node):
 
 def main(args=None) -> int:
     """``centroid_node`` executable."""
-    rclpy.init(args=args)
-    node = None
-    try:
-        try:
-            node = CentroidNode()
-        except (VpsError, InvalidParameterValueException) as err:   # a bad value at start: one line
-            print(f"ERROR: {err}", flush=True)
-            return 2
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except _rclpy.RCLError:
-        if rclpy.ok():
-            raise
-        pass  # SIGINT shut the context down mid-spin (wait set or publish): a shutdown, not an error
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return spin_node(CentroidNode, args)
 
 
 if __name__ == "__main__":

@@ -26,11 +26,7 @@ import math
 import types
 
 import numpy as np
-import rclpy
 from rcl_interfaces.msg import SetParametersResult
-from rclpy.exceptions import InvalidParameterValueException
-from rclpy.executors import ExternalShutdownException
-from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import CameraInfo, Image
@@ -40,6 +36,7 @@ from vps_centroid.sim.presets import PRESETS
 from vps_centroid.sim.simulator import Simulator
 
 from . import convert
+from .spin import spin_node
 from .params import RELIABILITIES, Spec, declare_all, values_of
 
 __all__ = ["SyntheticCamera", "CAMERA_PARAMETERS", "simulator_from_values", "main"]
@@ -183,27 +180,8 @@ class SyntheticCamera(Node):
 
 
 def main(args=None) -> int:
-    """``synthetic_camera`` executable."""
-    rclpy.init(args=args)
-    node = None
-    try:
-        try:
-            node = SyntheticCamera()
-        except (VpsError, InvalidParameterValueException) as err:   # a bad value at start: one line
-            print(f"ERROR: {err}", flush=True)
-            return 2
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except _rclpy.RCLError:
-        if rclpy.ok():
-            raise
-        pass  # SIGINT shut the context down mid-spin (wait set or publish): a shutdown, not an error
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    """``centroid_node`` executable."""
+    return spin_node(SyntheticCamera, args)
 
 
 if __name__ == "__main__":
