@@ -510,10 +510,22 @@ def _extract_one(gray: np.ndarray, opts: ExtractOptions, polarity: str, levels: 
     rk = rects[keep]
     k = len(keep)
     m = 0 if opts.estimator == "binary" else int(opts.margin_px)
-    x0 = np.maximum(rk[:, 0] - m, 0)
-    y0 = np.maximum(rk[:, 1] - m, 0)
-    x1 = np.minimum(rk[:, 0] + rk[:, 2] + m, w_img)
-    y1 = np.minimum(rk[:, 1] + rk[:, 3] + m, h_img)
+    mk = np.full(k, m)
+    if m > 2 and len(rects) > 1:
+        # close neighbours (steep tilts, small circles): shrink the margin to 2 px where the
+        # gap to the nearest other blob's box is under twice the margin (2 px still keeps the
+        # ring clear of the blob's own partly covered edge pixels)
+        gx = np.maximum(rects[None, :, 0] - (rk[:, 0] + rk[:, 2])[:, None],
+                        rk[:, 0, None] - (rects[None, :, 0] + rects[None, :, 2]))
+        gy = np.maximum(rects[None, :, 1] - (rk[:, 1] + rk[:, 3])[:, None],
+                        rk[:, 1, None] - (rects[None, :, 1] + rects[None, :, 3]))
+        gap = np.maximum(gx, gy).astype(np.float64)
+        gap[np.arange(k), keep] = np.inf
+        mk = np.where(gap.min(axis=1) < 2 * m, 2, m)
+    x0 = np.maximum(rk[:, 0] - mk, 0)
+    y0 = np.maximum(rk[:, 1] - mk, 0)
+    x1 = np.minimum(rk[:, 0] + rk[:, 2] + mk, w_img)
+    y1 = np.minimum(rk[:, 1] + rk[:, 3] + mk, h_img)
     hgt, wid = y1 - y0, x1 - x0
     hh, ww = int(hgt.max()), int(wid.max())
     fill = min(max(int(round(levels.background)), 0), 255 if gray.dtype == np.uint8 else 65535)

@@ -219,3 +219,18 @@ def test_real_photos_estimators_agree_with_the_plane_background(boofcv_images):
         return float(np.sqrt(((a.xy - b.xy[d.argmin(axis=1)]) ** 2).sum(axis=1).mean()))
     assert rms(w, e) < 0.15                    # measured 0.114
     assert rms(lv, e) > 0.5                    # measured 0.81
+
+
+def test_close_neighbours_at_steep_tilt_keep_their_windows_apart():
+    """r = 10 px circles at 60 deg tilt are 1.7 px apart: a 3 px window margin would take
+    in the neighbour's edge; the margin shrinks to 2 px there (was 0.11 px off, now 0.004)."""
+    from vps_centroid.geometry import Pose
+    from vps_centroid.sim.scene import camera_for_radius, render_target
+    from vps_centroid.target import load_target
+    target = load_target()
+    cam = camera_for_radius(10, target)
+    frame = render_target(cam, target, Pose.facing(0.5, tilt_deg=60, tilt_axis=(1, 0.3, 0)))
+    f = extract(frame.image)
+    assert len(f) == 36
+    truth = frame.area_centroids_px        # the weighted estimator measures the area centroid
+    assert np.abs(matched(f.xy, truth) - truth).max() < 0.006
