@@ -41,3 +41,18 @@ def test_videolink_amplitude_and_cable_barely_matter(tmp_path):
     assert [r["value"] for r in rows] == [1.5, 0.6]
     assert abs(rows[0]["std_x"] - rows[1]["std_x"]) < 0.01
     assert any(f.startswith("amplitude:") for f in d["findings"])
+
+
+def test_videolink_noise_on_the_sync_raises_x(tmp_path):
+    out = tmp_path / "n.json"
+    assert main(["videolink", "--frames", "40", "--only", "noise", "--noise-mv", "15,150",
+                 "--json", str(out)]) == 0
+    d = json.loads(out.read_text())
+    rows = {r["label"]: r for r in d["results"]["noise"]}
+    for wf in ("square", "sawtooth_sweep"):
+        lo, hi = rows[f"{wf} 15 mV"], rows[f"{wf} 150 mV"]
+        assert 0.015 < lo["std_x"] < 0.025 and lo["std_y"] < 0.014          # paper: ~0.02 / 0.01
+        # the sync edge shift lifts x well above the picture-only model's 0.0245 (paper ~0.05)
+        assert hi["std_x"] > 0.028 and hi["std_x"] > 1.35 * lo["std_x"]
+        assert hi["std_y"] > lo["std_y"]
+    assert any("sync edge" in f for f in d["findings"])

@@ -133,6 +133,56 @@ def test_coherent_square_wave_adds_pulses_along_the_line():
     assert vs.min() >= 0.0 and vs.max() <= 0.1 and (vs > 0).mean() < 0.2
 
 
+def test_coherent_noise_on_the_sync_edge_shifts_the_lines_it_hits():
+    timing = VideoTiming()
+    ctx = LineContext(timing, 0.0, timing.pixel_times(480, 640))
+    cn = E.CoherentNoise(amplitude_mv=150.0, waveform="square")
+    slew = 0.8 * 0.286 / 140e-9                                         # V/s at the slicing level
+    full = 0.150 / slew * timing.pixel_rate_hz(640)                     # 1.116 px
+    assert cn.max_sync_shift_px(timing, 640) == pytest.approx(full) and full == pytest.approx(1.116, abs=1e-3)
+    rng = np.random.default_rng(4)
+    d = np.stack([cn.line_shifts(ctx, rng) for ctx.frame_start_s in np.arange(30) / 29.97])
+    assert d.max() == 0.0 and d.min() == pytest.approx(-full)          # late line start: content left
+    assert abs((d < 0).mean() - 0.1) < 0.01                             # the 10 % duty hits 10 % of lines
+    # which lines: the wave's phase at each line's sync edge (9.4 us before its first pixel)
+    ph = np.mod((ctx.pixel_times_s[:, 0] - 9.4e-6 + 29 / 29.97) * 25e3 + ctx.phase(cn, rng), 1.0)
+    inside = (ph > 0.01) & (ph < 0.09)                                  # away from the pulse's edges
+    np.testing.assert_allclose(d[-1][inside], -full)
+    assert np.all(d[-1][(ph > 0.11) & (ph < 0.99)] == 0.0)
+    # the hit pattern moves from frame to frame (0.17 cycle per frame)
+    assert not np.array_equal(d[0] < 0, d[1] < 0)
+    off = E.CoherentNoise(amplitude_mv=150.0, sync_coupling=False)
+    assert np.all(off.line_shifts(ctx, rng) == 0.0) and off.max_sync_shift_px(timing, 640) == 0.0
+    with pytest.raises(ParameterError, match="coherent_noise.sync_rise_s"):
+        E.CoherentNoise(sync_rise_s=0.0)
+
+
+def test_simulator_moves_whole_rows_by_the_sync_shift():
+    sc = Scene.stationary(radius_px=30.0, target=SMALL, width=320, height=240)
+    on = E.CoherentNoise(amplitude_mv=150.0)
+    off = E.CoherentNoise(amplitude_mv=150.0, sync_coupling=False)
+    sim = Simulator(sc, [on], seed=5)
+    a = next(sim.run(1)).image.astype(np.float64)
+    b = next(Simulator(sc, [off], seed=5).run(1)).image.astype(np.float64)
+    timing = VideoTiming()
+    ctx = LineContext(timing, 0.0, timing.pixel_times(240, 320))
+    from vps_centroid.sim.simulator import effect_rng
+    d = on.line_shifts(ctx, effect_rng(5, on))                          # the simulator's own phase
+    assert np.all(a[d == 0.0] == b[d == 0.0])                           # rows not hit: unchanged
+    plate = float(np.median(b))
+    x = np.arange(320.0)
+    checked = 0
+    pulse = E.volts_to_gray(on.wave_volts(ctx.pixel_times_s, ctx.phase(on, effect_rng(5, on))))
+    for i in np.flatnonzero(d < -0.3):
+        wa, wb = np.abs(a[i] - pulse[i] - plate), np.abs(b[i] - pulse[i] - plate)
+        if wb.sum() < 40 * 150:                                         # rows with long chords only
+            continue
+        shift = (wa @ x) / wa.sum() - (wb @ x) / wb.sum()
+        assert shift == pytest.approx(d[i], abs=0.03)
+        checked += 1
+    assert checked >= 3
+
+
 def test_gain_scales_levels_and_lowpass_delays_edges_along_x_only():
     sc = _scene()
     base = next(Simulator(sc, [], seed=0).run(1))

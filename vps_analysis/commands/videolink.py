@@ -3,6 +3,10 @@ video-link noise (coherent 25 kHz square wave and a swept sawtooth, 15-150 mV), 
 amplitude (1.5 -> 0.6 Vpp) and cable length (0-700 ft, as a low-pass), beside the paper's
 findings, and where the model departs from them.
 
+The noise acts twice (:class:`vps_centroid.sim.effects.CoherentNoise`): added to the
+picture, and on the horizontal sync edge, where it moves the digitizer's detected line start
+by noise / slew and so shifts whole scan lines (150 mV: 1.1 px on the lines it hits).
+
 Each point renders ``--frames`` images of a stationary 6 x 6 target (radius ``--radius``)
 through the ``--base`` preset (default ``board_sync``, whose std matches the paper's
 low-noise floor of about 0.02 px x, 0.01 px y) plus the link effect, with the same seed for every point
@@ -113,21 +117,27 @@ def verdicts(res: dict, n_frames: int = 150) -> list[str]:
             lines.append(f"noise ({wf}): {lo['label']}: x {lo['std_x']:.4f}, y {lo['std_y']:.4f} px; "
                          f"{hi['label']}: x {hi['std_x']:.4f}, y {hi['std_y']:.4f} px  [paper: {PAPER['noise']}]")
             dep = []
-            if hi["value"] >= 100 and not (0.5 * 0.05 <= hi["std_x"] <= 2 * 0.05):
-                dep.append(f"x at {hi['label']} is {hi['std_x'] / 0.05:.1f}x the paper's 0.05 px")
-            if hi["value"] >= 100 and not (0.5 * 0.03 <= hi["std_y"] <= 2 * 0.03):
-                dep.append(f"y at {hi['label']} is {hi['std_y'] / 0.03:.1f}x the paper's 0.03 px")
+            if hi["value"] >= 100 and hi["std_x"] > 0.05 * 1.25:
+                dep.append(f"x at {hi['label']} is {hi['std_x'] / 0.05:.2f}x the paper's 0.05 px")
+            if hi["value"] >= 100 and hi["std_y"] > 0.03 * 1.25:
+                dep.append(f"y at {hi['label']} is {hi['std_y'] / 0.03:.2f}x the paper's 0.03 px")
             if lo["value"] <= 20:
                 for ax, ref in (("x", 0.02), ("y", 0.01)):
                     if not (ref / 1.5 <= lo[f"std_{ax}"] <= ref * 1.5):
                         dep.append(f"the {lo['label']} floor in {ax} ({lo[f'std_{ax}']:.4f} px vs the paper's "
                                    f"{ref}) is the base preset's jitter: the paper's link tests used another "
                                    "camera set-up")
-            if hi["std_x"] <= lo["std_x"] * 1.2:
-                dep.append("the model's noise barely raises std x: a wave added to a high-contrast edge "
-                           "moves the threshold crossing by (noise / contrast) x edge width, small for "
-                           "sharp edges; the paper's rise suggests softer edges or noise reaching the sync")
-            lines.append("  departs: " + "; ".join(dep) if dep else "  agrees with the paper within a factor of 2")
+            if hi["value"] >= 100 and hi["std_x"] < 0.05 / 1.25:
+                dep.append(f"x at {hi['label']} is {hi['std_x'] / 0.05:.2f}x the paper's 0.05 px: the model's "
+                           "x rise is the noise on the sync edge (line shift = noise / slew, RS-170 "
+                           f"0.286 V in 140 ns: up to {_sync_shift_px(hi['value']):.2f} px on the lines it hits) "
+                           "plus the noise on the circle edges; a sync separator that low-passes its input "
+                           "(slower edge) or a clamp disturbed on the back porch would add more, not modelled")
+            if hi["value"] >= 100 and hi["std_y"] < 0.03 / 1.25:
+                dep.append(f"y at {hi['label']} is {hi['std_y'] / 0.03:.2f}x the paper's 0.03 px: in the model "
+                           "only the noise on the circles' top and bottom edges moves y (the sync shifts "
+                           "lines horizontally); the paper's y rise is not explained by it")
+            lines.append("  departs: " + "; ".join(dep) if dep else "  agrees with the paper within 25 %")
     for sweep, limit in (("amplitude", 0.004), ("cable", 0.007)):
         rows = res.get(sweep) or []
         if len(rows) < 2:
@@ -141,6 +151,12 @@ def verdicts(res: dict, n_frames: int = 150) -> list[str]:
                      f"{'agrees' if ok else 'departs'} (one std estimate from {n_frames} frames is itself "
                      f"uncertain by about {se:.4f} px, more with correlated jitter)")
     return lines
+
+
+def _sync_shift_px(mv: float, width: int = 640) -> float:
+    """Line shift (px) of ``mv`` mV on the sync edge with coherent_noise's defaults."""
+    from vps_centroid.sim.effects import CoherentNoise, VideoTiming
+    return CoherentNoise(amplitude_mv=mv).max_sync_shift_px(VideoTiming(), width)
 
 
 def plot(res, path) -> None:

@@ -435,23 +435,45 @@ WAVEFORMS = ("square", "sawtooth_sweep")
 
 @dataclass(frozen=True)
 class CoherentNoise(Effect):
-    """Interference added to the video line (section 3.2.3.1).
+    """Interference on the video signal (section 3.2.3.1): added to the picture and
+    disturbing the digitizer's horizontal sync.
 
     ``square``: a ``frequency_hz`` square wave (the paper's 25 kHz, 10 % duty), high for
     ``duty`` of each cycle; ``sawtooth_sweep``: a sawtooth ramp lasting ``duty`` of each
     cycle whose frequency sweeps linearly from ``sweep_low_hz`` to ``sweep_high_hz`` every
     ``sweep_period_s`` (the paper's "non-coherent" noise, 100 kHz-10 MHz). The wave runs
-    free of the video timing: its phase at the first frame is random, and each pixel gets
-    the wave's value at its own time on the line (:class:`VideoTiming`).
+    free of the video timing: its phase at the first frame is random (drawn once per
+    recording), and it acts in two places:
 
-    Moves: std of x and y (edge pixels inside a pulse cross the threshold), std of the
+    1. picture (``apply_signal``, signal stage): each pixel gets the wave's value at its own
+       time on the line (:class:`VideoTiming`), in volts, mapped to gray by the module's
+       volts-to-gray mapping (1.5 V = 255).
+    2. line sync (``line_shifts``, applied with the motion effects' per-line shifts during
+       image formation): the digitizer finds each line's start where the falling edge of the
+       horizontal sync pulse crosses its slicing level. A noise voltage ``n`` on that edge
+       moves the crossing by ``n / slew``, ``slew = 0.8 * sync_amplitude_v / sync_rise_s``
+       (the rise time is 10-90 %; RS-170: 0.286 V, ~140 ns: 1.63 V/us), so the whole line
+       is sampled late by that time and its content lands ``n / slew * pixel_rate`` px to
+       the left (150 mV: 92 ns, 1.11 px at 640 px per 52.66 us; 15 mV: 0.11 px). ``n`` is the wave averaged over the edge's rise
+       time (the sync separator sees the edge through a bandwidth of about 1 / rise time),
+       at ``sync_lead_s`` before the line's first active pixel. Only lines whose sync edge
+       the wave hits move: for the 25 kHz square wave ``duty`` of the lines, in a pattern
+       set by the wave's phase against the 15.734 kHz line rate (the phase advances 0.589
+       cycle per line and 0.17 cycle per frame, so the hit lines change from frame to
+       frame); for the sweep, lines where a ramp is under the edge, shifted by the ramp's
+       height there.
+
+    Moves: std of x (sync: whole lines shift; picture: edge pixels inside a pulse cross the
+    threshold) and y (picture part, and the binary line ends of shifted lines), std of the
     binary area; gray-level std everywhere. The paper: ~0.05 px x, 0.03 px y at 150 mV,
-    falling to ~0.02 / 0.01 (the jitter floor) at 15 mV. Measured here on ``camera_sync``
-    (r = 15 px, 36 features, 300 frames): 15 mV changes nothing (x 0.0203, y 0.0176 px);
-    150 mV square gives x 0.0235, y 0.0234, the sweep x 0.0222, y 0.0201. The additive
-    model so reaches the paper's y but only half its x increase: the rest is most likely
-    the interference disturbing the digitizer's line sync (more ``line_jitter``), which
-    this effect does not model.
+    falling to ~0.02 / 0.01 (the jitter floor) at 15 mV. Measured with ``vps_analysis
+    videolink`` (board_sync base, r = 15 px, 36 features, 150 frames, binary, seed 3), x / y
+    px: square 15 mV 0.0231 / 0.0120, 150 mV 0.0329 / 0.0141; sweep 15 mV 0.0215 / 0.0091,
+    150 mV 0.0318 / 0.0171. The picture part alone (``sync_coupling=False``) gave 150 mV
+    square 0.0245 / 0.0133: the sync part brings x from half to about two thirds of the
+    paper's 0.05 px; y stays at about half the paper's 0.03 px (the sync moves lines only
+    horizontally). A sync separator that low-passes its input (slower effective edge) would
+    shift lines more; that is not assumed here.
 
     Parameters
     ----------
@@ -464,6 +486,19 @@ class CoherentNoise(Effect):
         Fraction of each cycle the pulse/ramp lasts, in (0, 1].
     sweep_low_hz, sweep_high_hz, sweep_period_s : float
         The sawtooth's sweep.
+    sync_coupling : bool
+        Model the sync disturbance (default True); False: picture only.
+    sync_amplitude_v : float
+        Horizontal sync pulse depth (V), > 0; RS-170 0.286 V (40 IRE of a 1 V-pp composite).
+    sync_rise_s : float
+        Rise (fall) time of the sync edge (s), > 0; RS-170 ~140 ns.
+    sync_lead_s : float
+        Time from the sync's leading edge to the first active pixel (s), >= 0; RS-170
+        10.9 us blanking - 1.5 us front porch = 9.4 us.
+
+    References
+    ----------
+    Seed paper section 3.2.3.1; EIA RS-170 (sync depth, edge times, blanking).
     """
 
     name: ClassVar[str] = "coherent_noise"
@@ -475,9 +510,21 @@ class CoherentNoise(Effect):
     sweep_low_hz: float = 1.0e5
     sweep_high_hz: float = 1.0e7
     sweep_period_s: float = 1.0
+    sync_coupling: bool = True
+    sync_amplitude_v: float = 0.286
+    sync_rise_s: float = 140e-9
+    sync_lead_s: float = 9.4e-6
+
+    #: samples of the wave averaged over the sync edge's rise time
+    _EDGE_SAMPLES: ClassVar[int] = 16
 
     def __post_init__(self):
         _check("coherent_noise.amplitude_mv", self.amplitude_mv, lo=0.0)
+        if not isinstance(self.sync_coupling, (bool, np.bool_)):
+            raise ParameterError(f"coherent_noise.sync_coupling must be true or false, got {self.sync_coupling!r}")
+        _check("coherent_noise.sync_amplitude_v", self.sync_amplitude_v, lo=0.0, lo_open=True)
+        _check("coherent_noise.sync_rise_s", self.sync_rise_s, lo=0.0, lo_open=True)
+        _check("coherent_noise.sync_lead_s", self.sync_lead_s, lo=0.0)
         if self.waveform not in WAVEFORMS:
             raise ParameterError(f"coherent_noise.waveform must be one of {WAVEFORMS}, got {self.waveform!r}")
         _check("coherent_noise.frequency_hz", self.frequency_hz, lo=0.0, lo_open=True)
@@ -511,6 +558,35 @@ class CoherentNoise(Effect):
     def apply_signal(self, volts: np.ndarray, ctx: "LineContext", rng: np.random.Generator) -> np.ndarray:
         phase = ctx.phase(self, rng)
         return volts + self.wave_volts(ctx.frame_start_s + ctx.pixel_times_s, phase)
+
+    @property
+    def sync_slew_v_per_s(self) -> float:
+        """Slew rate of the sync edge at its slicing level (V/s): a linear edge covering
+        10-90 % of the sync depth in the rise time, ``0.8 * sync_amplitude_v / sync_rise_s``."""
+        return 0.8 * self.sync_amplitude_v / self.sync_rise_s
+
+    def max_sync_shift_px(self, timing: VideoTiming, width: int) -> float:
+        """Largest line shift (px) the sync disturbance can cause at this pixel rate."""
+        if not self.sync_coupling:
+            return 0.0
+        return self.amplitude_mv * 1e-3 / self.sync_slew_v_per_s * timing.pixel_rate_hz(width)
+
+    def sync_times_s(self, ctx: "LineContext") -> np.ndarray:
+        """(H,) absolute time (s) of each image row's sync edge (its slicing-level crossing)."""
+        return ctx.frame_start_s + ctx.pixel_times_s[:, 0] - self.sync_lead_s
+
+    def line_shifts(self, ctx: "LineContext", rng: np.random.Generator) -> np.ndarray:
+        """(H,) float64 horizontal shift (px, > 0 = right) of each row of the frame starting
+        at ``ctx.frame_start_s``: ``-(mean noise over the sync edge) / slew * pixel_rate``.
+        Uses the same random phase as :meth:`apply_signal`."""
+        H, W = ctx.pixel_times_s.shape
+        if not self.sync_coupling or self.amplitude_mv == 0.0:
+            return np.zeros(H)
+        phase = ctx.phase(self, rng)
+        k = self._EDGE_SAMPLES
+        offs = ((np.arange(k) + 0.5) / k - 0.5) * self.sync_rise_s            # across the edge
+        n = self.wave_volts(self.sync_times_s(ctx)[:, None] + offs[None, :], phase).mean(axis=1)
+        return -n / self.sync_slew_v_per_s * ctx.timing.pixel_rate_hz(W)
 
 
 @dataclass(frozen=True)

@@ -67,7 +67,9 @@ class Simulator:
     the plate between them is copied from a pool
     of three frames of pre-drawn gray noise read at a random offset per frame, while the
     regions always get fresh draws. With signal effects (``gain``, ``coherent_noise``,
-    ``lowpass``) whole lines are formed, since they act along the whole video line.
+    ``lowpass``) whole lines are formed, since they act along the whole video line;
+    ``coherent_noise`` also shifts the lines whose sync edge it hits (its ``line_shifts``),
+    added to the motion effects' per-line shifts before formation.
 
     Common random numbers: every effect draws from its own stream (:func:`effect_rng`), so
     changing one effect's parameters leaves the others' draws alone, and an effect's own
@@ -109,6 +111,9 @@ class Simulator:
                 cam = e.distort(cam)
         self.true_camera = cam
         self.max_shift_px = float(sum(e.max_shift_px for e in effects if e.stage == "motion"))
+        # signal effects that also shift whole lines (noise on the sync edge: coherent_noise)
+        self.max_shift_px += float(sum(e.max_sync_shift_px(self.timing, cam.width) for e in effects
+                                       if hasattr(e, "max_sync_shift_px")))
         self._formations: dict[int, Formation] = {}
 
     def _by_stage(self, stage: str, stream: int = 0):
@@ -175,6 +180,12 @@ class Simulator:
             for e, r in line_fx:
                 d = e.line_shifts(r, H)
                 line = d if line is None else line + d
+            if signal_fx:
+                ctx.frame_start_s = n / s.fps
+                for e, r in signal_fx:
+                    if hasattr(e, "line_shifts"):                   # sync disturbed by the signal
+                        d = e.line_shifts(ctx, r)
+                        line = d if line is None else line + d
             dx, dy = shifts[n]
             own = None if signal_fx else form.ownership()
             if own is None and not signal_fx and form.blur_sigma_px > 0.0:
