@@ -45,12 +45,21 @@ def test_report_writes_html_markdown_figures_and_summary(tmp_path, capsys):
     assert SUMMARY_KEYS <= set(d) and len(d["features"]) == 36
     assert set(d["features"][0]) >= {"id", "mean_x", "mean_y", "std_x", "std_y", "std_area"}
     html = (out / "report.html").read_text()
-    assert html.count("data:image/png;base64,") == 6 and "src='http" not in html
-    assert "Comparison with the seed paper" in html
+    assert html.count("data:image/png;base64,") == 7 and "src='http" not in html
+    assert "Comparison with the seed paper" in html and "Gray-level noise (section 3.2.1)" in html
     for f in ("fig5_timeseries.png", "fig6_acf.png", "fig7_block_std.png", "allan.png", "periodogram.png",
-              "fig10_drift.png", "report.md"):
+              "fig10_drift.png", "fig3_gray_noise.png", "report.md"):
         assert (out / f).stat().st_size > 2000
-    assert "report:" in capsys.readouterr().out
+    assert "Gray-level noise (section 3.2.1)" in (out / "report.md").read_text()
+    # section 3.2.1 on the first 100 images: the plate's gray noise (std 1.0) recovered
+    n = d["noise"]
+    assert n["n_images"] == 100 and len(n["regions"]) >= 1
+    for r in n["regions"]:
+        assert r["level"] == pytest.approx(30, abs=1.0)                  # the plate, away from the discs
+        assert r["mean_std_corrected"] == pytest.approx(1.0, rel=0.10)
+        assert r["min_std"] < r["mean_std"] < r["max_std"]
+    text = capsys.readouterr().out
+    assert "report:" in text and "gray-level noise (section 3.2.1): 100 images" in text
 
 
 def test_no_period_and_no_dropout_on_white_noise(tmp_path):
@@ -138,6 +147,7 @@ def test_report_with_dropped_frames_says_so(tmp_path, capsys):
     d = json.loads((out / "summary.json").read_text())
     tb = d["extra"]["timebase"]
     assert tb["n_dropped"] == 31 and len(tb["gaps"]) == 2
+    assert d["noise"] is None and "Image topic" in d["noise_note"]       # a centroids-only recording
     assert tb["gaps"][0]["start_s"] == pytest.approx(99 / 15)
     assert "dropped frame(s) in 2 gap(s)" in capsys.readouterr().out
     assert d["period_frames"]["x"] == pytest.approx(75, rel=0.05)

@@ -43,54 +43,85 @@ def plot(regions, path) -> None:
     ax.plot(lv, [r.max_std for r in regions], "v--", label="maximum")
     ax.plot(lv, [r.min_std for r in regions], "^--", label="minimum")
     ax.plot(lv, [r.mean_std_corrected for r in regions], "s:", label="average, rounding removed (Sheppard)")
+    ax.set_xlim(0, 255)                                   # the whole 8-bit range, as Fig. 3
+    ax.set_ylim(0, 1.5 * max(max(r.max_std for r in regions), 1e-3))   # room for the legend
     ax.set_xlabel("region gray level (8-bit)")
     ax.set_ylabel("per-pixel std over images (gray levels)")
     ax.set_title(f"Fig. 3 style: gray-level noise, {regions[0].n_images} images", fontsize=10)
-    ax.legend(fontsize=8)
+    ax.legend(fontsize=8, loc="upper right", ncol=2)
     save_figure(fig, path)
 
 
-def run(args) -> int:
+def analyse_recording(recording, *, image_topic=None, frames: int = 100, size: int = 30, regions=None,
+                      max_regions: int = 4) -> dict:
+    """Section 3.2.1 on the first ``frames`` images of a recording.
+
+    Returns ``{"n_images", "frames_asked", "regions": [RegionNoise], "trend_per_100_levels"}``
+    (trend: slope of the average std against gray level x 100, None with one region).
+    Raises CliError when there are fewer than 2 images or no flat region.
+    """
     import warnings
 
     from ..bag import TruncatedRecordingWarning, open_bag
     from ..stats.graynoise import PixelMoments, find_flat_regions, region_noise
 
-    if args.frames < 2:
-        raise CliError(f"--frames must be >= 2, got {args.frames}")
+    if frames < 2:
+        raise CliError(f"--frames must be >= 2, got {frames}")
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", TruncatedRecordingWarning)
-        bag = open_bag(args.recording)
+        bag = open_bag(recording)
     mom = PixelMoments()
     dtype = None
-    for fr in bag.images(args.image_topic):
+    for fr in bag.images(image_topic):
         mom.add(fr.image)
         dtype = fr.image.dtype
-        if mom.n >= args.frames:
+        if mom.n >= frames:
             break
     if mom.n < 2:
-        raise CliError(f"{args.recording}: {mom.n} image(s); a per-pixel std needs at least 2")
+        raise CliError(f"{recording}: {mom.n} image(s); a per-pixel std needs at least 2")
     scale = 1.0 if dtype == np.uint8 else 1.0 / 257.0
-    boxes = [_parse_box(b) for b in args.region] if args.region else \
-        find_flat_regions(mom.mean, size=args.size, max_regions=args.max_regions, scale=scale)
+    boxes = list(regions) if regions else \
+        find_flat_regions(mom.mean, size=size, max_regions=max_regions, scale=scale)
     if not boxes:
-        raise CliError(f"no region of {args.size} x {args.size} px with a nearly constant gray level; "
+        raise CliError(f"no region of {size} x {size} px with a nearly constant gray level; "
                        "give --region X,Y,W,H")
     regs = region_noise(mom, boxes, scale=scale)
-    lines = [f"{mom.n} images{' (fewer than asked: the recording ended)' if mom.n < args.frames else ''}; "
-             f"per-pixel std in {len(regs)} region(s) (gray levels, 8-bit scale):"]
+    trend = None
+    if len(regs) >= 2:
+        trend = float(np.polyfit([r.level for r in regs], [r.mean_std for r in regs], 1)[0]) * 100.0
+    return {"n_images": mom.n, "frames_asked": int(frames), "regions": regs, "trend_per_100_levels": trend}
+
+
+def result_lines(res: dict) -> list[str]:
+    """Human-readable lines of :func:`analyse_recording`'s result."""
+    regs = res["regions"]
+    short = " (fewer than asked: the recording ended)" if res["n_images"] < res["frames_asked"] else ""
+    lines = [f"{res['n_images']} images{short}; per-pixel std in {len(regs)} region(s) (gray levels, 8-bit scale):"]
     for r in regs:
         lines.append(f"  level {r.level:6.1f} at {r.box}: average {r.mean_std:.3f}, max {r.max_std:.3f}, "
                      f"min {r.min_std:.3f}; without rounding noise {r.mean_std_corrected:.3f}")
-    if len(regs) >= 2:
-        sl = np.polyfit([r.level for r in regs], [r.mean_std for r in regs], 1)[0]
-        lines.append(f"  trend {sl * 100:+.3f} gray levels per 100 levels of intensity "
+    if res["trend_per_100_levels"] is not None:
+        lines.append(f"  trend {res['trend_per_100_levels']:+.3f} gray levels per 100 levels of intensity "
                      f"(paper: about 1 or less, decreasing with intensity, levels {PAPER_LEVELS})")
+    return lines
+
+
+def result_dict(res: dict) -> dict:
+    """JSON form of :func:`analyse_recording`'s result (the ``noise`` command's and the
+    report's ``summary.json["noise"]``)."""
+    return {"n_images": res["n_images"], "regions": [r.to_dict() for r in res["regions"]],
+            "trend_per_100_levels": res["trend_per_100_levels"], "paper_levels": PAPER_LEVELS}
+
+
+def run(args) -> int:
+    boxes = [_parse_box(b) for b in args.region] if args.region else None
+    res = analyse_recording(args.recording, image_topic=args.image_topic, frames=args.frames, size=args.size,
+                            regions=boxes, max_regions=args.max_regions)
+    lines = result_lines(res)
     if args.plot:
-        plot(regs, args.plot)
+        plot(res["regions"], args.plot)
         lines.append(f"-> {args.plot}")
-    write_json(args.json, {"n_images": mom.n, "regions": [r.to_dict() for r in regs],
-                           "paper_levels": PAPER_LEVELS})
+    write_json(args.json, result_dict(res))
     if args.json != "-":
         print("\n".join(lines))
     return 0

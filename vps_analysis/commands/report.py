@@ -1,6 +1,8 @@
-"""``vps_analysis report RECORDING --out DIR``: everything section 3.2.2 computes, as one
-self-contained HTML page (and Markdown) with PNG figures like the paper's, a comparison
-with the paper's configurations and ``DIR/summary.json``."""
+"""``vps_analysis report RECORDING --out DIR``: everything section 3.2.2 computes, and the
+section 3.2.1 gray-level noise of the recording's images (the ``noise`` command's
+analysis, Fig. 3), as one self-contained HTML page (and Markdown) with PNG figures like the
+paper's, a comparison with the paper's configurations and ``DIR/summary.json`` (its
+``noise`` key is null when the recording has no images or no flat region)."""
 from __future__ import annotations
 
 from pathlib import Path
@@ -20,12 +22,34 @@ def add_arguments(p) -> None:
     p.add_argument("--alpha", type=float, default=0.001)
     p.add_argument("--title", help="page title (default: the recording's name)")
     p.add_argument("--json", metavar="F", help="also write summary.json's content to F")
+    p.add_argument("--noise-frames", type=int, default=100, metavar="N",
+                   help="images for the section 3.2.1 gray-noise section (paper: 100)")
+    p.add_argument("--noise-size", type=int, default=30, metavar="PX",
+                   help="side of the flat regions of the gray-noise section (paper: 30)")
+
+
+def gray_noise_section(args, out: Path):
+    """(result or None, JSON dict or None, figure path or None, note) of section 3.2.1 on
+    the recording's images; a recording without images or flat regions gives a note."""
+    from vps_centroid.errors import VpsError
+
+    from ..cli import CliError
+    from . import noise
+
+    try:
+        res = noise.analyse_recording(args.recording, image_topic=args.image_topic, frames=args.noise_frames,
+                                      size=args.noise_size)
+    except (CliError, VpsError) as exc:
+        return None, None, None, f"gray-level noise (section 3.2.1) not computed: {exc}"
+    fig = out / "fig3_gray_noise.png"
+    noise.plot(res["regions"], fig)
+    return res, noise.result_dict(res), fig, ""
 
 
 def run(args) -> int:
     from ..report.figures import all_figures
     from ..report.paper import CONFIGS
-    from ..report.text import summary_lines, write_html, write_markdown
+    from ..report.text import GrayNoiseSection, summary_lines, write_html, write_markdown
     from ..stats import summary_dict
 
     fs = load_series(args)
@@ -36,12 +60,17 @@ def run(args) -> int:
     data["source"] = fs.source
     data["truncated"] = fs.truncated
     check_enough(ra, fs, str(out / "summary.json"), data)
+    nres, data["noise"], nfig, nnote = gray_noise_section(args, out)
+    if nnote:
+        data["noise_note"] = nnote
     write_json(str(out / "summary.json"), data)
     write_json(args.json, data)
     figs = all_figures(ra, x, y, a, out, paper=CONFIGS[:3])
     title = args.title or f"Repeatability of {Path(args.recording).name}"
-    write_markdown(ra, figs, out / "report.md", title=title, source=fs.source)
-    page = write_html(ra, figs, out / "report.html", title=title, source=fs.source)
+    gn = GrayNoiseSection(nres, nfig, nnote)
+    write_markdown(ra, figs, out / "report.md", title=title, source=fs.source, noise=gn)
+    page = write_html(ra, figs, out / "report.html", title=title, source=fs.source, noise=gn)
     print("\n".join(summary_lines(ra, fs.source)))
+    print("\n".join(gn.lines()))
     print(f"report: {page}  (Markdown: {out / 'report.md'}, data: {out / 'summary.json'})")
     return 0

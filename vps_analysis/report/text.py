@@ -1,14 +1,15 @@
 """Words and tables of the repeatability analysis: the short human summary, the paper
-comparison, the Markdown and the self-contained HTML page.
+comparison, the gray-level noise section, the Markdown and the self-contained HTML page.
 
 References
 ----------
-Seed paper section 3.2.2.
+Seed paper sections 3.2.1 (gray-level noise, Fig. 3) and 3.2.2.
 """
 from __future__ import annotations
 
 import base64
 import html
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -16,7 +17,51 @@ import numpy as np
 from ..stats.analysis import RecordingAnalysis
 from .paper import CONFIGS, closest_config
 
-__all__ = ["summary_lines", "comparison_table", "findings", "write_markdown", "write_html"]
+__all__ = ["GrayNoiseSection", "summary_lines", "comparison_table", "findings", "write_markdown", "write_html"]
+
+NOISE_TITLE = "Gray-level noise (section 3.2.1)"
+NOISE_TEXT = ("Std of each pixel over the first images of the recording, in regions of nearly constant "
+              "gray level: average, maximum and minimum per region, and the average with the rounding "
+              "noise of whole gray levels (1/12 level², Sheppard) removed (the paper's Fig. 3; it found "
+              "about 1 gray level or less, falling with intensity, at levels 55, 135, 200, 245).")
+
+
+@dataclass(frozen=True)
+class GrayNoiseSection:
+    """The section 3.2.1 part of the report.
+
+    Attributes
+    ----------
+    result : dict or None
+        :func:`vps_analysis.commands.noise.analyse_recording`'s result (None: not computed).
+    figure : Path or None
+        The Fig. 3 style PNG.
+    note : str
+        Why it was not computed (empty when it was).
+    """
+
+    result: dict | None = None
+    figure: Path | None = None
+    note: str = ""
+
+    def lines(self) -> list[str]:
+        if self.result is None:
+            return [self.note] if self.note else []
+        from ..commands.noise import result_lines
+        return ["gray-level noise (section 3.2.1): " + result_lines(self.result)[0]] + result_lines(self.result)[1:]
+
+    def table(self) -> tuple[list[str], list[list[str]]]:
+        head = ["region (x, y, w, h) px", "gray level", "average std", "max std", "min std",
+                "average std, rounding removed"]
+        rows = [[", ".join(str(v) for v in r.box), f"{r.level:.1f}", f"{r.mean_std:.3f}", f"{r.max_std:.3f}",
+                 f"{r.min_std:.3f}", f"{r.mean_std_corrected:.3f}"] for r in self.result["regions"]]
+        return head, rows
+
+    def summary(self) -> str:
+        r = self.result
+        tr = r["trend_per_100_levels"]
+        return (f"{r['n_images']} images, {len(r['regions'])} region(s); stds in gray levels (8-bit scale)"
+                + (f"; trend {tr:+.3f} levels per 100 levels of intensity." if tr is not None else "."))
 
 
 def _f(v, fmt=".4f", none="–"):
@@ -177,7 +222,8 @@ FIG_TEXT = {
 }
 
 
-def write_markdown(ra: RecordingAnalysis, figs: dict, path: Path, *, title: str, source: str) -> Path:
+def write_markdown(ra: RecordingAnalysis, figs: dict, path: Path, *, title: str, source: str,
+                   noise: GrayNoiseSection | None = None) -> Path:
     head, rows, best = comparison_table(ra)
     lines = [f"# {title}", "", f"Source: {source}", ""]
     lines += ["## Summary", ""] + [f"- {s}" for s in summary_lines(ra, source)] + [""]
@@ -186,6 +232,14 @@ def write_markdown(ra: RecordingAnalysis, figs: dict, path: Path, *, title: str,
     lines += ["## Figures", ""]
     for k, p in figs.items():
         lines += [f"![{k}]({Path(p).name})", "", FIG_TEXT.get(k, ""), ""]
+    if noise is not None and (noise.result is not None or noise.note):
+        lines += [f"## {NOISE_TITLE}", ""]
+        if noise.result is None:
+            lines += [noise.note, ""]
+        else:
+            nh, nr = noise.table()
+            lines += [noise.summary(), ""] + _md_table(nh, nr) + [""]
+            lines += [f"![gray_noise]({Path(noise.figure).name})", "", NOISE_TEXT, ""]
     fh, fr = _feature_rows(ra)
     lines += ["## Features", ""] + _md_table(fh, fr) + [""]
     path.write_text("\n".join(lines))
@@ -203,7 +257,8 @@ td:last-child{text-align:left}tr.ours{background:#eef6ff;font-weight:600}tr.best
 .note{color:#8a5a00}ul{padding-left:1.2em}"""
 
 
-def write_html(ra: RecordingAnalysis, figs: dict, path: Path, *, title: str, source: str) -> Path:
+def write_html(ra: RecordingAnalysis, figs: dict, path: Path, *, title: str, source: str,
+               noise: GrayNoiseSection | None = None) -> Path:
     """One self-contained page: figures embedded as base64 PNG, no external resource."""
     e = html.escape
     rep = ra.repeatability
@@ -238,6 +293,18 @@ def write_html(ra: RecordingAnalysis, figs: dict, path: Path, *, title: str, sou
         data = base64.b64encode(Path(p).read_bytes()).decode()
         parts.append(f"<div class=fig><img alt='{e(k)}' src='data:image/png;base64,{data}'>"
                      f"<p>{e(FIG_TEXT.get(k, ''))}</p></div>")
+    if noise is not None and (noise.result is not None or noise.note):
+        parts.append(f"<h2>{e(NOISE_TITLE)}</h2>")
+        if noise.result is None:
+            parts.append(f"<p class=note>{e(noise.note)}</p>")
+        else:
+            nh, nr = noise.table()
+            parts.append(f"<p>{e(noise.summary())}</p><table><tr>" + "".join(f"<th>{e(h)}</th>" for h in nh)
+                         + "</tr>" + "".join("<tr>" + "".join(f"<td>{e(c)}</td>" for c in r) + "</tr>" for r in nr)
+                         + "</table>")
+            data = base64.b64encode(Path(noise.figure).read_bytes()).decode()
+            parts.append(f"<div class=fig><img alt='gray_noise' src='data:image/png;base64,{data}'>"
+                         f"<p>{e(NOISE_TEXT)}</p></div>")
     fh, fr = _feature_rows(ra)
     parts.append("<h2>Features</h2><table><tr>" + "".join(f"<th>{e(h)}</th>" for h in fh) + "</tr>")
     for r in fr:

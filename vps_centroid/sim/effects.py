@@ -454,14 +454,14 @@ class CoherentNoise(Effect):
        moves the crossing by ``n / slew``, ``slew = 0.8 * sync_amplitude_v / sync_rise_s``
        (the rise time is 10-90 %; RS-170: 0.286 V, ~140 ns: 1.63 V/us), so the whole line
        is sampled late by that time and its content lands ``n / slew * pixel_rate`` px to
-       the left (150 mV: 92 ns, 1.11 px at 640 px per 52.66 us; 15 mV: 0.11 px). ``n`` is the wave averaged over the edge's rise
-       time (the sync separator sees the edge through a bandwidth of about 1 / rise time),
-       at ``sync_lead_s`` before the line's first active pixel. Only lines whose sync edge
-       the wave hits move: for the 25 kHz square wave ``duty`` of the lines, in a pattern
-       set by the wave's phase against the 15.734 kHz line rate (the phase advances 0.589
-       cycle per line and 0.17 cycle per frame, so the hit lines change from frame to
-       frame); for the sweep, lines where a ramp is under the edge, shifted by the ramp's
-       height there.
+       the left (150 mV: 92 ns, 1.12 px at 640 px per 52.66 us; 15 mV: 0.11 px). ``n`` is
+       the wave averaged over the edge's rise time (the sync separator sees the edge
+       through a bandwidth of about 1 / rise time), at ``sync_lead_s`` before the line's
+       first active pixel. Only lines whose sync edge the wave hits move: for the 25 kHz
+       square wave ``duty`` of the lines, in a pattern set by the wave's phase against the
+       15.734 kHz line rate (the phase advances 0.589 cycle per line and 0.17 cycle per
+       frame, so the hit lines change from frame to frame); for the sweep, lines where a
+       ramp is under the edge, shifted by the ramp's mean height there.
 
     Moves: std of x (sync: whole lines shift; picture: edge pixels inside a pulse cross the
     threshold) and y (picture part, and the binary line ends of shifted lines), std of the
