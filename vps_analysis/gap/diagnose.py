@@ -26,7 +26,12 @@ common mode, then Nelder-Mead on the gap of its fit selection through the proxie
 :mod:`vps_analysis.gap.proxy`, common random numbers) and ranked by how much it lowers
 the gap. Greedy forward selection adds the best effect while the gap is above ``floor_hi``
 and the effect removes at least 30 % of the excess over the floor and lowers its own
-held-out gap.
+held-out gap. A periodic common mode is fitted both as ``sync_wobble`` (x and y amplitudes)
+and as ``slow_drift`` (horizontal only) over the same periods (2.5 frames to half the
+recording, resp. four recordings), there is no fixed period cut between them; when the
+round's best is one of the two, the one removing the larger fraction of its held-out excess
+over the floor is kept, and when both reach the held-out ``floor_hi`` the plainer
+``slow_drift`` (see ``_periodic_choice``).
 
 Held out
 --------
@@ -66,7 +71,8 @@ SPLITS = {"line_jitter": "time", "sync_wobble": "time", "slow_drift": "features"
 SPLIT_TEXT = {"time": "alternating time blocks (even fit, odd held out)",
               "features": "interleaved features (checkerboard: one colour fit, the other held out)",
               "time+features": "odd time blocks x held-out features"}
-WOBBLE_MAX_PERIOD_S = 20.0
+#: the two periodic common-mode models; both search the same periods (no cut between them)
+PERIODIC = ("sync_wobble", "slow_drift")
 N_BOOT = 16
 #: explained when the gap is below this factor times the largest leave-one-out floor value
 FLOOR_HI_FACTOR = 2.0
@@ -144,12 +150,14 @@ class GapSpace:
         if not effects:
             return self.base_vec
         vals = []
-        for rep, px in zip(self.reps, self.proxies):
+        for rep, px, base in zip(self.reps, self.proxies, self.rep_base):
             xy = rep.xy.copy()
             for name, params in effects:
                 xy += px.displacement(name, params)
-            s = signature(rep, self.sel, self.camera, self.target, xy=xy)
-            vals.append([s.get(k, np.nan) for k in self.names])
+            # the pixel-domain statistics and the area's std do not depend on xy: the
+            # replica's own (computed once) are exact
+            s = signature(rep, self.sel, self.camera, self.target, xy=xy, pixel=False, area=False)
+            vals.append([s.get(k, base.get(k, np.nan)) for k in self.names])
         return np.nanmean(np.array(vals), 0)
 
     def z(self, model_vec) -> np.ndarray:
@@ -397,7 +405,7 @@ def _fit_effect(name, ctx: _Ctx, fixed, rec: Observations, fps, progress):
     note = ""
     x0, unpack = None, None
     if name == "sync_wobble":
-        periods = np.geomspace(2.5 / fps, WOBBLE_MAX_PERIOD_S, 400)
+        periods = np.geomspace(2.5 / fps, max(T / 2, 5.0 / fps), 400)
         Px, ax, _ = _sine_fit(t, cm_rec[:, 0], periods, blk)
         Py, ay, _ = _sine_fit(t, cm_rec[:, 1], periods, blk)
         P = Px if ax >= ay else Py
@@ -408,7 +416,7 @@ def _fit_effect(name, ctx: _Ctx, fixed, rec: Observations, fps, progress):
             return {"amplitude_x_px": float(math.exp(v[0])), "amplitude_y_px": float(math.exp(v[1])),
                     "period_s": float(P), "amplitude_kind": "peak"}
     elif name == "slow_drift":
-        periods = np.geomspace(WOBBLE_MAX_PERIOD_S, max(4 * T, 2 * WOBBLE_MAX_PERIOD_S), 300)
+        periods = np.geomspace(2.5 / fps, 4 * T, 500)
         P, a, _ = _sine_fit(t, cm_rec[:, 0], periods, blk)
         x0 = np.log([max(a, 1e-4)])
         if P > T:
@@ -488,6 +496,32 @@ def _fit_effect(name, ctx: _Ctx, fixed, rec: Observations, fps, progress):
     return params, note
 
 
+def _reduction(e: EffectFit, ctx: _Ctx) -> float:
+    """Fraction of the held-out excess over the floor that effect fit ``e`` removes."""
+    fl = ctx.spaces[f"{SPLITS[e.name]}_held"].floor
+    return (e.heldout_gap_before - e.heldout_gap_after) / max(e.heldout_gap_before - fl, 1e-12)
+
+
+def _periodic_choice(best: EffectFit, usable: list, ctx: _Ctx) -> EffectFit:
+    """Name a periodic common-mode component: ``sync_wobble`` or ``slow_drift``.
+
+    Both models are fitted over the same periods (each on its own split); the one whose fit
+    removes the larger fraction of its held-out excess over the floor is kept. When both bring
+    their held-out gap below the explained level (``floor_hi`` of the held-out selection) the
+    data cannot tell them apart and the plainer model is kept: ``slow_drift`` (one horizontal
+    amplitude against the wobble's two).
+    """
+    other = next((e for e in usable if e.name in PERIODIC and e.name != best.name), None)
+    if other is None:
+        return best
+    w, d = (best, other) if best.name == "sync_wobble" else (other, best)
+    w_ok = w.heldout_gap_after <= ctx.spaces[f"{SPLITS[w.name]}_held"].floor_hi
+    d_ok = d.heldout_gap_after <= ctx.spaces[f"{SPLITS[d.name]}_held"].floor_hi
+    if w_ok and d_ok:
+        return d
+    return w if _reduction(w, ctx) > _reduction(d, ctx) else d
+
+
 def diagnose(rec: Observations, baseline: Baseline, camera: CameraModel, target: Target, *,
              replicas: int = 6, n_blocks: int | None = None, seed: int = 12345, progress=None,
              max_effects: int = 3) -> Diagnosis:
@@ -532,10 +566,6 @@ def diagnose(rec: Observations, baseline: Baseline, camera: CameraModel, target:
                           "noise_plate in 'where'",
     }
     candidates = list(CENTROID_EFFECTS)
-    if T < 2 * WOBBLE_MAX_PERIOD_S:
-        candidates.remove("slow_drift")
-        not_ident["slow_drift"] = f"not identifiable: the recording ({T:.3g} s) is shorter than two of the " \
-                                  f"shortest drift periods ({2 * WOBBLE_MAX_PERIOD_S:.0f} s)"
     if len(ctx.A) < 6 or len(rec.ids) - len(ctx.A) < 6:
         candidates.remove("lens_distortion")
         not_ident["lens_distortion"] = "not identifiable: too few features for a spatial split"
@@ -577,6 +607,8 @@ def diagnose(rec: Observations, baseline: Baseline, camera: CameraModel, target:
         if not usable:
             break
         best = usable[0]
+        if best.name in PERIODIC:
+            best = _periodic_choice(best, usable, ctx)
         ok = (cur - best.gap_after >= 0.3 * (cur - floor) and best.heldout_gap_after < best.heldout_gap_before)
         if not ok:
             break

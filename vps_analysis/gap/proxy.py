@@ -60,6 +60,10 @@ def _rng(seed: int, name: str, stream: int = 0) -> np.random.Generator:
     return np.random.default_rng([int(seed), zlib.crc32(name.encode()), stream])
 
 
+#: displacements kept per replica (the fixed effects of a combination plus recent trials)
+MEMO_SIZE = 16
+
+
 class Proxy:
     """Displacements of catalogue effects for one replica (its seed, times, features).
 
@@ -81,6 +85,13 @@ class Proxy:
         self.height = height
         self.camera, self.target, self.pose, self.ids = camera, target, pose, np.asarray(ids)
         self._e = None
+        self._ec = None
+        self._memo: dict = {}
+
+    def _jitter_clipped(self):
+        if self._ec is None:
+            self._ec = np.clip(self._jitter_normals(), -6, 6)
+        return self._ec
 
     def _jitter_normals(self):
         if self._e is None:
@@ -88,20 +99,37 @@ class Proxy:
         return self._e
 
     def displacement(self, name: str, params: dict) -> np.ndarray:
-        """(F, N, 2) px displacement of effect ``name`` with ``params``."""
+        """(F, N, 2) px displacement of effect ``name`` with ``params`` (read-only array).
+
+        Memoised on (name, params): a fit re-evaluates the fixed effects of a combination at
+        every step, and the displacement depends only on them and the replica's seed.
+        """
+        key = (name, tuple(sorted((k, v if not isinstance(v, list) else tuple(v)) for k, v in params.items())))
+        d = self._memo.get(key)
+        if d is None:
+            d = self._displacement(name, params)
+            d.setflags(write=False)
+            if len(self._memo) >= MEMO_SIZE:
+                self._memo.pop(next(iter(self._memo)))
+            self._memo[key] = d
+        return d
+
+    def _displacement(self, name: str, params: dict) -> np.ndarray:
         F, N = self.t.size, self.W.shape[1]
         if name == "line_jitter":
             sigma = float(params.get("sigma_px", 0.0))
             # (white_equivalent_sigma_px is derived, for reports)
             rho = float(params.get("line_correlation", 0.0))
-            e = self._jitter_normals()
             if rho > 0:
+                e = self._jitter_normals()
                 c = math.sqrt(1.0 - rho * rho)
                 e = e.copy()
                 e[:, 0] /= c
-                e = lfilter([c], [1.0, -rho], e, axis=1)
+                e = np.clip(lfilter([c], [1.0, -rho], e, axis=1), -6, 6)
+            else:
+                e = self._jitter_clipped()
             d = np.zeros((F, N, 2))
-            d[:, :, 0] = (np.clip(e, -6, 6) * sigma) @ self.W
+            d[:, :, 0] = sigma * (e @ self.W)
             return d
         if name == "lens_distortion":
             ld = LensDistortion(**{k: float(v) for k, v in params.items()})

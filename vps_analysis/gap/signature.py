@@ -169,7 +169,7 @@ def _spatial(xy_mean: np.ndarray, ids: np.ndarray, camera: CameraModel, target: 
 
 
 def signature(obs: Observations, sel: Selection, camera: CameraModel, target: Target, *, xy=None,
-              pixel: bool = True, resample=None) -> dict:
+              pixel: bool = True, area: bool = True, resample=None) -> dict:
     """Statistics of ``obs`` (or of positions ``xy`` (F, N, 2) replacing its own) on ``sel``.
 
     Parameters
@@ -181,6 +181,8 @@ def signature(obs: Observations, sel: Selection, camera: CameraModel, target: Ta
         Positions to use instead of ``obs.xy`` (a proxy model's).
     pixel : bool
         Include the pixel-domain statistics.
+    area : bool
+        Include ``std_area``.
     resample : callable(n) -> index array, optional
         Frame resampling within each block (block bootstrap).
 
@@ -204,7 +206,6 @@ def signature(obs: Observations, sel: Selection, camera: CameraModel, target: Ta
         if resample is not None:
             idx = a + resample(b - a)
         xyb = xy_all[idx][:, fe]
-        arb = obs.area[idx][:, fe]
         mu = np.nanmean(xyb, 0)
         means.append((mu, b - a))
         r = np.nan_to_num(xyb - mu)
@@ -215,7 +216,8 @@ def signature(obs: Observations, sel: Selection, camera: CameraModel, target: Ta
         sd = r.std(0)
         s("std_x", []).append(math.log(max(sd[:, 0].mean(), 1e-9)))
         s("std_y", []).append(math.log(max(sd[:, 1].mean(), 1e-9)))
-        s("std_area", []).append(math.log(max(float(np.nanmean(np.nanstd(arb, 0))), 1e-9)))
+        if area:
+            s("std_area", []).append(math.log(max(float(np.nanmean(np.nanstd(obs.area[idx][:, fe], 0))), 1e-9)))
         cs = cm.std(0)
         s("cm_std_x", []).append(math.log(max(cs[0], 1e-9)))
         s("cm_std_y", []).append(math.log(max(cs[1], 1e-9)))
