@@ -5,6 +5,7 @@ import os
 import random
 import signal
 import subprocess
+import time
 import sys
 import sysconfig
 from pathlib import Path
@@ -101,9 +102,13 @@ def test_camera_node_and_recorder_as_processes(install_prefix, tmp_path):
         kept = [v.string_value or v.integer_value for v in fut.result().values]
         spin_until(ex, lambda: False, 1.5)           # > the recorder's flush interval
     finally:
-        for p in running.values():
-            if p.poll() is None:
-                p.send_signal(signal.SIGINT)
+        # producers first, the recorder last (after it has taken what is already in flight:
+        # under load it may lag the probe by a few messages)
+        for k in ("synthetic_camera", "centroid_node", "recorder"):
+            if running[k].poll() is None:
+                running[k].send_signal(signal.SIGINT)
+                if k == "centroid_node":
+                    time.sleep(1.0)
         for k, p in running.items():
             try:
                 outputs[k] = p.communicate(timeout=20)[0]
