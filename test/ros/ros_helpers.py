@@ -8,3 +8,13 @@ def spin_until(executor, predicate, timeout_s=10.0):
     while not predicate() and time.monotonic() < end:
         executor.spin_once(timeout_sec=0.05)
     return predicate()
+
+
+def use_package_profile():
+    """Fast DDS reads FASTRTPS_DEFAULT_PROFILES_FILE once, when the process's first participant
+    is made, and keeps it: set the package's profile before a module's first context so a
+    later test of the profile (test_fastdds_profile.py) sees it in this pytest process too."""
+    import os
+    from pathlib import Path
+    os.environ.setdefault("FASTRTPS_DEFAULT_PROFILES_FILE",
+                          str(Path(__file__).resolve().parents[2] / "config" / "fastdds_shm.xml"))

@@ -1,7 +1,6 @@
 """centroid_node with synthetic_camera in one executor: centroids and pose against the
 simulator's truth, block averages against the scatter of their own frames."""
 import math
-import os
 from pathlib import Path
 
 import numpy as np
@@ -15,7 +14,7 @@ from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
 from sensor_msgs.msg import PointCloud2  # noqa: E402
 
-from ros_helpers import spin_until  # noqa: E402
+from ros_helpers import spin_until, use_package_profile  # noqa: E402
 from vps_centroid.geometry import Pose  # noqa: E402
 from vps_centroid.averaging import pose_deviations  # noqa: E402
 from vps_centroid.ros import convert  # noqa: E402
@@ -25,19 +24,11 @@ from vps_centroid.ros.synthetic_camera import SyntheticCamera  # noqa: E402
 pytestmark = pytest.mark.ros
 
 
-def _use_the_package_profile():
-    """Fast DDS reads FASTRTPS_DEFAULT_PROFILES_FILE once, when the process's first participant
-    is made, and keeps it: set the package's profile before this module's first context so a
-    later test of the profile (test_fastdds_profile.py) sees it in this pytest process too."""
-    os.environ.setdefault("FASTRTPS_DEFAULT_PROFILES_FILE",
-                          str(Path(__file__).resolve().parents[2] / "config" / "fastdds_shm.xml"))
-
-
 @pytest.fixture(scope="module")
 def mcontext():
     import random
 
-    _use_the_package_profile()
+    use_package_profile()
     ctx = rclpy.context.Context()
     rclpy.init(context=ctx, domain_id=random.SystemRandom().randint(60, 99))
     yield ctx
@@ -203,7 +194,7 @@ def test_the_params_file_in_config_loads_and_states_the_defaults(node_cls, name,
     from vps_centroid.ros.synthetic_camera import CAMERA_PARAMETERS
 
     path = Path(__file__).resolve().parents[2] / "config" / f"{name}.yaml"
-    _use_the_package_profile()
+    use_package_profile()
     ctx = rclpy.context.Context()
     rclpy.init(context=ctx, domain_id=random.SystemRandom().randint(60, 99),
                args=["--ros-args", "--params-file", str(path), "-p", f"{override[0]}:={override[1]}"])

@@ -1,9 +1,7 @@
 """centroid_node on bad input, bad parameters and overload: it keeps running, publishes what
 it honestly can and says why in /diagnostics."""
-import os
 import random
 
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -17,7 +15,7 @@ from rclpy.parameter import Parameter  # noqa: E402
 from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
 from sensor_msgs.msg import CameraInfo, Image, PointCloud2  # noqa: E402
 
-from ros_helpers import spin_until  # noqa: E402
+from ros_helpers import spin_until, use_package_profile  # noqa: E402
 from vps_centroid.ros import convert  # noqa: E402
 from vps_centroid.ros.centroid_node import CentroidNode  # noqa: E402
 from vps_centroid.sim import Scene, Simulator  # noqa: E402
@@ -25,12 +23,6 @@ from vps_centroid.sim import Scene, Simulator  # noqa: E402
 pytestmark = pytest.mark.ros
 
 
-def _use_the_package_profile():
-    """Fast DDS reads FASTRTPS_DEFAULT_PROFILES_FILE once, when the process's first participant
-    is made, and keeps it: set the package's profile before this module's first context so a
-    later test of the profile (test_fastdds_profile.py) sees it in this pytest process too."""
-    os.environ.setdefault("FASTRTPS_DEFAULT_PROFILES_FILE",
-                          str(Path(__file__).resolve().parents[2] / "config" / "fastdds_shm.xml"))
 PERIOD_NS = 66_666_667
 
 
@@ -87,7 +79,7 @@ class Rig:
 
 @pytest.fixture(scope="module")
 def rig():
-    _use_the_package_profile()
+    use_package_profile()
     ctx = rclpy.context.Context()
     rclpy.init(context=ctx, domain_id=random.SystemRandom().randint(60, 99))
     r = Rig(ctx)

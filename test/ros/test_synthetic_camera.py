@@ -1,9 +1,6 @@
 """synthetic_camera: the simulator's frames with acquisition stamps, CameraInfo of the
 camera model, parameters checked at start and at run time."""
-import os
 import random
-
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -14,7 +11,7 @@ from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
 from sensor_msgs.msg import CameraInfo, Image  # noqa: E402
 
-from ros_helpers import spin_until  # noqa: E402
+from ros_helpers import spin_until, use_package_profile  # noqa: E402
 from vps_centroid.errors import ParameterError  # noqa: E402
 from vps_centroid.ros import convert  # noqa: E402
 from vps_centroid.ros.synthetic_camera import CAMERA_PARAMETERS, SyntheticCamera, simulator_from_values  # noqa: E402
@@ -24,17 +21,9 @@ from vps_centroid.sim.effects import LineJitter  # noqa: E402
 pytestmark = pytest.mark.ros
 
 
-def _use_the_package_profile():
-    """Fast DDS reads FASTRTPS_DEFAULT_PROFILES_FILE once, when the process's first participant
-    is made, and keeps it: set the package's profile before this module's first context so a
-    later test of the profile (test_fastdds_profile.py) sees it in this pytest process too."""
-    os.environ.setdefault("FASTRTPS_DEFAULT_PROFILES_FILE",
-                          str(Path(__file__).resolve().parents[2] / "config" / "fastdds_shm.xml"))
-
-
 @pytest.fixture(scope="module")
 def mcontext():
-    _use_the_package_profile()
+    use_package_profile()
     ctx = rclpy.context.Context()
     rclpy.init(context=ctx, domain_id=random.SystemRandom().randint(60, 99))
     yield ctx
