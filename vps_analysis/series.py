@@ -34,7 +34,7 @@ from vps_centroid.extract import ESTIMATORS, ExtractOptions, estimate_windows, e
 from .stats.timebase import TimeBase, regularize, timebase_from_stamps
 
 __all__ = ["FeatureSeries", "series_from_arrays", "series_from_recording", "series_from_images",
-           "series_from_centroids"]
+           "series_from_centroids", "series_from_simulation"]
 
 
 @dataclass(frozen=True)
@@ -565,3 +565,18 @@ def _limit(it, n):
             break
         yield v
 
+
+class _SimFrame:
+    """A simulator frame seen as a recorded one (``stamp_ns``, ``image``)."""
+
+    __slots__ = ("stamp_ns", "image")
+
+    def __init__(self, frame):
+        self.stamp_ns = int(round(frame.stamp_s * 1e9))
+        self.image = frame.image
+
+
+def series_from_simulation(sim, n_frames: int, *, estimator: str = "binary") -> FeatureSeries:
+    """Per-feature series of ``n_frames`` frames of a :class:`vps_centroid.sim.Simulator`,
+    measured exactly as a recording's images are (:func:`series_from_images`)."""
+    return series_from_images((_SimFrame(f) for f in sim.run(n_frames)), estimator=estimator)

@@ -31,3 +31,15 @@ def context(domain_id):
     yield ctx
     ctx.try_shutdown()
 
+
+
+@pytest.fixture(scope="module")
+def mcontext():
+    """One context for a whole test module (nodes that take a while to set up), with the
+    package's Fast DDS profile in force and a random domain id in 60-99."""
+    from ros_helpers import use_package_profile
+    use_package_profile()
+    ctx = rclpy.context.Context()
+    rclpy.init(context=ctx, domain_id=random.SystemRandom().randint(60, 99))
+    yield ctx
+    ctx.try_shutdown()

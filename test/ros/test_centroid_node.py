@@ -24,17 +24,6 @@ from vps_centroid.ros.synthetic_camera import SyntheticCamera  # noqa: E402
 pytestmark = pytest.mark.ros
 
 
-@pytest.fixture(scope="module")
-def mcontext():
-    import random
-
-    use_package_profile()
-    ctx = rclpy.context.Context()
-    rclpy.init(context=ctx, domain_id=random.SystemRandom().randint(60, 99))
-    yield ctx
-    ctx.try_shutdown()
-
-
 class Pipeline:
     """synthetic_camera + centroid_node + a test subscriber in one executor."""
 

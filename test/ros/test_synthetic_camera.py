@@ -1,7 +1,5 @@
 """synthetic_camera: the simulator's frames with acquisition stamps, CameraInfo of the
 camera model, parameters checked at start and at run time."""
-import random
-
 import numpy as np
 import pytest
 
@@ -11,7 +9,7 @@ from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
 from sensor_msgs.msg import CameraInfo, Image  # noqa: E402
 
-from ros_helpers import spin_until, use_package_profile  # noqa: E402
+from ros_helpers import spin_until  # noqa: E402
 from vps_centroid.errors import ParameterError  # noqa: E402
 from vps_centroid.ros import convert  # noqa: E402
 from vps_centroid.ros.synthetic_camera import CAMERA_PARAMETERS, SyntheticCamera, simulator_from_values  # noqa: E402
@@ -19,15 +17,6 @@ from vps_centroid.sim import Scene, Simulator, preset_effects  # noqa: E402
 from vps_centroid.sim.effects import LineJitter  # noqa: E402
 
 pytestmark = pytest.mark.ros
-
-
-@pytest.fixture(scope="module")
-def mcontext():
-    use_package_profile()
-    ctx = rclpy.context.Context()
-    rclpy.init(context=ctx, domain_id=random.SystemRandom().randint(60, 99))
-    yield ctx
-    ctx.try_shutdown()
 
 
 def _run(context, params, until, timeout_s=20.0):

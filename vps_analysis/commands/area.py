@@ -42,7 +42,7 @@ def simulate_radius(radius_px: float, *, preset: str, frames: int, seed: int, es
     from vps_centroid.sim.simulator import Simulator
     from vps_centroid.target import Target
 
-    from ..series import series_from_images
+    from ..series import series_from_simulation
     from ..stats import repeatability
 
     r_m = 0.0125
@@ -51,14 +51,7 @@ def simulate_radius(radius_px: float, *, preset: str, frames: int, seed: int, es
                              offset_px=tuple(np.random.default_rng(seed).uniform(-0.5, 0.5, 2)))
     sim = Simulator(scene, preset_effects(preset), seed=seed)
 
-    class _F:
-        __slots__ = ("stamp_ns", "image")
-
-        def __init__(self, fr):
-            self.stamp_ns = int(round(fr.stamp_s * 1e9))
-            self.image = fr.image
-
-    fs = series_from_images((_F(f) for f in sim.run(frames)), estimator=estimator)
+    fs = series_from_simulation(sim, frames, estimator=estimator)
     rep = repeatability(fs.x, fs.y, fs.area)
     rad = float(np.sqrt(np.nanmean(fs.area) / np.pi))
     return rep.std_x, rep.std_y, rep.std_area, rad

@@ -63,19 +63,12 @@ def measure(extra, *, base: str, frames: int, radius: float, seed: int, estimato
     from vps_centroid.sim.scene import Scene
     from vps_centroid.sim.simulator import Simulator
 
-    from ..series import series_from_images
+    from ..series import series_from_simulation
     from ..stats import repeatability
 
     sim = Simulator(Scene.stationary(radius_px=radius), preset_effects(base) + tuple(extra), seed=seed)
 
-    class _F:
-        __slots__ = ("stamp_ns", "image")
-
-        def __init__(self, fr):
-            self.stamp_ns = int(round(fr.stamp_s * 1e9))
-            self.image = fr.image
-
-    fs = series_from_images((_F(f) for f in sim.run(frames)), estimator=estimator)
+    fs = series_from_simulation(sim, frames, estimator=estimator)
     rep = repeatability(fs.x, fs.y)
     return float(rep.std_x), float(rep.std_y)
 
