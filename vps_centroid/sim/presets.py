@@ -74,6 +74,26 @@ property of the phase: over single circles of ``board_sync`` std y runs from 0.0
 (10th percentile) through 0.0087 (median) to 0.0155 (90th), and half of them are within
 15 % of, or below, 0.0076.
 
+Why no retuning reaches all three of board_sync's numbers as feature means (session 2, 4
+placements x 1000-3000 frames, same measurement): every binary-centroid change is pixel
+centres crossing the thresholded contour, and the paper's triple needs x / y = 2.9 and
+area / y = 107 px^2/px at once. Measured ratios (x / y, area / y)::
+
+    whole-frame horizontal motion, Gaussian (the preset)         2.25   77
+    per-line jitter (0.03 / 0.06 px)                             1.51 / 1.60   82 / 81
+    gray noise alone                                             1.25   81
+    bursty motion (active 10-25 % of the time, bursts 0.1-2 s)   2.3-2.7   76-78
+      + a frame-common gray offset of 0.3-1.2 levels             2.4-2.6   81-88
+      + optical blur 1 px                                        2.4-2.6   84-87
+      + optical blur 0.7-1 px and a 0.6-level frame offset       2.2-2.4   97-106
+    board_sync + lowpass 2 MHz along the lines                   2.45-2.70   74-78
+
+Large coherent shifts raise x / y (x adds linearly over crossings, y only as their square
+root) but take area with them; only a radial change (a level offset, blur) raises area / y,
+and it raises y too. The best (optical blur 1 px + motion active 12 % of the time in 2 s
+bursts) gives 0.0205 / 0.0084 / 0.710, i.e. -7 % / +11 % / -13 %: inside 15 % only at the
+edges, by two mechanisms chosen for the number rather than the chain, so it is not adopted.
+
 References
 ----------
 Seed paper section 3.2.2 (Fig. 4, 5-10), DESIGN.md "Paper presets".
