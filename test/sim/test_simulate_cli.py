@@ -123,6 +123,19 @@ def test_effect_options_change_add_and_remove(tmp_path, target_file):
     assert all(-2 - vib <= s <= -2 + vib for s in shifts)
 
 
+def test_blur_option_spreads_the_edges_and_keeps_the_centres(tmp_path, target_file):
+    sharp = _images(_sim(tmp_path, "s.mcap", target_file, "--frames", "1"))[0]
+    blurred = _images(_sim(tmp_path, "b.mcap", target_file, "--frames", "1", "--blur-px", "1.0"))[0]
+    levels = (sharp.min(), sharp.max())
+    # pixels strictly between the plate and circle levels: the edge band
+    band = [int(((im > levels[0] + 5) & (im < levels[1] - 5)).sum()) for im in (sharp, blurred)]
+    assert band[1] > 2.0 * band[0]
+    a, b = extract(sharp, estimator="weighted"), extract(blurred, estimator="weighted")
+    assert len(a.xy) == len(b.xy) == 9
+    order = [np.lexsort((f.xy[:, 0], np.round(f.xy[:, 1]))) for f in (a, b)]
+    assert np.abs(a.xy[order[0]] - b.xy[order[1]]).max() < 0.01     # symmetric PSF: centres stay
+
+
 @pytest.mark.parametrize("args, match", [
     (["--preset", "vhs"], "unknown preset 'vhs'"),
     (["--effect", "jitter:sigma_px=1"], "unknown effect 'jitter'"),
@@ -130,6 +143,7 @@ def test_effect_options_change_add_and_remove(tmp_path, target_file):
     (["--effect", "sync_wobble:period_s=0"], "sync_wobble.period_s must be > 0"),
     (["--radius", "40"], "target does not fit in the image"),
     (["--frames", "0"], "--frames must be >= 1"),
+    (["--blur-px", "-1"], "blur_sigma_px must be in [0, 5] px, got -1.0"),
 ])
 def test_bad_parameters_give_one_error_line(tmp_path, target_file, capsys, args, match):
     base = ["simulate", "--frames", "2", "--target", str(target_file), *SMALL, "--out", str(tmp_path / "x.mcap")]

@@ -81,6 +81,9 @@ def add_arguments(p) -> None:
     p.add_argument("--frames-per-step", type=int, default=50)
     p.add_argument("--plate-level", type=float, default=None, help="8-bit gray of the plate")
     p.add_argument("--circle-level", type=float, default=None, help="8-bit gray of the circles")
+    p.add_argument("--blur-px", type=float, default=0.0, metavar="SIGMA",
+                   help="optical blur: Gaussian PSF sigma (px) on the irradiance before the pixels sample it "
+                        "(default 0: sharp; the presets are tuned sharp)")
     p.add_argument("--encoding", choices=("mono8", "mono16"), default="mono8")
     p.add_argument("--compression", choices=("zstd", "lz4", "none"), default="zstd")
     p.add_argument("--no-truth", action="store_true", help="leave out the /ground_truth topics")
@@ -130,7 +133,7 @@ def build_scene(args) -> Scene:
                                    frames_per_step=args.frames_per_step))
     dtype = np.uint8 if args.encoding == "mono8" else np.uint16
     return Scene(cam, target, poses, fps=args.fps, plate_level=args.plate_level, circle_level=args.circle_level,
-                 dtype=dtype)
+                 dtype=dtype, blur_sigma_px=args.blur_px)
 
 
 def check_fits(sim: Simulator) -> None:
@@ -166,6 +169,7 @@ def config_dict(args, sim: Simulator, preset: str) -> dict:
         "target": s.target.to_dict(),
         "fps": s.fps,
         "levels_8bit": list(s.levels),
+        "blur_sigma_px": s.blur_sigma_px,
         "encoding": args.encoding,
         "start_ns": START_NS,
         "topics": {TOPIC_IMAGE: "sensor_msgs/msg/Image", TOPIC_INFO: "sensor_msgs/msg/CameraInfo",
