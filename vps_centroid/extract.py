@@ -476,7 +476,12 @@ def _extract_one(gray: np.ndarray, opts: ExtractOptions, polarity: str, levels: 
         binary = cv2.threshold(gray, math.floor(t), 255, cv2.THRESH_BINARY_INV)[1]
     if binary.dtype != np.uint8:
         binary = (binary > 0).view(np.uint8)
-    contours, _ = cv2.findContours(binary, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+    # outer boundaries of every component, also those inside another component's hole (dark
+    # circles on a white card lying on a dark floor: the card is a hole of the floor's blob,
+    # which RETR_EXTERNAL would drop with everything in it)
+    contours, hier = cv2.findContours(binary, cv2.RETR_CCOMP, cv2.CHAIN_APPROX_NONE)
+    if contours:
+        contours = [c for c, h in zip(contours, hier[0]) if h[3] < 0]
     rejected = {"area": 0, "border": 0, "shape": 0}
     if not contours:
         return Features.empty(opts.estimator, polarity, "no blobs above threshold", levels, rejected)
@@ -544,11 +549,12 @@ def _extract_one(gray: np.ndarray, opts: ExtractOptions, polarity: str, levels: 
         valid = (ii < hgt[:, None, None]) & (jj < wid[:, None, None])
     for n in np.nonzero(hits.any(axis=1))[0]:
         shape, off = (int(hgt[n]), int(wid[n])), (-int(x0[n]), -int(y0[n]))
-        other = np.zeros(shape, np.uint8)
-        cv2.drawContours(other, [contours[j] for j in np.nonzero(hits[n])[0]], -1, 1, thickness=-1, offset=off)
-        other = cv2.dilate(other, np.ones((3, 3), np.uint8))
         own = np.zeros(shape, np.uint8)
         cv2.drawContours(own, [contours[keep[n]]], -1, 1, thickness=-1, offset=off)
+        # the other blobs are the window's pixels past the threshold outside this blob (their
+        # holes stay: a card lying in a dark blob's hole keeps its plate pixels)
+        other = (binary[y0[n]:y1[n], x0[n]:x1[n]] > 0) & (own == 0)
+        other = cv2.dilate(other.view(np.uint8), np.ones((3, 3), np.uint8))
         valid[n, : shape[0], : shape[1]] &= ~((other > 0) & (own == 0))
     # pixels past the threshold in a window belong to its blob: other blobs' pixels are
     # outside ``valid`` (so no separate bounding-box mask is needed)

@@ -86,6 +86,20 @@ def test_dark_circles_on_a_light_plate():
     assert g.polarity == "dark" and len(g) == 2
 
 
+@pytest.mark.parametrize("estimator", ["binary", "weighted", "ellipse"])
+def test_dark_circles_on_a_white_card_lying_on_a_dark_floor(estimator):
+    # the card is a hole in the floor's blob: its circles are components inside that hole,
+    # and the floor blob (whose box covers every window) must not mask the card's plate
+    truth = np.array([[50.3, 40.6], [110.8, 40.2], [50.1, 90.7], [110.4, 90.9]])
+    card = render_discs((130, 160), truth, 9.0, foreground=20, background=230)
+    img = np.full((170, 220), 60, np.uint8)
+    img[20:150, 30:190] = card
+    f = extract(img, polarity="dark", estimator=estimator)
+    assert len(f) == 4
+    tol = {"binary": 0.15, "weighted": 0.01, "ellipse": 0.03}[estimator]     # binary: quantization (Fig. 2)
+    np.testing.assert_allclose(matched(f.xy, truth + [30, 20]), truth + [30, 20], atol=tol)
+
+
 def test_filters_reject_squares_streaks_and_border_blobs():
     img = render_discs((120, 200), [(40.0, 60.0), (100.0, 60.0), (197.0, 60.0)], 12.0)
     img[20:45, 140:165] = 255            # a square
