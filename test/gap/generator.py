@@ -11,6 +11,12 @@ tested on what it was not built around:
 - ``dropout``: a y step with 0.2 s linear ramps at both ends;
 - ``vibration``: band-limited noise (4th-order Butterworth band-pass), both axes;
 - ``lens_distortion``: a polynomial radial lens (k1 r^2 + k2 r^4) moving each disc;
+- ``lowpass``: a 2nd-order Butterworth along each line (not the catalogue's first-order RC),
+  causal, at the RS-170 pixel rate (640 px per 52.6556 us);
+- ``coherent_noise``: a trapezoidal pulse train (finite rise time, any frequency and duty,
+  not the catalogue's ideal square wave) added to the line at each pixel's time (RS-170
+  2:1 interlace), and the sync edge sampled at one instant (not averaged over its rise):
+  a line whose sync the pulse hits is shifted by ``-v / slew`` in time;
 - gray noise: Gaussian with std falling linearly with intensity.
 
 Ground truth (what was put in) is returned to the test and written to a JSON sidecar,
@@ -90,6 +96,31 @@ def _effect_series(spec: Spec, rng):
     return sh
 
 
+#: RS-170 line timing (the standard, written out here independently of vps_centroid.sim)
+LINE_S = 63.5556e-6
+ACTIVE_S = 52.6556e-6
+SYNC_LEAD_S = 9.4e-6
+SYNC_SLEW_V_PER_S = 0.8 * 0.286 / 140e-9
+GRAY_PER_VOLT = 255.0 / 1.5
+
+
+def _pixel_time(H, W):
+    i = np.arange(H)
+    line = np.where(i % 2 == 0, (i // 2) * LINE_S, 262.5 * LINE_S + (i // 2) * LINE_S)
+    return line[:, None] + np.arange(W)[None, :] * (ACTIVE_S / W), line
+
+
+def _pulse_train(t, p, phase):
+    """Trapezoidal pulses (V): ``amplitude_mv`` high for ``duty`` of each cycle, rise ``rise_s``."""
+    f = p["frequency_hz"]
+    per = 1.0 / f
+    tau = np.mod(t + phase * per, per)
+    rise = p.get("rise_s", 0.25e-6)
+    hi = p.get("duty", 0.1) * per
+    up = np.clip(tau / rise, 0, 1) * np.clip((hi - tau) / rise + 1.0, 0, 1)
+    return p["amplitude_mv"] * 1e-3 * up
+
+
 def generate(spec: Spec, path) -> dict:
     """Write the recording to ``path`` (.mcap); return the truth (also in ``path``.truth.json)."""
     rng = np.random.default_rng(spec.seed)
@@ -119,6 +150,14 @@ def generate(spec: Spec, path) -> dict:
             k /= math.sqrt(np.sum(k * k))
         else:
             k = np.ones(1)
+    cn = spec.effects.get("coherent_noise")
+    lp = spec.effects.get("lowpass")
+    if cn or lp:
+        pix_t, line_t = _pixel_time(H, W)
+        cn_phase = rng.uniform() if cn else 0.0
+    if lp:
+        bl, al = signal.butter(lp.get("order", 2), lp["cutoff_hz"], fs=W / ACTIVE_S)
+        zl = signal.lfilter_zi(bl, al)
     path = Path(path)
     with BagWriter(path) as bag:
         bag.add_topic("/camera/image_raw", "sensor_msgs/msg/Image")
@@ -128,6 +167,11 @@ def generate(spec: Spec, path) -> dict:
             line = np.zeros(H)
             if lj:
                 line = np.convolve(rng.standard_normal(H + len(k)), k, mode="same")[:H] * lj["sigma_px"]
+            t_frame = n / spec.fps
+            if cn:
+                # the sync edge of each line, sampled at its slicing instant
+                v_sync = _pulse_train(t_frame + line_t - SYNC_LEAD_S, cn, cn_phase)
+                line = line - v_sync / SYNC_SLEW_V_PER_S * (W / ACTIVE_S)
             img = np.full((H, W), spec.plate)
             dx, dy = shifts[n]
             for j in range(len(cx)):
@@ -135,6 +179,10 @@ def generate(spec: Spec, path) -> dict:
                 cov = _disc_coverage(cx[j] + dx, cy[j] + dy, r, x0, y0, 2 * L + 1, 2 * L + 1,
                                      line[y0:y0 + 2 * L + 1])
                 img[y0:y0 + 2 * L + 1, x0:x0 + 2 * L + 1] += cov * (spec.circle - spec.plate)
+            if cn:
+                img = img + GRAY_PER_VOLT * _pulse_train(t_frame + pix_t, cn, cn_phase)
+            if lp:
+                img = signal.lfilter(bl, al, img, axis=1, zi=zl[None, :] * img[:, :1])[0]
             sig = np.maximum(spec.noise_sigma + spec.noise_slope * (img - spec.plate), 0.0)
             img = img + sig * rng.standard_normal(img.shape)
             bag.write("/camera/image_raw", stamp, image_msg(np.clip(np.rint(img), 0, 255).astype(np.uint8), stamp))

@@ -43,6 +43,10 @@ CASES = {
                            "dropout": {"offset_y_px": -1.0, "start_s": 27.0, "duration_s": 8.0}},
     "pair_vib_lens": {"vibration": {"sigma_x_px": 0.01, "sigma_y_px": 0.01, "band_hz": (0.5, 3.0)},
                       "lens_distortion": {"k1": -0.08}},
+    # signal stage: a 2nd-order Butterworth cable; a trapezoidal pulse train at another frequency and duty
+    "lowpass": {"lowpass": {"cutoff_hz": 3.1e6, "order": 2}},
+    "coherent_noise": {"coherent_noise": {"amplitude_mv": 12.0, "frequency_hz": 27371.0, "duty": 0.15,
+                                          "rise_s": 0.25e-6}},
 }
 
 
@@ -84,6 +88,17 @@ def compare(name, truth, fit):
             rows.append((f"sigma {ax} px", t, p[f"sigma_{ax}_px"], abs(p[f"sigma_{ax}_px"] / t - 1) <= 0.25))
     elif name == "lens_distortion":
         rows.append(("k1", truth.get("k1", 0.0), p["k1"], abs(p["k1"] - truth.get("k1", 0.0)) <= 0.03))
+    elif name == "lowpass":
+        t = truth["cutoff_hz"]
+        # the generator's -3 dB point against the fitted filter's own (the catalogue's
+        # cutoff_hz parameter is reported too: a first-order recursive filter's nominal f_c)
+        rows.append(("-3 dB Hz", t, p["minus3db_hz"], abs(p["minus3db_hz"] / t - 1) <= 0.25))
+    elif name == "coherent_noise":
+        t = truth["amplitude_mv"]
+        rows.append(("amplitude mV", t, p["amplitude_mv"], abs(p["amplitude_mv"] / t - 1) <= 0.25))
+        rows.append(("frequency Hz", truth["frequency_hz"], p["frequency_hz"],
+                     abs(p["frequency_hz"] / truth["frequency_hz"] - 1) <= 0.05))
+        rows.append(("duty", truth["duty"], p["duty"], abs(p["duty"] / truth["duty"] - 1) <= 0.25))
     return rows
 
 

@@ -144,4 +144,4 @@ def simulate(baseline: Baseline, *, seed: int, effects=(), n_frames: int | None 
     sim = Simulator(sc, fx + list(effects), seed=int(seed))
     n = int(n_frames or baseline.n_frames)
     frames = ((f.stamp_s, f.image) for f in sim.run(n))
-    return measure(frames, sc.target, estimator=baseline.estimator, n_frames=n, progress=progress)
+    return measure(frames, sc.target, estimator=baseline.estimator, n_frames=n, progress=progress, keep_rows=False)

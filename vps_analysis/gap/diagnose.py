@@ -62,15 +62,23 @@ from vps_centroid.target import Target
 from .baseline import Baseline, simulate
 from .measure import Observations
 from .proxy import CENTROID_EFFECTS, Proxy
+from .signal import SIGNAL_EFFECTS, WAVE_RANGE_HZ, SignalModel, estimate_wave, lowpass_minus3db_hz
 from .signature import Selection, band_periods_s, blocks_of, signature, stat_info
 
 __all__ = ["GapSpace", "Diagnosis", "diagnose", "SPLITS"]
 
 SPLITS = {"line_jitter": "time", "sync_wobble": "time", "slow_drift": "features", "vibration": "time",
-          "dropout": "features", "lens_distortion": "features"}
+          "dropout": "features", "lens_distortion": "features", "lowpass": "features", "coherent_noise": "time"}
 SPLIT_TEXT = {"time": "alternating time blocks (even fit, odd held out)",
               "features": "interleaved features (checkerboard: one colour fit, the other held out)",
               "time+features": "odd time blocks x held-out features"}
+#: the split in words where an effect's own is more specific than its selection's
+EFFECT_SPLIT_TEXT = {
+    "lowpass": "interleaved features (checkerboard: the edge widths of one colour's circles fit, the other's "
+               "held out; the cut-off is a constant of the chain, so circles at other sub-pixel phases test it)",
+    "coherent_noise": "alternating time blocks (even fit, odd held out; the wave's frequency, duty and amplitude "
+                      "from the even blocks only, each frame's phase read from its own plate rows)",
+}
 #: the two periodic common-mode models; both search the same periods (no cut between them)
 PERIODIC = ("sync_wobble", "slow_drift")
 N_BOOT = 16
@@ -101,20 +109,25 @@ def _align(rep: Observations, ids) -> Observations:
     ar = np.full((F, len(ids)), np.nan)
     ref = np.full((len(ids), 2), np.nan)
     rad = np.full(len(ids), np.nan)
+    fz = None if rep.fuzz is None else {key: np.full((F, len(ids)), np.nan) for key in rep.fuzz}
     for j, i in enumerate(ids):
         k = pos.get(int(i))
         if k is not None:
             xy[:, j], ar[:, j], ref[j], rad[j] = rep.xy[:, k], rep.area[:, k], rep.ref_xy[k], rep.radius_px[k]
+            if fz is not None:
+                for key in fz:
+                    fz[key][:, j] = rep.fuzz[key][:, k]
     return Observations(rep.t_s, xy, ar, np.asarray(ids), ref, rad, rep.pix, rep.image_size, rep.noise,
-                        rep.moving, rep.estimator, rep.levels)
+                        rep.moving, rep.estimator, rep.levels, fz, rep.plate_rows)
 
 
 class GapSpace:
     """Recording, replicas and uncertainties of one selection; evaluates the gap of a model."""
 
     def __init__(self, rec: Observations, reps, proxies, sel: Selection, camera: CameraModel,
-                 target: Target, rng: np.random.Generator):
+                 target: Target, rng: np.random.Generator, signal: SignalModel | None = None):
         self.rec, self.reps, self.proxies, self.sel = rec, reps, proxies, sel
+        self.signal = signal
         self.camera, self.target = camera, target
         self.rec_stats = signature(rec, sel, camera, target)
         self.rep_base = [signature(r, sel, camera, target) for r in reps]
@@ -149,15 +162,32 @@ class GapSpace:
     def model_vec(self, effects: list[tuple[str, dict]]) -> np.ndarray:
         if not effects:
             return self.base_vec
+        sig = [(n, p) for n, p in effects if n in SIGNAL_EFFECTS]
+        mot = [(n, p) for n, p in effects if n not in SIGNAL_EFFECTS]
+        # signal-stage effects: pixel statistics through short renders of the simulator
+        pdelta = self.signal.pixel_delta(sig, self.sel) if sig and self.signal is not None else {}
+        coh = next((p for n, p in sig if n == "coherent_noise"), None)
+        cd = self.signal.centroid(coh) if coh is not None and self.signal is not None else None
         vals = []
         for rep, px, base in zip(self.reps, self.proxies, self.rep_base):
-            xy = rep.xy.copy()
-            for name, params in effects:
-                xy += px.displacement(name, params)
-            # the pixel-domain statistics and the area's std do not depend on xy: the
-            # replica's own (computed once) are exact
-            s = signature(rep, self.sel, self.camera, self.target, xy=xy, pixel=False, area=False)
-            vals.append([s.get(k, base.get(k, np.nan)) for k in self.names])
+            if mot or cd is not None:
+                xy = rep.xy.copy()
+                ar = None
+                if cd is not None:
+                    disp, darea, scale = cd
+                    mu = np.nanmean(xy, 0)
+                    xy = mu + scale * (xy - mu) + disp
+                    am = np.nanmean(rep.area, 0)
+                    ar = am + scale * (rep.area - am) + darea
+                for name, params in mot:
+                    xy += px.displacement(name, params)
+                # the pixel-domain statistics (and, without coherent_noise, the area's std)
+                # do not depend on xy: the replica's own (computed once) are exact
+                s = signature(rep, self.sel, self.camera, self.target, xy=xy, pixel=False, area=ar is not None,
+                              area_arr=ar)
+            else:
+                s = {}
+            vals.append([s.get(k, base.get(k, np.nan)) + pdelta.get(k, 0.0) for k in self.names])
         return np.nanmean(np.array(vals), 0)
 
     def z(self, model_vec) -> np.ndarray:
@@ -268,7 +298,8 @@ class EffectFit:
     def to_dict(self) -> dict:
         return {"name": self.name, "params": self.params, "gap_before": self.gap_before,
                 "gap_after": self.gap_after, "heldout_gap_before": self.heldout_gap_before,
-                "heldout_gap_after": self.heldout_gap_after, "split": SPLIT_TEXT[self.split],
+                "heldout_gap_after": self.heldout_gap_after, "split": EFFECT_SPLIT_TEXT.get(self.name,
+                                                                                             SPLIT_TEXT[self.split]),
                 "selected": self.selected, "note": self.note}
 
 
@@ -354,7 +385,7 @@ def _where(space: GapSpace, model_vec, fps, n_block, zmin=3.0):
 
 
 class _Ctx:
-    def __init__(self, rec, reps, proxies, camera, target, n_blocks, rng, progress):
+    def __init__(self, rec, reps, proxies, camera, target, n_blocks, rng, progress, signal=None):
         F = rec.n_frames
         blocks = blocks_of(F, n_blocks)
         allf = tuple(range(len(rec.ids)))
@@ -375,7 +406,7 @@ class _Ctx:
         for k, s in self.sel.items():
             if progress:
                 progress(f"signature {k}")
-            self.spaces[k] = GapSpace(rec, reps, proxies, s, camera, target, rng)
+            self.spaces[k] = GapSpace(rec, reps, proxies, s, camera, target, rng, signal)
         self.rec, self.blocks, self.A = rec, blocks, A
 
 
@@ -472,6 +503,26 @@ def _fit_effect(name, ctx: _Ctx, fixed, rec: Observations, fps, progress):
         def unpack(v):
             return {"k1": float(v[0])}
         x0 = np.array([0.0])
+    elif name == "lowpass":
+        def unpack(v):
+            c = float(math.exp(v[0]))
+            # cutoff_hz is the catalogue's parameter (cable_length_m its 5e8 / L rule); the
+            # filter it gives at this pixel rate has its -3 dB point at minus3db_hz
+            return {"cutoff_hz": c, "cable_length_m": 5.0e8 / c,
+                    "minus3db_hz": lowpass_minus3db_hz(c, rec.image_size[0])}
+        x0 = np.array([math.log(5e6)])
+    elif name == "coherent_noise":
+        w = ctx.wave
+        f_w, d_w = float(w.frequency_hz), float(w.duty)
+        x0 = np.array([math.log(max(w.amplitude_mv, 0.05))])
+        note = (f"a wave along the lines: {f_w:.6g} Hz, duty {d_w:.3g}, pulse {w.amplitude_mv:.3g} mV read from the "
+                f"plate (periodogram {w.snr:.0f}x its noise); fitted as the catalogue's square wave")
+        if w.ramp_corr > 0.8:
+            note += " (the folded pulse rises like a ramp: a sawtooth would fit it better)"
+
+        def unpack(v):
+            return {"amplitude_mv": float(math.exp(v[0])), "waveform": "square", "frequency_hz": f_w,
+                    "duty": d_w}
     else:
         raise ValueError(name)
 
@@ -483,6 +534,15 @@ def _fit_effect(name, ctx: _Ctx, fixed, rec: Observations, fps, progress):
     if name == "lens_distortion":
         r = optimize.minimize_scalar(lambda k: obj([k]), bounds=(-0.6, 0.6), method="bounded",
                                      options={"xatol": 1e-3, "maxiter": 40})
+        v = np.array([r.x])
+    elif name == "lowpass":
+        # -3 dB between 0.2 MHz (far below any video bandwidth) and 60 MHz (no visible effect)
+        r = optimize.minimize_scalar(lambda c: obj([c]), bounds=(math.log(2e5), math.log(6e7)), method="bounded",
+                                     options={"xatol": 0.01, "maxiter": 30})
+        v = np.array([r.x])
+    elif name == "coherent_noise":
+        r = optimize.minimize_scalar(lambda a: obj([a]), bounds=(x0[0] - math.log(4.0), x0[0] + math.log(4.0)),
+                                     method="bounded", options={"xatol": 0.005, "maxiter": 25})
         v = np.array([r.x])
     elif name == "dropout":
         r = optimize.minimize_scalar(lambda o: obj([o]), bracket=(x0[0] * 0.8, x0[0] * 1.2) if x0[0] else None,
@@ -553,7 +613,15 @@ def diagnose(rec: Observations, baseline: Baseline, camera: CameraModel, target:
     proxies = [Proxy(seed + k, r.t_s, r.ref_xy, r.radius_px, rec.image_size[1], camera, target, baseline.pose,
                      rec.ids) for k, r in enumerate(reps)]
     rng = np.random.default_rng(seed)
-    ctx = _Ctx(rec, reps, proxies, camera, target, n_blocks, rng, progress)
+    wave = None
+    if rec.plate_rows is not None:
+        if progress:
+            progress("coherent wave search")
+        # frequency and waveform from the fit blocks of the time split only
+        wave = estimate_wave(rec, fit_blocks=blocks_of(rec.n_frames, n_blocks)[0::2])
+    signal = SignalModel(rec, baseline, wave, seed=seed + 991)
+    ctx = _Ctx(rec, reps, proxies, camera, target, n_blocks, rng, progress, signal)
+    ctx.wave = wave
     fps = rec.fps
     s_all = ctx.spaces["all"]
     T = rec.t_s[-1] + 1.0 / fps
@@ -561,11 +629,33 @@ def diagnose(rec: Observations, baseline: Baseline, camera: CameraModel, target:
         "gray_noise": "measured from the images (section 3.2.1) and part of the baseline, not fitted",
         "gain": "not identifiable: the baseline uses the measured plate and circle levels, and a gain only "
                 "rescales them; it would need the camera's nominal levels",
-        "lowpass": "not fitted by this version (pixel-domain fit missing); see edge_ratio in 'where'",
-        "coherent_noise": "not fitted by this version (pixel-domain fit missing); see line_coherence and "
-                          "noise_plate in 'where'",
     }
     candidates = list(CENTROID_EFFECTS)
+    zs = dict(zip(s_all.names, s_all.z(s_all.base_vec)))
+
+    def zt(k):
+        return f"{k} z = {zs[k]:.1f}" if k in zs else f"{k} not measured"
+    # signal-stage effects: fitted when a pixel statistic they move stands out (z > 3)
+    if zs.get("edge_ratio", 0.0) > 3.0:
+        candidates.append("lowpass")
+    else:
+        not_ident["lowpass"] = (f"not fitted: no sign in this recording (edges along lines as wide as predicted, "
+                                f"{zt('edge_ratio')}); a cable low-pass shows only in the edge width along x (its "
+                                f"constant x delay is absorbed by the pose fit)")
+    coh_z = max(zs.get("line_coherence", 0.0), zs.get("hcorr", 0.0))
+    if wave is not None and coh_z > 3.0:
+        candidates.append("coherent_noise")
+    elif coh_z > 3.0:
+        not_ident["coherent_noise"] = (f"interference along the lines ({zt('line_coherence')}, {zt('hcorr')}) but no "
+                                       f"single frequency in {WAVE_RANGE_HZ[0]:.0f}-{WAVE_RANGE_HZ[1]:.0f} Hz: a swept "
+                                       f"(sawtooth_sweep) or broadband interference, not fitted by this version")
+    elif wave is not None:
+        not_ident["coherent_noise"] = (f"a weak wave at {wave.frequency_hz:.6g} Hz ({wave.amplitude_mv:.2g} mV) along "
+                                       f"the lines, but no statistic beyond its uncertainty ({zt('line_coherence')}); "
+                                       f"not fitted")
+    else:
+        not_ident["coherent_noise"] = (f"not fitted: no sign in this recording ({zt('line_coherence')}, "
+                                       f"{zt('hcorr')}, no wave along the lines)")
     if len(ctx.A) < 6 or len(rec.ids) - len(ctx.A) < 6:
         candidates.remove("lens_distortion")
         not_ident["lens_distortion"] = "not identifiable: too few features for a spatial split"

@@ -11,7 +11,18 @@ the difference / sqrt 2), ``line_coherence`` (variance of the plate's line means
 difference over what independent pixels would give: 1 for white noise, large for
 interference along the video line), ``hcorr`` (correlation of horizontally adjacent plate
 differences), ``edge_ratio`` (width of the circles' left/right edges over their top/bottom
-edges: 1 for an isotropic system, > 1 when the signal is low-passed along lines).
+edges: the mean of 4 p (1 - p), p the pixel's covered fraction, over the pixels within 5 px
+of each rim on its left/right arcs (35 deg either side of x), over the same on its top/bottom
+arcs, each normalised by the same quantity of the ideal area-sampled disc at the measured
+centre, since a sampled edge's width depends on its sub-pixel phase: 1 for an isotropic
+system, > 1 when the signal is low-passed along lines), kept per
+circle as well (``fuzz_h``, ``fuzz_v``: (F, N) in ``Observations.fuzz``) so that a selection of
+features has its own edge ratio (the held-out split of ``lowpass`` is by features).
+
+The raw plate rows of the frames the pair statistics use are kept (``Observations.plate_rows``,
+about 64 rows per frame, half the frames) for the coherent-interference estimate of
+:mod:`vps_analysis.gap.signal` (frequency, waveform and per-frame phase of a wave running
+along the video lines); simulations of the baseline skip them (``keep_rows=False``).
 
 The §3.2.1 gray-noise measurement (per-pixel std over up to 100 images in those regions,
 its average, max and min) is kept in :class:`NoiseMeasurement` for the baseline.
@@ -32,12 +43,16 @@ from scipy.spatial import cKDTree
 from vps_centroid.errors import RecordingError
 from vps_centroid.extract import ExtractOptions, extract, gray_levels
 from vps_centroid.identify import identify
+from vps_centroid.sim.render import disc_coverage_stack
 from vps_centroid.target import Target
 
 __all__ = ["NoiseMeasurement", "Observations", "measure", "PIXEL_STATS"]
 
 #: pixel statistics on frame pairs (n - 1, n) with n % PIXEL_STRIDE == 0 (levels on n - 1 too)
 PIXEL_STRIDE = 4
+#: arcs of the rim (deg from the axis) whose edge widths are compared (edge_ratio): off the
+#: axis, where the rim crosses the pixel grid at every sub-pixel phase
+ARC_DEG = (0.0, 35.0)
 PIXEL_STATS = ("plate_level", "circle_level", "noise_plate", "noise_circle", "line_coherence", "hcorr",
                "edge_ratio")
 
@@ -90,6 +105,11 @@ class Observations:
         The target moved (median feature excursion > 2 px): temporal statistics are then of
         residuals to a per-frame pose, and pixel statistics are not computed.
     estimator : str
+    levels : (plate, circle) gray of the first usable image
+    fuzz : dict "h"/"v" -> (F, N) float64 edge fuzz per circle (NaN where not computed)
+    plate_rows : dict or None
+        ``rows`` (R,) image rows, ``mask`` (R, W) bool plate pixels, ``frames`` (P,) frame
+        indices, ``data`` (P, R, W) the images' values there.
     """
 
     t_s: np.ndarray
@@ -104,6 +124,8 @@ class Observations:
     moving: bool
     estimator: str
     levels: tuple = field(default=(float("nan"), float("nan")))
+    fuzz: dict | None = None
+    plate_rows: dict | None = None
 
     @property
     def n_frames(self) -> int:
@@ -117,16 +139,18 @@ class Observations:
     def subset(self, frames=None, features=None) -> "Observations":
         fr = slice(None) if frames is None else frames
         fe = slice(None) if features is None else features
+        fz = None if self.fuzz is None else {k: v[fr][:, fe] for k, v in self.fuzz.items()}
         return Observations(self.t_s[fr], self.xy[fr][:, fe], self.area[fr][:, fe], self.ids[fe],
                             self.ref_xy[fe], self.radius_px[fe], {k: v[fr] for k, v in self.pix.items()},
-                            self.image_size, self.noise, self.moving, self.estimator, self.levels)
+                            self.image_size, self.noise, self.moving, self.estimator, self.levels, fz, None)
 
 
 class _PixelProbe:
     """Regions and index arrays for the per-frame pixel statistics (stationary target)."""
 
-    def __init__(self, shape, centres, radii, levels, polarity):
+    def __init__(self, shape, centres, radii, levels, polarity, ids=None):
         h, w = shape
+        self.ids = np.arange(len(centres)) if ids is None else np.asarray(ids)
         yy, xx = np.mgrid[0:h, 0:w]
         tree = cKDTree(centres)
         d, k = tree.query(np.stack([xx.ravel(), yy.ravel()], 1).astype(np.float64))
@@ -150,32 +174,63 @@ class _PixelProbe:
         self.h_a, self.h_b = pi[adj], pi[adj + 1]
         ci = np.flatnonzero(self.circle.ravel())
         self.circle_idx = ci[:: max(1, ci.size // 8000)]
-        # edge profiles: 5 lines through each circle, across both edges
-        idx_h, idx_v = [], []
-        L = int(math.ceil(float(np.nanmax(radii)))) + 5
-        for (cx, cy), r in zip(centres, radii):
+        # edge pixels: an annulus of +-5 px around each circle's rim, split by the direction
+        # from the centre into the left/right arcs (within 30 deg of x) and the top/bottom arcs
+        # (within 30 deg of y); along an arc the rim crosses the pixels at every sub-pixel phase
+        # (a sampled edge's width depends on its phase), the same for both classes
+        idx_h, idx_v, lab_h, lab_v, which, ideal_h, ideal_v = [], [], [], [], [], [], []
+        L = int(math.ceil(float(np.nanmax(radii)))) + 6
+        for k, ((cx, cy), r) in enumerate(zip(centres, radii)):
             ci, ri = int(round(cx)), int(round(cy))
             if ri - L < 0 or ci - L < 0 or ri + L >= h or ci + L >= w:
                 continue
-            span = np.arange(-L, L + 1)
-            for o in range(-2, 3):
-                idx_h.append((ri + o) * w + ci + span)
-                idx_v.append((ri + span) * w + ci + o)
-        self.idx_h = np.array(idx_h) if idx_h else None
-        self.idx_v = np.array(idx_v) if idx_v else None
+            yy_, xx_ = np.mgrid[ri - L:ri + L + 1, ci - L:ci + L + 1]
+            dx_, dy_ = xx_ - cx, yy_ - cy
+            rr = np.hypot(dx_, dy_)
+            ring = np.abs(rr - r) <= 5.0
+            ang = np.degrees(np.arctan2(np.abs(dy_), np.abs(dx_)))     # 0: along x, 90: along y
+            hx = ring & (ang >= ARC_DEG[0]) & (ang <= ARC_DEG[1])
+            vy = ring & (90.0 - ang >= ARC_DEG[0]) & (90.0 - ang <= ARC_DEG[1])
+            # the ideal area-sampled disc at the measured centre: its own (phase-dependent)
+            # fuzz normalises the measured one
+            cov = disc_coverage_stack(np.array([[cx - (ci - L), cy - (ri - L)]]), float(r), xx_.shape)[0]
+            ideal = 4.0 * cov * (1.0 - cov)
+            if not (ideal[hx].sum() > 0 and ideal[vy].sum() > 0):
+                continue
+            j = len(which)
+            which.append(k)
+            ideal_h.append(float(ideal[hx].mean()))
+            ideal_v.append(float(ideal[vy].mean()))
+            idx_h.append((yy_[hx] * w + xx_[hx]).ravel())
+            idx_v.append((yy_[vy] * w + xx_[vy]).ravel())
+            lab_h.append(np.full(int(hx.sum()), j))
+            lab_v.append(np.full(int(vy.sum()), j))
+        self.idx_h = np.concatenate(idx_h) if idx_h else None
+        self.idx_v = np.concatenate(idx_v) if idx_v else None
+        if idx_h:
+            self.lab_h, self.lab_v = np.concatenate(lab_h), np.concatenate(lab_v)
+            self.cnt_h = np.bincount(self.lab_h).astype(np.float64) * np.array(ideal_h)
+            self.cnt_v = np.bincount(self.lab_v).astype(np.float64) * np.array(ideal_v)
+        #: ids of the circles whose edges are measured (in the order of the fuzz arrays)
+        self.edge_ids = self.ids[np.array(which, int)]
         self.sign = 1.0 if polarity == "bright" else -1.0
 
-    def _fuzz(self, img, idx):
+    def _fuzz(self, img, idx, lab, cnt):
+        """(C,) edge fuzz of each circle's arcs: mean of 4 p (1 - p) over their pixels, over the
+        same of the ideal area-sampled disc at the measured centre (1: a sharp edge)."""
         p = np.clip((img.ravel()[idx] - self.bg) / (self.fg - self.bg), 0.0, 1.0)
-        return float(np.mean(np.sum(4.0 * p * (1.0 - p), axis=1)))
+        return np.bincount(lab, weights=4.0 * p * (1.0 - p), minlength=cnt.size) / cnt
 
     def frame(self, img, prev) -> dict:
         f = img.ravel()
         pv = f[self.plate_idx].astype(np.float64)
         out = {"plate_level": float(pv.mean()), "circle_level": float(f[self.circle_idx].mean())}
         if self.idx_h is not None:
-            fy = self._fuzz(img, self.idx_v)
-            out["edge_ratio"] = self._fuzz(img, self.idx_h) / fy if fy > 0 else float("nan")
+            fh = self._fuzz(img, self.idx_h, self.lab_h, self.cnt_h)
+            fv = self._fuzz(img, self.idx_v, self.lab_v, self.cnt_v)
+            fy = float(fv.mean())
+            out["edge_ratio"] = float(fh.mean()) / fy if fy > 0 else float("nan")
+            out["fuzz_h"], out["fuzz_v"] = fh, fv
         if prev is not None:
             g = prev.ravel()
             dp = pv - g[self.plate_idx]
@@ -206,7 +261,7 @@ def _noise_measurement(stack_plate, stack_circle) -> NoiseMeasurement:
 
 def measure(frames, target: Target, *, estimator: str = "weighted", polarity: str | None = None,
             n_frames: int | None = None, noise_frames: int = 100, progress=None,
-            rng: np.random.Generator | None = None) -> Observations:
+            rng: np.random.Generator | None = None, keep_rows: bool = True) -> Observations:
     """Measure a stream of images.
 
     Parameters
@@ -225,6 +280,8 @@ def measure(frames, target: Target, *, estimator: str = "weighted", polarity: st
         Called with the number of frames done.
     rng : Generator, optional
         Picks the pixels sampled for the noise measurement (default seeded 0).
+    keep_rows : bool
+        Keep the plate rows of the pair frames (``Observations.plate_rows``).
 
     Returns
     -------
@@ -245,6 +302,7 @@ def measure(frames, target: Target, *, estimator: str = "weighted", polarity: st
     prev_img = None
     stack_p, stack_c, p_idx, c_idx = [], [], None, None
     shape = None
+    kept_frames, kept_rows = [], []
     levels = (float("nan"), float("nan"))
     spacing = float("nan")
     n = 0
@@ -284,7 +342,7 @@ def measure(frames, target: Target, *, estimator: str = "weighted", polarity: st
                 levels = (float(lv.background), float(lv.foreground))
                 vis = np.isfinite(cur[:, 0])
                 rad = np.sqrt(np.where(np.isfinite(car[vis]), car[vis], np.nanmedian(car[vis])) / math.pi)
-                probe = _PixelProbe(img.shape, cur[vis], rad, levels, pol)
+                probe = _PixelProbe(img.shape, cur[vis], rad, levels, pol, ids=np.flatnonzero(vis))
                 pf = probe.plate_idx
                 cf = np.flatnonzero(probe.circle.ravel())
                 p_idx = pf if pf.size <= 20000 else np.sort(rng.choice(pf, 20000, replace=False))
@@ -293,6 +351,9 @@ def measure(frames, target: Target, *, estimator: str = "weighted", polarity: st
         if probe is not None:
             if n % PIXEL_STRIDE in (0, 1):
                 row = probe.frame(img, prev_img if n % PIXEL_STRIDE == 0 else None)
+            if keep_rows and n % PIXEL_STRIDE in (0, PIXEL_STRIDE - 1) and probe.rows.size:
+                kept_frames.append(n - 1)
+                kept_rows.append(img[probe.rows].copy())
             if len(stack_p) < noise_frames:
                 stack_p.append(img.ravel()[p_idx].astype(np.float32))
                 stack_c.append(img.ravel()[c_idx].astype(np.float32))
@@ -318,10 +379,25 @@ def measure(frames, target: Target, *, estimator: str = "weighted", polarity: st
     t = np.array(ts)
     t = t - t[0]
     pix = {k: np.array([r.get(k, np.nan) for r in pix_rows]) for k in PIXEL_STATS}
+    fuzz = None
+    plate_rows = None
+    if probe is not None and probe.idx_h is not None:
+        fuzz = {}
+        for key in ("h", "v"):
+            a = np.full((n, target.count), np.nan)
+            for k, r in enumerate(pix_rows):
+                if f"fuzz_{key}" in r:
+                    a[k, probe.edge_ids] = r[f"fuzz_{key}"]
+            fuzz[key] = a[:, ids]
+    if probe is not None and kept_rows:
+        plate_rows = {"rows": probe.rows.copy(), "mask": probe.plate[probe.rows].copy(),
+                      "frames": np.array(kept_frames), "data": np.array(kept_rows)}
     noise = None
     if not moving and len(stack_p) >= 3:
         noise = _noise_measurement(np.array(stack_p), np.array(stack_c))
     else:
         pix = {k: np.full(n, np.nan) for k in PIXEL_STATS}
+        fuzz, plate_rows = None, None
     rad = np.sqrt(np.nanmedian(area, axis=0) / math.pi)
-    return Observations(t, xy, area, ids, ref, rad, pix, (shape[1], shape[0]), noise, moving, estimator, levels)
+    return Observations(t, xy, area, ids, ref, rad, pix, (shape[1], shape[0]), noise, moving, estimator, levels,
+                        fuzz, plate_rows)

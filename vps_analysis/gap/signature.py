@@ -169,7 +169,7 @@ def _spatial(xy_mean: np.ndarray, ids: np.ndarray, camera: CameraModel, target: 
 
 
 def signature(obs: Observations, sel: Selection, camera: CameraModel, target: Target, *, xy=None,
-              pixel: bool = True, area: bool = True, resample=None) -> dict:
+              pixel: bool = True, area: bool = True, resample=None, area_arr=None) -> dict:
     """Statistics of ``obs`` (or of positions ``xy`` (F, N, 2) replacing its own) on ``sel``.
 
     Parameters
@@ -185,6 +185,8 @@ def signature(obs: Observations, sel: Selection, camera: CameraModel, target: Ta
         Include ``std_area``.
     resample : callable(n) -> index array, optional
         Frame resampling within each block (block bootstrap).
+    area_arr : (F, N) float64 px^2, optional
+        Areas to use instead of ``obs.area`` (a proxy model's).
 
     Returns
     -------
@@ -217,7 +219,8 @@ def signature(obs: Observations, sel: Selection, camera: CameraModel, target: Ta
         s("std_x", []).append(math.log(max(sd[:, 0].mean(), 1e-9)))
         s("std_y", []).append(math.log(max(sd[:, 1].mean(), 1e-9)))
         if area:
-            s("std_area", []).append(math.log(max(float(np.nanmean(np.nanstd(obs.area[idx][:, fe], 0))), 1e-9)))
+            ar_all = obs.area if area_arr is None else area_arr
+            s("std_area", []).append(math.log(max(float(np.nanmean(np.nanstd(ar_all[idx][:, fe], 0))), 1e-9)))
         cs = cm.std(0)
         s("cm_std_x", []).append(math.log(max(cs[0], 1e-9)))
         s("cm_std_y", []).append(math.log(max(cs[1], 1e-9)))
@@ -264,7 +267,16 @@ def signature(obs: Observations, sel: Selection, camera: CameraModel, target: Ta
             s("step_y", []).append(math.log(max(d[1], 1e-9)))
         if pixel:
             for k in PIXEL_STATS:
-                v = obs.pix[k][idx]
+                if k == "edge_ratio" and obs.fuzz is not None:
+                    # the selection's own circles (a feature split holds edges out too)
+                    fh, fv = obs.fuzz["h"][idx][:, fe], obs.fuzz["v"][idx][:, fe]
+                    ok = np.isfinite(fh) & np.isfinite(fv)
+                    cnt = ok.sum(1)
+                    rows = cnt > 0
+                    sv = np.where(ok, fv, 0.0).sum(1)[rows]
+                    v = np.where(ok, fh, 0.0).sum(1)[rows] / np.where(sv > 0, sv, np.nan)
+                else:
+                    v = obs.pix[k][idx]
                 v = v[np.isfinite(v)]
                 if v.size:
                     val = float(v.mean())
