@@ -1,6 +1,9 @@
 """Benchmark: gap diagnosis of a 1,500-frame VGA recording (target: <= 10 min on this machine).
 
-    .venv/bin/python bench/bench_gap.py [--frames 1500] [--replicas 6]
+    .venv/bin/python bench/bench_gap.py [--frames 1500] [--replicas 6] [--signal]
+
+``--signal`` adds the signal-stage effects (a 2.5 MHz cable, 15 mV of coherent pulses) to the
+recording, so their fits (renders through the simulator) are timed too.
 
 Prints the wall time of the whole diagnosis (measure + baseline replicas + fits) and, as a
 peer measured in the same run, the time of one measurement pass over the recording
@@ -30,11 +33,16 @@ def main(argv=None):
     ap = argparse.ArgumentParser()
     ap.add_argument("--frames", type=int, default=1500)
     ap.add_argument("--replicas", type=int, default=6)
+    ap.add_argument("--signal", action="store_true", help="add lowpass and coherent_noise to the recording")
     a = ap.parse_args(argv)
+    effects = {"sync_wobble": {"amplitude_x_px": 0.012, "amplitude_y_px": 0.006, "period_s": 6.0},
+               "line_jitter": {"sigma_px": 0.04}}
+    if a.signal:
+        effects.update({"lowpass": {"cutoff_hz": 2.5e6, "order": 2},
+                        "coherent_noise": {"amplitude_mv": 15.0, "frequency_hz": 26113.0, "duty": 0.1}})
     with tempfile.TemporaryDirectory() as d:
         path = Path(d) / "bench.mcap"
-        generate(Spec(effects={"sync_wobble": {"amplitude_x_px": 0.012, "amplitude_y_px": 0.006, "period_s": 6.0},
-                               "line_jitter": {"sigma_px": 0.04}}, frames=a.frames, seed=5), path)
+        generate(Spec(effects=effects, frames=a.frames, seed=5), path)
         tgt = load_target()
         bag = open_bag(path)
         cam = bag.camera_info()
@@ -50,7 +58,7 @@ def main(argv=None):
         bl = make_baseline(rec, cam, tgt)
         d_ = diagnose(rec, bl, cam, tgt, replicas=a.replicas)
         total = time.perf_counter() - t0
-    print(f"frames {a.frames} (640x480, 36 circles r=15), replicas {a.replicas}")
+    print(f"frames {a.frames} (640x480, 36 circles r=15), replicas {a.replicas}, effects {sorted(effects)}")
     print(f"one measurement pass: {t_measure:.1f} s ({a.frames / t_measure:.0f} frames/s)")
     print(f"whole gap diagnosis: {total:.1f} s = {total / 60:.2f} min (target <= 10 min) = "
           f"{total / t_measure:.1f}x one measurement pass")

@@ -36,3 +36,12 @@ def test_no_competitor_keeps_the_best():
     ctx = _ctx()
     w = _fit("sync_wobble", 200.0, 30.0)
     assert _periodic_choice(w, [w, _fit("dropout", 5.0, 1.0)], ctx) is w
+
+
+def test_a_period_at_a_waves_frame_alias_is_the_waves_own():
+    from vps_analysis.gap.diagnose import _wave_alias
+    # 27371 Hz at 15 frames/s advances 0.7333 cycle per frame: a 4 Hz (0.25 s) alias
+    assert "frame alias" in _wave_alias(0.2501, 27371.0, 15.0)
+    assert "harmonic 2" in _wave_alias(1.0 / 7.0, 27371.0, 15.0)     # 2 x 0.7333 -> 0.4667: 7 Hz
+    assert _wave_alias(0.27, 27371.0, 15.0) == ""
+    assert _wave_alias(5.0, 27371.0, 15.0) == ""

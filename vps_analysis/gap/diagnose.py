@@ -33,6 +33,17 @@ round's best is one of the two, the one removing the larger fraction of its held
 over the floor is kept, and when both reach the held-out ``floor_hi`` the plainer
 ``slow_drift`` (see ``_periodic_choice``).
 
+The signal-stage effects (:mod:`vps_analysis.gap.signal`) are candidates when a pixel
+statistic they move stands out of the baseline (z > 3): ``lowpass`` when the edges are wider
+along the lines than across (``edge_ratio``; its cut-off fitted by a bounded 1-D search,
+each step rendering a few frame pairs through the simulator), ``coherent_noise`` when the
+noise is coherent along the lines (``line_coherence`` or ``hcorr``) and a wave is found on
+the plate (frequency, duty and each frame's phase read from the images; the amplitude
+fitted, moving the pixel statistics and, through a simulator-rendered table, the centroids
+and areas). A periodic common mode at the found wave's frame alias is the wave's own and is
+not fitted as ``sync_wobble`` or ``slow_drift``. ``gain`` stays not identifiable (the
+baseline uses the measured levels).
+
 Held out
 --------
 Temporal effects with periods or correlation times well below the block length
@@ -41,7 +52,14 @@ ones (4 blocks from 60 s of recording, else 2). Spatial, one-off and long-period
 (``lens_distortion``; ``dropout``, one event; ``slow_drift``, whose period is comparable to
 the recording, so no time block is much longer than it): fitted on one colour of a
 checkerboard of features, tested on the other (the effect is shared by every feature, so
-this tests that the fitted model, not the features' own noise, carries it). The combined
+this tests that the fitted model, not the features' own noise, carries it). ``lowpass``
+also by features: the cut-off is a constant of the chain (time blocks would hold out nothing
+but the frames' noise), and the held-out circles' edges sit at other sub-pixel phases, so
+the edge ratio of the other colour tests the fitted filter. ``coherent_noise`` by time
+blocks: its frequency, duty and amplitude come from the even blocks only; the held-out
+blocks' frame phases are read from their own plate rows (a free-running wave's phase is a
+nuisance of every frame, like its gray noise), so the held-out gap tests the amplitude and
+waveform, i.e. the pixel statistics and the centroid and area motion they predict. The combined
 model is tested on odd blocks x the other features, data no fit has seen.
 
 References
@@ -556,6 +574,24 @@ def _fit_effect(name, ctx: _Ctx, fixed, rec: Observations, fps, progress):
     return params, note
 
 
+#: a periodic common mode this close (relative) to a wave's frame alias is the wave's own
+ALIAS_TOL = 0.02
+
+
+def _wave_alias(period_s: float, f_wave: float, fps: float) -> str:
+    """A note when ``period_s`` is the frame alias of a coherent wave (its k-th harmonic,
+    k = 1..3): the wave's pattern on the centroids repeats at ``frac(k f / fps)`` cycles per
+    frame, so a periodic component there is the interference's, not a sync wobble or drift."""
+    for k in (1, 2, 3):
+        a = math.modf(k * f_wave / fps)[0]
+        fa = min(a, 1.0 - a) * fps
+        if fa > 0 and abs(1.0 / period_s - fa) <= ALIAS_TOL * fa:
+            return (f"period {period_s:.4g} s is the frame alias of the wave found along the lines "
+                    f"({f_wave:.6g} Hz{'' if k == 1 else f', harmonic {k}'} sampled at {fps:.4g} frames/s: "
+                    f"{fa:.4g} Hz): the interference's own pattern rather than a sync wobble or drift")
+    return ""
+
+
 def _reduction(e: EffectFit, ctx: _Ctx) -> float:
     """Fraction of the held-out excess over the floor that effect fit ``e`` removes."""
     fl = ctx.spaces[f"{SPLITS[e.name]}_held"].floor
@@ -673,6 +709,10 @@ def diagnose(rec: Observations, baseline: Baseline, camera: CameraModel, target:
 
     def fit_eval(name, fixed, before):
         params, note = _fit_effect(name, ctx, fixed, rec, fps, progress)
+        if name in PERIODIC and wave is not None:
+            al = _wave_alias(params["period_s"], wave.frequency_hz, fps)
+            if al:
+                note = al
         held = ctx.spaces[f"{SPLITS[name]}_held"]
         return EffectFit(name, params, before, s_all.gap(fixed + [(name, params)]), held.gap(fixed),
                          held.gap(fixed + [(name, params)]), SPLITS[name], note=note)
@@ -691,7 +731,8 @@ def diagnose(rec: Observations, baseline: Baseline, camera: CameraModel, target:
         if not round_fits:
             break
         round_fits.sort(key=lambda e: e.gap_after)
-        if flagged(round_fits[0]) and "no significant" not in round_fits[0].note:
+        if flagged(round_fits[0]) and "no significant" not in round_fits[0].note \
+                and "frame alias" not in round_fits[0].note:
             confounders.append(f"{round_fits[0].name}: {round_fits[0].note}")
         usable = [e for e in round_fits if not flagged(e)]
         if not usable:
