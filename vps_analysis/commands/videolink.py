@@ -19,6 +19,7 @@ import sys
 import numpy as np
 
 from vps_centroid.extract import ESTIMATORS
+from vps_centroid.sim.effects import WAVEFORMS
 
 from ..cli import CliError, write_json
 
@@ -26,6 +27,15 @@ NAME = "videolink"
 HELP = "video-link noise, amplitude and cable length vs repeatability (section 3.2.3, simulated)"
 
 FT_M = 0.3048
+#: the test camera's optical blur (px): section 3.2.3.1's "black and white CCD camera" has a
+#: lens and a CCD whose point spread is about a pixel; 0.8 px is a well-focused one
+BLUR_PX = 0.8
+#: sync separator input low-pass (MHz): the slicer sees the 140 ns edge as 377 ns
+SYNC_FILTER_MHZ = 1.0
+#: line-lock PLL time constant (lines)
+PLL_LINES = 5.0
+#: the sweep generator's law over its two decades
+SWEEP_LAW = "log"
 PAPER = {
     "noise": "150 mV: about 0.05 px x, 0.03 px y; 15 mV: about 0.02 px x, 0.01 px y (both waveforms)",
     "amplitude": "1.5 -> 0.6 Vpp: change < 0.004 px in x and y",
@@ -40,8 +50,24 @@ def add_arguments(p) -> None:
     p.add_argument("--frames", type=int, default=150, help="images per point")
     p.add_argument("--radius", type=float, default=15.0)
     p.add_argument("--seed", type=int, default=3)
+    p.add_argument("--repeats", type=int, default=1,
+                   help="recordings per point, seeds SEED..SEED+N-1: mean and seed-to-seed std")
+    p.add_argument("--blur-px", type=float, default=BLUR_PX,
+                   help=f"optical blur of the test camera (Gaussian PSF sigma, px; default {BLUR_PX})")
+    p.add_argument("--plate-level", type=float, default=30.0, help="black plate gray level (8-bit)")
+    p.add_argument("--circle-level", type=float, default=220.0, help="white dot gray level (8-bit)")
+    p.add_argument("--sync-filter-mhz", type=float, default=SYNC_FILTER_MHZ,
+                   help="bandwidth of the digitizer's sync-separator input filter (MHz; 0: none, "
+                        f"the camera's 140 ns edge; default {SYNC_FILTER_MHZ})")
+    p.add_argument("--sweep", choices=("linear", "log"), default=SWEEP_LAW,
+                   help=f"frequency law of the sawtooth's 100 kHz - 10 MHz sweep (default {SWEEP_LAW})")
+    p.add_argument("--pll-lines", type=float, default=PLL_LINES,
+                   help="time constant of the digitizer's line-lock PLL (lines; 0: every line restarts "
+                        f"on its own sync edge; default {PLL_LINES:g})")
     p.add_argument("--estimator", choices=ESTIMATORS, default="binary")
     p.add_argument("--noise-mv", default="15,30,60,100,150")
+    p.add_argument("--waveform", choices=WAVEFORMS, action="append",
+                   help="noise waveform(s) to sweep (repeatable; default both)")
     p.add_argument("--amplitude-vpp", default="1.5,1.2,0.9,0.6")
     p.add_argument("--cable-ft", default="0,100,300,500,700")
     p.add_argument("--only", choices=("noise", "amplitude", "cable"), action="append",
@@ -57,8 +83,12 @@ def _floats(text, name):
         raise CliError(f"--{name} must be comma-separated numbers, got {text!r}") from None
 
 
-def measure(extra, *, base: str, frames: int, radius: float, seed: int, estimator: str) -> tuple[float, float]:
-    """(std x, std y) px, averaged over features, of a stationary run with ``extra`` effects."""
+def measure(extra, *, base: str, frames: int, radius: float, seed: int, estimator: str,
+            blur_px: float = 0.0, plate_level: float | None = None,
+            circle_level: float | None = None) -> tuple[float, float, int]:
+    """(std x px, std y px, features found) of a stationary run with ``extra`` effects, std
+    averaged over the features: white-on-black dots of ``radius`` px blurred by a Gaussian PSF
+    of ``blur_px``."""
     from vps_centroid.sim.presets import preset_effects
     from vps_centroid.sim.scene import Scene
     from vps_centroid.sim.simulator import Simulator
@@ -66,23 +96,34 @@ def measure(extra, *, base: str, frames: int, radius: float, seed: int, estimato
     from ..series import series_from_simulation
     from ..stats import repeatability
 
-    sim = Simulator(Scene.stationary(radius_px=radius), preset_effects(base) + tuple(extra), seed=seed)
-
+    scene = Scene.stationary(radius_px=radius, blur_sigma_px=blur_px, plate_level=plate_level,
+                             circle_level=circle_level)
+    sim = Simulator(scene, preset_effects(base) + tuple(extra), seed=seed)
     fs = series_from_simulation(sim, frames, estimator=estimator)
     rep = repeatability(fs.x, fs.y)
-    return float(rep.std_x), float(rep.std_y)
+    return float(rep.std_x), float(rep.std_y), int(fs.x.shape[1])
+
+
+def link_noise(mv: float, waveform: str, args):
+    """The section 3.2.3.1 interference with the digitizer of ``args`` (sync filter, PLL)."""
+    from vps_centroid.sim.effects import CoherentNoise
+    f = float(args.sync_filter_mhz)
+    return CoherentNoise(amplitude_mv=mv, waveform=waveform, sync_filter_hz=f * 1e6 if f > 0 else None,
+                         sync_pll_lines=float(args.pll_lines), sweep_law=args.sweep)
 
 
 def sweeps(args) -> dict:
-    from vps_centroid.sim.effects import CoherentNoise, Gain, Lowpass
+    from vps_centroid.sim.effects import Gain, Lowpass
 
-    kw = dict(base=args.base, frames=args.frames, radius=args.radius, seed=args.seed, estimator=args.estimator)
+    kw = dict(base=args.base, frames=args.frames, radius=args.radius, estimator=args.estimator,
+              blur_px=args.blur_px, plate_level=args.plate_level, circle_level=args.circle_level)
+    seeds = [args.seed + k for k in range(args.repeats)]
     which = args.only or ["noise", "amplitude", "cable"]
     plan = []
     if "noise" in which:
-        for wf in ("square", "sawtooth_sweep"):
+        for wf in args.waveform or WAVEFORMS:
             for mv in _floats(args.noise_mv, "noise-mv"):
-                plan.append(("noise", f"{wf} {mv:g} mV", mv, [CoherentNoise(amplitude_mv=mv, waveform=wf)], wf))
+                plan.append(("noise", f"{wf} {mv:g} mV", mv, [link_noise(mv, wf, args)], wf))
     if "amplitude" in which:
         for v in _floats(args.amplitude_vpp, "amplitude-vpp"):
             plan.append(("amplitude", f"{v:g} Vpp", v, [Gain(amplitude_vpp=v)], ""))
@@ -92,17 +133,26 @@ def sweeps(args) -> dict:
             plan.append(("cable", f"{ft:g} ft", ft, fx, ""))
     out = {k: [] for k in which}
     for n, (sweep, label, value, fx, wf) in enumerate(plan):
-        sx, sy = measure(fx, **kw)
-        out[sweep].append({"label": label, "value": value, "waveform": wf, "std_x": sx, "std_y": sy})
+        m = np.array([measure(fx, seed=s, **kw) for s in seeds])
+        r = m[:, :2]
+        sx, sy = r.mean(axis=0)
+        row = {"label": label, "value": value, "waveform": wf, "std_x": float(sx), "std_y": float(sy),
+               "features": int(m[:, 2].min())}
+        if len(seeds) > 1:
+            row["spread_x"], row["spread_y"] = (float(v) for v in r.std(axis=0, ddof=1))
+            row["seeds"] = seeds
+        out[sweep].append(row)
         print(f"  [{n + 1}/{len(plan)}] {sweep}: {label}: std x {sx:.4f} px, std y {sy:.4f} px", file=sys.stderr)
     return out
 
 
-def verdicts(res: dict, n_frames: int = 150) -> list[str]:
-    """Our findings beside the paper's, with where the model departs."""
+def verdicts(res: dict, n_frames: int = 150, link=None) -> list[str]:
+    """Our findings beside the paper's, with where the model departs (beyond 25 % of the paper's
+    noise numbers; the amplitude and cable limits as the paper states them). ``link``: the
+    CoherentNoise the noise rows used (for the sync shift quoted), default the command's."""
     lines = []
     if "noise" in res:
-        for wf in ("square", "sawtooth_sweep"):
+        for wf in WAVEFORMS:
             rows = [r for r in res["noise"] if r["waveform"] == wf]
             if len(rows) < 2:
                 continue
@@ -110,26 +160,22 @@ def verdicts(res: dict, n_frames: int = 150) -> list[str]:
             lines.append(f"noise ({wf}): {lo['label']}: x {lo['std_x']:.4f}, y {lo['std_y']:.4f} px; "
                          f"{hi['label']}: x {hi['std_x']:.4f}, y {hi['std_y']:.4f} px  [paper: {PAPER['noise']}]")
             dep = []
-            if hi["value"] >= 100 and hi["std_x"] > 0.05 * 1.25:
-                dep.append(f"x at {hi['label']} is {hi['std_x'] / 0.05:.2f}x the paper's 0.05 px")
-            if hi["value"] >= 100 and hi["std_y"] > 0.03 * 1.25:
-                dep.append(f"y at {hi['label']} is {hi['std_y'] / 0.03:.2f}x the paper's 0.03 px")
-            if lo["value"] <= 20:
-                for ax, ref in (("x", 0.02), ("y", 0.01)):
-                    if not (ref / 1.5 <= lo[f"std_{ax}"] <= ref * 1.5):
-                        dep.append(f"the {lo['label']} floor in {ax} ({lo[f'std_{ax}']:.4f} px vs the paper's "
-                                   f"{ref}) is the base preset's jitter: the paper's link tests used another "
-                                   "camera set-up")
-            if hi["value"] >= 100 and hi["std_x"] < 0.05 / 1.25:
-                dep.append(f"x at {hi['label']} is {hi['std_x'] / 0.05:.2f}x the paper's 0.05 px: the model's "
-                           "x rise is the noise on the sync edge (line shift = noise / slew, RS-170 "
-                           f"0.286 V in 140 ns: up to {_sync_shift_px(hi['value']):.2f} px on the lines it hits) "
-                           "plus the noise on the circle edges; a sync separator that low-passes its input "
-                           "(slower edge) or a clamp disturbed on the back porch would add more, not modelled")
-            if hi["value"] >= 100 and hi["std_y"] < 0.03 / 1.25:
-                dep.append(f"y at {hi['label']} is {hi['std_y'] / 0.03:.2f}x the paper's 0.03 px: in the model "
-                           "only the noise on the circles' top and bottom edges moves y (the sync shifts "
-                           "lines horizontally); the paper's y rise is not explained by it")
+            for ax, ref in (("x", 0.05), ("y", 0.03)):
+                v = hi[f"std_{ax}"]
+                if hi["value"] >= 100 and not (ref / 1.25 <= v <= ref * 1.25):
+                    why = {"x": "x rises through the sync (line shifts, up to "
+                                f"{_sync_shift_px(hi['value'], link):.2f} px on a hit line's edge, smoothed by the "
+                                "PLL) and the noise on the dots' left and right edges",
+                           "y": "y rises only through the noise on the dots' top and bottom edges (scaled by "
+                                "the blur: --blur-px) and the binary y of horizontally shifted lines"}[ax]
+                    dep.append(f"{ax} at {hi['label']} is {v / ref:.2f}x the paper's {ref} px: {why}")
+            for ax, ref in (("x", 0.02), ("y", 0.01)):
+                v = lo[f"std_{ax}"]
+                if lo["value"] <= 20 and not (ref / 1.25 <= v <= ref * 1.25):
+                    dep.append(f"{ax} at {lo['label']} is {v / ref:.2f}x the paper's {ref} px: the floor is the "
+                               "base preset's jitter, and a small disturbance moves a binary centroid by "
+                               "whole-pixel flips, whose std grows as about the square root of its amplitude, "
+                               "so the model levels out later than the paper")
             lines.append("  departs: " + "; ".join(dep) if dep else "  agrees with the paper within 25 %")
     for sweep, limit in (("amplitude", 0.004), ("cable", 0.007)):
         rows = res.get(sweep) or []
@@ -146,10 +192,14 @@ def verdicts(res: dict, n_frames: int = 150) -> list[str]:
     return lines
 
 
-def _sync_shift_px(mv: float, width: int = 640) -> float:
-    """Line shift (px) of ``mv`` mV on the sync edge with coherent_noise's defaults."""
+def _sync_shift_px(mv: float, link=None, width: int = 640) -> float:
+    """Line-start error (px) of ``mv`` mV on the sync edge, before the PLL, for the digitizer of
+    ``link`` (a CoherentNoise; default this command's: 1 MHz sync filter)."""
+    from dataclasses import replace
+
     from vps_centroid.sim.effects import CoherentNoise, VideoTiming
-    return CoherentNoise(amplitude_mv=mv).max_sync_shift_px(VideoTiming(), width)
+    base = link or CoherentNoise(sync_filter_hz=SYNC_FILTER_MHZ * 1e6, sync_pll_lines=PLL_LINES)
+    return replace(base, amplitude_mv=mv).max_sync_shift_px(VideoTiming(), width)
 
 
 def plot(res, path) -> None:
@@ -179,18 +229,34 @@ def plot(res, path) -> None:
 def run(args) -> int:
     if args.frames < 3:
         raise CliError(f"--frames must be >= 3, got {args.frames}")
+    if args.repeats < 1:
+        raise CliError(f"--repeats must be >= 1, got {args.repeats}")
+    if not (args.sync_filter_mhz >= 0 and args.pll_lines >= 0):
+        raise CliError(f"--sync-filter-mhz and --pll-lines must be >= 0, got {args.sync_filter_mhz}, "
+                       f"{args.pll_lines}")
     res = sweeps(args)
-    lines = [f"base preset {args.base}, {args.frames} frames per point, radius {args.radius:g} px, "
-             f"{args.estimator} centroid"]
+    lines = [f"base preset {args.base}, {args.frames} frames x {args.repeats} seed(s) per point, white dots "
+             f"(gray {args.circle_level:g} on {args.plate_level:g}) of radius {args.radius:g} px, blur "
+             f"{args.blur_px:g} px, {args.estimator} centroid; digitizer: sync filter "
+             f"{args.sync_filter_mhz:g} MHz, line-lock PLL {args.pll_lines:g} lines; {args.sweep} sweep"]
     for k, rows in res.items():
         for r in rows:
-            lines.append(f"  {k:<9} {r['label']:<22} std x {r['std_x']:.4f} px   std y {r['std_y']:.4f} px")
-    lines += verdicts(res, args.frames)
+            sp = (f"  (seed spread {r['spread_x']:.4f} / {r['spread_y']:.4f})" if "spread_x" in r else "")
+            if r["features"] < 36:
+                sp += f"  [only {r['features']} circles found]"
+            lines.append(f"  {k:<9} {r['label']:<22} std x {r['std_x']:.4f} px   std y {r['std_y']:.4f} px{sp}")
+    link = link_noise(1.0, "square", args)
+    found = verdicts(res, args.frames, link)
+    lines += found
     if args.plot:
         plot(res, args.plot)
         lines.append(f"-> {args.plot}")
-    write_json(args.json, {"results": res, "paper": PAPER, "findings": verdicts(res, args.frames),
-                           "frames": args.frames, "base": args.base})
+    write_json(args.json, {"results": res, "paper": PAPER, "findings": found,
+                           "frames": args.frames, "repeats": args.repeats, "base": args.base,
+                           "scene": {"radius_px": args.radius, "blur_px": args.blur_px,
+                                     "plate_level": args.plate_level, "circle_level": args.circle_level},
+                           "digitizer": {"sync_filter_mhz": args.sync_filter_mhz, "pll_lines": args.pll_lines},
+                           "sweep": args.sweep})
     if args.json != "-":
         print("\n".join(lines))
     return 0

@@ -514,9 +514,16 @@ class CoherentNoise(Effect):
     sync_amplitude_v: float = 0.286
     sync_rise_s: float = 140e-9
     sync_lead_s: float = 9.4e-6
+    sync_filter_hz: float | None = None
+    sync_pll_lines: float = 0.0
+    sweep_law: str = "linear"
 
+    #: frequency laws of the sawtooth's sweep
+    SWEEP_LAWS: ClassVar[tuple] = ("linear", "log")
     #: samples of the wave averaged over the sync edge's rise time
     _EDGE_SAMPLES: ClassVar[int] = 16
+    #: PLL warm-up before a field's first image line, in loop time constants
+    _PLL_WARMUP: ClassVar[float] = 8.0
 
     def __post_init__(self):
         _check("coherent_noise.amplitude_mv", self.amplitude_mv, lo=0.0)
@@ -525,8 +532,13 @@ class CoherentNoise(Effect):
         _check("coherent_noise.sync_amplitude_v", self.sync_amplitude_v, lo=0.0, lo_open=True)
         _check("coherent_noise.sync_rise_s", self.sync_rise_s, lo=0.0, lo_open=True)
         _check("coherent_noise.sync_lead_s", self.sync_lead_s, lo=0.0)
+        _check("coherent_noise.sync_filter_hz", self.sync_filter_hz, lo=0.0, lo_open=True, allow_none=True)
+        _check("coherent_noise.sync_pll_lines", self.sync_pll_lines, lo=0.0)
         if self.waveform not in WAVEFORMS:
             raise ParameterError(f"coherent_noise.waveform must be one of {WAVEFORMS}, got {self.waveform!r}")
+        if self.sweep_law not in self.SWEEP_LAWS:
+            raise ParameterError(f"coherent_noise.sweep_law must be one of {self.SWEEP_LAWS}, "
+                                 f"got {self.sweep_law!r}")
         _check("coherent_noise.frequency_hz", self.frequency_hz, lo=0.0, lo_open=True)
         _check("coherent_noise.duty", self.duty, lo=0.0, lo_open=True, hi=1.0)
         _check("coherent_noise.sweep_low_hz", self.sweep_low_hz, lo=0.0, lo_open=True)
@@ -544,6 +556,10 @@ class CoherentNoise(Effect):
         ts, f0, f1 = self.sweep_period_s, self.sweep_low_hz, self.sweep_high_hz
         k = np.floor(t / ts)
         tau = t - k * ts
+        if self.sweep_law == "log" and f1 > f0:
+            # f(tau) = f0 (f1 / f0)^(tau / ts): equal time per decade
+            el = math.log(f1 / f0)
+            return k * (f0 * ts * (f1 / f0 - 1.0) / el) + f0 * ts / el * np.expm1(el * tau / ts)
         per_sweep = f0 * ts + 0.5 * (f1 - f0) * ts
         return k * per_sweep + f0 * tau + 0.5 * (f1 - f0) * tau * tau / ts
 
@@ -560,10 +576,19 @@ class CoherentNoise(Effect):
         return volts + self.wave_volts(ctx.frame_start_s + ctx.pixel_times_s, phase)
 
     @property
+    def sync_edge_rise_s(self) -> float:
+        """10-90 % rise time (s) of the sync edge as the slicer sees it: ``sync_rise_s``, or
+        with the separator's input filter ``sqrt(sync_rise_s**2 + (0.35 / sync_filter_hz)**2)``
+        (rise times of cascaded stages add in quadrature; 0.35 / f is a single pole's)."""
+        if self.sync_filter_hz is None:
+            return self.sync_rise_s
+        return math.hypot(self.sync_rise_s, 0.35 / self.sync_filter_hz)
+
+    @property
     def sync_slew_v_per_s(self) -> float:
         """Slew rate of the sync edge at its slicing level (V/s): a linear edge covering
-        10-90 % of the sync depth in the rise time, ``0.8 * sync_amplitude_v / sync_rise_s``."""
-        return 0.8 * self.sync_amplitude_v / self.sync_rise_s
+        10-90 % of the sync depth in the rise time, ``0.8 * sync_amplitude_v / sync_edge_rise_s``."""
+        return 0.8 * self.sync_amplitude_v / self.sync_edge_rise_s
 
     def max_sync_shift_px(self, timing: VideoTiming, width: int) -> float:
         """Largest line shift (px) the sync disturbance can cause at this pixel rate."""
@@ -575,18 +600,42 @@ class CoherentNoise(Effect):
         """(H,) absolute time (s) of each image row's sync edge (its slicing-level crossing)."""
         return ctx.frame_start_s + ctx.pixel_times_s[:, 0] - self.sync_lead_s
 
+    def sync_errors_px(self, sync_times_s: np.ndarray, phase_cycles: float, timing: VideoTiming,
+                       width: int) -> np.ndarray:
+        """Line-start error (px, > 0 = content moves right) of sync edges at absolute times
+        ``sync_times_s`` (s): ``-(mean noise over the edge's rise) / slew * pixel_rate``."""
+        k = self._EDGE_SAMPLES
+        offs = ((np.arange(k) + 0.5) / k - 0.5) * self.sync_edge_rise_s       # across the edge
+        t = np.asarray(sync_times_s, dtype=np.float64)
+        n = self.wave_volts(t[..., None] + offs, phase_cycles).mean(axis=-1)
+        return -n / self.sync_slew_v_per_s * timing.pixel_rate_hz(width)
+
     def line_shifts(self, ctx: "LineContext", rng: np.random.Generator) -> np.ndarray:
         """(H,) float64 horizontal shift (px, > 0 = right) of each row of the frame starting
-        at ``ctx.frame_start_s``: ``-(mean noise over the sync edge) / slew * pixel_rate``.
-        Uses the same random phase as :meth:`apply_signal`."""
+        at ``ctx.frame_start_s``: the sync error of the row's own edge
+        (:meth:`sync_errors_px`), or with ``sync_pll_lines`` the PLL's response to the errors
+        of this and all earlier lines of the field. Uses the same random phase as
+        :meth:`apply_signal`."""
         H, W = ctx.pixel_times_s.shape
         if not self.sync_coupling or self.amplitude_mv == 0.0:
             return np.zeros(H)
         phase = ctx.phase(self, rng)
-        k = self._EDGE_SAMPLES
-        offs = ((np.arange(k) + 0.5) / k - 0.5) * self.sync_rise_s            # across the edge
-        n = self.wave_volts(self.sync_times_s(ctx)[:, None] + offs[None, :], phase).mean(axis=1)
-        return -n / self.sync_slew_v_per_s * ctx.timing.pixel_rate_hz(W)
+        st = self.sync_times_s(ctx)
+        if self.sync_pll_lines == 0.0:
+            return self.sync_errors_px(st, phase, ctx.timing, W)
+        # first-order loop: the line start moves by g of the error seen on each line
+        T = ctx.timing.line_period_s
+        g = -math.expm1(-1.0 / self.sync_pll_lines)
+        warm = int(math.ceil(self._PLL_WARMUP * self.sync_pll_lines))
+        out = np.empty(H)
+        for rows in ((np.arange(0, H, 2), np.arange(1, H, 2)) if ctx.timing.interlaced else (np.arange(H),)):
+            if rows.size == 0:
+                continue
+            # the h-syncs run on through blanking: the field's lines and the ``warm`` before it
+            t = st[rows[0]] + T * np.arange(-warm, rows.size)
+            e = self.sync_errors_px(t, phase, ctx.timing, W)
+            out[rows] = lfilter([g], [1.0, g - 1.0], e)[warm:]
+        return out
 
 
 @dataclass(frozen=True)
