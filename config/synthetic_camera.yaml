@@ -12,6 +12,7 @@
     distance_m: 0.5
     tilt_deg: 0.0
     tilt_axis: "y"
+    blur_px: 0.0                 # optical blur, Gaussian PSF sigma (px); 0 = sharp
     offset_px: [0.0, 0.0]        # sub-pixel placement of the target (px)
     stage_step_mm: 0.0           # > 0: a translation stage along camera x (section 3.3)
     frames_per_step: 50

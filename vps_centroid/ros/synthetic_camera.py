@@ -58,6 +58,8 @@ CAMERA_PARAMETERS = (
     Spec("distance_m", 0.5, "target distance (m)", range=(0.01, 100.0)),
     Spec("tilt_deg", 0.0, "target tilt (deg)", range=(-80.0, 80.0)),
     Spec("tilt_axis", "y", "target-frame axis of the tilt", choices=("x", "y")),
+    Spec("blur_px", 0.0, "optical blur: Gaussian PSF sigma (px) before pixel sampling; 0: sharp (the presets "
+         "are tuned sharp)", range=(0.0, 5.0)),
     Spec("offset_px", [0.0, 0.0], "image offset of the target (dx, dy px): its sub-pixel placement"),
     Spec("stage_step_mm", 0.0, "move the target along camera x by this step every frames_per_step frames "
          "(a translation stage, section 3.3); 0: stationary", range=(-100.0, 100.0)),
@@ -76,7 +78,8 @@ CAMERA_PARAMETERS = (
 )
 
 _SCENE_KEYS = ("preset", "effects", "seed", "target_file", "width", "height", "radius_px", "distance_m",
-               "tilt_deg", "tilt_axis", "offset_px", "stage_step_mm", "frames_per_step", "stage_steps", "encoding")
+               "tilt_deg", "tilt_axis", "blur_px", "offset_px", "stage_step_mm", "frames_per_step", "stage_steps",
+               "encoding")
 
 
 def simulator_from_values(values: dict, *, seed_offset: int = 0) -> Simulator:
@@ -94,7 +97,7 @@ def simulator_from_values(values: dict, *, seed_offset: int = 0) -> Simulator:
         frames_per_step=int(values["frames_per_step"]),
         stage_step_mm=step if step != 0 else None,
         frames=int(values["stage_steps"]) * int(values["frames_per_step"]), fps=float(values["fps"]),
-        plate_level=None, circle_level=None, encoding=values["encoding"])
+        plate_level=None, circle_level=None, encoding=values["encoding"], blur_px=float(values["blur_px"]))
     scene = build_scene(args)
     effects = build_effects(values["preset"], [e for e in values["effects"] if e])
     return Simulator(scene, effects, seed=int(values["seed"]) + seed_offset)
