@@ -94,5 +94,7 @@ def test_simulator_from_values_applies_effect_changes_like_simulate():
     poses = simulator_from_values(values).scene.poses
     assert len(poses) == 6
     np.testing.assert_allclose(poses[2].translation_m - poses[0].translation_m, [5e-4, 0, 0], atol=1e-12)
+    assert simulator_from_values(values).scene.blur_sigma_px == 0.0
+    assert simulator_from_values(dict(values, blur_px=0.8)).scene.blur_sigma_px == 0.8
     with pytest.raises(ParameterError, match="offset_px"):
         simulator_from_values(dict(values, offset_px=[float("nan"), 0.0]))
