@@ -130,7 +130,14 @@ def test_videolink_noise_reproduces_section_3_2_3_1(tmp_path):
     lo, hi = rows["sawtooth_sweep 15 mV"], rows["sawtooth_sweep 150 mV"]
     assert hi["std_x"] == pytest.approx(0.05, rel=0.3) and hi["std_y"] == pytest.approx(0.03, rel=0.3)
     assert lo["std_x"] == pytest.approx(0.02, rel=0.25) and 0.008 < lo["std_y"] < 0.014
-    assert d["findings"][1].strip().startswith("agrees")             # square: within 25 % everywhere
+    # the findings flag exactly the numbers beyond 25 % of the paper's
+    for k, wf in enumerate(("square", "sawtooth_sweep")):
+        lo, hi = rows[f"{wf} 15 mV"], rows[f"{wf} 150 mV"]
+        off = [f"{ax} at {r['label']}" for r, ax, ref in ((hi, "x", 0.05), (hi, "y", 0.03), (lo, "x", 0.02),
+                                                          (lo, "y", 0.01))
+               if not ref / 1.25 <= r[f"std_{ax}"] <= ref * 1.25]
+        verdict = d["findings"][2 * k + 1]
+        assert all(o in verdict for o in off) and verdict.strip().startswith("departs" if off else "agrees")
 
 
 def test_videolink_rejects_bad_digitizer_options():

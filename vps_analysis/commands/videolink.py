@@ -3,14 +3,63 @@ video-link noise (coherent 25 kHz square wave and a swept sawtooth, 15-150 mV), 
 amplitude (1.5 -> 0.6 Vpp) and cable length (0-700 ft, as a low-pass), beside the paper's
 findings, and where the model departs from them.
 
-The noise acts twice (:class:`vps_centroid.sim.effects.CoherentNoise`): added to the
-picture, and on the horizontal sync edge, where it moves the digitizer's detected line start
-by noise / slew and so shifts whole scan lines (150 mV: 1.1 px on the lines it hits).
+The chain (every effect acts where it physically acts, nothing on the centroids):
 
-Each point renders ``--frames`` images of a stationary 6 x 6 target (radius ``--radius``)
-through the ``--base`` preset (default ``board_sync``, whose std matches the paper's
-low-noise floor of about 0.02 px x, 0.01 px y) plus the link effect, with the same seed for every point
-(common random numbers: the differences are the effect's, not the draws').
+* scene, section 3.2.3.1's "black and white CCD camera on a target consisting of a set of
+  white-on-black dots": the 6 x 6 target, dots of ``--radius`` 15 px at gray 220 on a black
+  plate at 30, through optics with a Gaussian PSF of ``--blur-px`` 0.8 px (a well-focused
+  lens and CCD; the paper's own camera is not described). The blur matters: the picture part
+  of the noise moves an edge by (gray offset) / (edge gradient), and a blurred edge's gradient
+  is 2-3x lower than a sharp area-sampled one's.
+* ``--base`` preset ``board_sync`` for the jitter floor (0 mV: 0.0206 / 0.0110 px with the
+  blur), plus the link effect, with the same seeds for every point (common random numbers).
+* the noise (:class:`vps_centroid.sim.effects.CoherentNoise`) is added to the picture, and
+  disturbs the digitizer's horizontal sync: the sync separator's input low-pass
+  (``--sync-filter-mhz`` 1 MHz) makes the 140 ns RS-170 edge a 377 ns one at the slicer, so
+  noise n on it moves a line start by n / slew (150 mV: 3.0 px on a hit edge); the
+  digitizer's line-lock PLL (``--pll-lines`` 5, a first-order loop) follows those errors
+  with a 5-line time constant, so the line shifts are smooth (at most about 0.8 px at 150 mV) and
+  scale with the amplitude, instead of one line in ten jumping.
+* the sawtooth sweeps 100 kHz - 10 MHz logarithmically (``--sweep log``; equal time per
+  decade, as a two-decade sweep generator does; linear: 90 % of the time above 1 MHz,
+  where the 377 ns edge averages the short ramps away).
+
+Measured (``vps_analysis videolink --repeats 3``: 150 frames x seeds 3-5 per point, binary
+centroid, mean over the seeds; the seed-to-seed std is 0.001-0.004 px, largest at 150 mV
+in x, where the wave's random phase against the line rate decides which lines are hit)::
+
+    std x / y px     15 mV           30 mV           60 mV           100 mV          150 mV
+    square           0.0234/0.0127   0.0262/0.0157   0.0324/0.0208   0.0407/0.0253   0.0493/0.0308
+    sawtooth (log)   0.0221/0.0118   0.0249/0.0134   0.0312/0.0164   0.0423/0.0201   0.0578/0.0235
+    paper            ~0.02/~0.01                                                     ~0.05/~0.03
+    amplitude 1.5 / 1.2 / 0.9 / 0.6 Vpp: x 0.0206 0.0208 0.0212 0.0224, y 0.0110 0.0112 0.0115 0.0123
+        -> change 0.0017 / 0.0013 px (paper < 0.004)
+    cable 0 / 100 / 300 / 500 / 700 ft: x 0.0206 0.0207 0.0214 0.0230 0.0229,
+        y 0.0110 0.0110 0.0109 0.0102 0.0086 -> change 0.0023 / 0.0025 px (paper < 0.007)
+
+How the 150 mV square-wave numbers depend on the choices (same runs; 15 mV in brackets):
+blur 0.6 / 1.0 px: x 0.0506 / 0.0487, y 0.0263 / 0.0342 (y is the blur's); PLL 3 / 10
+lines: x 0.0511 / 0.0409, y 0.0313 / 0.0285 (15 mV x 0.0244 / 0.0226); sync filter 0.7 /
+1.5 MHz: x 0.0560 / 0.0425 (x is the edge's); without the PLL (every line restarts on its own
+edge) the 3 px jumps make ragged blobs that no circle's shape test passes at 150 mV, and 15 mV
+rises to 0.0273 / 0.0156. The model before these three (sharp dots, bare 140 ns edge, no PLL,
+linear sweep): square 15 mV 0.0242 / 0.0120, 150 mV 0.0333 / 0.0156; sweep 0.0224 / 0.0095,
+0.0307 / 0.0179. The picture part alone (no sync coupling, blur 0.8): square 150 mV 0.0260 /
+0.0229, sweep 0.0256 / 0.0179: y is almost all picture, x mostly sync.
+
+Where the model departs from the paper:
+
+* 15 mV sits 17 % (x) and 27 % (y) above the paper's 0.02 / 0.01 (square; sweep 11 % / 18 %):
+  the floor itself is 0.0206 / 0.0110, and a small disturbance moves a binary centroid by
+  whole-pixel flips whose std grows as about the square root of the amplitude, so the model's
+  curve flattens later than "leveling out at 15 mV".
+* the sweep's 150 mV x is 1.16x and y 0.78x the paper's (the paper: "similar for both").
+* the paper does not say how its noise-test digitizer took its sync, how sharp its camera
+  was, how large its dots were, or how its sawtooth swept: the blur, sync filter, PLL and
+  sweep law above are choices that fit it, each physical and each in a usual range, not
+  measurements. ``board_sync`` (the digitizer drives the camera) supplies only the floor;
+  the sync coupling assumes the digitizer locks to the incoming video, as with camera sync.
+* no clamp (back-porch DC restoration) disturbance and no vertical-sync disturbance.
 """
 from __future__ import annotations
 
@@ -45,8 +94,8 @@ PAPER = {
 
 def add_arguments(p) -> None:
     p.add_argument("--base", default="board_sync",
-                   help="preset the link is added to (default board_sync: its 0.022 / 0.008 px is the "
-                        "paper's 15 mV floor of about 0.02 / 0.01 px)")
+                   help="preset the link is added to (default board_sync: its jitter is the floor, "
+                        "0.0206 / 0.0110 px with the default blur, near the paper's 15 mV 0.02 / 0.01 px)")
     p.add_argument("--frames", type=int, default=150, help="images per point")
     p.add_argument("--radius", type=float, default=15.0)
     p.add_argument("--seed", type=int, default=3)

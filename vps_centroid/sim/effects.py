@@ -440,10 +440,11 @@ class CoherentNoise(Effect):
 
     ``square``: a ``frequency_hz`` square wave (the paper's 25 kHz, 10 % duty), high for
     ``duty`` of each cycle; ``sawtooth_sweep``: a sawtooth ramp lasting ``duty`` of each
-    cycle whose frequency sweeps linearly from ``sweep_low_hz`` to ``sweep_high_hz`` every
-    ``sweep_period_s`` (the paper's "non-coherent" noise, 100 kHz-10 MHz). The wave runs
-    free of the video timing: its phase at the first frame is random (drawn once per
-    recording), and it acts in two places:
+    cycle whose frequency sweeps from ``sweep_low_hz`` to ``sweep_high_hz`` every
+    ``sweep_period_s``, linearly or (``sweep_law="log"``) at equal time per decade (the
+    paper's "non-coherent" noise, 100 kHz-10 MHz). The wave runs free of the video timing:
+    its phase at the first frame is random (drawn once per recording), and it acts in two
+    places:
 
     1. picture (``apply_signal``, signal stage): each pixel gets the wave's value at its own
        time on the line (:class:`VideoTiming`), in volts, mapped to gray by the module's
@@ -451,29 +452,37 @@ class CoherentNoise(Effect):
     2. line sync (``line_shifts``, applied with the motion effects' per-line shifts during
        image formation): the digitizer finds each line's start where the falling edge of the
        horizontal sync pulse crosses its slicing level. A noise voltage ``n`` on that edge
-       moves the crossing by ``n / slew``, ``slew = 0.8 * sync_amplitude_v / sync_rise_s``
-       (the rise time is 10-90 %; RS-170: 0.286 V, ~140 ns: 1.63 V/us), so the whole line
-       is sampled late by that time and its content lands ``n / slew * pixel_rate`` px to
-       the left (150 mV: 92 ns, 1.12 px at 640 px per 52.66 us; 15 mV: 0.11 px). ``n`` is
-       the wave averaged over the edge's rise time (the sync separator sees the edge
-       through a bandwidth of about 1 / rise time), at ``sync_lead_s`` before the line's
-       first active pixel. Only lines whose sync edge the wave hits move: for the 25 kHz
-       square wave ``duty`` of the lines, in a pattern set by the wave's phase against the
-       15.734 kHz line rate (the phase advances 0.589 cycle per line and 0.17 cycle per
-       frame, so the hit lines change from frame to frame); for the sweep, lines where a
-       ramp is under the edge, shifted by the ramp's mean height there.
+       moves the crossing by ``n / slew``, ``slew = 0.8 * sync_amplitude_v / rise`` (a
+       linear 10-90 % edge; RS-170: 0.286 V in ~140 ns, 1.63 V/us), so the line is sampled
+       late by that time and its content lands ``n / slew * pixel_rate`` px to the left
+       (150 mV: 92 ns, 1.12 px at 640 px per 52.66 us; 15 mV: 0.11 px). ``n`` is the wave
+       averaged over the rise time, at ``sync_lead_s`` before the line's first active pixel.
+       ``rise`` is ``sync_rise_s``, or with ``sync_filter_hz`` (the sync separator's input
+       low-pass, single pole) ``sqrt(sync_rise_s**2 + (0.35 / sync_filter_hz)**2)``: 1 MHz
+       makes it 377 ns, and 150 mV then moves a hit edge by 3.0 px. Without a PLL
+       (``sync_pll_lines=0``) each line starts on its own edge; with one, the line start is
+       a first-order loop's response to the edge errors of this and the earlier lines of
+       the field (gain ``1 - exp(-1 / sync_pll_lines)`` per line; unity at DC), so the
+       shifts are smooth and spread over several lines (150 mV, 5 lines: at most about 0.8 px): a
+       blob sees them nearly as a whole shift, whose effect on the centroid grows in
+       proportion to the amplitude, rather than as single lines jumping, whose binary pixel
+       flips grow as its square root and make ragged blobs.
+       Which edges the wave hits: for the 25 kHz square wave ``duty`` of them, in a pattern
+       set by the wave's phase against the 15.734 kHz line rate (0.589 cycle per line, 0.17
+       per frame: the hit lines change from frame to frame); for the sweep, lines where a
+       ramp is under the edge, by the ramp's mean height there.
 
-    Moves: std of x (sync: whole lines shift; picture: edge pixels inside a pulse cross the
-    threshold) and y (picture part, and the binary line ends of shifted lines), std of the
+    Moves: std of x (sync: lines shift; picture: edge pixels inside a pulse cross the
+    threshold) and y (picture part, mostly, and the binary y of shifted lines), std of the
     binary area; gray-level std everywhere. The paper: ~0.05 px x, 0.03 px y at 150 mV,
-    falling to ~0.02 / 0.01 (the jitter floor) at 15 mV. Measured with ``vps_analysis
-    videolink`` (board_sync base, r = 15 px, 36 features, 150 frames, binary, seed 3), x / y
-    px: square 15 mV 0.0231 / 0.0120, 150 mV 0.0329 / 0.0141; sweep 15 mV 0.0215 / 0.0091,
-    150 mV 0.0318 / 0.0171. The picture part alone (``sync_coupling=False``) gave 150 mV
-    square 0.0245 / 0.0133: the sync part brings x from half to about two thirds of the
-    paper's 0.05 px; y stays at about half the paper's 0.03 px (the sync moves lines only
-    horizontally). A sync separator that low-passes its input (slower effective edge) would
-    shift lines more; that is not assumed here.
+    falling to ~0.02 / 0.01 at 15 mV. Measured with ``vps_analysis videolink --repeats 3``
+    (board_sync base, white dots r = 15 px at 220 on 30 blurred by 0.8 px, 36 features, 150
+    frames x seeds 3-5, binary; sync_filter_hz 1 MHz, sync_pll_lines 5, log sweep), x / y
+    px: square 15 mV 0.0234 / 0.0127, 150 mV 0.0493 / 0.0308; sweep 15 mV 0.0221 / 0.0118,
+    150 mV 0.0578 / 0.0235; 0 mV 0.0206 / 0.0110. With the defaults (bare 140 ns edge, no
+    PLL, linear sweep) and sharp dots: square 0.0242 / 0.0120 and 0.0333 / 0.0156; sweep
+    0.0224 / 0.0095 and 0.0307 / 0.0179. The defaults keep the older behaviour (and its
+    images, byte for byte); ``videolink`` documents the choices.
 
     Parameters
     ----------
@@ -495,6 +504,14 @@ class CoherentNoise(Effect):
     sync_lead_s : float
         Time from the sync's leading edge to the first active pixel (s), >= 0; RS-170
         10.9 us blanking - 1.5 us front porch = 9.4 us.
+    sync_filter_hz : float or None
+        -3 dB bandwidth (Hz, > 0) of the sync separator's input low-pass; None: the slicer
+        sees the transmitted edge.
+    sync_pll_lines : float
+        Time constant (lines, >= 0) of the digitizer's line-lock PLL; 0: every line restarts
+        on its own sync edge.
+    sweep_law : {"linear", "log"}
+        Frequency law of the sawtooth's sweep.
 
     References
     ----------
