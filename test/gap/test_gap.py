@@ -43,10 +43,40 @@ def clean(tmp_path_factory):
     return _gap(d / "clean.mcap", d / "clean.json")
 
 
+@pytest.fixture(scope="module")
+def signal_pair(tmp_path_factory):
+    d = tmp_path_factory.mktemp("gaps")
+    # the generator's variants: a 2nd-order Butterworth cable, trapezoidal pulses at 23 kHz
+    truth = {"lowpass": {"cutoff_hz": 2.5e6, "order": 2},
+             "coherent_noise": {"amplitude_mv": 20.0, "frequency_hz": 23011.0, "duty": 0.1, "rise_s": 0.2e-6}}
+    generate(Spec(effects=truth, frames=200, seed=13), d / "sig.mcap")
+    return truth, _gap(d / "sig.mcap", d / "sig.json")
+
+
+def test_lowpass_and_coherent_noise_named_and_fitted(signal_pair):
+    truth, d = signal_pair
+    assert set(d["diagnosis"]) == {"lowpass", "coherent_noise"}
+    fits = {e["name"]: e for e in d["effects"] if e["selected"]}
+    c = fits["coherent_noise"]["params"]
+    assert abs(c["amplitude_mv"] / 20.0 - 1) < 0.25
+    assert abs(c["frequency_hz"] / 23011.0 - 1) < 0.001
+    assert abs(c["duty"] / 0.1 - 1) < 0.1
+    lp = fits["lowpass"]["params"]
+    assert abs(lp["minus3db_hz"] / 2.5e6 - 1) < 0.25
+    assert math.isclose(lp["cable_length_m"], 5e8 / lp["cutoff_hz"])
+    assert fits["lowpass"]["split"].startswith("interleaved features")
+    assert fits["coherent_noise"]["split"].startswith("alternating time blocks")
+    h = d["heldout"]
+    assert (h["gap_before"] - h["gap_after"]) / (h["gap_before"] - h["floor"]) >= 0.5
+
+
 def test_clean_recording_claims_nothing(clean):
     assert clean["diagnosis"] == []
     assert clean["unexplained"] is False
     assert clean["floor"] > 0
+    # the signal-stage effects are looked for and not found
+    assert "no sign" in clean["not_identifiable"]["lowpass"]
+    assert "no sign" in clean["not_identifiable"]["coherent_noise"]
 
 
 def test_pair_line_jitter_and_sync_wobble_both_named(pair):

@@ -529,6 +529,7 @@ def _fit_effect(name, ctx: _Ctx, fixed, rec: Observations, fps, progress):
             return {"cutoff_hz": c, "cable_length_m": 5.0e8 / c,
                     "minus3db_hz": lowpass_minus3db_hz(c, rec.image_size[0])}
         x0 = np.array([math.log(5e6)])
+        note = ""
     elif name == "coherent_noise":
         w = ctx.wave
         f_w, d_w = float(w.frequency_hz), float(w.duty)
@@ -556,7 +557,7 @@ def _fit_effect(name, ctx: _Ctx, fixed, rec: Observations, fps, progress):
     elif name == "lowpass":
         # -3 dB between 0.2 MHz (far below any video bandwidth) and 60 MHz (no visible effect)
         r = optimize.minimize_scalar(lambda c: obj([c]), bounds=(math.log(2e5), math.log(6e7)), method="bounded",
-                                     options={"xatol": 0.01, "maxiter": 30})
+                                     options={"xatol": 0.02, "maxiter": 22})
         v = np.array([r.x])
     elif name == "coherent_noise":
         r = optimize.minimize_scalar(lambda a: obj([a]), bounds=(x0[0] - math.log(4.0), x0[0] + math.log(4.0)),
@@ -649,15 +650,8 @@ def diagnose(rec: Observations, baseline: Baseline, camera: CameraModel, target:
     proxies = [Proxy(seed + k, r.t_s, r.ref_xy, r.radius_px, rec.image_size[1], camera, target, baseline.pose,
                      rec.ids) for k, r in enumerate(reps)]
     rng = np.random.default_rng(seed)
-    wave = None
-    if rec.plate_rows is not None:
-        if progress:
-            progress("coherent wave search")
-        # frequency and waveform from the fit blocks of the time split only
-        wave = estimate_wave(rec, fit_blocks=blocks_of(rec.n_frames, n_blocks)[0::2])
-    signal = SignalModel(rec, baseline, wave, seed=seed + 991)
+    signal = SignalModel(rec, baseline, None, seed=seed + 991)
     ctx = _Ctx(rec, reps, proxies, camera, target, n_blocks, rng, progress, signal)
-    ctx.wave = wave
     fps = rec.fps
     s_all = ctx.spaces["all"]
     T = rec.t_s[-1] + 1.0 / fps
@@ -679,19 +673,22 @@ def diagnose(rec: Observations, baseline: Baseline, camera: CameraModel, target:
                                 f"{zt('edge_ratio')}); a cable low-pass shows only in the edge width along x (its "
                                 f"constant x delay is absorbed by the pose fit)")
     coh_z = max(zs.get("line_coherence", 0.0), zs.get("hcorr", 0.0))
+    wave = None
+    if coh_z > 3.0 and rec.plate_rows is not None:
+        if progress:
+            progress("coherent wave search")
+        # frequency and waveform from the fit blocks of the time split only
+        wave = estimate_wave(rec, fit_blocks=blocks_of(rec.n_frames, n_blocks)[0::2])
+    signal.wave = ctx.wave = wave
     if wave is not None and coh_z > 3.0:
         candidates.append("coherent_noise")
     elif coh_z > 3.0:
         not_ident["coherent_noise"] = (f"interference along the lines ({zt('line_coherence')}, {zt('hcorr')}) but no "
                                        f"single frequency in {WAVE_RANGE_HZ[0]:.0f}-{WAVE_RANGE_HZ[1]:.0f} Hz: a swept "
                                        f"(sawtooth_sweep) or broadband interference, not fitted by this version")
-    elif wave is not None:
-        not_ident["coherent_noise"] = (f"a weak wave at {wave.frequency_hz:.6g} Hz ({wave.amplitude_mv:.2g} mV) along "
-                                       f"the lines, but no statistic beyond its uncertainty ({zt('line_coherence')}); "
-                                       f"not fitted")
     else:
-        not_ident["coherent_noise"] = (f"not fitted: no sign in this recording ({zt('line_coherence')}, "
-                                       f"{zt('hcorr')}, no wave along the lines)")
+        not_ident["coherent_noise"] = (f"not fitted: no sign in this recording (noise along the lines as "
+                                       f"predicted: {zt('line_coherence')}, {zt('hcorr')})")
     if len(ctx.A) < 6 or len(rec.ids) - len(ctx.A) < 6:
         candidates.remove("lens_distortion")
         not_ident["lens_distortion"] = "not identifiable: too few features for a spatial split"

@@ -70,7 +70,7 @@ HARMONICS = 16
 #: reference amplitude (mV) of the centroid displacement table
 A_REF_MV = 20.0
 #: frame pairs rendered per selection for the pixel model
-PAIRS = 10
+PAIRS = 8
 
 
 @dataclass(frozen=True)
@@ -384,14 +384,15 @@ class SignalModel:
         pr = self.rec.plate_rows
         if w is None or pr is None:
             return 0.0
-        W, H = self.rec.image_size
-        pt = self.timing.pixel_times(H, W)[pr["rows"]][pr["mask"]]
-        n = min(self.rec.noise.n_frames if self.rec.noise else 100, self.rec.n_frames)
-        ph = w.phases[:n]
-        u = np.mod(float(params["frequency_hz"]) * pt[None, ::7] + ph[:, None], 1.0)
-        s = (u < float(params["duty"])).astype(np.float64)
+        key = ("var", round(float(params["frequency_hz"]), 3), round(float(params["duty"]), 5))
+        if key not in self._table:
+            W, H = self.rec.image_size
+            pt = self.timing.pixel_times(H, W)[pr["rows"]][pr["mask"]]
+            n = min(self.rec.noise.n_frames if self.rec.noise else 100, self.rec.n_frames)
+            u = np.mod(float(params["frequency_hz"]) * pt[None, ::7] + w.phases[:n, None], 1.0)
+            self._table[key] = float((u < float(params["duty"])).astype(np.float64).var(0).mean())
         a = float(volts_to_gray(params["amplitude_mv"] * 1e-3))
-        return a * a * float(s.var(0).mean())
+        return a * a * self._table[key]
 
     def _effects(self, sig, phases):
         out, var = [], 0.0
