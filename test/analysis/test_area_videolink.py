@@ -143,3 +143,6 @@ def test_videolink_noise_reproduces_section_3_2_3_1(tmp_path):
 def test_videolink_rejects_bad_digitizer_options():
     assert main(["videolink", "--pll-lines", "-1", "--only", "cable"]) == 2
     assert main(["videolink", "--repeats", "0"]) == 2
+    # every line restarting on a 0.5 MHz-filtered edge: 5.7 px jumps, no circle passes the shape test
+    assert main(["videolink", "--frames", "3", "--only", "noise", "--noise-mv", "150", "--waveform", "square",
+                 "--pll-lines", "0", "--sync-filter-mhz", "0.5"]) == 2

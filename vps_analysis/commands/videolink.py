@@ -138,6 +138,7 @@ def measure(extra, *, base: str, frames: int, radius: float, seed: int, estimato
     """(std x px, std y px, features found) of a stationary run with ``extra`` effects, std
     averaged over the features: white-on-black dots of ``radius`` px blurred by a Gaussian PSF
     of ``blur_px``."""
+    from vps_centroid.errors import RecordingError
     from vps_centroid.sim.presets import preset_effects
     from vps_centroid.sim.scene import Scene
     from vps_centroid.sim.simulator import Simulator
@@ -148,7 +149,11 @@ def measure(extra, *, base: str, frames: int, radius: float, seed: int, estimato
     scene = Scene.stationary(radius_px=radius, blur_sigma_px=blur_px, plate_level=plate_level,
                              circle_level=circle_level)
     sim = Simulator(scene, preset_effects(base) + tuple(extra), seed=seed)
-    fs = series_from_simulation(sim, frames, estimator=estimator)
+    try:
+        fs = series_from_simulation(sim, frames, estimator=estimator)
+    except RecordingError as exc:
+        raise CliError(f"{', '.join(e.name for e in extra) or base}: {exc}; large line shifts (no "
+                       "--pll-lines, a low --sync-filter-mhz) make ragged blobs the shape test rejects") from None
     rep = repeatability(fs.x, fs.y)
     return float(rep.std_x), float(rep.std_y), int(fs.x.shape[1])
 
