@@ -102,7 +102,9 @@ def test_coherent_noise_log_sweep_spends_equal_time_per_decade():
 def test_videolink_amplitude_and_cable_stay_within_the_papers_limits(tmp_path):
     out = tmp_path / "v.json"
     assert main(["videolink", "--frames", "20", "--only", "amplitude", "--only", "cable",
-                 "--amplitude-vpp", "1.5,0.6", "--cable-ft", "0,700", "--json", str(out)]) == 0
+                 "--amplitude-vpp", "1.5,0.6", "--cable-ft", "0,700", "--json", str(out),
+                 "--plot", str(tmp_path / "v.png")]) == 0
+    assert (tmp_path / "v.png").stat().st_size > 10_000
     d = json.loads(out.read_text())
     assert d["scene"]["blur_px"] == 0.8 and d["digitizer"] == {"sync_filter_mhz": 1.0, "pll_lines": 5.0}
     for sweep, limit in (("amplitude", 0.004), ("cable", 0.007)):     # section 3.2.3.2 and 3.2.3.3

@@ -267,16 +267,26 @@ def plot(res, path) -> None:
             groups.setdefault(r["waveform"], []).append(r)
         for wf, rows in groups.items():
             v = [r["value"] for r in rows]
-            ax.plot(v, [r["std_x"] for r in rows], "o-", label=f"x {wf}".strip())
-            ax.plot(v, [r["std_y"] for r in rows], "s--", label=f"y {wf}".strip())
+            for axis, style in (("x", "o-"), ("y", "s--")):
+                err = [r.get(f"spread_{axis}", 0.0) for r in rows]     # seed-to-seed std (--repeats)
+                ax.errorbar(v, [r[f"std_{axis}"] for r in rows], yerr=err if any(err) else None, fmt=style,
+                            capsize=2, label=f"{axis} {wf}".strip())
+        if k in ("amplitude", "cable"):
+            limit = {"amplitude": 0.004, "cable": 0.007}[k]
+            for axis in ("x", "y"):
+                vals = [r[f"std_{axis}"] for r in res[k]]
+                mid = 0.5 * (max(vals) + min(vals))
+                ax.axhspan(mid - limit / 2, mid + limit / 2, color="0.88", zorder=0,
+                           label=f"paper: change < {limit} px (band {limit} px wide)" if axis == "x" else None)
         if k == "noise":
-            ax.plot([15, 150], [0.02, 0.05], "k^", mfc="none", label="paper x")
-            ax.plot([15, 150], [0.01, 0.03], "kv", mfc="none", label="paper y")
+            ax.plot([15, 150], [0.02, 0.05], "k^", mfc="none", ms=9, mew=1.5, zorder=5, label="paper x (about)")
+            ax.plot([15, 150], [0.01, 0.03], "kv", mfc="none", ms=9, mew=1.5, zorder=5, label="paper y (about)")
         ax.set_xlabel(xl[k])
         ax.set_ylabel("centroid std (px)")
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize=7)
-    fig.suptitle("Section 3.2.3 in simulation: video link vs repeatability", fontsize=10)
+    fig.suptitle("Section 3.2.3 in simulation: video link vs repeatability (error bars: seed-to-seed std)",
+                 fontsize=10)
     save_figure(fig, path)
 
 
