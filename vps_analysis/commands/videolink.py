@@ -45,7 +45,10 @@ edge) the 3 px jumps make ragged blobs that no circle's shape test passes at 150
 rises to 0.0273 / 0.0156. The model before these three (sharp dots, bare 140 ns edge, no PLL,
 linear sweep): square 15 mV 0.0242 / 0.0120, 150 mV 0.0333 / 0.0156; sweep 0.0224 / 0.0095,
 0.0307 / 0.0179. The picture part alone (no sync coupling, blur 0.8): square 150 mV 0.0260 /
-0.0229, sweep 0.0256 / 0.0179: y is almost all picture, x mostly sync.
+0.0229, sweep 0.0256 / 0.0179: y is almost all picture, x mostly sync. The dot size matters
+as much (2 seeds): radius 10 px 15 mV 0.0271 / 0.0140, 150 mV 0.0587 / 0.0429; radius 25 px
+0.0183 / 0.0072, 0.0381 / 0.0192 (the paper does not give its noise-test dots' size; 15 px is
+the radius the presets were tuned at).
 
 Where the model departs from the paper:
 
