@@ -2,8 +2,9 @@
 
     .venv/bin/python test/gap/run_testset.py --frames 750 --out /tmp/gap_testset
 
-One recording per centroid-moving effect (variants of test/gap/generator.py, at
-magnitudes the tool is not told), the three pairs, and two clean recordings; each is
+One recording per centroid-moving effect and per fitted signal-stage effect (lowpass,
+coherent_noise) (variants of test/gap/generator.py, at magnitudes the tool is not told),
+the three pairs, and two clean recordings; each is
 diagnosed in-process exactly as the CLI does, and the results are checked against the
 truth: right effect first, nothing on clean, held-out gap reduced >= 50 % toward the
 floor, fitted parameters vs truth.

@@ -2,6 +2,7 @@
 import math
 
 import numpy as np
+import pytest
 from scipy.signal import freqz
 
 from vps_analysis.gap.baseline import make_baseline
@@ -96,13 +97,36 @@ def test_lowpass_pixel_model_predicts_the_simulated_edge_ratio():
     assert abs(pred / got - 1) < 0.02
 
 
-def test_coherent_centroid_table_matches_simulated_displacements():
+@pytest.fixture(scope="module")
+def wave_rec():
     n = 45
     fx = [GrayNoise(sigma_gray=0.7)]
     rec = _obs(_images(fx + [WAVE], n, 3))
     ref = _obs(_images(fx + [Gain()], n, 3))                 # same gray-noise draws, no wave
     w = estimate_wave(rec)
     bl = make_baseline(rec, SCENE.camera, SCENE.target)
+    return rec, ref, w, bl
+
+
+def test_coherent_pixel_model_predicts_the_simulated_pixel_statistics(wave_rec):
+    rec, _, w, bl = wave_rec
+    # the baseline (gray noise measured with the wave in it) and the model on top of it
+    base = _obs(_images([bl.gray_noise], rec.n_frames, 8, bl.scene), bl.scene)
+    sel = Selection(((0, rec.n_frames),), tuple(range(len(rec.ids))), "all")
+    d = SignalModel(rec, bl, w).pixel_delta([("coherent_noise", {"amplitude_mv": 9.0, "frequency_hz": w.frequency_hz,
+                                                                 "duty": w.duty})], sel)
+    # measured at the true 9 mV: 0.012, 0.115 (8 rendered pairs sample the phases), 0.006 in log,
+    # hcorr 0.008; at 6 mV: 0.031, 0.79, 0.024, 0.17
+    for k, tol in (("noise_plate", 0.02), ("line_coherence", 0.2), ("noise_circle", 0.015)):
+        got = math.log(np.nanmean(rec.pix[k]))
+        pred = math.log(np.nanmean(base.pix[k])) + d[k]
+        assert abs(got - pred) < tol, k
+    assert abs(np.nanmean(rec.pix["hcorr"]) - np.nanmean(base.pix["hcorr"]) - d["hcorr"]) < 0.03
+    assert np.nanmean(rec.pix["line_coherence"]) > 5 * np.nanmean(base.pix["line_coherence"])
+
+
+def test_coherent_centroid_table_matches_simulated_displacements(wave_rec):
+    rec, ref, w, bl = wave_rec
     D, dA, scale = SignalModel(rec, bl, w).centroid({"amplitude_mv": w.amplitude_mv, "frequency_hz": w.frequency_hz,
                                                     "duty": w.duty})
     true_d = rec.xy - ref.xy
