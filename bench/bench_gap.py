@@ -2,8 +2,9 @@
 
     .venv/bin/python bench/bench_gap.py [--frames 1500] [--replicas 6] [--signal]
 
-``--signal`` adds the signal-stage effects (a 2.5 MHz cable, 15 mV of coherent pulses) to the
-recording, so their fits (renders through the simulator) are timed too.
+``--signal`` records the wobble with the signal-stage effects instead of the jitter (a
+2.5 MHz cable, 15 mV of coherent pulses), so their fits (renders through the simulator) are
+timed too.
 
 Prints the wall time of the whole diagnosis (measure + baseline replicas + fits) and, as a
 peer measured in the same run, the time of one measurement pass over the recording
@@ -38,8 +39,9 @@ def main(argv=None):
     effects = {"sync_wobble": {"amplitude_x_px": 0.012, "amplitude_y_px": 0.006, "period_s": 6.0},
                "line_jitter": {"sigma_px": 0.04}}
     if a.signal:
-        effects.update({"lowpass": {"cutoff_hz": 2.5e6, "order": 2},
-                        "coherent_noise": {"amplitude_mv": 15.0, "frequency_hz": 26113.0, "duty": 0.1}})
+        # three effects (the diagnosis names at most three): the wobble and both signal-stage ones
+        effects = {"sync_wobble": effects["sync_wobble"], "lowpass": {"cutoff_hz": 2.5e6, "order": 2},
+                   "coherent_noise": {"amplitude_mv": 15.0, "frequency_hz": 26113.0, "duty": 0.1}}
     with tempfile.TemporaryDirectory() as d:
         path = Path(d) / "bench.mcap"
         generate(Spec(effects=effects, frames=a.frames, seed=5), path)

@@ -40,8 +40,8 @@ each step rendering a few frame pairs through the simulator), ``coherent_noise``
 noise is coherent along the lines (``line_coherence`` or ``hcorr``) and a wave is found on
 the plate (frequency, duty and each frame's phase read from the images; the amplitude
 fitted, moving the pixel statistics and, through a simulator-rendered table, the centroids
-and areas). A periodic common mode at the found wave's frame alias is the wave's own and is
-not fitted as ``sync_wobble`` or ``slow_drift``. ``gain`` stays not identifiable (the
+and areas). A periodic common mode at the found wave's frame alias is the wave's own: the
+periodic models do not search those periods (and a fit landing there is not used). ``gain`` stays not identifiable (the
 baseline uses the measured levels).
 
 Held out
@@ -453,8 +453,16 @@ def _fit_effect(name, ctx: _Ctx, fixed, rec: Observations, fps, progress):
     cm_rec_all, t_all, _ = _cm(rec, ctx.sel["all"])
     note = ""
     x0, unpack = None, None
+
+    def no_alias(periods):
+        # a coherent wave's frame aliases are its own pattern: not searched by the periodic models
+        w = getattr(ctx, "wave", None)
+        if w is None:
+            return periods
+        keep = np.array([not _wave_alias(float(p), w.frequency_hz, fps) for p in periods])
+        return periods[keep] if keep.sum() >= 10 else periods
     if name == "sync_wobble":
-        periods = np.geomspace(2.5 / fps, max(T / 2, 5.0 / fps), 400)
+        periods = no_alias(np.geomspace(2.5 / fps, max(T / 2, 5.0 / fps), 400))
         Px, ax, _ = _sine_fit(t, cm_rec[:, 0], periods, blk)
         Py, ay, _ = _sine_fit(t, cm_rec[:, 1], periods, blk)
         P = Px if ax >= ay else Py
@@ -465,7 +473,7 @@ def _fit_effect(name, ctx: _Ctx, fixed, rec: Observations, fps, progress):
             return {"amplitude_x_px": float(math.exp(v[0])), "amplitude_y_px": float(math.exp(v[1])),
                     "period_s": float(P), "amplitude_kind": "peak"}
     elif name == "slow_drift":
-        periods = np.geomspace(2.5 / fps, 4 * T, 500)
+        periods = no_alias(np.geomspace(2.5 / fps, 4 * T, 500))
         P, a, _ = _sine_fit(t, cm_rec[:, 0], periods, blk)
         x0 = np.log([max(a, 1e-4)])
         if P > T:
