@@ -48,6 +48,9 @@ CASES = {
     "lowpass": {"lowpass": {"cutoff_hz": 3.1e6, "order": 2}},
     "coherent_noise": {"coherent_noise": {"amplitude_mv": 12.0, "frequency_hz": 27371.0, "duty": 0.15,
                                           "rise_s": 0.25e-6}},
+    "pair_lp_coh": {"lowpass": {"cutoff_hz": 2.0e6, "order": 2},
+                    "coherent_noise": {"amplitude_mv": 25.0, "frequency_hz": 19433.0, "duty": 0.08,
+                                       "rise_s": 0.15e-6}},
 }
 
 
