@@ -43,6 +43,18 @@ def install_prefix(tmp_path_factory):
     return base / "install"
 
 
+RECORDED = ("/camera/image_raw", "/camera/camera_info", "/centroids", "/pose", "/pose_averaged",
+            "/centroids_averaged", "/diagnostics")
+
+
+def recorder_subscribed(node, topics) -> bool:
+    """The recorder process has subscribed to every topic (as the probe's graph shows it).
+    DDS discovery between two processes can take one lease announcement (~3 s) when the
+    first announcements cross before both participants listen: the test waits for it
+    instead of assuming it."""
+    return all(any(i.node_name == "recorder" for i in node.get_subscriptions_info_by_topic(t)) for t in topics)
+
+
 def _env(prefix: Path, domain_id: int) -> dict:
     site = sysconfig.get_path("purelib", vars={"base": str(prefix), "platbase": str(prefix)})
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
@@ -87,6 +99,7 @@ def test_camera_node_and_recorder_as_processes(install_prefix, tmp_path):
     refused, kept = [], []
     try:
         ok = spin_until(ex, lambda: len(averaged) >= 2 and len(diags) >= 1 and diags[-1].status[0].level == b"\x00"
+                        and recorder_subscribed(node, RECORDED)
                         or any(p.poll() is not None for p in running.values()), 60)
         assert ok and all(p.poll() is None for p in running.values()), "a process ended or nothing came"
         # what `ros2 param set /centroid_node estimator bogus` does: refused with a reason, old value kept
@@ -130,8 +143,7 @@ def test_camera_node_and_recorder_as_processes(install_prefix, tmp_path):
     values = {kv.key: kv.value for kv in diags[-1].status[0].values}
     assert values["features_identified"] == "36" and int(values["poses"]) >= 10
     reader = open_bag(out)
-    assert {"/camera/image_raw", "/camera/camera_info", "/centroids", "/pose", "/pose_averaged",
-            "/centroids_averaged", "/diagnostics"} <= set(reader.topics)
+    assert set(RECORDED) <= set(reader.topics), outputs["recorder"][-3000:]
     recorded = {}
     for rec in reader.messages(["/pose", "/pose_averaged"]):
         h = rec.msg.header.stamp
