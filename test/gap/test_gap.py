@@ -120,7 +120,7 @@ def test_paper_measurements_file_holds_the_papers_numbers():
 
 @pytest.mark.slow
 @pytest.mark.skipif(not os.environ.get("VPS_GAP_TESTSET"),
-                    reason="the full test set takes ~30 min on 2 cores: VPS_GAP_TESTSET=1 to run it "
+                    reason="the full test set (14 recordings) takes 15-30 min on 2 cores: VPS_GAP_TESTSET=1 to run it "
                            "(results of the last run: test/gap/testset_results_750.json)")
 def test_full_testset(tmp_path):
     import run_testset
