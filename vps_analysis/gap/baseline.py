@@ -106,17 +106,21 @@ def make_baseline(obs: Observations, camera: CameraModel, target: Target) -> Bas
     """Build the baseline of a (stationary) recording's observations."""
     pose = snap_front_on(fit_pose(camera, target, obs.ids, obs.ref_xy))
     nm = obs.noise
+    # the simulator takes levels and noise on the 8-bit scale and renders mono16 at 257 units
+    # per level: image units / k, with the rounding noise (1/12 unit^2) taken out first
+    k = float(obs.gray_scale)
     if nm is None:
-        plate, circle = obs.levels
+        plate, circle = (v / k for v in obs.levels)
         g = GrayNoise(sigma_gray=0.0)
     else:
-        plate, circle = nm.plate_level, nm.circle_level
-        sp = math.sqrt(max(nm.sigma_plate ** 2 - 1.0 / 12.0, 0.0))
-        sc = math.sqrt(max(nm.sigma_circle ** 2 - 1.0 / 12.0, 0.0))
+        plate, circle = nm.plate_level / k, nm.circle_level / k
+        sp = math.sqrt(max(nm.sigma_plate ** 2 - 1.0 / 12.0, 0.0)) / k
+        sc = math.sqrt(max(nm.sigma_circle ** 2 - 1.0 / 12.0, 0.0)) / k
         slope = (sc - sp) / (circle - plate) if abs(circle - plate) > 1 else 0.0
         g = GrayNoise(sigma_gray=sp, slope_per_gray=slope, reference_gray=float(np.clip(plate, 0, 255)))
     scene = Scene(camera, target, (pose,), fps=obs.fps if math.isfinite(obs.fps) else 15.0,
-                  plate_level=float(np.clip(plate, 0, 255)), circle_level=float(np.clip(circle, 0, 255)))
+                  plate_level=float(np.clip(plate, 0, 255)), circle_level=float(np.clip(circle, 0, 255)),
+                  dtype=np.uint8 if k == 1.0 else np.uint16)
     return Baseline(scene, g, pose, obs.n_frames, scene.fps, obs.estimator)
 
 

@@ -136,7 +136,7 @@ def _align(rep: Observations, ids) -> Observations:
                 for key in fz:
                     fz[key][:, j] = rep.fuzz[key][:, k]
     return Observations(rep.t_s, xy, ar, np.asarray(ids), ref, rad, rep.pix, rep.image_size, rep.noise,
-                        rep.moving, rep.estimator, rep.levels, fz, rep.plate_rows)
+                        rep.moving, rep.estimator, rep.levels, fz, rep.plate_rows, rep.gray_scale)
 
 
 class GapSpace:

@@ -110,6 +110,9 @@ class Observations:
     plate_rows : dict or None
         ``rows`` (R,) image rows, ``mask`` (R, W) bool plate pixels, ``frames`` (P,) frame
         indices, ``data`` (P, R, W) the images' values there.
+    gray_scale : float
+        Image gray units per 8-bit level: 1 for mono8, 257 for mono16 (levels, noise and
+        pixel statistics above are in image units).
     """
 
     t_s: np.ndarray
@@ -126,6 +129,7 @@ class Observations:
     levels: tuple = field(default=(float("nan"), float("nan")))
     fuzz: dict | None = None
     plate_rows: dict | None = None
+    gray_scale: float = 1.0
 
     @property
     def n_frames(self) -> int:
@@ -142,7 +146,8 @@ class Observations:
         fz = None if self.fuzz is None else {k: v[fr][:, fe] for k, v in self.fuzz.items()}
         return Observations(self.t_s[fr], self.xy[fr][:, fe], self.area[fr][:, fe], self.ids[fe],
                             self.ref_xy[fe], self.radius_px[fe], {k: v[fr] for k, v in self.pix.items()},
-                            self.image_size, self.noise, self.moving, self.estimator, self.levels, fz, None)
+                            self.image_size, self.noise, self.moving, self.estimator, self.levels, fz, None,
+                            self.gray_scale)
 
 
 class _PixelProbe:
@@ -312,6 +317,7 @@ def measure(frames, target: Target, *, estimator: str = "weighted", polarity: st
             progress(n)
         if shape is None:
             shape = img.shape
+            gray_scale = 1.0 if img.dtype == np.uint8 else 257.0
         feats = extract(img, opts)
         cur = np.full((target.count, 2), np.nan)
         car = np.full(target.count, np.nan)
@@ -400,4 +406,4 @@ def measure(frames, target: Target, *, estimator: str = "weighted", polarity: st
         fuzz, plate_rows = None, None
     rad = np.sqrt(np.nanmedian(area, axis=0) / math.pi)
     return Observations(t, xy, area, ids, ref, rad, pix, (shape[1], shape[0]), noise, moving, estimator, levels,
-                        fuzz, plate_rows)
+                        fuzz, plate_rows, gray_scale)

@@ -1,0 +1,30 @@
+"""The baseline of a mono16 recording: levels and noise back on the simulator's 8-bit scale,
+rendered as mono16 again (the simulator writes 257 image units per 8-bit level)."""
+import numpy as np
+import pytest
+
+from vps_analysis.gap.baseline import make_baseline, simulate
+from vps_analysis.gap.measure import measure
+from vps_centroid.sim import Simulator
+from vps_centroid.sim.effects import GrayNoise
+from vps_centroid.sim.scene import Scene
+
+
+def _obs(dtype, n=24):
+    scene = Scene.stationary(radius_px=12.0, width=320, height=240, offset_px=(0.3, 0.1), dtype=dtype)
+    sim = Simulator(scene, [GrayNoise(sigma_gray=1.5)], seed=3)
+    frames = ((f.stamp_s, f.image) for f in sim.run(n))
+    return scene, measure(frames, scene.target, n_frames=n, noise_frames=n)
+
+
+@pytest.mark.parametrize("dtype, scale", [(np.uint8, 1.0), (np.uint16, 257.0)])
+def test_baseline_levels_and_noise_are_on_the_8_bit_scale(dtype, scale):
+    scene, obs = _obs(dtype)
+    assert obs.gray_scale == scale
+    base = make_baseline(obs, scene.camera, scene.target)
+    assert base.scene.dtype == dtype
+    np.testing.assert_allclose([base.scene.plate_level, base.scene.circle_level], scene.levels, atol=1.0)
+    assert base.gray_noise.sigma_gray == pytest.approx(1.5, rel=0.15)
+    # a replica of the baseline looks like the recording in image units
+    rep = simulate(base, seed=1, n_frames=6)
+    np.testing.assert_allclose(rep.levels, obs.levels, rtol=0.02)
