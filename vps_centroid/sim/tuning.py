@@ -261,9 +261,7 @@ def main(argv=None) -> int:
             print(f"blur {row['blur_sigma_px']:.2f} px  std x {row['std_x']:.4f}  y {row['std_y']:.4f}  "
                   f"y/x {row['ratio']:.3f}  single circles y/x p10 {row['ratio_p10']:.2f} median "
                   f"{row['ratio_median']:.2f} p90 {row['ratio_p90']:.2f}", file=sys.stdout, flush=True)
-        if a.json:
-            with open(a.json, "w") as fh:
-                json.dump(res, fh, indent=2)
+        _write_json(a.json, res)
         return 0
     results = []
     for p in a.presets:
@@ -277,10 +275,14 @@ def main(argv=None) -> int:
               f"cv x/y/area {r['cv_std_x']:.4f}/{r['cv_std_y']:.4f}/{r['cv_std_area']:.3f}  "
               f"M=32 cut x {r['block32_reduction_x']:.2f} y {r['block32_reduction_y']:.2f}  "
               f"period x {r['period_x_frames']:.0f}", file=sys.stdout, flush=True)
-    if a.json:
-        with open(a.json, "w") as fh:
-            json.dump(results, fh, indent=2)
+    _write_json(a.json, results)
     return 0
+
+
+def _write_json(path, data) -> None:
+    if path:
+        with open(path, "w") as fh:
+            json.dump(data, fh, indent=2)
 
 
 def coupling_study(*, blurs=(0.0, 0.3, 0.5, 0.7, 1.0, 1.5), n_frames: int = 300, placements: int = 4,
