@@ -21,6 +21,7 @@ $(STAMP): setup.py setup.cfg constraints.txt package.xml
 	touch $(STAMP)
 
 test: venv
+	$(VENV)/bin/ruff check .
 	$(PY) -m pytest -q
 
 demo: venv

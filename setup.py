@@ -33,7 +33,7 @@ setup(
         # The ROS 2 Jazzy wheels, for machines without an apt-installed ROS. `colcon build`
         # on a robot does not install extras, so it never pulls these.
         "ros": ["ros-jazzy-rclpy[fastrtps]", "ros-jazzy-common-interfaces"],
-        "test": ["pytest>=7"],
+        "test": ["pytest>=7", "ruff>=0.6"],
     },
     zip_safe=True,
     maintainer="vps_centroid developers",

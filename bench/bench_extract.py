@@ -82,7 +82,7 @@ def main() -> int:
           f"SimpleBlobDetector {sbd[1] * 1e3:.3f} ms median ({n_sbd} found)")
     print(f"  speed ratio SimpleBlobDetector / ours: {sbd[1] / ours[1]:.1f}x (target >= 5x)")
     for est in ("binary", "ellipse"):
-        o = best_of(lambda: extract(frame, opts, estimator=est), 100)
+        o = best_of(lambda est=est: extract(frame, opts, estimator=est), 100)
         print(f"  ours ({est}) {o[1] * 1e3:.3f} ms median: ratio {sbd[1] / o[1]:.1f}x")
     bare = bare_blob_detector()
     b = best_of(lambda: bare.detect(frame), 100)

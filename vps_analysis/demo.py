@@ -32,8 +32,8 @@ def _step(title: str) -> float:
 
 
 def quantization_step(out: Path) -> None:
-    from .commands.quantization import plot, summary_lines
     from .cli import write_json
+    from .commands.quantization import plot, summary_lines
     from .quantization import quantization_study
     t = _step("1. Spatial quantization (paper section 3.1, Fig. 2): 49 radii x 441 offsets x 3 estimators")
     result = quantization_study(np.arange(2, 51))
@@ -46,6 +46,7 @@ def quantization_step(out: Path) -> None:
 def rendered_target_step(out: Path) -> None:
     from vps_centroid.extract import extract
     from vps_centroid.sim.render import render_discs
+
     from .commands.extract import draw_overlay
     t = _step("2. Extraction on a rendered 6 x 6 target (radius 15 px, gray noise 1 level)")
     rng = np.random.default_rng(7)
@@ -67,6 +68,7 @@ def photos_step(out: Path) -> None:
     import cv2
 
     from vps_centroid.extract import extract
+
     from .commands.extract import draw_overlay
     t = _step("3. Extraction on real photos (BoofCV, CC-BY-4.0: 10 x 8 dark circles, clip, shadows)")
     for path in sorted(PHOTOS.glob("image*.jpg")):

@@ -255,7 +255,7 @@ def calibrate(images, target: Target, options: CalibrationOptions | None = None,
                 reason=f"OpenCV calibration failed: {str(exc).strip().splitlines()[-1]}")
         rounds = 0
         if opts.compensate:
-            for rounds in range(1, opts.max_rounds + 1):
+            for rounds in range(1, opts.max_rounds + 1):  # noqa: B007 (reported after the loop)
                 cam = CameraModel(size[0], size[1], k[0, 0], k[1, 1], k[0, 2], k[1, 2], tuple(d[:5]))
                 corr = []
                 for m, r, rv, tv in zip(meas, use, rvecs, tvecs):

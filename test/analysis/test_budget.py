@@ -4,8 +4,18 @@ import cv2
 import numpy as np
 import pytest
 
-from vps_analysis.budget import (PhaseMap, dithered_std, eq3, move_budget, moves_from_positions, paper_budget,
-                                 plateaus, pose_budget, quantization_phase_map, table1_stats)
+from vps_analysis.budget import (
+    PhaseMap,
+    dithered_std,
+    eq3,
+    move_budget,
+    moves_from_positions,
+    paper_budget,
+    plateaus,
+    pose_budget,
+    quantization_phase_map,
+    table1_stats,
+)
 from vps_analysis.cli import main
 from vps_centroid.geometry import Pose
 from vps_centroid.sim.scene import camera_for_radius

@@ -1,6 +1,5 @@
 """Fixtures of the bag tests."""
 import pytest
-
 from bag_samples import write_sample
 
 

@@ -4,9 +4,21 @@ import struct
 import numpy as np
 import pytest
 
-from vps_analysis.bag.messages import (AVERAGED_FIELDS, CENTROID_FIELDS, DiagnosticStatusSpec, PointFieldSpec,
-                                       camera_info_msg, diagnostic_array, image_msg, pack_centroids, pointcloud2,
-                                       pose_stamped, pose_with_covariance, typestore, unpack_centroids)
+from vps_analysis.bag.messages import (
+    AVERAGED_FIELDS,
+    CENTROID_FIELDS,
+    DiagnosticStatusSpec,
+    PointFieldSpec,
+    camera_info_msg,
+    diagnostic_array,
+    image_msg,
+    pack_centroids,
+    pointcloud2,
+    pose_stamped,
+    pose_with_covariance,
+    typestore,
+    unpack_centroids,
+)
 from vps_centroid.camera import CameraModel
 from vps_centroid.errors import RecordingError
 from vps_centroid.geometry import Pose

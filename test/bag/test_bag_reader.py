@@ -3,11 +3,10 @@ import warnings
 
 import numpy as np
 import pytest
+from bag_samples import CAMERA, N_FRAMES, PERIOD_NS, T0_NS, frame, write_sample
 
 from vps_analysis.bag import TruncatedRecordingWarning, open_bag
 from vps_centroid.errors import RecordingError
-
-from bag_samples import CAMERA, N_FRAMES, PERIOD_NS, T0_NS, frame, write_sample
 
 
 def test_topics_and_counts_come_from_the_summary(sample_bag):

@@ -4,12 +4,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
+from bag_samples import N_FRAMES, T0_NS, frame, write_sample
 from mcap.reader import make_reader
 
 from vps_analysis.bag import BagWriter, image_msg, message_definition, open_bag, qos_profile_yaml
 from vps_centroid.errors import RecordingError
-
-from bag_samples import N_FRAMES, T0_NS, frame, write_sample
 
 # RIHS01 hashes as rosidl computed them for Jazzy (share/sensor_msgs/msg/*.json of the wheels)
 IMAGE_HASH = "RIHS01_d31d41a9a4c4bc8eae9be757b0beed306564f7526c88ea6a4588fb9582527d47"

@@ -127,7 +127,7 @@ def main(argv=None):
         cam = bag.camera_info()
         first = [None]
 
-        def frames():
+        def frames(bag=bag, first=first):
             for fr in bag.images():
                 if first[0] is None:
                     first[0] = fr.stamp_ns

@@ -4,8 +4,8 @@ The full test set (every centroid-moving effect, the pairs, clean recordings, at
 frames) is ``test/gap/run_testset.py``; its slow-marked test is at the bottom.
 """
 import json
-import os
 import math
+import os
 import subprocess
 import sys
 from pathlib import Path

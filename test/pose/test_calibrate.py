@@ -7,8 +7,7 @@ import numpy as np
 import pytest
 import yaml
 
-from vps_centroid.calibrate import (CalibrationOptions, calibrate, camera_yaml, read_camera_yaml,
-                                    write_camera_yaml)
+from vps_centroid.calibrate import CalibrationOptions, calibrate, camera_yaml, read_camera_yaml, write_camera_yaml
 from vps_centroid.camera import CameraModel
 from vps_centroid.errors import PoseError
 from vps_centroid.geometry import Pose, rotation_about

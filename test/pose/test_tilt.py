@@ -8,8 +8,7 @@ import pytest
 from vps_centroid.camera import CameraModel
 from vps_centroid.geometry import Pose
 from vps_centroid.target import load_target
-from vps_centroid.tilt import (distort_ideal_px, distortion_bias_px, ellipse_boundaries_px, image_conics,
-                               polygon_centroids, tilt_bias_px)
+from vps_centroid.tilt import distort_ideal_px, distortion_bias_px, ellipse_boundaries_px, image_conics, polygon_centroids, tilt_bias_px
 
 CAM = CameraModel(1280, 960, 1000.0, 1000.0, 640.0, 480.0)
 

@@ -12,11 +12,11 @@ from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
+from ros_helpers import spin_until, use_package_profile  # noqa: E402
 from sensor_msgs.msg import PointCloud2  # noqa: E402
 
-from ros_helpers import spin_until, use_package_profile  # noqa: E402
-from vps_centroid.geometry import Pose  # noqa: E402
 from vps_centroid.averaging import pose_deviations  # noqa: E402
+from vps_centroid.geometry import Pose  # noqa: E402
 from vps_centroid.ros import convert  # noqa: E402
 from vps_centroid.ros.centroid_node import CentroidAverager, CentroidNode, StampGapCounter  # noqa: E402
 from vps_centroid.ros.synthetic_camera import SyntheticCamera  # noqa: E402

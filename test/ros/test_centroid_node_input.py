@@ -2,7 +2,6 @@
 it honestly can and says why in /diagnostics."""
 import random
 
-
 import numpy as np
 import pytest
 
@@ -13,9 +12,9 @@ from geometry_msgs.msg import PoseStamped  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
 from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
+from ros_helpers import spin_until, use_package_profile  # noqa: E402
 from sensor_msgs.msg import CameraInfo, Image, PointCloud2  # noqa: E402
 
-from ros_helpers import spin_until, use_package_profile  # noqa: E402
 from vps_centroid.ros import convert  # noqa: E402
 from vps_centroid.ros.centroid_node import CentroidNode  # noqa: E402
 from vps_centroid.sim import Scene, Simulator  # noqa: E402

@@ -13,9 +13,9 @@ rclpy = pytest.importorskip("rclpy")
 
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
+from ros_helpers import spin_until  # noqa: E402
 from sensor_msgs.msg import Image  # noqa: E402
 
-from ros_helpers import spin_until  # noqa: E402
 from vps_analysis.bag import open_bag  # noqa: E402
 from vps_centroid.ros import convert  # noqa: E402
 

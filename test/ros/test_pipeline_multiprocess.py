@@ -5,9 +5,9 @@ import os
 import random
 import signal
 import subprocess
-import time
 import sys
 import sysconfig
+import time
 from pathlib import Path
 
 import numpy as np
@@ -20,8 +20,8 @@ from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped  # noqa: E4
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
 from rclpy.parameter_client import AsyncParameterClient  # noqa: E402
-
 from ros_helpers import spin_until  # noqa: E402
+
 from vps_analysis.bag import open_bag  # noqa: E402
 from vps_centroid.geometry import Pose  # noqa: E402
 

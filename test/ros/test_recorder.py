@@ -4,7 +4,6 @@ import os
 import signal
 import subprocess
 import sys
-import time
 import warnings
 
 import numpy as np
@@ -16,9 +15,9 @@ rclpy = pytest.importorskip("rclpy")
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
 from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
+from ros_helpers import spin_until  # noqa: E402
 from std_msgs.msg import String  # noqa: E402
 
-from ros_helpers import spin_until  # noqa: E402
 from vps_analysis.bag import TruncatedRecordingWarning, open_bag  # noqa: E402
 from vps_centroid.ros import convert  # noqa: E402
 from vps_centroid.ros.recorder import Recorder  # noqa: E402

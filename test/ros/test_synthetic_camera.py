@@ -7,9 +7,9 @@ rclpy = pytest.importorskip("rclpy")
 
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
+from ros_helpers import spin_until  # noqa: E402
 from sensor_msgs.msg import CameraInfo, Image  # noqa: E402
 
-from ros_helpers import spin_until  # noqa: E402
 from vps_centroid.errors import ParameterError  # noqa: E402
 from vps_centroid.ros import convert  # noqa: E402
 from vps_centroid.ros.synthetic_camera import CAMERA_PARAMETERS, SyntheticCamera, simulator_from_values  # noqa: E402

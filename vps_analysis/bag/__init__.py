@@ -2,9 +2,24 @@
 
 >>> from vps_analysis.bag import BagWriter, open_bag, image_msg      # doctest: +SKIP
 """
-from .messages import (AVERAGED_FIELDS, CENTROID_FIELDS, CentroidCloud, DiagnosticStatusSpec, PointFieldSpec,
-                       camera_info_msg, diagnostic_array, header, image_msg, pack_centroids, pointcloud2,
-                       pose_stamped, pose_with_covariance, time_msg, typestore, unpack_centroids)
+from .messages import (
+                       AVERAGED_FIELDS,
+                       CENTROID_FIELDS,
+                       CentroidCloud,
+                       DiagnosticStatusSpec,
+                       PointFieldSpec,
+                       camera_info_msg,
+                       diagnostic_array,
+                       header,
+                       image_msg,
+                       pack_centroids,
+                       pointcloud2,
+                       pose_stamped,
+                       pose_with_covariance,
+                       time_msg,
+                       typestore,
+                       unpack_centroids,
+)
 from .reader import BagReader, Frame, Record, TruncatedRecordingWarning, open_bag
 from .writer import DEFAULT_QOS, BagWriter, message_definition, qos_profile_yaml, type_hash_of
 

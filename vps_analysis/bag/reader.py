@@ -161,7 +161,7 @@ class _McapFile:
                 complete = op == _OP_FOOTER
                 break
         self.readable_bytes = pos
-        for rec in self._records(upto=pos):
+        for _ in self._records(upto=pos):
             pass  # fills schemas/channels
         if complete:
             return  # unindexed but complete (e.g. written without a summary)

@@ -51,8 +51,16 @@ def _series(path, estimator):
 def run(args) -> int:
     from vps_centroid.target import load_target
 
-    from ..budget import (dithering_table, move_budget, moves_from_positions, paper_budget, plateaus,
-                          pose_budget, quantization_phase_map, table1_stats)
+    from ..budget import (
+        dithering_table,
+        move_budget,
+        moves_from_positions,
+        paper_budget,
+        plateaus,
+        pose_budget,
+        quantization_phase_map,
+        table1_stats,
+    )
     from ..stats import block_std, common_mode
 
     if args.radius < 2 or args.average < 1:

@@ -662,7 +662,6 @@ def diagnose(rec: Observations, baseline: Baseline, camera: CameraModel, target:
     ctx = _Ctx(rec, reps, proxies, camera, target, n_blocks, rng, progress, signal)
     fps = rec.fps
     s_all = ctx.spaces["all"]
-    T = rec.t_s[-1] + 1.0 / fps
     not_ident = {
         "gray_noise": "measured from the images (section 3.2.1) and part of the baseline, not fitted",
         "gain": "not identifiable: the baseline uses the measured plate and circle levels, and a gain only "

@@ -32,11 +32,11 @@ import numpy as np
 import yaml
 
 from vps_centroid.errors import ParameterError
+from vps_centroid.extract import ExtractOptions, extract
 from vps_centroid.geometry import Pose
 from vps_centroid.sim.effects import GrayNoise, LineJitter, SyncWobble
 from vps_centroid.sim.scene import Scene, camera_for_radius, render_target
 from vps_centroid.sim.simulator import Simulator
-from vps_centroid.extract import ExtractOptions, extract
 from vps_centroid.target import load_target
 
 from .measure import measure

@@ -44,7 +44,7 @@ def line_weights(ref_xy: np.ndarray, radius_px: np.ndarray, height: int, sub: in
     n = len(ref_xy)
     w = np.zeros((height, n))
     ys = (np.arange(sub) + 0.5) / sub - 0.5
-    for j, ((cx, cy), r) in enumerate(zip(ref_xy, radius_px)):
+    for j, ((_cx, cy), r) in enumerate(zip(ref_xy, radius_px)):
         if not (np.isfinite(cy) and np.isfinite(r)):
             continue
         lo, hi = max(0, int(math.floor(cy - r - 1))), min(height, int(math.ceil(cy + r + 2)))

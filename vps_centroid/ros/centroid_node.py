@@ -47,8 +47,8 @@ from vps_centroid.extract import extract
 from vps_centroid.pose import PoseTracker
 
 from . import convert
-from .spin import spin_node
 from .params import CENTROID_PARAMETERS, CentroidConfig, centroid_config_from_values, declare_all, values_of
+from .spin import spin_node
 
 __all__ = ["CentroidNode", "CentroidAverager", "AveragedCentroids", "StampGapCounter", "main",
            "OUTPUT_QOS", "image_qos"]

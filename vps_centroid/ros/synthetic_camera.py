@@ -36,8 +36,8 @@ from vps_centroid.sim.presets import PRESETS
 from vps_centroid.sim.simulator import Simulator
 
 from . import convert
-from .spin import spin_node
 from .params import RELIABILITIES, Spec, declare_all, values_of
+from .spin import spin_node
 
 __all__ = ["SyntheticCamera", "CAMERA_PARAMETERS", "simulator_from_values", "main"]
 

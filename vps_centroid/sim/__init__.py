@@ -6,9 +6,26 @@
 >>> frame.image.shape, int(frame.visible.sum())
 ((480, 640), 36)
 """
-from .effects import (EFFECTS, CoherentNoise, Dropout, Effect, Gain, GrayNoise, LensDistortion, LineJitter,
-                      Lowpass, SlowDrift, SyncWobble, Vibration, VideoTiming, VOLTS_FULL_SCALE, gray_to_volts,
-                      make_effect, parse_effect, volts_to_gray)
+from .effects import (
+                      EFFECTS,
+                      VOLTS_FULL_SCALE,
+                      CoherentNoise,
+                      Dropout,
+                      Effect,
+                      Gain,
+                      GrayNoise,
+                      LensDistortion,
+                      LineJitter,
+                      Lowpass,
+                      SlowDrift,
+                      SyncWobble,
+                      Vibration,
+                      VideoTiming,
+                      gray_to_volts,
+                      make_effect,
+                      parse_effect,
+                      volts_to_gray,
+)
 from .formation import Formation, project_truth
 from .presets import PAPER, PRESETS, preset_effects
 from .render import RENDER_MODES, disc_coverage_stack, render_discs

@@ -100,8 +100,8 @@ Seed paper section 3.2.2 (Fig. 4, 5-10), DESIGN.md "Paper presets".
 """
 from __future__ import annotations
 
-from .effects import Dropout, Effect, GrayNoise, LineJitter, SlowDrift, SyncWobble, Vibration
 from ..errors import ParameterError
+from .effects import Dropout, Effect, GrayNoise, LineJitter, SlowDrift, SyncWobble, Vibration
 
 __all__ = ["PRESETS", "PAPER", "TUNED", "preset_effects"]
 

@@ -25,8 +25,8 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from ..extract import estimate_windows, gray_levels
 from ..errors import ParameterError
+from ..extract import estimate_windows, gray_levels
 from .scene import Scene, full_scale
 from .simulator import Simulator
 
@@ -243,7 +243,7 @@ def measure_placements(preset: str, *, n_frames: int, placements: int, seed: int
 
 
 def main(argv=None) -> int:
-    from .presets import PRESETS, PAPER
+    from .presets import PAPER, PRESETS
     ap = argparse.ArgumentParser(prog="python -m vps_centroid.sim.tuning",
                                  description="Measure the presets against section 3.2.2.")
     ap.add_argument("--presets", nargs="*", default=[p for p in PRESETS if p != "vcr"])
