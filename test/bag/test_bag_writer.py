@@ -104,7 +104,7 @@ def test_chunks_reach_the_disk_before_close(tmp_path):
 
 
 def test_flush_interval_writes_a_small_chunk_after_the_interval(tmp_path, monkeypatch):
-    import vps_analysis.bag.writer as writer_mod
+    import vps_centroid.bagio.writer as writer_mod
 
     clock = iter([0.0, 0.1, 5.0, 5.1])
     monkeypatch.setattr(writer_mod.time, "monotonic", lambda: next(clock))

@@ -27,20 +27,17 @@ Same arguments and seed: byte-identical images.
 from __future__ import annotations
 
 import json
-import math
 import sys
-from dataclasses import replace
 
 import numpy as np
 
-from vps_centroid.errors import ParameterError, TargetError
-from vps_centroid.geometry import Pose
-from vps_centroid.sim.effects import EFFECTS, make_effect, parse_effect
-from vps_centroid.sim.formation import project_truth
-from vps_centroid.sim.presets import PRESETS, preset_effects
-from vps_centroid.sim.scene import Scene, camera_for_radius, stage_motion
+from vps_centroid.errors import ParameterError
+from vps_centroid.sim.build import SceneOptions, build_effects, check_fits
+from vps_centroid.sim.build import build_scene as build_scene_from_options
+from vps_centroid.sim.effects import EFFECTS
+from vps_centroid.sim.presets import PRESETS
+from vps_centroid.sim.scene import Scene
 from vps_centroid.sim.simulator import Simulator
-from vps_centroid.target import load_target
 
 from ..cli import CliError, write_json
 
@@ -91,69 +88,18 @@ def add_arguments(p) -> None:
     p.add_argument("--json", metavar="F", help="write a summary as JSON ('-' for stdout)")
 
 
-def build_effects(preset: str, specs) -> tuple:
-    """The preset's effects with ``--effect`` changes applied (see the option's help)."""
-    effects = list(preset_effects(preset))
-    for spec in specs:
-        off = spec.partition(":")[2].strip().lower() == "off"
-        name, params = parse_effect(spec.partition(":")[0] if off else spec)
-        idx = [k for k, e in enumerate(effects) if e.name == name]
-        if off:
-            effects = [e for e in effects if e.name != name]
-        elif idx:
-            try:
-                effects[idx[0]] = replace(effects[idx[0]], **params)
-            except TypeError as exc:
-                raise ParameterError(f"effect {name}: {exc}") from None
-        else:
-            effects.append(make_effect(name, **params))
-    return tuple(effects)
-
-
 def build_scene(args) -> Scene:
-    target = load_target(args.target)
-    if not (math.isfinite(args.radius) and args.radius > 0):
-        raise ParameterError(f"--radius must be > 0 px, got {args.radius!r}")
-    if not (math.isfinite(args.distance) and args.distance > 0):
-        raise ParameterError(f"--distance must be > 0 m, got {args.distance!r}")
-    if args.width < 8 or args.height < 8:
-        raise ParameterError(f"image size must be at least 8 x 8 px, got {args.width} x {args.height}")
+    """The scene of the command-line options (:func:`vps_centroid.sim.build.build_scene`)."""
     try:
         dx, dy = (float(v) for v in str(args.offset_px).split(","))
     except ValueError:
         raise ParameterError(f"--offset-px must be DX,DY in px, got {args.offset_px!r}") from None
-    cam = camera_for_radius(args.radius, target, width=args.width, height=args.height, distance_m=args.distance)
-    off = (dx * args.distance / cam.fx, dy * args.distance / cam.fy)
-    axis = (1.0, 0.0, 0.0) if args.tilt_axis == "x" else (0.0, 1.0, 0.0)
-    pose = Pose.facing(args.distance, tilt_deg=args.tilt_deg, tilt_axis=axis, offset_m=off)
-    poses = (pose,)
-    if args.stage_step_mm is not None:
-        steps = max(1, math.ceil(args.frames / args.frames_per_step))
-        poses = tuple(stage_motion(pose, step_m=args.stage_step_mm * 1e-3, steps=steps,
-                                   frames_per_step=args.frames_per_step))
-    dtype = np.uint8 if args.encoding == "mono8" else np.uint16
-    return Scene(cam, target, poses, fps=args.fps, plate_level=args.plate_level, circle_level=args.circle_level,
-                 dtype=dtype, blur_sigma_px=args.blur_px)
-
-
-def check_fits(sim: Simulator) -> None:
-    """Raise TargetError unless every circle stays inside the image under every pose (with a
-    margin for the largest image shift)."""
-    s = sim.scene
-    margin = sim.max_shift_px + 1.0
-    seen = set()
-    for pose in s.poses:
-        if id(pose) in seen:
-            continue
-        seen.add(id(pose))
-        _, _, vis, _, _ = project_truth(sim.true_camera, s.target, pose, margin_px=margin)
-        if not vis.all():
-            bad = np.flatnonzero(~vis)
-            raise TargetError(
-                f"target does not fit in the image: {bad.size} of {vis.size} circles (ids {bad[:6].tolist()}"
-                f"{'...' if bad.size > 6 else ''}) leave the {s.camera.width} x {s.camera.height} image "
-                f"(radius {s.target.radius_m * s.camera.fx / pose.translation_m[2]:.1f} px, margin {margin:.1f} px); "
-                "use a smaller --radius or a larger --width/--height")
+    return build_scene_from_options(SceneOptions(
+        target_file=args.target, radius_px=args.radius, width=args.width, height=args.height,
+        distance_m=args.distance, tilt_deg=args.tilt_deg, tilt_axis=args.tilt_axis, offset_px=(dx, dy),
+        stage_step_mm=args.stage_step_mm, frames_per_step=args.frames_per_step, frames=args.frames, fps=args.fps,
+        plate_level=args.plate_level, circle_level=args.circle_level, encoding=args.encoding,
+        blur_px=args.blur_px))
 
 
 def config_dict(args, sim: Simulator, preset: str) -> dict:

@@ -33,7 +33,6 @@ from __future__ import annotations
 import collections
 import threading
 import time
-import warnings
 
 import numpy as np
 from rcl_interfaces.msg import SetParametersResult
@@ -41,10 +40,11 @@ from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import CameraInfo, Image
 
-from vps_analysis.bag.messages import DiagnosticStatusSpec
 from vps_centroid.errors import VpsError
 from vps_centroid.extract import extract
+from vps_centroid.interfaces import DiagnosticStatusSpec
 from vps_centroid.pose import PoseTracker
+from vps_centroid.streams import AveragedCentroids, CentroidAverager, StampGapCounter
 
 from . import convert
 from .params import CENTROID_PARAMETERS, CentroidConfig, centroid_config_from_values, declare_all, values_of
@@ -62,117 +62,6 @@ def image_qos(reliability: str, depth: int) -> QoSProfile:
     """Subscription QoS of the image topics: KEEP_LAST ``depth``, best effort or reliable."""
     rel = ReliabilityPolicy.RELIABLE if reliability == "reliable" else ReliabilityPolicy.BEST_EFFORT
     return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=int(depth), reliability=rel)
-
-
-# ---- pure helpers (no rclpy) -----------------------------------------------------------
-class StampGapCounter:
-    """Frames missing from a stream, counted from its header stamps.
-
-    The frame period is the median of the last ``window`` positive stamp differences; a
-    difference of k periods (k >= 1.5 rounded) means k - 1 frames never arrived. Stamps that
-    repeat or go backwards are counted separately and do not count as gaps.
-    """
-
-    def __init__(self, window: int = 31):
-        self._deltas = collections.deque(maxlen=window)
-        self.last_ns: int | None = None
-        self.missing = 0
-        self.out_of_order = 0
-
-    @property
-    def period_s(self) -> float:
-        return float(np.median(self._deltas)) * 1e-9 if self._deltas else float("nan")
-
-    def add(self, stamp_ns: int) -> int:
-        """Record one arrival; returns the frames found missing before it."""
-        missing = 0
-        if self.last_ns is not None:
-            d = stamp_ns - self.last_ns
-            if d <= 0:
-                self.out_of_order += 1
-                return 0
-            if len(self._deltas) >= 3:
-                period = float(np.median(self._deltas))
-                k = int(round(d / period))
-                if d > 1.5 * period and k >= 2:
-                    missing = k - 1
-                else:
-                    self._deltas.append(d)
-            else:
-                self._deltas.append(d)
-        self.last_ns = stamp_ns
-        self.missing += missing
-        return missing
-
-
-class AveragedCentroids:
-    """One block of averaged centroids (arrays in id order)."""
-
-    def __init__(self, ids, xy, area, xy_corrected, n, std_xy, stamp_ns, frame_id, n_frames):
-        self.ids, self.xy, self.area, self.xy_corrected = ids, xy, area, xy_corrected
-        self.n, self.std_xy, self.stamp_ns, self.frame_id, self.n_frames = n, std_xy, stamp_ns, frame_id, n_frames
-
-
-class CentroidAverager:
-    """Per-feature averages of centroids over blocks of ``block_size`` frames.
-
-    A block restarts (the frames collected so far are dropped) when told to (the pose
-    tracker saw a move) or when the median displacement of the features common with the
-    block's first frame exceeds ``move_threshold_px``: an average never straddles a move.
-    """
-
-    def __init__(self, block_size: int, move_threshold_px: float):
-        self.block_size = int(block_size)
-        self.move_threshold_px = float(move_threshold_px)
-        self.restarts = 0
-        self._frames: list = []
-
-    def __len__(self) -> int:
-        return len(self._frames)
-
-    def reset(self) -> None:
-        self._frames = []
-
-    def _moved(self, ids, xy) -> bool:
-        first_ids, first_xy = self._frames[0][0], self._frames[0][1]
-        common, a, b = np.intersect1d(first_ids, ids, return_indices=True)
-        if len(common) == 0:
-            return True
-        d = np.linalg.norm(xy[b] - first_xy[a], axis=1)
-        return bool(np.median(d) > self.move_threshold_px)
-
-    def add(self, ids, xy, area, xy_corrected, stamp_ns: int, frame_id: str = "", *, restart: bool = False):
-        """Add one frame's identified centroids; returns :class:`AveragedCentroids` when the
-        block is full, else None."""
-        ids = np.asarray(ids, np.int64)
-        xy = np.asarray(xy, np.float64).reshape(-1, 2)
-        if self._frames and (restart or self._moved(ids, xy)):
-            self._frames = []
-            self.restarts += 1
-        self._frames.append((ids, xy, np.asarray(area, np.float64), np.asarray(xy_corrected, np.float64),
-                             int(stamp_ns)))
-        if len(self._frames) < self.block_size:
-            return None
-        frames, self._frames = self._frames, []
-        all_ids = np.unique(np.concatenate([f[0] for f in frames]))
-        m, k = len(frames), len(all_ids)
-        xs = np.full((m, k, 2), np.nan)
-        ar = np.full((m, k), np.nan)
-        xc = np.full((m, k, 2), np.nan)
-        for j, (fi, fxy, fa, fc, _) in enumerate(frames):
-            col = np.searchsorted(all_ids, fi)
-            xs[j, col], ar[j, col], xc[j, col] = fxy, fa, fc
-        n = np.sum(np.isfinite(xs[:, :, 0]), axis=0)
-        with warnings.catch_warnings():       # all-NaN columns (x_corrected unknown) give NaN
-            warnings.simplefilter("ignore", RuntimeWarning)
-            mean = np.nanmean(xs, axis=0)
-            std = np.nanstd(xs, axis=0, ddof=1)
-            area_m = np.nanmean(ar, axis=0)
-            corr = np.nanmean(xc, axis=0)
-        std[n < 2] = np.nan
-        t0 = frames[0][4]
-        stamp = t0 + int(round(float(np.mean([f[4] - t0 for f in frames]))))
-        return AveragedCentroids(all_ids, mean, area_m, corr, n.astype(np.uint32), std, stamp, frame_id, m)
 
 
 class _Stats:

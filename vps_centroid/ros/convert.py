@@ -1,7 +1,7 @@
 """Pure message <-> array conversions for the nodes (rclpy message classes, no spinning).
 
 Every function here is tested without a running graph. Image and PointCloud2 byte
-layouts are the ones of :mod:`vps_centroid.image` and :mod:`vps_analysis.bag.messages`
+layouts are the ones of :mod:`vps_centroid.image` and :mod:`vps_centroid.interfaces`
 (one implementation each); this module only moves bytes in and out of rclpy messages.
 Large ``uint8[]`` fields are assigned from ``bytes`` (rclpy copies those at memcpy speed;
 assigning a numpy array goes element by element, about 100x slower at 1080p).
@@ -10,18 +10,15 @@ from __future__ import annotations
 
 import numpy as np
 
-from vps_analysis.bag.messages import PointFieldSpec, pack_centroids, unpack_centroids
 from vps_centroid.camera import CameraModel
 from vps_centroid.errors import InvalidImageError, ParameterError
 from vps_centroid.image import image_from_buffer
+from vps_centroid.interfaces import ERROR, OK, STALE, WARN, PointFieldSpec, pack_centroids, unpack_centroids
 
 __all__ = ["stamp_ns", "time_msg", "header_msg", "gray_from_image_msg", "image_msg_from_gray",
            "camera_model_from_info", "camera_info_msg", "pointcloud2_msg", "centroids_from_pointcloud2",
            "pose_stamped_msg", "pose_with_covariance_msg", "diagnostic_array_msg", "TypeHashText",
-           "type_hash_text", "qos_profile_yaml_of"]
-
-OK, WARN, ERROR, STALE = 0, 1, 2, 3
-
+           "type_hash_text", "qos_profile_yaml_of", "OK", "WARN", "ERROR", "STALE"]
 
 def stamp_ns(msg_or_header) -> int:
     """Integer nanoseconds of a message's header stamp (or of a Header / Time)."""
@@ -119,7 +116,7 @@ def camera_info_msg(camera: CameraModel, stamp_ns_: int, frame_id: str = "camera
 def pointcloud2_msg(ids, xy, area=None, xy_corrected=None, *, stamp_ns_: int, frame_id: str = "camera",
                     n=None, std_xy=None):
     """Centroids -> sensor_msgs/PointCloud2 with the package layout
-    (:func:`vps_analysis.bag.messages.pack_centroids`)."""
+    (:func:`vps_centroid.interfaces.pack_centroids`)."""
     from sensor_msgs.msg import PointCloud2, PointField
 
     data, fields, step = pack_centroids(ids, xy, area, xy_corrected, n=n, std_xy=std_xy)
@@ -136,7 +133,7 @@ def pointcloud2_msg(ids, xy, area=None, xy_corrected=None, *, stamp_ns_: int, fr
 
 
 def centroids_from_pointcloud2(msg):
-    """sensor_msgs/PointCloud2 -> :class:`vps_analysis.bag.messages.CentroidCloud`."""
+    """sensor_msgs/PointCloud2 -> :class:`vps_centroid.interfaces.CentroidCloud`."""
     fields = [PointFieldSpec(f.name, int(f.offset), int(f.datatype), int(f.count)) for f in msg.fields]
     return unpack_centroids(bytes(msg.data), fields=fields, point_step=int(msg.point_step), width=int(msg.width),
                             height=int(msg.height), is_bigendian=bool(msg.is_bigendian), stamp_ns=stamp_ns(msg),
@@ -173,7 +170,7 @@ def pose_with_covariance_msg(pose, covariance, stamp_ns_: int, frame_id: str = "
 
 # ---- diagnostics -----------------------------------------------------------------
 def diagnostic_array_msg(statuses, stamp_ns_: int):
-    """DiagnosticStatusSpec items (:mod:`vps_analysis.bag.messages`) -> DiagnosticArray.
+    """DiagnosticStatusSpec items (:mod:`vps_centroid.interfaces`) -> DiagnosticArray.
 
     ``DiagnosticStatus.level`` is a byte in rclpy: it is set as ``bytes([level])``.
     """

@@ -44,8 +44,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from vps_analysis.bag.messages import typestore
-from vps_analysis.bag.writer import BagWriter, normalize_msgtype, type_hash_of
+from vps_centroid.bagio import BagWriter, normalize_msgtype, type_hash_of, typestore
 from vps_centroid.errors import RecordingError
 
 from .convert import qos_profile_yaml_of, type_hash_text

@@ -7,7 +7,7 @@ Publishes ``camera/image_raw`` (mono8 or mono16) and ``camera/camera_info`` (the
 with the same header: the acquisition time of the frame (the ROS clock when the frame is
 taken, before it is rendered) and ``frame_id``. Frames come from
 :class:`vps_centroid.sim.Simulator` — the same scene, effects and seed semantics as
-``vps_analysis simulate`` (whose option parsing this node reuses), so a live run and a
+``vps_analysis simulate`` (both build it with :mod:`vps_centroid.sim.build`), so a live run and a
 simulated recording of the same parameters see the same camera.
 
 With no parameters it shows the packaged default target front-on at 0.5 m, circles of
@@ -23,7 +23,6 @@ refused with the reason and the old one kept): a changed pose is a moving target
 from __future__ import annotations
 
 import math
-import types
 
 import numpy as np
 from rcl_interfaces.msg import SetParametersResult
@@ -32,6 +31,7 @@ from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import CameraInfo, Image
 
 from vps_centroid.errors import ParameterError, VpsError
+from vps_centroid.sim.build import SceneOptions, build_effects, build_scene, check_fits
 from vps_centroid.sim.presets import PRESETS
 from vps_centroid.sim.simulator import Simulator
 
@@ -84,21 +84,17 @@ _SCENE_KEYS = ("preset", "effects", "seed", "target_file", "width", "height", "r
 
 def simulator_from_values(values: dict, *, seed_offset: int = 0) -> Simulator:
     """Parameter values -> Simulator (raises ParameterError/TargetError with the reason)."""
-    from vps_analysis.commands.simulate import build_effects, build_scene
-
     off = list(values["offset_px"])
     if len(off) != 2 or not all(math.isfinite(float(v)) for v in off):
         raise ParameterError(f"offset_px must be two finite numbers (dx, dy px), got {off!r}")
     step = float(values["stage_step_mm"])
-    args = types.SimpleNamespace(
-        target=values["target_file"] or None, radius=float(values["radius_px"]), distance=float(values["distance_m"]),
-        width=int(values["width"]), height=int(values["height"]), offset_px=f"{float(off[0])},{float(off[1])}",
-        tilt_deg=float(values["tilt_deg"]), tilt_axis=values["tilt_axis"],
-        frames_per_step=int(values["frames_per_step"]),
-        stage_step_mm=step if step != 0 else None,
+    scene = build_scene(SceneOptions(
+        target_file=values["target_file"] or None, radius_px=float(values["radius_px"]),
+        distance_m=float(values["distance_m"]), width=int(values["width"]), height=int(values["height"]),
+        offset_px=(float(off[0]), float(off[1])), tilt_deg=float(values["tilt_deg"]), tilt_axis=values["tilt_axis"],
+        frames_per_step=int(values["frames_per_step"]), stage_step_mm=step if step != 0 else None,
         frames=int(values["stage_steps"]) * int(values["frames_per_step"]), fps=float(values["fps"]),
-        plate_level=None, circle_level=None, encoding=values["encoding"], blur_px=float(values["blur_px"]))
-    scene = build_scene(args)
+        encoding=values["encoding"], blur_px=float(values["blur_px"])))
     effects = build_effects(values["preset"], [e for e in values["effects"] if e])
     return Simulator(scene, effects, seed=int(values["seed"]) + seed_offset)
 
@@ -136,8 +132,6 @@ class SyntheticCamera(Node):
             f"{', '.join(e.name for e in self._sim.effects) or 'none'}")
 
     def _warn_fit(self, sim: Simulator) -> None:
-        from vps_analysis.commands.simulate import check_fits
-
         try:
             check_fits(sim)
         except VpsError as exc:           # a partial view is a legitimate scene: say so, go on
