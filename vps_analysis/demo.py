@@ -8,7 +8,9 @@ Steps (each prints what it did and where the files are):
 3. extraction on the real BoofCV photos (10 x 8 dark circles), with overlay images;
 4. the live pipeline: synthetic_camera (camera_sync) -> centroid_node -> recorder as
    separate processes over DDS for about 30 s, then ``vps_analysis report`` of the
-   recording (:mod:`vps_analysis.live_demo`).
+   recording (:mod:`vps_analysis.live_demo`);
+5. the replay: ``bags/camera_sync.mcap`` played (player) through centroid_node into the
+   recorder, separate processes (:mod:`vps_analysis.replay_demo`).
 """
 from __future__ import annotations
 
@@ -98,6 +100,10 @@ def main(argv: list[str] | None = None) -> int:
     if not args.no_live:
         from . import live_demo
         rc = live_demo.main(["--out", str(out / "live"), "--seconds", str(args.seconds)])
+        if rc != 0:
+            return rc
+        from . import replay_demo
+        rc = replay_demo.main([str(REPO / "bags" / "camera_sync.mcap"), "--out", str(out / "replay")])
         if rc != 0:
             return rc
     print(f"\nDone. Everything is in {out.resolve()}")

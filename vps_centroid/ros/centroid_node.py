@@ -47,6 +47,7 @@ from vps_centroid.pose import PoseTracker
 from vps_centroid.streams import AveragedCentroids, CentroidAverager, StampGapCounter
 
 from . import convert
+from .outputs import OUTPUT_PARAMETERS, NodeOutputs
 from .params import CENTROID_PARAMETERS, CentroidConfig, centroid_config_from_values, declare_all, values_of
 from .spin import spin_node
 
@@ -122,6 +123,7 @@ class CentroidNode(Node):
         self.pub_pose_avg = self.create_publisher(PoseWithCovarianceStamped, "pose_averaged", OUTPUT_QOS)
         self.pub_centroids_avg = self.create_publisher(PointCloud2, "centroids_averaged", OUTPUT_QOS)
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", OUTPUT_QOS)
+        self.outputs = NodeOutputs(self)     # ~/overlay, markers, target_transform (+ TF)
         self.create_subscription(CameraInfo, "camera/camera_info", self._on_camera_info,
                                  image_qos(p("image_reliability").value, 1))
         self.create_subscription(Image, "camera/image_raw", self._on_image, qos)
@@ -143,6 +145,7 @@ class CentroidNode(Node):
         except (VpsError, ValueError, TypeError) as exc:
             return SetParametersResult(successful=False, reason=str(exc))
         self._config = cfg          # picked up by the worker at its next frame
+        self.outputs.reload(params)
         return SetParametersResult(successful=True)
 
     @property
@@ -242,6 +245,8 @@ class CentroidNode(Node):
                                                            frame_id=frame_id))
         if est:
             self.pub_pose.publish(convert.pose_stamped_msg(est.pose, stamp, frame_id))
+        self.outputs.publish(gray=gray, stamp_ns=stamp, frame_id=frame_id, target=cfg.target, ids=ids, xy=xy,
+                             area=area, camera=camera, pose=est.pose if est else None)
         avg = step.averaged
         if avg is not None:
             avg_ns = self._base_ns + int(round(avg.stamp_s * 1e9))
@@ -353,7 +358,8 @@ class CentroidNode(Node):
 
 def main(args=None) -> int:
     """``centroid_node`` executable."""
-    return spin_node(CentroidNode, args)
+    return spin_node(CentroidNode, args, name="centroid_node", specs=CENTROID_PARAMETERS + OUTPUT_PARAMETERS,
+                     description=__doc__.split("\n\n")[0])
 
 
 if __name__ == "__main__":

@@ -18,7 +18,8 @@ from vps_centroid.interfaces import ERROR, OK, STALE, WARN, PointFieldSpec, pack
 __all__ = ["stamp_ns", "time_msg", "header_msg", "gray_from_image_msg", "image_msg_from_gray",
            "camera_model_from_info", "camera_info_msg", "pointcloud2_msg", "centroids_from_pointcloud2",
            "pose_stamped_msg", "pose_with_covariance_msg", "diagnostic_array_msg", "TypeHashText",
-           "type_hash_text", "qos_profile_yaml_of", "OK", "WARN", "ERROR", "STALE"]
+           "type_hash_text", "qos_profile_yaml_of", "OK", "WARN", "ERROR", "STALE", "image_msg_from_bgr",
+           "transform_stamped_msg", "marker_array_msg", "MARKER_NS"]
 
 def stamp_ns(msg_or_header) -> int:
     """Integer nanoseconds of a message's header stamp (or of a Header / Time)."""
@@ -71,6 +72,23 @@ def image_msg_from_gray(gray, stamp_ns_: int, frame_id: str = "camera"):
     msg.encoding = "mono8" if arr.dtype == np.uint8 else "mono16"
     msg.is_bigendian = 0
     msg.step = int(arr.shape[1] * arr.itemsize)
+    msg.data = arr.tobytes()
+    return msg
+
+
+def image_msg_from_bgr(bgr, stamp_ns_: int, frame_id: str = "camera"):
+    """(H, W, 3) uint8 BGR array -> sensor_msgs/Image ``bgr8`` (the overlay)."""
+    from sensor_msgs.msg import Image
+
+    arr = np.ascontiguousarray(bgr)
+    if arr.ndim != 3 or arr.shape[2] != 3 or arr.dtype != np.uint8 or arr.size == 0:
+        raise InvalidImageError(f"need a non-empty (H, W, 3) uint8 image, got shape {arr.shape} dtype {arr.dtype}")
+    msg = Image()
+    msg.header = header_msg(stamp_ns_, frame_id)
+    msg.height, msg.width = int(arr.shape[0]), int(arr.shape[1])
+    msg.encoding = "bgr8"
+    msg.is_bigendian = 0
+    msg.step = int(arr.shape[1] * 3)
     msg.data = arr.tobytes()
     return msg
 
@@ -166,6 +184,64 @@ def pose_with_covariance_msg(pose, covariance, stamp_ns_: int, frame_id: str = "
         raise ParameterError(f"pose covariance must be a finite (6, 6) array, got shape {cov.shape}")
     return PoseWithCovarianceStamped(header=header_msg(stamp_ns_, frame_id),
                                      pose=PoseWithCovariance(pose=_pose(pose), covariance=cov.reshape(-1).tolist()))
+
+
+def transform_stamped_msg(pose, stamp_ns_: int, parent_frame: str, child_frame: str):
+    """vps_centroid.geometry.Pose (``child_frame`` in ``parent_frame``) ->
+    geometry_msgs/TransformStamped: the transform that maps child-frame coordinates into the
+    parent frame, as TF means it (here: target frame in the camera's optical frame)."""
+    from geometry_msgs.msg import Quaternion, TransformStamped, Vector3
+
+    q = [float(v) for v in pose.quaternion]
+    t = [float(v) for v in pose.translation_m]
+    msg = TransformStamped(header=header_msg(stamp_ns_, parent_frame), child_frame_id=str(child_frame))
+    msg.transform.translation = Vector3(x=t[0], y=t[1], z=t[2])
+    msg.transform.rotation = Quaternion(x=q[0], y=q[1], z=q[2], w=q[3])
+    return msg
+
+
+#: namespace of the target's markers
+MARKER_NS = "vps_target"
+
+
+def marker_array_msg(target, pose, stamp_ns_: int, frame_id: str, *, lifetime_s: float = 1.0,
+                     plate_thickness_m: float = 0.001):
+    """The target in 3D as visualization_msgs/MarkerArray, in ``frame_id`` (the camera's
+    optical frame), posed by ``pose``:
+
+    id 0  CUBE         the plate: (cols + 1) x (rows + 1) pitches, ``plate_thickness_m``
+                       thick, its front face in the target's z = 0 plane
+    id 1  SPHERE_LIST  the circles: one sphere of the circle's diameter at each centre
+                       (target frame, :meth:`vps_centroid.target.Target.points`)
+
+    Both expire after ``lifetime_s`` (so a lost target disappears).
+    """
+    from builtin_interfaces.msg import Duration
+    from geometry_msgs.msg import Point, Vector3
+    from std_msgs.msg import ColorRGBA
+    from visualization_msgs.msg import Marker, MarkerArray
+
+    base = _pose(pose)
+    life = Duration(sec=int(lifetime_s), nanosec=int(round((lifetime_s % 1.0) * 1e9)))
+    pts = np.asarray(target.points(), dtype=np.float64)
+    span = pts.max(axis=0) - pts.min(axis=0) if len(pts) else np.zeros(3)
+    plate = Marker(header=header_msg(stamp_ns_, frame_id), ns=MARKER_NS, id=0, type=Marker.CUBE,
+                   action=Marker.ADD, lifetime=life)
+    plate.pose = _pose(pose)
+    # the cube is centred on its pose: shift it back by half its thickness along target z
+    centre = pose.apply(np.array([[0.0, 0.0, plate_thickness_m / 2]]))[0]
+    plate.pose.position = Point(x=float(centre[0]), y=float(centre[1]), z=float(centre[2]))
+    plate.scale = Vector3(x=float(span[0] + 2 * target.pitch_m), y=float(span[1] + 2 * target.pitch_m),
+                          z=float(plate_thickness_m))
+    bright = target.polarity == "bright"
+    plate.color = ColorRGBA(r=0.1, g=0.1, b=0.1, a=1.0) if bright else ColorRGBA(r=0.9, g=0.9, b=0.9, a=1.0)
+    circles = Marker(header=header_msg(stamp_ns_, frame_id), ns=MARKER_NS, id=1, type=Marker.SPHERE_LIST,
+                     action=Marker.ADD, lifetime=life, pose=base)
+    d = float(2 * target.radius_m)
+    circles.scale = Vector3(x=d, y=d, z=d)
+    circles.color = ColorRGBA(r=0.95, g=0.95, b=0.95, a=1.0) if bright else ColorRGBA(r=0.05, g=0.05, b=0.05, a=1.0)
+    circles.points = [Point(x=float(p[0]), y=float(p[1]), z=float(p[2])) for p in pts]
+    return MarkerArray(markers=[plate, circles])
 
 
 # ---- diagnostics -----------------------------------------------------------------

@@ -20,7 +20,7 @@ from vps_centroid.pose import PoseOptions
 from vps_centroid.target import Target, load_target
 
 __all__ = ["Spec", "declare_all", "values_of", "CENTROID_PARAMETERS", "CentroidConfig",
-           "centroid_config_from_values", "RELIABILITIES"]
+           "centroid_config_from_values", "RELIABILITIES", "help_text", "check_startup_args"]
 
 RELIABILITIES = ("best_effort", "reliable")
 POLARITIES = ("target", "bright", "dark", "auto")
@@ -147,3 +147,153 @@ def centroid_config_from_values(values: dict, *, previous: CentroidConfig | None
         raise ParameterError(f"block_size must be >= 3, got {block!r}")
     return CentroidConfig(extract, pose, target, tfile, block, float(values["move_threshold_mm"]) * 1e-3,
                           math.radians(float(values["move_threshold_deg"])), float(values["move_threshold_px"]))
+
+
+# ---- start-up: --help, params files --------------------------------------------------
+def _type_name(value) -> str:
+    if isinstance(value, bool):
+        return "bool"
+    if isinstance(value, int):
+        return "int"
+    if isinstance(value, float):
+        return "float"
+    if isinstance(value, str):
+        return "str"
+    if isinstance(value, (list, tuple)):
+        return f"{_type_name(value[0]) if value else 'str'}[]"
+    return "str[]" if "ARRAY" in str(value) else str(getattr(value, "name", value)).lower()
+
+
+def help_text(name: str, specs, description: str = "") -> str:
+    """``--help`` of a node executable: usage, description, every parameter with its type,
+    default, range or choices, and whether it is read-only."""
+    lines = [f"usage: ros2 run vps_centroid {name} [--help] [--ros-args [-p NAME:=VALUE] [--params-file FILE] "
+             "[-r FROM:=TO]]", ""]
+    if description:
+        lines += [description.strip(), ""]
+    lines.append("parameters (name, type, default):")
+    for s in specs:
+        default = s.default if isinstance(s.default, (bool, int, float, str, list, tuple)) else "(unset)"
+        extra = []
+        if s.choices:
+            extra.append(f"one of {', '.join(s.choices)}")
+        if s.range is not None:
+            extra.append(f"range {s.range[0]} .. {s.range[1]}")
+        if s.read_only:
+            extra.append("read-only after start")
+        lines.append(f"  {s.name} ({_type_name(s.default)}, default {default!r})")
+        lines.append(f"      {s.description}" + (f" [{'; '.join(extra)}]" if extra else ""))
+    return "\n".join(lines)
+
+
+def _params_files(argv) -> list:
+    out, ros = [], False
+    it = iter(argv)
+    for a in it:
+        if a == "--ros-args":
+            ros = True
+        elif a == "--":
+            ros = False
+        elif ros and a == "--params-file":
+            out.append(next(it, ""))
+    return out
+
+
+def _overrides(argv) -> list:
+    out, ros = [], False
+    it = iter(argv)
+    for a in it:
+        if a == "--ros-args":
+            ros = True
+        elif a == "--":
+            ros = False
+        elif ros and a in ("-p", "--param"):
+            out.append(next(it, "").partition(":=")[0])
+    return out
+
+
+def _applies(key: str, name: str) -> bool:
+    last = str(key).strip("/").split("/")[-1]
+    return last in (name, "**", "*")
+
+
+def _compatible(value, default) -> bool:
+    if isinstance(default, bool):
+        return isinstance(value, bool)
+    if isinstance(default, int):
+        return isinstance(value, int) and not isinstance(value, bool)
+    if isinstance(default, float):
+        return isinstance(value, float)
+    if isinstance(default, str):
+        return isinstance(value, str)
+    if isinstance(default, (list, tuple)):
+        return isinstance(value, list) and all(_compatible(v, default[0]) for v in value) if default else True
+    return True
+
+
+def check_startup_args(argv, name: str, specs) -> list:
+    """Read the ``--params-file`` files and ``-p`` names of ``argv`` as rclpy will.
+
+    Returns the warnings (keys this node does not declare, quoted by name). Raises
+    :class:`~vps_centroid.errors.ParameterError` for a file that cannot be read or is not
+    a ROS parameters YAML, and for a value whose type is not the parameter's (rclpy
+    refuses those with a traceback).
+    """
+    import yaml
+
+    known = {s.name: s for s in specs}
+    warnings = []
+    for path in _params_files(argv):
+        try:
+            with open(path, encoding="utf-8") as f:
+                data = yaml.safe_load(f)
+        except OSError as err:
+            raise ParameterError(f"params file {path!r}: {err.strerror}") from None
+        except yaml.YAMLError as err:
+            mark = getattr(err, "problem_mark", None)
+            where = f" (line {mark.line + 1})" if mark is not None else ""
+            raise ParameterError(f"params file {path}: not valid YAML{where}: "
+                                 f"{getattr(err, 'problem', None) or err}") from None
+        if not isinstance(data, dict):
+            raise ParameterError(f"params file {path}: expected 'NODE: {{ros__parameters: {{...}}}}', "
+                                 f"got {type(data).__name__}")
+        for key, section in data.items():
+            if not _applies(key, name):
+                continue
+            if not isinstance(section, dict) or "ros__parameters" not in section:
+                raise ParameterError(f"params file {path}: {key!r} has no 'ros__parameters:' mapping")
+            params = section["ros__parameters"] or {}
+            if not isinstance(params, dict):
+                raise ParameterError(f"params file {path}: {key}/ros__parameters is not a mapping")
+            for pname, value in _flatten(params):
+                spec = known.get(pname)
+                if spec is None:
+                    close = _closest(pname, known)
+                    warnings.append(f"params file {path}: unknown parameter {pname!r} for {name} (ignored)"
+                                    + (f"; did you mean {close!r}?" if close else ""))
+                elif not _compatible(value, spec.default):
+                    hint = " (write it with a decimal point)" if isinstance(spec.default, float) and isinstance(
+                        value, int) and not isinstance(value, bool) else ""
+                    raise ParameterError(f"params file {path}: {pname} must be {_type_name(spec.default)}, "
+                                         f"got {value!r}{hint}")
+    for pname in _overrides(argv):
+        if pname and pname not in known:
+            close = _closest(pname, known)
+            warnings.append(f"-p {pname}: unknown parameter for {name} (ignored)"
+                            + (f"; did you mean {close!r}?" if close else ""))
+    return warnings
+
+
+def _flatten(params: dict, prefix: str = ""):
+    for k, v in params.items():
+        if isinstance(v, dict):
+            yield from _flatten(v, f"{prefix}{k}.")
+        else:
+            yield f"{prefix}{k}", v
+
+
+def _closest(name: str, known) -> str:
+    import difflib
+
+    match = difflib.get_close_matches(name, list(known), n=1, cutoff=0.75)
+    return match[0] if match else ""

@@ -38,8 +38,8 @@ from pathlib import Path
 
 import rclpy
 import rclpy.executors
-from rcl_interfaces.msg import ParameterDescriptor
-from rclpy.exceptions import ParameterUninitializedException
+from rclpy.exceptions import ParameterException, ParameterUninitializedException
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -48,11 +48,27 @@ from vps_centroid.bagio import BagWriter, normalize_msgtype, type_hash_of, types
 from vps_centroid.errors import RecordingError
 
 from .convert import qos_profile_yaml_of, type_hash_text
+from .params import Spec, declare_all
+from .spin import log_parameter_changes, startup
 
-__all__ = ["Recorder", "DEFAULT_TOPICS", "main", "message_class"]
+__all__ = ["Recorder", "DEFAULT_TOPICS", "main", "message_class", "recorder_parameters"]
 
 DEFAULT_TOPICS = ["camera/image_raw", "camera/camera_info", "centroids", "pose", "pose_averaged",
                   "centroids_averaged", "/diagnostics"]
+
+
+def recorder_parameters(stamp: str = "YYYYmmdd_HHMMSS") -> tuple:
+    """The recorder's declared parameters (``stamp`` names the default output file)."""
+    return (
+        Spec("output", f"vps_{stamp}.mcap", "the .mcap file to write"),
+        Spec("topics", DEFAULT_TOPICS, "topics to record (relative names resolve in the node's namespace, "
+             "remapping rules (-r) apply)"),
+        Spec("types", Parameter.Type.STRING_ARRAY, "'topic:pkg/msg/Type' for topics not to wait for"),
+        Spec("compression", "zstd", "chunk compression: zstd, lz4 or none"),
+        Spec("chunk_size", 1 << 20, "uncompressed bytes per chunk (written and flushed when full)"),
+        Spec("flush_interval_s", 1.0, "a pending chunk is written after this many seconds"),
+        Spec("discovery_period_s", 0.5, "how often the graph is polled for topics not yet subscribed"),
+    )
 
 
 def message_class(msgtype: str):
@@ -80,17 +96,7 @@ class Recorder(Node):
 
     def __init__(self, **kwargs):
         super().__init__("recorder", **kwargs)
-        stamp = time.strftime("%Y%m%d_%H%M%S")
-        def declare(name, value, description):
-            self.declare_parameter(name, value, ParameterDescriptor(description=description))
-
-        declare("output", f"vps_{stamp}.mcap", "the .mcap file to write")
-        declare("topics", DEFAULT_TOPICS, "topics to record (relative names resolve in the node's namespace)")
-        declare("types", Parameter.Type.STRING_ARRAY, "'topic:pkg/msg/Type' for topics not to wait for")
-        declare("compression", "zstd", "chunk compression: zstd, lz4 or none")
-        declare("chunk_size", 1 << 20, "uncompressed bytes per chunk (written and flushed when full)")
-        declare("flush_interval_s", 1.0, "a pending chunk is written after this many seconds")
-        declare("discovery_period_s", 0.5, "how often the graph is polled for topics not yet subscribed")
+        declare_all(self, recorder_parameters(time.strftime("%Y%m%d_%H%M%S")))
         p = self.get_parameter
         comp = p("compression").value
         flush_s = float(p("flush_interval_s").value)
@@ -188,13 +194,27 @@ class Recorder(Node):
                 self.destroy_subscription(sub)
         self.get_logger().info(f"wrote {self.message_count} messages to {self.output}: "
                                + ", ".join(f"{t} {n}" for t, n in self.counts.items()))
+        if self.never_appeared:
+            self.get_logger().warning(f"never appeared, not in {self.output.name}: {', '.join(self.never_appeared)}")
+
+    @property
+    def never_appeared(self) -> list:
+        """Requested topics (as resolved and remapped) that no publisher ever offered."""
+        return [t for t in self.wanted if self._subs.get(t) is None and not self.counts.get(t)]
 
 
 def main(args=None) -> int:
     """``recorder`` executable: record until SIGINT/SIGTERM, then finish the file."""
     from rclpy.signals import SignalHandlerOptions
 
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    code, warnings = startup(args, "recorder", recorder_parameters(), __doc__.split("\n\n")[0])
+    if code is not None:
+        return code
+    try:
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    except _rclpy.RCLError as err:
+        print(f"ERROR: cannot start: {str(err).splitlines()[0]}", flush=True)
+        return 2
     stop = threading.Event()
 
     def on_signal(signum, _frame):
@@ -205,9 +225,12 @@ def main(args=None) -> int:
     try:
         try:
             node = Recorder()
-        except RecordingError as err:
-            print(f"ERROR: {err}", flush=True)
+        except (RecordingError, ParameterException) as err:
+            print(f"ERROR: {err}".splitlines()[0], flush=True)
             return 2
+        for w in warnings:
+            node.get_logger().warning(w)
+        log_parameter_changes(node, recorder_parameters())
         executor = rclpy.executors.SingleThreadedExecutor()
         executor.add_node(node)
         while not stop.is_set() and rclpy.ok():

@@ -177,8 +177,9 @@ class SyntheticCamera(Node):
 
 
 def main(args=None) -> int:
-    """``centroid_node`` executable."""
-    return spin_node(SyntheticCamera, args)
+    """``synthetic_camera`` executable."""
+    return spin_node(SyntheticCamera, args, name="synthetic_camera", specs=CAMERA_PARAMETERS,
+                     description=__doc__.split("\n\n")[0])
 
 
 if __name__ == "__main__":
