@@ -125,3 +125,42 @@ def test_qos_yaml_and_type_hash_from_graph_info():
     th = TypeHash(version=1, value=bytes(range(32)))
     assert convert.type_hash_text(th) == "RIHS01_" + bytes(range(32)).hex()
     assert convert.type_hash_text(None) == ""
+
+
+def test_transform_stamped_is_the_target_in_the_optical_frame():
+    from vps_centroid.geometry import Pose
+
+    pose = Pose.facing(0.5, tilt_deg=20.0, offset_m=(0.01, -0.02))
+    t = convert.transform_stamped_msg(pose, 1_500_000_001, "cam_optical_frame", "target")
+    assert (t.header.frame_id, t.child_frame_id, convert.stamp_ns(t)) == ("cam_optical_frame", "target",
+                                                                          1_500_000_001)
+    q = t.transform.rotation
+    np.testing.assert_allclose([q.x, q.y, q.z, q.w], pose.quaternion, atol=1e-15)
+    tr = t.transform.translation
+    np.testing.assert_allclose([tr.x, tr.y, tr.z], [0.01, -0.02, 0.5], atol=1e-15)
+
+
+def test_marker_array_places_the_circles_and_the_plate_behind_them():
+    from vps_centroid.geometry import Pose
+    from vps_centroid.target import load_target
+
+    target = load_target(None)
+    pose = Pose.facing(0.5)
+    ma = convert.marker_array_msg(target, pose, 42, "cam", plate_thickness_m=0.002)
+    plate, circles = ma.markers
+    assert [m.id for m in ma.markers] == [0, 1] and {m.ns for m in ma.markers} == {convert.MARKER_NS}
+    assert {m.header.frame_id for m in ma.markers} == {"cam"} and convert.stamp_ns(plate) == 42
+    # the plate's front face is the target plane z = 0.5 m: its centre 1 mm further away
+    assert abs(plate.pose.position.z - 0.501) < 1e-12 and abs(plate.scale.z - 0.002) < 1e-15
+    span = (target.cols - 1 + 2) * target.pitch_m
+    assert abs(plate.scale.x - span) < 1e-12
+    assert abs(circles.scale.x - 2 * target.radius_m) < 1e-15
+    assert len(circles.points) == target.count and abs(circles.pose.position.z - 0.5) < 1e-15
+
+
+def test_overlay_image_message_is_bgr8():
+    bgr = np.zeros((3, 4, 3), np.uint8)
+    bgr[1, 2] = (1, 2, 3)
+    msg = convert.image_msg_from_bgr(bgr, 7, "f")
+    assert (msg.encoding, msg.width, msg.height, msg.step) == ("bgr8", 4, 3, 12)
+    assert bytes(msg.data)[(1 * 4 + 2) * 3:(1 * 4 + 2) * 3 + 3] == b"\x01\x02\x03"
