@@ -29,11 +29,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from vps_centroid.errors import RecordingError
+from vps_centroid.errors import ParameterError, RecordingError
 
 __all__ = [
     "DiagnosticStatusSpec", "PointFieldSpec", "CENTROID_FIELDS", "AVERAGED_FIELDS", "CENTROID_POINT_STEP",
-    "AVERAGED_POINT_STEP", "CentroidCloud", "pack_centroids", "unpack_centroids", "POINTFIELD_DTYPES",
+    "AVERAGED_POINT_STEP", "CentroidCloud", "pack_centroids", "unpack_centroids", "read_centroids",
+    "POINTFIELD_DTYPES",
     "OK", "WARN", "ERROR", "STALE",
 ]
 
@@ -195,6 +196,51 @@ def unpack_centroids(data, *, fields, point_step: int, width: int, height: int =
         area=col("area"), xy_corrected=xyc,
         n=rec["n"].astype(np.uint32) if averaged else None,
         std_xy=np.column_stack([col("std_x"), col("std_y")]) if averaged else None)
+
+
+def read_centroids(cloud=None, *, data=None, fields=None, point_step=None, width=None, height=1,
+                   is_bigendian=False, stamp_ns=0, frame_id="") -> CentroidCloud:
+    """The centroids of one of the package's PointCloud2 clouds, for subscribers: the
+    ``sensor_msgs_py.point_cloud2.read_points`` of ``centroids`` and ``centroids_averaged``.
+
+    Pass the message itself (an rclpy ``sensor_msgs.msg.PointCloud2``, a rosbags or
+    mcap_ros2 decoded one: anything with ``data``, ``fields``, ``point_step``, ``width``,
+    ``height``, ``is_bigendian`` and optionally ``header``), or those fields by keyword.
+    Pure numpy: no rclpy, no sensor_msgs_py.
+
+    >>> from vps_centroid.interfaces import read_centroids           # doctest: +SKIP
+    >>> def on_centroids(msg):                                        # doctest: +SKIP
+    ...     c = read_centroids(msg)
+    ...     for i, (x, y) in zip(c.ids, c.xy): ...
+
+    Returns
+    -------
+    CentroidCloud
+        ``ids`` (N,), ``xy`` (N, 2) px, ``area``, ``xy_corrected`` and, for averaged clouds,
+        ``n`` and ``std_xy``; ``stamp_ns`` and ``frame_id`` from the header.
+
+    Raises
+    ------
+    RecordingError
+        A cloud without ``id``/``x``/``y`` fields or with a short buffer.
+    ParameterError
+        Neither a cloud nor its fields.
+    """
+    if cloud is not None:
+        h = getattr(cloud, "header", None)
+        if h is not None:
+            t = h.stamp
+            stamp_ns = int(t.sec) * 1_000_000_000 + int(getattr(t, "nanosec", getattr(t, "nsec", 0)))
+            frame_id = str(h.frame_id)
+        data, fields, point_step = cloud.data, cloud.fields, cloud.point_step
+        width, height, is_bigendian = cloud.width, cloud.height, cloud.is_bigendian
+    if data is None or fields is None or point_step is None or width is None:
+        raise ParameterError("read_centroids needs a PointCloud2 or data, fields, point_step and width")
+    if not isinstance(data, (bytes, bytearray, memoryview, np.ndarray)):
+        data = bytes(data)             # rclpy's array.array('B') and lists
+    return unpack_centroids(data, fields=fields, point_step=int(point_step), width=int(width),
+                            height=int(height), is_bigendian=bool(is_bigendian), stamp_ns=stamp_ns,
+                            frame_id=frame_id)
 
 
 @dataclass(frozen=True)

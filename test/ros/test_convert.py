@@ -164,3 +164,14 @@ def test_overlay_image_message_is_bgr8():
     msg = convert.image_msg_from_bgr(bgr, 7, "f")
     assert (msg.encoding, msg.width, msg.height, msg.step) == ("bgr8", 4, 3, 12)
     assert bytes(msg.data)[(1 * 4 + 2) * 3:(1 * 4 + 2) * 3 + 3] == b"\x01\x02\x03"
+
+
+def test_read_centroids_on_the_rclpy_message():
+    from vps_centroid.interfaces import read_centroids
+
+    msg = convert.pointcloud2_msg([2, 5], [[1.25, 2.5], [3.0, 4.0]], [10.0, 11.0], stamp_ns_=1_000_000_007,
+                                  frame_id="cam", n=[3, 4], std_xy=[[0.1, 0.2], [0.3, 0.4]])
+    c = read_centroids(msg)
+    assert c.ids.tolist() == [2, 5] and c.stamp_ns == 1_000_000_007 and c.frame_id == "cam"
+    np.testing.assert_array_equal(c.xy, [[1.25, 2.5], [3.0, 4.0]])
+    assert c.n.tolist() == [3, 4] and c.std_xy[1, 1] == 0.4
