@@ -143,3 +143,63 @@ def test_kill_9_leaves_a_file_readable_up_to_its_last_flushed_chunk(context, dom
     fastdds = os.path.join(os.path.dirname(sys.executable), "fastdds")
     if os.path.exists(fastdds):  # the killed participant's shared-memory files stay otherwise
         subprocess.run([fastdds, "shm", "clean"], capture_output=True, timeout=30, check=False)
+
+
+def test_recorder_follows_remapped_topics_and_names_those_that_never_appeared(context, tmp_path, capfd):
+    out = tmp_path / "remapped.mcap"
+    pub_node = rclpy.create_node("driver", context=context)
+    image_pub = pub_node.create_publisher(type(convert.image_msg_from_gray(np.zeros((1, 1), np.uint8), 0)),
+                                          "/my_cam/image_raw", 10)
+    # as a launch file remaps the camera topics of the node and of the recorder alike
+    rec = Recorder(context=context, cli_args=["--ros-args", "-r", "camera/image_raw:=/my_cam/image_raw"],
+                   parameter_overrides=[Parameter("output", value=str(out)),
+                                        Parameter("topics", value=["camera/image_raw", "camera/camera_info", "pose"]),
+                                        Parameter("discovery_period_s", value=0.1)])
+    ex = SingleThreadedExecutor(context=context)
+    ex.add_node(pub_node)
+    ex.add_node(rec)
+    try:
+        assert rec.wanted == ["/my_cam/image_raw", "/camera/camera_info", "/pose"]
+        assert spin_until(ex, lambda: image_pub.get_subscription_count() == 1)
+        for i in range(5):
+            image_pub.publish(convert.image_msg_from_gray(np.full((4, 4), i, np.uint8), 10 + i))
+        assert spin_until(ex, lambda: rec.message_count == 5)
+    finally:
+        rec.close()
+        ex.shutdown()
+        rec.destroy_node()
+        pub_node.destroy_node()
+    assert open_bag(out).topics == {"/my_cam/image_raw": "sensor_msgs/msg/Image"}
+    assert rec.never_appeared == ["/camera/camera_info", "/pose"]
+    err = capfd.readouterr().err
+    assert "never appeared, not in remapped.mcap: /camera/camera_info, /pose" in err
+
+
+def test_recorder_follows_the_inputs_of_a_remapped_node(context, tmp_path):
+    from sensor_msgs.msg import Image
+
+    out = tmp_path / "followed.mcap"
+    driver = rclpy.create_node("driver", context=context)
+    image_pub = driver.create_publisher(Image, "/my_cam/image_raw", 10)
+    # only the node is remapped; the recorder is not, and finds the node's input in the graph
+    node = rclpy.create_node("centroid_node", context=context,
+                             cli_args=["--ros-args", "-r", "camera/image_raw:=/my_cam/image_raw"])
+    node.create_subscription(Image, "camera/image_raw", lambda m: None, 10)
+    rec = Recorder(context=context, parameter_overrides=[Parameter("output", value=str(out)),
+                                                         Parameter("topics", value=["camera/image_raw"]),
+                                                         Parameter("discovery_period_s", value=0.1)])
+    ex = SingleThreadedExecutor(context=context)
+    for n in (driver, node, rec):
+        ex.add_node(n)
+    try:
+        assert spin_until(ex, lambda: image_pub.get_subscription_count() == 2, 20)
+        for i in range(3):
+            image_pub.publish(convert.image_msg_from_gray(np.full((4, 4), i, np.uint8), 10 + i))
+        assert spin_until(ex, lambda: rec.message_count == 3)
+    finally:
+        rec.close()
+        ex.shutdown()
+        for n in (driver, node, rec):
+            n.destroy_node()
+    assert "/my_cam/image_raw" in rec.wanted and rec.never_appeared == ["/camera/image_raw"]
+    assert open_bag(out).topics == {"/my_cam/image_raw": "sensor_msgs/msg/Image"}

@@ -68,6 +68,8 @@ def recorder_parameters(stamp: str = "YYYYmmdd_HHMMSS") -> tuple:
         Spec("chunk_size", 1 << 20, "uncompressed bytes per chunk (written and flushed when full)"),
         Spec("flush_interval_s", 1.0, "a pending chunk is written after this many seconds"),
         Spec("discovery_period_s", 0.5, "how often the graph is polled for topics not yet subscribed"),
+        Spec("follow_nodes", ["centroid_node"], "also record every topic these nodes subscribe to, as they are "
+             "remapped (a camera driver's topics); [''] for none"),
     )
 
 
@@ -123,12 +125,28 @@ class Recorder(Node):
         self._discover()
         self._discovery_timer = self.create_timer(float(p("discovery_period_s").value), self._discover)
         self._flush_timer = self.create_timer(flush_s, self._flush)
-        self.get_logger().info(f"recording {len(self.wanted)} topics to {self.output}")
+        self._follow = [n for n in p("follow_nodes").value if n]
+        self.get_logger().info(f"recording {len(self.wanted)} topics to {self.output}: {', '.join(self.wanted)}"
+                               + (f" (and the inputs of {', '.join(self._follow)})" if self._follow else ""))
 
     # ---- subscriptions --------------------------------------------------------------
+    def _follow_inputs(self) -> None:
+        """Add the topics the followed nodes subscribe to (remapped as they run) to ``wanted``."""
+        for name in getattr(self, "_follow", ()):
+            ns, _, base = name.rpartition("/")
+            try:
+                subs = self.get_subscriber_names_and_types_by_node(base, ns or "/")
+            except Exception:  # noqa: BLE001 - the node is not (yet) in the graph
+                continue
+            for topic, _ in subs:
+                if topic not in self.wanted and topic not in ("/parameter_events", "/clock", "/rosout"):
+                    self.wanted.append(topic)
+                    self.get_logger().info(f"following {name}'s input {topic}")
+
     def _discover(self) -> None:
         if self._closed:
             return
+        self._follow_inputs()
         graph = dict(self.get_topic_names_and_types())
         for topic in self.wanted:
             if topic in self._subs:
