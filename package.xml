@@ -12,16 +12,31 @@
   <maintainer email="dev@vps-centroid.invalid">vps_centroid developers</maintainer>
   <license>Apache-2.0</license>
 
+  <!-- the nodes (rclpy shells) -->
   <exec_depend>rclpy</exec_depend>
+  <exec_depend>rcl_interfaces</exec_depend>
+  <exec_depend>builtin_interfaces</exec_depend>
+  <exec_depend>std_msgs</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
-  <exec_depend>std_msgs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
+  <exec_depend>visualization_msgs</exec_depend>
+  <exec_depend>rosgraph_msgs</exec_depend>
+  <!-- target_transform is also broadcast on /tf where tf2_ros imports -->
+  <exec_depend>tf2_ros</exec_depend>
+  <!-- launch/vps.launch.py -->
+  <exec_depend>launch</exec_depend>
+  <exec_depend>launch_ros</exec_depend>
+  <exec_depend>ament_index_python</exec_depend>
+  <!-- the core and the offline tool (rosdep keys); pip-only ones (mcap, mcap-ros2-support,
+       rosbags, AllanTools, pyarrow) are listed in README.md, "On a robot" -->
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-opencv</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
+  <exec_depend>python3-statsmodels</exec_depend>
+  <exec_depend>python3-tqdm</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 
