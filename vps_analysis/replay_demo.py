@@ -63,11 +63,14 @@ def run_replay(out: Path, bag: Path, *, rate: float = 1.0, estimator: str = "bin
     rec_topics = "[" + ",".join(record) + "]"
     stages = [
         ("recorder", py + ["vps_centroid.ros.recorder", "--ros-args", "-p", f"output:={rec}",
-                           "-p", f"topics:={rec_topics}", "-p", "discovery_period_s:=0.2"]),
-        # image_depth 10: a replay wants every frame to reach the node (a busy node still drops
-        # frames it cannot process, and counts them in /diagnostics)
+                           "-p", f"topics:={rec_topics}", "-p", "discovery_period_s:=0.2",
+                           # not the node's camera inputs: the player's wait_for_subscribers counts the node alone
+                           "-p", "follow_nodes:=['']"]),
+        # reliable, depth 10: a replay wants every frame to reach the node (best effort lost 1 of
+        # 15 at 4x under load 22; a busy node still drops frames it cannot process, and counts them)
         ("centroid_node", py + ["vps_centroid.ros.centroid_node", "--ros-args", "-p", f"estimator:={estimator}",
-                                "-p", f"block_size:={block_size}", "-p", "image_depth:=10", *node_args]),
+                                "-p", f"block_size:={block_size}", "-p", "image_reliability:=reliable",
+                                "-p", "image_depth:=10", *node_args]),
     ]
     player = ("player", py + ["vps_centroid.ros.player", "--ros-args", "-p", f"bag:={bag}", "-p", f"rate:={rate}",
                               "-p", "topics:=[" + ",".join(CAMERA_TOPICS) + "]", "-p", "wait_for_subscribers:=1",

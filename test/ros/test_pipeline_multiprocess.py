@@ -65,10 +65,11 @@ def _env(prefix: Path, domain_id: int) -> dict:
 
 
 def test_install_has_the_executables_where_ros2_run_looks(install_prefix):
-    for name in ("centroid_node", "synthetic_camera", "recorder", "vps_analysis"):
+    for name in ("centroid_node", "synthetic_camera", "recorder", "player", "vps_analysis"):
         exe = install_prefix / "lib" / "vps_centroid" / name
         assert exe.is_file() and os.access(exe, os.X_OK), exe
     assert (install_prefix / "share" / "vps_centroid" / "config" / "centroid_node.yaml").is_file()
+    assert (install_prefix / "share" / "vps_centroid" / "launch" / "vps.launch.py").is_file()
     assert (install_prefix / "share" / "ament_index" / "resource_index" / "packages" / "vps_centroid").is_file()
 
 
