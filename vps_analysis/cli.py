@@ -84,9 +84,18 @@ def _clean(obj):
     return obj
 
 
+def _one_line_warning(message, category, filename, lineno, file=None, line=None):
+    """Warnings of a command are one line each, as its errors are."""
+    print(f"WARNING: {message}", file=file or sys.stderr)
+
+
 def main(argv: list[str] | None = None) -> int:
+    import warnings
+
     parser = build_parser()
     args = parser.parse_args(argv)
+    previous = warnings.showwarning
+    warnings.showwarning = _one_line_warning
     try:
         return int(args._run(args) or 0)
     except (VpsError, FileNotFoundError) as exc:
@@ -95,6 +104,8 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("ERROR: interrupted", file=sys.stderr)
         return 130
+    finally:
+        warnings.showwarning = previous
 
 
 def console_main() -> None:

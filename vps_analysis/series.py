@@ -412,7 +412,8 @@ def series_from_centroids(clouds, *, source: str = "centroids") -> FeatureSeries
 def series_from_recording(path, *, source: str = "auto", estimator: str | None = None,
                           polarity: str = "bright", image_topic: str | None = None,
                           centroids_topic: str = "centroids", target=None, exact: bool = False,
-                          max_frames: int | None = None, progress: bool = True) -> FeatureSeries:
+                          max_frames: int | None = None, progress: bool = True,
+                          salvage: bool = False) -> FeatureSeries:
     """Open a recording and build its per-feature series.
 
     Parameters
@@ -423,6 +424,9 @@ def series_from_recording(path, *, source: str = "auto", estimator: str | None =
         else read the centroids topic.
     estimator : str or None (None: ``binary``, the paper's method, when extracting)
     max_frames : int, optional, stop after this many frames
+    salvage : bool
+        Skip damaged chunks (each one in ``warnings``) instead of raising
+        :class:`~vps_analysis.bag.DamagedChunkError`.
 
     Raises
     ------
@@ -435,7 +439,7 @@ def series_from_recording(path, *, source: str = "auto", estimator: str | None =
         raise ParameterError(f"source must be auto, images or centroids, got {source!r}")
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", TruncatedRecordingWarning)
-        bag = open_bag(path)
+        bag = open_bag(path, salvage=salvage)
     topics = bag.topics
     has_c = any(t.lstrip("/") == centroids_topic.lstrip("/") and ty.endswith("PointCloud2")
                 for t, ty in topics.items())
@@ -472,7 +476,7 @@ def series_from_recording(path, *, source: str = "auto", estimator: str | None =
         if guard.error:
             raise RecordingError(f"{guard.error} (before any usable frame)") from None
         raise RecordingError(f"{bag.path.name}: {err}") from None
-    w = list(fs.warnings)
+    w = list(bag.notes) + list(fs.warnings)
     if guard.error:
         w.insert(0, f"reading stopped at a damaged record: {guard.error}; analysed the "
                     f"{fs.n_frames} frames before it")
@@ -511,6 +515,10 @@ class _Guard:
         try:
             yield from self.it
         except RecordingError as err:
+            from .bag import DamagedChunkError
+
+            if isinstance(err, DamagedChunkError):
+                raise                  # corruption is never analysed around silently
             self.error = str(err)
 
 

@@ -504,7 +504,11 @@ def identify(features, target: Target, *, areas=None, image_size=None, previous:
             if hmat is None:
                 angles.append(np.pi)
                 continue
-            hinv = np.linalg.inv(hmat)
+            try:
+                hinv = np.linalg.inv(hmat)
+            except np.linalg.LinAlgError:       # a degenerate (collinear) fit: no direction
+                angles.append(np.pi)
+                continue
             uv = _apply_h(hinv, centre[None])[0]
             e = _apply_h(hmat, np.array([uv, uv + [1.0, 0.0]]))
             d = e[1] - e[0]

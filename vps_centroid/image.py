@@ -10,7 +10,8 @@ import numpy as np
 
 from .errors import InvalidImageError
 
-__all__ = ["to_gray", "image_from_buffer", "ENCODINGS"]
+__all__ = ["to_gray", "image_from_buffer", "ENCODINGS", "read_image_file", "image_header_size", "MAX_IMAGE_PIXELS",
+           "MAX_IMAGE_FILE_BYTES"]
 
 #: encoding -> (channels, dtype) accepted from sensor_msgs/Image.
 ENCODINGS = {
@@ -109,3 +110,113 @@ def image_from_buffer(data, *, width: int, height: int, encoding: str, step: int
     if itemsize > 1 and is_bigendian:
         arr = arr.astype(dtype)
     return to_gray(arr, encoding=encoding if channels == 3 else None)
+
+
+# ---- image files -------------------------------------------------------------------
+#: largest image file read (bytes) and largest image decoded (width x height, pixels):
+#: 40 Mpx is above any camera the package is for (8K is 33 Mpx); a PNG that claims more
+#: is refused from its header, before any pixel is decoded
+MAX_IMAGE_FILE_BYTES = 1 << 29
+MAX_IMAGE_PIXELS = 40_000_000
+
+
+def _tiff_info(data: bytes):
+    """(width, height, pages) from a TIFF header; None when it cannot be parsed."""
+    import struct
+
+    if data[:4] not in (b"II*\x00", b"MM\x00*"):
+        return None
+    e = "<" if data[:2] == b"II" else ">"
+    try:
+        off = struct.unpack_from(e + "I", data, 4)[0]
+        width = height = None
+        pages = 0
+        seen = set()
+        while off and off not in seen and pages < 10_000:
+            seen.add(off)
+            n = struct.unpack_from(e + "H", data, off)[0]
+            for k in range(n):
+                tag, typ, _count, val = struct.unpack_from(e + "HHI4s", data, off + 2 + 12 * k)
+                if pages == 0 and tag in (256, 257):
+                    v = struct.unpack_from(e + ("H" if typ == 3 else "I"), val)[0]
+                    width, height = (v, height) if tag == 256 else (width, v)
+            pages += 1
+            off = struct.unpack_from(e + "I", data, off + 2 + 12 * n)[0]
+        return width, height, pages
+    except struct.error:
+        return None
+
+
+def image_header_size(data: bytes):
+    """(width, height, pages) claimed by a PNG, JPEG, TIFF or BMP header, read without
+    decoding; None for other formats (OpenCV's own pixel limit then applies)."""
+    import struct
+
+    if data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) >= 24 and data[12:16] == b"IHDR":
+        w, h = struct.unpack(">II", data[16:24])
+        return w, h, 1
+    if data[:2] == b"\xff\xd8":
+        pos = 2
+        while pos + 4 <= len(data):
+            if data[pos] != 0xFF:
+                return None
+            marker = data[pos + 1]
+            if marker in (0xD8, 0x01) or 0xD0 <= marker <= 0xD7:
+                pos += 2
+                continue
+            seg = struct.unpack(">H", data[pos + 2:pos + 4])[0]
+            if 0xC0 <= marker <= 0xCF and marker not in (0xC4, 0xC8, 0xCC) and pos + 9 <= len(data):
+                h, w = struct.unpack(">HH", data[pos + 5:pos + 9])
+                return w, h, 1
+            pos += 2 + seg
+        return None
+    if data[:2] == b"BM" and len(data) >= 26:
+        w, h = struct.unpack("<ii", data[18:26])
+        return abs(w), abs(h), 1
+    return _tiff_info(data)
+
+
+def read_image_file(path, *, max_pixels: int = MAX_IMAGE_PIXELS) -> np.ndarray:
+    """Read an image file (PNG, JPEG, TIFF, BMP, PGM, ... as OpenCV reads them) safely.
+
+    A directory, FIFO, device, broken link, empty file or one over
+    :data:`MAX_IMAGE_FILE_BYTES` is refused before it is opened; the size its header
+    claims is checked before decoding (decompression bombs: a 1 kB PNG can claim
+    1e6 x 1e6 pixels); a multi-page TIFF is refused (one image per file). Returns the
+    array as ``cv2.IMREAD_UNCHANGED`` gives it, with an alpha channel dropped.
+
+    Raises
+    ------
+    InvalidImageError
+        One line naming the file and the fault.
+    """
+    import cv2
+
+    from .safeio import read_bytes
+
+    data = read_bytes(path, "image file", InvalidImageError, max_bytes=MAX_IMAGE_FILE_BYTES)
+    name = f"image file {str(path)!r}"
+    info = image_header_size(data)
+    if info is not None:
+        w, h, pages = info
+        if w is not None and h is not None:
+            if w <= 0 or h <= 0:
+                raise InvalidImageError(f"{name} claims an empty image ({w} x {h})")
+            if w * h > max_pixels:
+                raise InvalidImageError(f"{name} claims {w} x {h} = {w * h:.3g} pixels, more than the "
+                                        f"{max_pixels:.3g} read (a decompression bomb?)")
+        if pages > 1:
+            raise InvalidImageError(f"{name} is a TIFF of {pages} pages: give one image per file")
+    try:
+        img = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_UNCHANGED)
+    except cv2.error as exc:
+        lines = [ln for ln in str(exc).strip().splitlines() if ln.strip()]
+        raise InvalidImageError(f"cannot decode {name}: OpenCV refused it ({lines[-1][:120] if lines else exc})"
+                                ) from None
+    if img is None:
+        raise InvalidImageError(f"cannot read {name} as an image: not a format OpenCV reads, or damaged")
+    if img.size and img.shape[0] * img.shape[1] > max_pixels:
+        raise InvalidImageError(f"{name} is {img.shape[1]} x {img.shape[0]} pixels, more than {max_pixels:.3g}")
+    if img.ndim == 3 and img.shape[2] == 4:
+        img = img[..., :3]
+    return img

@@ -11,7 +11,6 @@ from importlib import resources
 from pathlib import Path
 
 import numpy as np
-import yaml
 
 from .errors import TargetError
 
@@ -108,15 +107,57 @@ def default_target_path() -> Path:
     return Path(str(resources.files("vps_centroid") / "data" / "default_target.yaml"))
 
 
+#: load-time bounds of a target file (refused with the reason beyond them): the grid's
+#: rows and cols, its number of circles, and the lengths (m). Identification and pose
+#: cost grow with the number of circles; 100 x 100 is far beyond any printed target.
+MAX_GRID_SIDE = 1000
+MAX_CIRCLES = 10_000
+LENGTH_RANGE_M = (1e-6, 100.0)
+
+
+def _check_loaded(data, source: str) -> None:
+    """Types and bounds of a parsed target file, before :class:`Target` sees it (so an
+    error never prints a huge value, and impossible sizes fail at load time)."""
+    from .safeio import short_repr
+
+    if not isinstance(data, dict):
+        got = "nothing" if data is None else short_repr(data)
+        raise TargetError(f"{source}: expected a mapping with rows, cols, pitch, radius, got {got}")
+    for key in ("rows", "cols"):
+        v = data.get(key)
+        if key in data and (isinstance(v, bool) or not isinstance(v, int) or not 1 <= v <= MAX_GRID_SIDE):
+            raise TargetError(f"{source}: {key} must be a whole number in [1, {MAX_GRID_SIDE}], got {short_repr(v)}")
+    if isinstance(data.get("rows"), int) and isinstance(data.get("cols"), int) \
+            and data["rows"] * data["cols"] > MAX_CIRCLES:
+        raise TargetError(f"{source}: {data['rows']} x {data['cols']} = {data['rows'] * data['cols']} circles, "
+                          f"more than the {MAX_CIRCLES} a target may have")
+    lo, hi = LENGTH_RANGE_M
+    for key in ("pitch", "radius"):
+        v = data.get(key)
+        if key in data and (isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v)
+                            or not lo <= v <= hi):
+            raise TargetError(f"{source}: {key} must be a length > 0 m, from {lo:g} to {hi:g} m, "
+                              f"got {short_repr(v)}")
+    pol = data.get("polarity", "bright")
+    if not isinstance(pol, str):
+        raise TargetError(f"{source}: polarity must be one of {POLARITIES}, got {short_repr(pol)}")
+    for key in data:
+        if not isinstance(key, str):
+            raise TargetError(f"{source}: keys must be names, got {short_repr(key)}")
+
+
 def load_target(path: str | Path | None = None) -> Target:
-    """Read a target file (YAML: rows, cols, pitch, radius, polarity); None: the default."""
+    """Read a target file (YAML: rows, cols, pitch, radius, polarity); None: the default.
+
+    The file is read by :mod:`vps_centroid.safeio` (regular files only, at most 1 MiB of
+    UTF-8, no Python tags, aliases expanding to at most 100,000 nodes) and its values are
+    bounded (:data:`MAX_GRID_SIDE`, :data:`MAX_CIRCLES`, :data:`LENGTH_RANGE_M`): every
+    refusal is a :class:`TargetError` of one line.
+    """
+    from .safeio import load_yaml_file
+
     path = Path(path) if path is not None else default_target_path()
-    try:
-        text = path.read_text()
-    except OSError as exc:
-        raise TargetError(f"cannot read target file {str(path)!r}: {exc.strerror or exc}") from None
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        raise TargetError(f"target file {str(path)!r} is not valid YAML: {exc}") from None
-    return Target.from_dict(data, source=f"target file {str(path)!r}")
+    data = load_yaml_file(path, "target file", TargetError)
+    source = f"target file {str(path)!r}"
+    _check_loaded(data, source)
+    return Target.from_dict(data, source=source)

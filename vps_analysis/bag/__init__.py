@@ -20,11 +20,20 @@ from .messages import (
                        typestore,
                        unpack_centroids,
 )
-from .reader import BagReader, Frame, Record, TruncatedRecordingWarning, open_bag
+from .reader import (
+    BagReader,
+    DamagedChunkError,
+    Frame,
+    IntegrityWarning,
+    Record,
+    TruncatedRecordingWarning,
+    open_bag,
+)
 from .writer import DEFAULT_QOS, BagWriter, message_definition, qos_profile_yaml, type_hash_of
 
 __all__ = [
-    "BagWriter", "open_bag", "BagReader", "Record", "Frame", "TruncatedRecordingWarning",
+    "BagWriter", "open_bag", "BagReader", "Record", "Frame", "TruncatedRecordingWarning", "IntegrityWarning",
+    "DamagedChunkError",
     "DEFAULT_QOS", "qos_profile_yaml", "message_definition", "type_hash_of",
     "image_msg", "camera_info_msg", "header", "time_msg", "pose_stamped", "pose_with_covariance",
     "pointcloud2", "diagnostic_array", "DiagnosticStatusSpec", "PointFieldSpec", "CENTROID_FIELDS",

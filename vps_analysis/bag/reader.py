@@ -7,13 +7,28 @@ read in the order metadata.yaml lists them). Messages are decoded by
 
 A file without a valid footer and summary (the writer was killed, the copy was cut) is
 read up to its last complete record: :attr:`BagReader.truncated` is set and one
-:class:`TruncatedRecordingWarning` says where reading stops.
+:class:`TruncatedRecordingWarning` says where reading stops. A complete file without a
+summary or chunk index (written so on purpose) is read by a scan, and is not truncated.
+
+Integrity: every chunk is read by this module (not by the mcap library's iterator), and
+before its records are used its declared lengths are checked against the file size, its
+declared uncompressed size against :data:`MAX_CHUNK_BYTES`, and its CRC (when the writer
+stored one) against the decompressed bytes. A damaged chunk raises
+:class:`DamagedChunkError` naming its position (chunk k of n, byte offset, log-time span);
+with ``salvage=True`` it is skipped instead, and :attr:`BagReader.notes` and one
+:class:`IntegrityWarning` say how much was skipped (messages per topic, from the chunk's
+message index, and bytes). A file whose chunks carry no CRC (CRCs switched off) is read
+with a note saying damage cannot be detected. The summary's CRC is checked too; a damaged
+summary is ignored (noted) and the file is read by a scan of its records.
 """
 from __future__ import annotations
 
+import heapq
 import io
+import itertools
 import struct
 import warnings
+import zlib
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -23,18 +38,35 @@ from vps_centroid.errors import RecordingError
 
 from .messages import unpack_centroids
 
-__all__ = ["open_bag", "BagReader", "Record", "Frame", "TruncatedRecordingWarning", "IMAGE_TYPE",
-           "CAMERA_INFO_TYPE", "POINTCLOUD2_TYPE"]
+__all__ = ["open_bag", "BagReader", "Record", "Frame", "TruncatedRecordingWarning", "IntegrityWarning",
+           "DamagedChunkError", "IMAGE_TYPE", "CAMERA_INFO_TYPE", "POINTCLOUD2_TYPE", "MAX_CHUNK_BYTES"]
 
 MAGIC = b"\x89MCAP0\r\n"
 IMAGE_TYPE = "sensor_msgs/msg/Image"
 CAMERA_INFO_TYPE = "sensor_msgs/msg/CameraInfo"
 POINTCLOUD2_TYPE = "sensor_msgs/msg/PointCloud2"
 _OP_CHUNK, _OP_FOOTER, _OP_DATA_END = 0x06, 0x02, 0x0F
+_OP_SCHEMA, _OP_CHANNEL, _OP_MESSAGE, _OP_MESSAGE_INDEX = 0x03, 0x04, 0x05, 0x07
+#: largest uncompressed chunk read (bytes): rosbag2 and our writers use about 1 MiB; a
+#: larger declared size is a damaged header (or a decompression bomb)
+MAX_CHUNK_BYTES = 1 << 30
 
 
 class TruncatedRecordingWarning(UserWarning):
     """A recording ends early; what precedes the cut is still read."""
+
+
+class IntegrityWarning(UserWarning):
+    """Something about a recording's integrity the user must know: chunks without CRCs
+    (damage cannot be detected), a damaged summary, damaged chunks skipped (salvage)."""
+
+
+class DamagedChunkError(RecordingError):
+    """A chunk whose CRC, lengths or compression are wrong (rerun with salvage to skip it)."""
+
+
+class _Damaged(Exception):
+    """Internal: why one chunk cannot be used."""
 
 
 @dataclass(frozen=True)
@@ -68,23 +100,6 @@ def stamp_ns(msg) -> int:
     return int(st.sec) * 1_000_000_000 + int(st.nanosec)
 
 
-class _Limited(io.RawIOBase):
-    """Read-only view of the first ``limit`` bytes of a binary file."""
-
-    def __init__(self, f, limit: int):
-        self._f, self._limit = f, limit
-
-    def readable(self):
-        return True
-
-    def readinto(self, b):
-        left = self._limit - self._f.tell()
-        if left <= 0:
-            return 0
-        view = memoryview(b)[:left]
-        return self._f.readinto(view)
-
-
 @dataclass(frozen=True)
 class _Channel:
     topic: str
@@ -96,8 +111,10 @@ class _Channel:
 class _McapFile:
     """One MCAP file: summary when it has one, else a scan of what is complete."""
 
-    def __init__(self, path: Path):
+    def __init__(self, path: Path, *, salvage: bool = False, notes: list | None = None):
         self.path = path
+        self.salvage = salvage
+        self.notes = notes if notes is not None else []
         try:
             self.size = path.stat().st_size
             with open(path, "rb") as f:
@@ -113,7 +130,38 @@ class _McapFile:
         self.schemas: dict[int, object] = {}
         self.channels: dict[int, _Channel] = {}
         self.message_count: int | None = None
+        self._records_at: list = []       # scan: (opcode, position, length) of complete records
+        self._chunk_numbers: dict[int, int] = {}
+        self.chunks_without_crc = 0
+        self.chunks = 0
+        self.skipped: list[dict] = []
+        self._seen_damage: set = set()
         self._open()
+        if self.chunks and self.chunks_without_crc:
+            what = "its" if self.chunks_without_crc == self.chunks else f"{self.chunks_without_crc} of its"
+            # a note, not a warning: rosbags and others write such files on purpose
+            self.notes.append(f"{path.name}: {what} {self.chunks} chunk(s) carry no CRC (written with CRCs "
+                              "off): damage inside them cannot be detected")
+
+    def _note(self, text: str) -> None:
+        self.notes.append(text)
+        warnings.warn(text, IntegrityWarning, stacklevel=4)
+
+    # ---- opening ---------------------------------------------------------------------
+    def _summary_crc_ok(self, f) -> bool:
+        """True unless the footer's summary CRC is set and does not match."""
+        f.seek(self.size - 8 - 29)
+        foot = f.read(29)
+        if len(foot) != 29 or foot[0] != _OP_FOOTER:
+            return False
+        summary_start, _, crc = struct.unpack("<QQI", foot[9:29])
+        if crc == 0 or summary_start == 0:
+            return True
+        if not 8 <= summary_start < self.size - 8 - 29:
+            return False
+        f.seek(summary_start)
+        data = f.read(self.size - 8 - 4 - summary_start)
+        return zlib.crc32(data) == crc
 
     def _open(self) -> None:
         from mcap.reader import SeekingReader
@@ -123,12 +171,17 @@ class _McapFile:
             if self.size >= 8 + 37:
                 f.seek(-8, io.SEEK_END)
                 if f.read(8) == MAGIC:
-                    try:
-                        f.seek(0)
-                        summary = SeekingReader(f).get_summary()
-                    except Exception:  # noqa: BLE001 - a damaged summary is treated as no summary
-                        summary = None
-            if summary is not None and summary.chunk_indexes and summary.statistics is not None:
+                    if not self._summary_crc_ok(f):
+                        self._note(f"{self.path.name}: the summary section fails its CRC (damaged): it is "
+                                   "ignored and the file is read by a scan of its records")
+                    else:
+                        try:
+                            f.seek(0)
+                            summary = SeekingReader(f, record_size_limit=self.size).get_summary()
+                        except Exception:  # noqa: BLE001 - a damaged summary is treated as no summary
+                            summary = None
+            if summary is not None and summary.chunk_indexes and summary.statistics is not None \
+                    and self._index_fits(summary):
                 self.summary = summary
                 self.schemas = dict(summary.schemas)
                 self.channels = {cid: _Channel(c.topic, _norm_type(summary.schemas[c.schema_id].name)
@@ -136,30 +189,61 @@ class _McapFile:
                                                dict(c.metadata))
                                  for cid, c in summary.channels.items()}
                 self.message_count = int(summary.statistics.message_count)
+                order = sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset)
+                self._chunk_numbers = {c.chunk_start_offset: n for n, c in enumerate(order)}
+                self.chunks = len(order)
+                for c in order:
+                    f.seek(c.chunk_start_offset + 9 + 24)
+                    crc = f.read(4)
+                    self.chunks_without_crc += len(crc) == 4 and crc == b"\0\0\0\0"
                 return
             self._scan(f)
+
+    def _index_fits(self, summary) -> bool:
+        """Every chunk index points inside the file (a damaged offset or length is a
+        damaged summary: the file is then scanned)."""
+        for c in summary.chunk_indexes:
+            if not (8 <= c.chunk_start_offset and c.chunk_length >= 9 + 37
+                    and c.chunk_start_offset + c.chunk_length <= self.size):
+                self._note(f"{self.path.name}: the summary's chunk index points outside the file (chunk at "
+                           f"byte {c.chunk_start_offset}, {c.chunk_length} bytes, file {self.size} bytes): "
+                           "read by a scan of its records")
+                return False
+        return True
 
     def _scan(self, f) -> None:
         """Walk record headers (no decompression) to the end of the last complete record,
         then read schemas and channels from what is complete."""
         pos, chunks, last_end_ns, complete = 8, 0, None, False
+        stop_note = ""
         while True:
             f.seek(pos)
             head = f.read(9)
             if len(head) < 9:
                 break
             op, length = struct.unpack("<BQ", head)
-            if op == 0 or pos + 9 + length > self.size:
+            if op == 0:
+                stop_note = f"a record at byte {pos} has opcode 0 (damaged)"
+                break
+            if pos + 9 + length > self.size:
+                if length > self.size:
+                    stop_note = (f"a record at byte {pos} declares {length} bytes, more than the whole file "
+                                 f"({self.size} bytes): a damaged length")
                 break
             if op == _OP_CHUNK:
-                chunk_head = f.read(16)
-                if len(chunk_head) == 16:
-                    last_end_ns = struct.unpack("<QQ", chunk_head)[1]
+                chunk_head = f.read(28)
+                if len(chunk_head) == 28:
+                    last_end_ns = struct.unpack("<QQQI", chunk_head)[1]
+                    self.chunks_without_crc += struct.unpack("<QQQI", chunk_head)[3] == 0
+                self._chunk_numbers[pos] = chunks
                 chunks += 1
+            if op in (_OP_CHUNK, _OP_SCHEMA, _OP_CHANNEL, _OP_MESSAGE):
+                self._records_at.append((op, pos, length))
             pos += 9 + length
             if op in (_OP_FOOTER, _OP_DATA_END):
-                complete = op == _OP_FOOTER
+                complete = True        # the data section ended: nothing is missing
                 break
+        self.chunks = chunks
         self.readable_bytes = pos
         for _ in self._records(upto=pos):
             pass  # fills schemas/channels
@@ -169,19 +253,125 @@ class _McapFile:
         pct = 100.0 * pos / max(self.size, 1)
         when = f", last chunk ends at log time {last_end_ns} ns" if last_end_ns is not None else ""
         self.stop_reason = (f"{self.path.name} is truncated (no valid footer/summary): reading stops at byte "
-                            f"{pos} of {self.size} ({pct:.0f} %), after {chunks} complete chunk(s){when}")
+                            f"{pos} of {self.size} ({pct:.0f} %), after {chunks} complete chunk(s){when}"
+                            + (f"; {stop_note}" if stop_note else ""))
+
+    # ---- chunks ----------------------------------------------------------------------
+    def _chunk_records(self, f, pos: int, expected_length: int | None = None):
+        """(message_start_time, message_end_time, records) of the chunk at byte ``pos``;
+        raises :class:`_Damaged` with the reason."""
+        from mcap.records import Chunk
+        from mcap.stream_reader import breakup_chunk
+
+        f.seek(pos)
+        head = f.read(9)
+        if len(head) < 9:
+            raise _Damaged("the file ends inside it")
+        op, length = struct.unpack("<BQ", head)
+        if op != _OP_CHUNK:
+            raise _Damaged(f"no chunk record there (opcode {op:#04x})")
+        if expected_length is not None and 9 + length != expected_length:
+            raise _Damaged(f"its length field says {length} bytes, the index {expected_length - 9}")
+        if pos + 9 + length > self.size or length < 40:
+            raise _Damaged(f"it declares {length} bytes, beyond the file's {self.size} bytes")
+        body = f.read(length)
+        start, end, usize, crc, clen = struct.unpack_from("<QQQII", body, 0)
+        if clen > 32 or 32 + clen + 8 > length:
+            raise _Damaged(f"its compression name declares {clen} bytes")
+        try:
+            comp = body[32:32 + clen].decode("ascii")
+        except UnicodeDecodeError:
+            raise _Damaged("its compression name is not text") from None
+        (dlen,) = struct.unpack_from("<Q", body, 32 + clen)
+        if 32 + clen + 8 + dlen > length:
+            raise _Damaged(f"its data declares {dlen} bytes, more than the record holds")
+        if comp not in ("", "zstd", "lz4"):
+            raise _Damaged(f"unknown compression {comp[:16]!r}")
+        if usize > MAX_CHUNK_BYTES:
+            raise _Damaged(f"it declares {usize} uncompressed bytes, more than {MAX_CHUNK_BYTES}")
+        data = body[40 + clen:40 + clen + dlen]
+        if comp == "" and dlen != usize:
+            raise _Damaged(f"uncompressed chunk of {dlen} bytes declares {usize}")
+        chunk = Chunk(compression=comp, data=data, message_end_time=end, message_start_time=start,
+                      uncompressed_crc=crc, uncompressed_size=usize)
+        try:
+            records = breakup_chunk(chunk, validate_crc=True)
+        except Exception as err:  # noqa: BLE001 - CRC mismatch, bad compressed data, bad records
+            from mcap.stream_reader import CRCValidationError
+
+            if isinstance(err, CRCValidationError):
+                raise _Damaged(f"CRC mismatch (stored {err.expected:#010x}, computed {err.actual:#010x})") from None
+            raise _Damaged(f"unreadable content ({type(err).__name__}: {str(err)[:100]})") from None
+        return start, end, records
+
+    def _message_index_counts(self, f, ci) -> dict:
+        """{topic: messages} of a chunk from its message index records ({} when unreadable)."""
+        out = {}
+        try:
+            for cid, off in ci.message_index_offsets.items():
+                f.seek(off)
+                head = f.read(15)
+                op, _length, ch, nbytes = struct.unpack("<BQHI", head)
+                if op != _OP_MESSAGE_INDEX or ch != cid:
+                    return {}
+                topic = self.channels[cid].topic if cid in self.channels else f"channel {cid}"
+                out[topic] = out.get(topic, 0) + nbytes // 16
+        except (struct.error, OSError):
+            return {}
+        return out
+
+    def _damaged(self, f, pos: int, why: str, ci=None) -> None:
+        """A damaged chunk: raise, or (salvage) note what is skipped and go on."""
+        n = self._chunk_numbers.get(pos)
+        where = f"chunk {n + 1} of {self.chunks}" if n is not None else "a chunk"
+        span = ""
+        if ci is not None:
+            t0 = min(c.message_start_time for c in self.summary.chunk_indexes)
+            span = (f", log time {(ci.message_start_time - t0) * 1e-9:.3f} to "
+                    f"{(ci.message_end_time - t0) * 1e-9:.3f} s from the file's start")
+        text = f"{self.path.name}: damaged {where} at byte {pos}{span}: {why}"
+        if not self.salvage:
+            raise DamagedChunkError(text + "; the analysis stops (--salvage skips damaged chunks)")
+        counts = self._message_index_counts(f, ci) if ci is not None else {}
+        length = ci.chunk_length if ci is not None else None
+        lost = (f"{sum(counts.values())} message(s) (" + ", ".join(f"{t} {c}" for t, c in sorted(counts.items()))
+                + ")") if counts else "its messages (count unknown)"
+        self.skipped.append({"file": self.path.name, "chunk": None if n is None else n + 1, "byte": pos,
+                             "bytes": length, "messages": counts, "reason": why})
+        self._note(f"{text}; skipped {lost}" + (f", {length} bytes" if length else ""))
 
     def _records(self, upto: int, channel_filter=None):
-        """Stream (channel, mcap Message) of complete records up to ``upto`` bytes."""
-        from mcap.exceptions import McapError
+        """Stream mcap Message records (and fill schemas/channels) of the complete records
+        found by the scan, in file order."""
+        from mcap.data_stream import ReadDataStream
         from mcap.records import Channel, Message, Schema
-        from mcap.stream_reader import StreamReader
 
         with open(self.path, "rb") as f:
-            reader = StreamReader(io.BufferedReader(_Limited(f, upto), buffer_size=1 << 20), skip_magic=True)
-            f.seek(8)
-            try:
-                for rec in reader.records:
+            for op, pos, length in self._records_at:
+                if pos + 9 + length > upto:
+                    break
+                if op == _OP_CHUNK:
+                    try:
+                        _, _, records = self._chunk_records(f, pos)
+                    except _Damaged as d:
+                        key = ("scan", pos)
+                        if key in self._seen_damage:
+                            continue
+                        self._seen_damage.add(key)
+                        self._damaged(f, pos, str(d))
+                        continue
+                else:
+                    f.seek(pos + 9)
+                    body = f.read(length)
+                    try:
+                        stream = ReadDataStream(io.BytesIO(body))
+                        rec = (Schema.read(stream) if op == _OP_SCHEMA else Channel.read(stream)
+                               if op == _OP_CHANNEL else Message.read(stream, length))
+                    except Exception as err:  # noqa: BLE001 - a damaged record outside chunks
+                        raise RecordingError(f"{self.path.name}: damaged record at byte {pos}: "
+                                             f"{type(err).__name__}") from None
+                    records = [rec]
+                for rec in records:
                     if isinstance(rec, Schema):
                         self.schemas[rec.id] = rec
                     elif isinstance(rec, Channel):
@@ -191,25 +381,37 @@ class _McapFile:
                     elif isinstance(rec, Message):
                         if channel_filter is None or rec.channel_id in channel_filter:
                             yield rec
-            except (McapError, EOFError, struct.error, ValueError) as err:
-                if f.tell() < upto:  # a damaged record inside the readable part
-                    warnings.warn(f"{self.path.name}: stopped reading at byte {f.tell()}: {err}",
-                                  TruncatedRecordingWarning, stacklevel=4)
 
     def messages(self, channel_ids):
-        """Yield mcap Message records of the channels, in log-time order when indexed."""
+        """Yield mcap Message records of the channels, in log-time order when indexed
+        (ties: file order, as the mcap library orders them)."""
         if self.summary is None:
             yield from self._records(self.readable_bytes, channel_ids)
             return
-        from mcap.reader import SeekingReader
+        wanted = set(channel_ids)
+        tie = itertools.count()
+        heap = []
+        for ci in self.summary.chunk_indexes:
+            if not ci.message_index_offsets or wanted & set(ci.message_index_offsets):
+                heapq.heappush(heap, (ci.message_start_time, ci.chunk_start_offset, -1, next(tie), ci))
+        from mcap.records import Message
 
-        topics = sorted({self.channels[c].topic for c in channel_ids})
         with open(self.path, "rb") as f:
-            try:
-                for _, _, msg in SeekingReader(f).iter_messages(topics=topics, log_time_order=True):
-                    yield msg
-            except Exception as err:  # noqa: BLE001 - any library failure here is a damaged file
-                raise RecordingError(f"{self.path.name}: damaged MCAP data: {err}") from None
+            while heap:
+                _, off, idx, _, item = heapq.heappop(heap)
+                if idx >= 0:
+                    yield item
+                    continue
+                try:
+                    _, _, records = self._chunk_records(f, off, item.chunk_length)
+                except _Damaged as d:
+                    if ("index", off) not in self._seen_damage:
+                        self._seen_damage.add(("index", off))
+                        self._damaged(f, off, str(d), item)
+                    continue
+                for i, rec in enumerate(records):
+                    if isinstance(rec, Message) and rec.channel_id in wanted:
+                        heapq.heappush(heap, (rec.log_time, off, i, next(tie), rec))
 
 
 class BagReader:
@@ -224,39 +426,74 @@ class BagReader:
         Where reading stops, for a truncated file ('' otherwise).
     """
 
-    def __init__(self, path):
+    def __init__(self, path, *, salvage: bool = False):
         self.path = Path(path)
+        self.salvage = bool(salvage)
+        #: integrity notes, one line each (chunks without CRCs, damaged summary, chunks skipped)
+        self.notes: list[str] = []
         if not self.path.exists():
             raise RecordingError(f"recording {self.path} does not exist")
-        self._files = [_McapFile(p) for p in self._file_list()]
+        self._files = [_McapFile(p, salvage=self.salvage, notes=self.notes) for p in self._file_list()]
         self.truncated = any(f.truncated for f in self._files)
         self.stop_reason = "; ".join(f.stop_reason for f in self._files if f.truncated)
         if self.truncated:
             warnings.warn(self.stop_reason, TruncatedRecordingWarning, stacklevel=3)
         self._decoders: dict = {}
 
+    @property
+    def skipped(self) -> list[dict]:
+        """Damaged chunks skipped so far (salvage): file, chunk number, byte, bytes,
+        messages per topic, reason."""
+        return [s for f in self._files for s in f.skipped]
+
     def _file_list(self) -> list[Path]:
         if self.path.is_file():
             return [self.path]
+        if not self.path.is_dir():
+            raise RecordingError(f"recording {self.path} is neither a file nor a directory")
         meta = self.path / "metadata.yaml"
         if meta.exists():
-            import yaml
-
-            try:
-                info = yaml.safe_load(meta.read_text())["rosbag2_bagfile_information"]
-            except Exception as err:  # noqa: BLE001
-                raise RecordingError(f"{meta} is not rosbag2 metadata: {err}") from None
-            if info.get("storage_identifier", "mcap") != "mcap":
-                raise RecordingError(f"{self.path} uses storage {info.get('storage_identifier')!r}; only mcap "
-                                     "is read (convert it with `ros2 bag convert`)")
-            files = [self.path / p for p in info.get("relative_file_paths", [])]
-            if any(p.suffix != ".mcap" for p in files):
-                raise RecordingError(f"{self.path} lists non-MCAP files {[p.name for p in files]}")
+            files = self._files_from_metadata(meta)
             files = [p for p in files if p.exists()] or sorted(self.path.glob("*.mcap"))
         else:
             files = sorted(self.path.glob("*.mcap"))
+        files = [p for p in files if p.is_file()]
         if not files:
             raise RecordingError(f"{self.path} is a directory without .mcap files")
+        return files
+
+    def _files_from_metadata(self, meta: Path) -> list[Path]:
+        """The files a rosbag2 ``metadata.yaml`` lists, each checked to be a plain relative
+        name inside the bag directory (no ``..``, no absolute path, no link out of it)."""
+        from vps_centroid.safeio import load_yaml_file, short_repr
+
+        doc = load_yaml_file(meta, "rosbag2 metadata", RecordingError)
+        info = doc.get("rosbag2_bagfile_information") if isinstance(doc, dict) else None
+        if not isinstance(info, dict):
+            got = "nothing" if doc is None else short_repr(doc) if not isinstance(doc, dict) else \
+                f"keys {short_repr(sorted(map(str, doc))[:5])}"
+            raise RecordingError(f"{meta} is not rosbag2 metadata: expected a mapping with "
+                                 f"'rosbag2_bagfile_information', got {got}")
+        storage = info.get("storage_identifier", "mcap")
+        if storage != "mcap":
+            raise RecordingError(f"{self.path} uses storage {short_repr(storage)}; only mcap "
+                                 "is read (convert it with `ros2 bag convert`)")
+        rel = info.get("relative_file_paths", [])
+        if rel is None:
+            rel = []
+        if not isinstance(rel, list) or not all(isinstance(p, str) and p for p in rel):
+            raise RecordingError(f"{meta}: relative_file_paths must be a list of file names, got {short_repr(rel)}")
+        root = self.path.resolve()
+        files = []
+        for name in rel:
+            p = Path(name)
+            target = (self.path / p).resolve()
+            if p.is_absolute() or ".." in p.parts or (target != root and root not in target.parents):
+                raise RecordingError(f"{meta}: relative_file_paths entry {short_repr(name)} points outside "
+                                     f"the bag directory: refused")
+            if p.suffix != ".mcap":
+                raise RecordingError(f"{self.path} lists non-MCAP files {short_repr(name)}")
+            files.append(self.path / p)
         return files
 
     # ---- what is in it -------------------------------------------------------------
@@ -354,13 +591,21 @@ class BagReader:
         Frames whose encoding, size or step the package refuses raise
         :class:`~vps_centroid.errors.InvalidImageError` naming the fault.
         """
+        from vps_centroid.errors import InvalidImageError
         from vps_centroid.image import image_from_buffer
+        from vps_centroid.safeio import short_repr
 
         name = self.topic_of_type(IMAGE_TYPE, topic)
         for rec in self.messages([name]):
             m = rec.msg
-            img = image_from_buffer(m.data, width=int(m.width), height=int(m.height), encoding=m.encoding,
-                                    step=int(m.step), is_bigendian=bool(m.is_bigendian))
+            try:
+                img = image_from_buffer(m.data, width=int(m.width), height=int(m.height), encoding=m.encoding,
+                                        step=int(m.step), is_bigendian=bool(m.is_bigendian))
+            except InvalidImageError as exc:
+                raise InvalidImageError(
+                    f"{self.path.name}: the message on {name} at log time {rec.log_time_ns} ns is not an image "
+                    f"the package reads ({short_repr(str(exc), 160)[1:-1]}): a damaged message, or a message "
+                    "of another type on this channel") from None
             yield Frame(stamp_ns(m), rec.log_time_ns, img, m.header.frame_id)
 
     def camera_info(self, topic: str | None = None):
@@ -395,8 +640,11 @@ class BagReader:
         """Nothing to release: every iteration opens and closes its own file handle."""
 
 
-def open_bag(path) -> BagReader:
+def open_bag(path, *, salvage: bool = False) -> BagReader:
     """Open a recording (``.mcap`` file or rosbag2 directory) for streaming.
+
+    ``salvage``: skip damaged chunks (noted in :attr:`BagReader.notes`, warned once each)
+    instead of raising :class:`DamagedChunkError`.
 
     Raises
     ------
@@ -407,5 +655,7 @@ def open_bag(path) -> BagReader:
     -----
     TruncatedRecordingWarning
         Once, when a file ends early, saying at which byte reading stops.
+    IntegrityWarning
+        Chunks without CRCs, a damaged summary, each damaged chunk skipped (salvage).
     """
-    return BagReader(path)
+    return BagReader(path, salvage=salvage)

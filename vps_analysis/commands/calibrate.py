@@ -6,10 +6,10 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-import cv2
-
 from vps_centroid.calibrate import CalibrationOptions, ImageCalibration, calibrate, write_camera_yaml
+from vps_centroid.errors import InvalidImageError
 from vps_centroid.extract import ESTIMATORS
+from vps_centroid.image import read_image_file
 from vps_centroid.target import load_target
 
 from ..cli import CliError, write_json
@@ -38,13 +38,12 @@ def run(args) -> int:
                               compensate=not args.no_compensate, fix_k3=not args.k3)
     images, names, unreadable = [], [], []
     for path in args.images:
-        img = cv2.imread(path, cv2.IMREAD_UNCHANGED) if Path(path).is_file() else None
-        if img is None:
-            why = "no such file" if not Path(path).is_file() else "not an image OpenCV can read"
+        try:
+            img = read_image_file(path)
+        except InvalidImageError as exc:
+            why = "no such file" if not Path(path).exists() else str(exc)
             unreadable.append(ImageCalibration(path, False, why, 0))
             continue
-        if img.ndim == 3 and img.shape[2] == 4:
-            img = img[..., :3]
         images.append(img)
         names.append(path)
     print(f"calibrating from {len(images)} images ({len(unreadable)} unreadable)", file=sys.stderr)

@@ -5,7 +5,6 @@ from pathlib import Path
 
 import cv2
 
-from vps_centroid.errors import InvalidImageError
 from vps_centroid.extract import ESTIMATORS, ExtractOptions, extract
 from vps_centroid.target import load_target
 
@@ -30,15 +29,10 @@ def add_arguments(p) -> None:
 
 
 def read_image(path: str):
-    p = Path(path)
-    if not p.is_file():
-        raise InvalidImageError(f"image file {path!r} does not exist")
-    img = cv2.imread(str(p), cv2.IMREAD_UNCHANGED)
-    if img is None:
-        raise InvalidImageError(f"cannot read {path!r} as an image")
-    if img.ndim == 3 and img.shape[2] == 4:
-        img = img[..., :3]
-    return img
+    """The image of a file, read safely (:func:`vps_centroid.image.read_image_file`)."""
+    from vps_centroid.image import read_image_file
+
+    return read_image_file(path)
 
 
 def draw_overlay(image, feats, path: Path, labels=None) -> None:

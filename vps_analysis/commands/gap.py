@@ -13,6 +13,10 @@ from vps_centroid.extract import ESTIMATORS
 from vps_centroid.target import load_target
 
 from ..cli import CliError, write_json
+from ._recording import add_salvage_option, print_notes, salvage_of
+
+#: frames per time block the diagnosis needs (its block bootstrap resamples runs of 8 frames)
+MIN_FRAMES_PER_BLOCK = 8
 
 NAME = "gap"
 HELP = "diagnose the sim-to-real gap of a recording: where, which catalogue effect, how far (held out)"
@@ -33,6 +37,7 @@ def add_arguments(p) -> None:
                    help="summary-statistics mode: published numbers instead of a recording")
     p.add_argument("--json", metavar="F", help="write the result as JSON ('-' for stdout)")
     p.add_argument("--report", metavar="DIR", help="write gap.md / gap.html with figures into DIR")
+    add_salvage_option(p)
 
 
 def _frames(bag, topic, limit):
@@ -70,8 +75,9 @@ def run(args) -> int:
     from ..gap.report import write_report
 
     target = load_target(args.target)
-    bag = open_bag(args.recording)
+    bag = open_bag(args.recording, salvage=salvage_of(args))
     camera = bag.camera_info()
+    print_notes(bag)
     t0 = time.time()
     bar = tqdm(desc="measure recording", unit="frame", file=sys.stderr, leave=False)
     try:
@@ -94,6 +100,10 @@ def run(args) -> int:
         for line in res["conclusions"]:
             print(line)
         return 0
+    need = MIN_FRAMES_PER_BLOCK * (args.blocks or 2)
+    if rec.n_frames < need:
+        raise CliError(f"{args.recording}: {rec.n_frames} frame(s); the gap diagnosis needs at least {need} "
+                       f"({MIN_FRAMES_PER_BLOCK} per time block, {args.blocks or 2} blocks)")
     baseline = make_baseline(rec, camera, target)
     steps = tqdm(desc="gap", unit="step", file=sys.stderr, leave=False)
 

@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..cli import CliError, write_json
+from ._recording import add_salvage_option, salvage_of
 
 NAME = "noise"
 HELP = "gray-level noise (section 3.2.1, Fig. 3): per-pixel std over N images in flat regions"
@@ -23,6 +24,7 @@ def add_arguments(p) -> None:
     p.add_argument("--max-regions", type=int, default=4)
     p.add_argument("--plot", metavar="PNG", help="write a Fig. 3 style plot")
     p.add_argument("--json", metavar="F")
+    add_salvage_option(p)
 
 
 def _parse_box(text):
@@ -53,7 +55,7 @@ def plot(regions, path) -> None:
 
 
 def analyse_recording(recording, *, image_topic=None, frames: int = 100, size: int = 30, regions=None,
-                      max_regions: int = 4) -> dict:
+                      max_regions: int = 4, salvage: bool = False) -> dict:
     """Section 3.2.1 on the first ``frames`` images of a recording.
 
     Returns ``{"n_images", "frames_asked", "regions": [RegionNoise], "trend_per_100_levels"}``
@@ -69,7 +71,7 @@ def analyse_recording(recording, *, image_topic=None, frames: int = 100, size: i
         raise CliError(f"--frames must be >= 2, got {frames}")
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", TruncatedRecordingWarning)
-        bag = open_bag(recording)
+        bag = open_bag(recording, salvage=salvage)
     mom = PixelMoments()
     dtype = None
     for fr in bag.images(image_topic):
@@ -116,7 +118,7 @@ def result_dict(res: dict) -> dict:
 def run(args) -> int:
     boxes = [_parse_box(b) for b in args.region] if args.region else None
     res = analyse_recording(args.recording, image_topic=args.image_topic, frames=args.frames, size=args.size,
-                            regions=boxes, max_regions=args.max_regions)
+                            regions=boxes, max_regions=args.max_regions, salvage=salvage_of(args))
     lines = result_lines(res)
     if args.plot:
         plot(res["regions"], args.plot)

@@ -20,6 +20,7 @@ from vps_centroid.pose import PoseOptions, PoseTracker
 from vps_centroid.target import load_target
 
 from ..cli import CliError, write_json
+from ._recording import add_salvage_option, print_notes, salvage_of
 
 NAME = "pose"
 HELP = "per-frame and block-averaged target poses (with covariances) from a recording"
@@ -42,6 +43,7 @@ def add_arguments(p) -> None:
     p.add_argument("--no-compensate", action="store_true", help="no tilt/distortion centroid correction")
     p.add_argument("--max-frames", type=int, help="stop after this many frames")
     p.add_argument("--json", metavar="F", help="write the poses as JSON to F ('-' for stdout)")
+    add_salvage_option(p)
 
 
 def _frame_dict(t, step) -> dict:
@@ -62,7 +64,7 @@ def run(args) -> int:
     if args.block_size < 3:
         raise ParameterError(f"--block-size must be >= 3, got {args.block_size}")
     target = load_target(args.target)
-    bag = open_bag(args.recording)
+    bag = open_bag(args.recording, salvage=salvage_of(args))
     camera = read_camera_yaml(args.camera) if args.camera else bag.camera_info(args.camera_info_topic)
     ex = ExtractOptions(estimator=args.estimator, polarity=args.polarity or target.polarity)
     popts = PoseOptions(sigma_px=args.sigma_px, compensate_tilt=not args.no_compensate,
@@ -94,7 +96,8 @@ def run(args) -> int:
     out = {"recording": str(args.recording), "target": target.to_dict(), "estimator": args.estimator,
            "block_size": args.block_size, "camera": camera.to_dict(), "frames": frames, "averaged": averaged,
            "covariance_order": ["x", "y", "z", "rot_x", "rot_y", "rot_z"],
-           "frame": "target in the camera optical frame (x right, y down, z forward); m, rad"}
+           "frame": "target in the camera optical frame (x right, y down, z forward); m, rad",
+           "notes": print_notes(bag), "skipped_chunks": bag.skipped}
     write_json(args.json, out)
     if args.json != "-":
         print(f"{len(frames)} frames, {len(with_pose)} with a pose, {len(averaged)} averaged blocks of "

@@ -15,6 +15,7 @@ from vps_centroid.errors import RecordingError
 from vps_centroid.extract import ESTIMATORS
 
 from ..cli import CliError, write_json
+from ._recording import add_salvage_option, salvage_of
 
 NAME = "repeatability"
 HELP = "repeatability of a stationary target: std, block averaging, ACF, Allan, period, drift, dropouts"
@@ -36,6 +37,7 @@ def add_recording_arguments(p) -> None:
     p.add_argument("--max-frames", type=int, help="analyse only the first N frames")
     p.add_argument("--frame-period", type=float, metavar="S",
                    help="nominal frame period (s); default: median stamp difference")
+    add_salvage_option(p)
 
 
 def add_arguments(p) -> None:
@@ -62,7 +64,7 @@ def load_series(args):
                                  polarity=args.polarity, image_topic=args.image_topic,
                                  centroids_topic=args.centroids_topic, target=target,
                                  exact=args.exact, max_frames=args.max_frames,
-                                 progress=sys.stderr.isatty())
+                                 progress=sys.stderr.isatty(), salvage=salvage_of(args))
 
 
 def analyse_series(fs, args):

@@ -8,6 +8,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from ..cli import write_json
+from ._recording import salvage_of
 from .repeatability import add_recording_arguments, analyse_series, check_enough, load_series
 
 NAME = "report"
@@ -38,6 +39,7 @@ def gray_noise_section(args, out: Path):
 
     try:
         res = noise.analyse_recording(args.recording, image_topic=args.image_topic, frames=args.noise_frames,
+                                      salvage=salvage_of(args),
                                       size=args.noise_size)
     except (CliError, VpsError) as exc:
         return None, None, None, f"gray-level noise (section 3.2.1) not computed: {exc}"
@@ -60,6 +62,13 @@ def run(args) -> int:
     data["source"] = fs.source
     data["truncated"] = fs.truncated
     check_enough(ra, fs, str(out / "summary.json"), data)
+    need = max(3, int(round(ra.timebase.rate_hz)) + 1)
+    if ra.timebase.n_frames < need:
+        from ..cli import CliError
+
+        raise CliError(f"{args.recording}: {ra.timebase.n_frames} frame(s); the report's figures need at least "
+                       f"{need} (more than 1 s at {ra.timebase.rate_hz:.3g} frames/s): use `repeatability` "
+                       "for shorter recordings (summary.json is written)")
     nres, data["noise"], nfig, nnote = gray_noise_section(args, out)
     if nnote:
         data["noise_note"] = nnote
