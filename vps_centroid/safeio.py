@@ -33,6 +33,10 @@ __all__ = ["checked_open", "read_bytes", "read_text", "safe_yaml_load", "load_ya
 MAX_YAML_BYTES = 1 << 20
 #: largest YAML node graph after alias expansion (nodes)
 MAX_YAML_NODES = 100_000
+#: deepest nesting of a YAML document (flow brackets, or indentation in characters):
+#: PyYAML's scanner is quadratic in it (1,000 nested brackets took 4 s)
+MAX_YAML_DEPTH = 64
+MAX_YAML_INDENT = 256
 #: longest quote of a bad value in an error message (characters)
 QUOTE_CHARS = 80
 
@@ -192,6 +196,24 @@ def safe_yaml_load(text: str, what: str, error: type[VpsError], *, max_nodes: in
     """
     import yaml
 
+    depth = deepest = 0
+    quote = ""
+    for ch in text:                       # a linear pre-check; quotes are skipped roughly
+        if quote:
+            quote = "" if ch == quote else quote
+        elif ch in "\"'":
+            quote = ch
+        elif ch in "[{":
+            depth += 1
+            deepest = max(deepest, depth)
+        elif ch in "]}":
+            depth -= 1
+        elif ch == "\n":
+            quote = ""
+    indent = max((len(ln) - len(ln.lstrip(" ")) for ln in text.splitlines()), default=0)
+    if deepest > MAX_YAML_DEPTH or indent > MAX_YAML_INDENT:
+        raise error(f"{what} is nested too deeply to be a YAML document we read "
+                    f"(more than {MAX_YAML_DEPTH} levels or {MAX_YAML_INDENT} spaces of indentation)")
     loader = yaml.SafeLoader(text)
     try:
         try:
