@@ -393,12 +393,18 @@ class PoseTracker:
         straddle a move.
     image_size : (width, height), optional
         For identification of partial views (defaults to the camera's size).
+    consistency : ConsistencyOptions, optional
+        The test every pose passes before it is reported (:mod:`vps_centroid.consistency`:
+        enough features spread over the target, the target's circle size at that pose,
+        a reprojection RMS the noise allows); a pose failing it is "no pose" with the reason.
     """
 
     def __init__(self, target: Target, camera: CameraModel | None = None, options: PoseOptions | None = None,
                  *, block_size: int = 32, move_threshold_m: float = 2e-4,
-                 move_threshold_rad: float = math.radians(0.05), history_blocks: int = 8):
+                 move_threshold_rad: float = math.radians(0.05), history_blocks: int = 8,
+                 consistency=None):
         from .averaging import BlockAverager
+        from .consistency import ConsistencyOptions
 
         if not (move_threshold_m > 0 and move_threshold_rad > 0):
             raise ParameterError(f"move thresholds must be > 0, got {move_threshold_m!r}, {move_threshold_rad!r}")
@@ -410,6 +416,7 @@ class PoseTracker:
         self.averager = BlockAverager(block_size, history_blocks=history_blocks)
         self.previous: Identification | None = None
         self._block_first: Pose | None = None
+        self.consistency = consistency or ConsistencyOptions()
 
     def reset(self) -> None:
         self.previous = None
@@ -420,15 +427,27 @@ class PoseTracker:
         """One frame's features (``extract`` output) -> identification, pose, maybe an average."""
         from .identify import identify
 
+        from .consistency import check_pose
+
         size = (self.camera.width, self.camera.height) if self.camera is not None else None
-        ident = identify(features, self.target, image_size=size, previous=self.previous,
-                         min_features=self.options.min_features)
+        try:
+            ident = identify(features, self.target, image_size=size, previous=self.previous,
+                             min_features=self.options.min_features)
+        except (np.linalg.LinAlgError, cv2.error, FloatingPointError) as exc:   # degenerate blobs
+            ident = Identification.failed(f"identification failed on degenerate blobs: {type(exc).__name__}: "
+                                          f"{str(exc)[:80]}", unmatched=len(getattr(features, "xy", features)))
         if ident:
             self.previous = ident
         try:
             est = estimate_pose(ident, self.target, self.camera, self.options)
         except (ParameterError, PoseError, cv2.error) as exc:     # a stream must not stop on one frame
             est = PoseEstimate.failed(f"pose failed: {exc}", ident.ids)
+        if est:
+            why = check_pose(est, ident, features if hasattr(features, "area") else None, self.target,
+                             self.camera, self.consistency)
+            if why is not None:
+                self.previous = None           # an inconsistent labelling must not steer the next frame
+                est = PoseEstimate.failed(f"inconsistent pose: {why}", est.ids)
         if not est:
             return TrackStep(ident, est)
         restarted = False
