@@ -425,9 +425,8 @@ class PoseTracker:
 
     def process(self, features, *, stamp_s: float = float("nan")) -> TrackStep:
         """One frame's features (``extract`` output) -> identification, pose, maybe an average."""
-        from .identify import identify
-
         from .consistency import check_pose
+        from .identify import identify
 
         size = (self.camera.width, self.camera.height) if self.camera is not None else None
         try:
