@@ -6,6 +6,7 @@ y along increasing row, z = x cross y. Feature ids are row-major from row 0, col
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
@@ -15,7 +16,8 @@ import yaml
 
 from .errors import TargetError
 
-__all__ = ["Target", "load_target", "default_target_path", "POLARITIES"]
+__all__ = ["Target", "load_target", "default_target_path", "POLARITIES", "plausibility_warnings",
+           "ImplausibleTargetWarning"]
 
 POLARITIES = ("bright", "dark")
 
@@ -108,8 +110,35 @@ def default_target_path() -> Path:
     return Path(str(resources.files("vps_centroid") / "data" / "default_target.yaml"))
 
 
+class ImplausibleTargetWarning(UserWarning):
+    """A target file that is valid but probably wrong (e.g. millimetres written as metres)."""
+
+
+#: a pitch above this (m) is more likely millimetres written as metres than a real plate
+MAX_PLAUSIBLE_PITCH_M = 1.0
+#: a radius above this fraction of the pitch leaves a gap under a tenth of the pitch between
+#: neighbours (a radius of half the pitch or more is an error: the circles touch)
+MAX_PLAUSIBLE_RADIUS_PER_PITCH = 0.45
+
+
+def plausibility_warnings(target: Target) -> list[str]:
+    """Reasons a valid target is probably a mistake (empty when it looks plausible): a
+    pitch over 1 m (``pitch: 30`` meant in mm), or circles nearly touching (radius over
+    0.45 pitch; at half the pitch :class:`Target` already refuses it as overlapping)."""
+    out = []
+    if target.pitch_m > MAX_PLAUSIBLE_PITCH_M:
+        out.append(f"pitch {target.pitch_m:g} m is over {MAX_PLAUSIBLE_PITCH_M:g} m: lengths are in metres "
+                   f"(did you mean {target.pitch_m / 1000:g} m?)")
+    if target.radius_m > MAX_PLAUSIBLE_RADIUS_PER_PITCH * target.pitch_m:
+        out.append(f"radius {target.radius_m:g} m is over {MAX_PLAUSIBLE_RADIUS_PER_PITCH:g} x the pitch "
+                   f"{target.pitch_m:g} m: neighbouring circles nearly touch and may merge when thresholded")
+    return out
+
+
 def load_target(path: str | Path | None = None) -> Target:
-    """Read a target file (YAML: rows, cols, pitch, radius, polarity); None: the default."""
+    """Read a target file (YAML: rows, cols, pitch, radius, polarity); None: the default.
+    A plausible-looking mistake (see :func:`plausibility_warnings`) gives an
+    :class:`ImplausibleTargetWarning` per reason."""
     path = Path(path) if path is not None else default_target_path()
     try:
         text = path.read_text()
@@ -119,4 +148,7 @@ def load_target(path: str | Path | None = None) -> Target:
         data = yaml.safe_load(text)
     except yaml.YAMLError as exc:
         raise TargetError(f"target file {str(path)!r} is not valid YAML: {exc}") from None
-    return Target.from_dict(data, source=f"target file {str(path)!r}")
+    target = Target.from_dict(data, source=f"target file {str(path)!r}")
+    for reason in plausibility_warnings(target):
+        warnings.warn(f"target file {str(path)!r}: {reason}", ImplausibleTargetWarning, stacklevel=2)
+    return target

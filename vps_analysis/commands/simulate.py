@@ -21,7 +21,8 @@ Topics written (all stamped with the frame's acquisition time; frame_id ``camera
 ``/ground_truth/config``         std_msgs/msg/String, once, first: JSON of the preset, effects
                                  with all parameters, seed, scene and this topic list
 
-The analysis and the gap diagnosis never read ``/ground_truth/*`` (DESIGN.md).
+The analysis and the gap diagnosis never read ``/ground_truth/*``. ``vps_analysis effects``
+lists every effect's parameters with units, ranges and defaults.
 Same arguments and seed: byte-identical images.
 """
 from __future__ import annotations
@@ -62,7 +63,8 @@ def add_arguments(p) -> None:
     p.add_argument("--preset", default="ideal", help=f"one of {', '.join(PRESETS)} (default ideal)")
     p.add_argument("--effect", action="append", default=[], metavar="NAME:param=value[,param=value]",
                    help="add an effect, or change the preset's effect of that name; NAME:off removes it. "
-                        f"Names: {', '.join(sorted(EFFECTS))}")
+                        f"Names: {', '.join(sorted(EFFECTS))}; `vps_analysis effects` lists every "
+                        "parameter with its unit, range and default")
     p.add_argument("--frames", type=int, required=True, help="number of images")
     p.add_argument("--seed", type=int, default=0, help="master seed (default 0)")
     p.add_argument("--target", metavar="T.yaml", help="target file (default: the packaged 6 x 6)")
@@ -97,6 +99,7 @@ def build_effects(preset: str, specs) -> tuple:
     for spec in specs:
         off = spec.partition(":")[2].strip().lower() == "off"
         name, params = parse_effect(spec.partition(":")[0] if off else spec)
+        _check_parameters(name, params)
         idx = [k for k, e in enumerate(effects) if e.name == name]
         if off:
             effects = [e for e in effects if e.name != name]
@@ -108,6 +111,18 @@ def build_effects(preset: str, specs) -> tuple:
         else:
             effects.append(make_effect(name, **params))
     return tuple(effects)
+
+
+def _check_parameters(name: str, params: dict) -> None:
+    """One line naming the valid parameters (with units) when ``params`` has unknown ones."""
+    from dataclasses import fields
+
+    from .effects import parameter_names
+
+    bad = sorted(set(params) - {f.name for f in fields(EFFECTS[name])})
+    if bad:
+        raise ParameterError(f"effect {name} has no parameter {', '.join(bad)}; its parameters: "
+                             f"{parameter_names(EFFECTS[name])} (see: vps_analysis effects {name})")
 
 
 def build_scene(args) -> Scene:

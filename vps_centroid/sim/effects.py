@@ -494,7 +494,7 @@ class CoherentNoise(Effect):
     duty : float
         Fraction of each cycle the pulse/ramp lasts, in (0, 1].
     sweep_low_hz, sweep_high_hz, sweep_period_s : float
-        The sawtooth's sweep.
+        The sawtooth's sweep (Hz, Hz, s), > 0.
     sync_coupling : bool
         Model the sync disturbance (default True); False: picture only.
     sync_amplitude_v : float
@@ -717,9 +717,9 @@ class GrayNoise(Effect):
     sigma_gray : float
         Std at ``reference_gray`` (8-bit gray levels), >= 0.
     slope_per_gray : float
-        Change of std per gray level (<= 0 for the paper's trend).
+        Change of std per gray level (any sign; the paper's trend is negative).
     reference_gray : float
-        8-bit gray level where the std is ``sigma_gray``.
+        8-bit gray level where the std is ``sigma_gray``, in [0, 255].
     """
 
     name: ClassVar[str] = "gray_noise"
