@@ -8,7 +8,8 @@ Steps (each prints what it did and where the files are):
 3. extraction on the real BoofCV photos (10 x 8 dark circles), with overlay images;
 4. the live pipeline: synthetic_camera (camera_sync) -> centroid_node -> recorder as
    separate processes over DDS for about 30 s, then ``vps_analysis report`` of the
-   recording (:mod:`vps_analysis.live_demo`).
+   recording (:mod:`vps_analysis.live_demo`), on your ``ROS_DOMAIN_ID`` when it is set
+   (else a random one in 60-99); the demo prints which.
 """
 from __future__ import annotations
 
@@ -85,6 +86,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--out", default="demo_out", help="output folder (default demo_out)")
     p.add_argument("--seconds", type=float, default=30.0, help="length of the live run (default 30 s)")
     p.add_argument("--no-live", action="store_true", help="skip the live pipeline (needs rclpy)")
+    p.add_argument("--domain-id", type=int,
+                   help="ROS_DOMAIN_ID of the live pipeline (default: yours if set, else a random one in 60-99; "
+                        "the demo says which it used)")
     args = p.parse_args(argv)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -97,7 +101,8 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     if not args.no_live:
         from . import live_demo
-        rc = live_demo.main(["--out", str(out / "live"), "--seconds", str(args.seconds)])
+        rc = live_demo.main(["--out", str(out / "live"), "--seconds", str(args.seconds)]
+                            + (["--domain-id", str(args.domain_id)] if args.domain_id is not None else []))
         if rc != 0:
             return rc
     print(f"\nDone. Everything is in {out.resolve()}")

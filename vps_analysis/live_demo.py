@@ -37,6 +37,37 @@ PROFILE = REPO / "config" / "fastdds_shm.xml"
 __all__ = ["main", "run_pipeline", "centroid_summary"]
 
 
+#: ROS 2 domain ids usable on one machine with the default port mapping (0-101 on Linux;
+#: 102-232 collide with the ephemeral port range)
+DOMAIN_RANGE = (0, 101)
+#: where a random domain is drawn when ROS_DOMAIN_ID is not set (away from the low ids
+#: other people's ROS 2 setups use)
+RANDOM_DOMAINS = (60, 99)
+
+
+def resolve_domain(domain_id: int | None = None, environ=None) -> tuple[int, str]:
+    """(ROS_DOMAIN_ID to run on, where it came from): ``domain_id`` if given, else the
+    user's ``ROS_DOMAIN_ID`` if set, else a random one in 60-99. A bad value is a
+    ValueError naming it."""
+    environ = os.environ if environ is None else environ
+    if domain_id is not None:
+        value, origin = domain_id, "as asked"
+    elif environ.get("ROS_DOMAIN_ID", "").strip():
+        text = environ["ROS_DOMAIN_ID"].strip()
+        try:
+            value = int(text)
+        except ValueError:
+            raise ValueError(f"ROS_DOMAIN_ID must be a whole number in {DOMAIN_RANGE[0]}-{DOMAIN_RANGE[1]}, "
+                             f"got {text!r}") from None
+        origin = "your ROS_DOMAIN_ID"
+    else:
+        return random.SystemRandom().randint(*RANDOM_DOMAINS), \
+            f"random in {RANDOM_DOMAINS[0]}-{RANDOM_DOMAINS[1]}: ROS_DOMAIN_ID is not set"
+    if not DOMAIN_RANGE[0] <= value <= DOMAIN_RANGE[1]:
+        raise ValueError(f"{origin} must be in {DOMAIN_RANGE[0]}-{DOMAIN_RANGE[1]}, got {value}")
+    return int(value), origin
+
+
 def _env(domain_id: int, profile: Path | None) -> dict:
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
                PYTHONUNBUFFERED="1")
@@ -60,7 +91,7 @@ def run_pipeline(out: Path, *, seconds: float = 30.0, preset: str = "camera_sync
     rec = out / "live.mcap"
     if rec.exists():
         rec.unlink()
-    domain_id = domain_id if domain_id is not None else random.SystemRandom().randint(60, 99)
+    domain_id, origin = resolve_domain(domain_id)
     env = _env(domain_id, profile)
     py = [sys.executable, "-m"]
     stages = [  # started in this order: the recorder first so it sees the first frames
@@ -88,7 +119,8 @@ def run_pipeline(out: Path, *, seconds: float = 30.0, preset: str = "camera_sync
                 return {"recording": rec, "failed": failed, "logs": {n: out / f"{n}.log" for n in logs},
                         "domain_id": domain_id}
             time.sleep(0.2)
-        log(f"  running {', '.join(procs)} (domain {domain_id}, profile {profile.name if profile else 'default'}) "
+        log(f"  running {', '.join(procs)} (ROS_DOMAIN_ID {domain_id}, {origin}; profile "
+            f"{profile.name if profile else 'default'}) "
             f"for {seconds:.0f} s ...", flush=True)
         end = time.monotonic() + seconds
         while time.monotonic() < end:
@@ -145,12 +177,19 @@ def main(argv=None) -> int:
                    help="centroid_node's estimator (default binary: the paper's method, so the report's "
                         "comparison with section 3.2.2 is like for like)")
     p.add_argument("--no-profile", action="store_true", help="Fast DDS defaults instead of config/fastdds_shm.xml")
+    p.add_argument("--domain-id", type=int, help="ROS_DOMAIN_ID to run on (default: yours if set, else random "
+                                                  f"in {RANDOM_DOMAINS[0]}-{RANDOM_DOMAINS[1]})")
     args = p.parse_args(argv)
+    try:
+        domain, origin = resolve_domain(args.domain_id)
+    except ValueError as exc:
+        print(f"ERROR: {exc}", file=sys.stderr)
+        return 2
     t0 = time.perf_counter()
     print(f"\n== Live pipeline: synthetic_camera ({args.preset}) -> centroid_node -> recorder, "
-          f"{args.seconds:.0f} s, separate processes", flush=True)
+          f"{args.seconds:.0f} s, separate processes, on ROS_DOMAIN_ID {domain} ({origin})", flush=True)
     res = run_pipeline(args.out, seconds=args.seconds, preset=args.preset, block_size=args.block_size,
-                       estimator=args.estimator,
+                       estimator=args.estimator, domain_id=domain,
                        profile=None if args.no_profile else PROFILE)
     rec = res["recording"]
     if res["failed"]:

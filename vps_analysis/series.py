@@ -439,19 +439,30 @@ def series_from_recording(path, *, source: str = "auto", estimator: str | None =
     topics = bag.topics
     has_c = any(t.lstrip("/") == centroids_topic.lstrip("/") and ty.endswith("PointCloud2")
                 for t, ty in topics.items())
-    has_i = image_topic is not None or any(ty == "sensor_msgs/msg/Image" for ty in topics.values())
+    if image_topic is not None:
+        # a topic asked for by name must exist and hold images: never fall back silently
+        name = bag._resolve(image_topic)
+        if topics[name] != "sensor_msgs/msg/Image":
+            raise RecordingError(f"{bag.path.name}: topic {name!r} holds {topics[name]}, not sensor_msgs/msg/Image")
+    has_i = any(ty == "sensor_msgs/msg/Image" for ty in topics.values())
     if source == "auto":
-        source = "images" if (estimator is not None or not has_c) else "centroids"
+        source = "images" if (estimator is not None or image_topic is not None or not has_c) else "centroids"
     if source == "centroids" and not has_c:
         raise RecordingError(f"{bag.path.name} has no {centroids_topic!r} PointCloud2 topic "
                              f"(topics: {sorted(topics) or 'none'})")
     if source == "images" and not has_i:
+        if has_c:
+            raise RecordingError(f"{bag.path.name} has no sensor_msgs/msg/Image topic to re-extract from, but it "
+                                 f"has the {centroids_topic!r} topic: use --source centroids (or auto) without "
+                                 "--estimator")
         raise RecordingError(f"{bag.path.name} has no sensor_msgs/msg/Image topic and no "
                              f"{centroids_topic!r} topic to analyse (topics: {sorted(topics) or 'none'})")
     total = None
     if source == "centroids":
         it = bag.centroids(centroids_topic)
         name = centroids_topic
+        if bag.message_count is not None:
+            total = _topic_count(bag, "/" + centroids_topic.lstrip("/")) or _topic_count(bag, centroids_topic)
     else:
         name = bag.topic_of_type("sensor_msgs/msg/Image", image_topic)
         it = _prefetch(bag.images(name))
@@ -463,7 +474,8 @@ def series_from_recording(path, *, source: str = "auto", estimator: str | None =
     guard = _Guard(it)
     try:
         if source == "centroids":
-            fs = series_from_centroids(guard, source=f"centroids topic {name}")
+            fs = series_from_centroids(_progress(guard, progress, total, "centroids"),
+                                       source=f"centroids topic {name}")
         else:
             fs = series_from_images(guard, estimator=estimator or "binary", polarity=polarity,
                                     target=target, exact=exact, progress=progress, total=total,
@@ -481,6 +493,14 @@ def series_from_recording(path, *, source: str = "auto", estimator: str | None =
     return FeatureSeries(fs.ids, fs.stamps_ns, fs.x, fs.y, fs.area, fs.source, fs.estimator,
                          bool(bag.truncated or guard.error), bag.stop_reason or guard.error,
                          fs.frames_without_features, fs.anchors, tuple(w))
+
+
+def _progress(it, show: bool, total: int | None, what: str):
+    """``it`` with a tqdm bar on stderr when ``show`` (a terminal)."""
+    if not show:
+        return it
+    from tqdm import tqdm
+    return tqdm(it, total=total or None, desc=what, unit="frame", file=sys.stderr, leave=False)
 
 
 def _topic_count(bag, name: str) -> int | None:

@@ -37,18 +37,43 @@ def rot_deviation(est_pose, true_pose):
     return cv2.Rodrigues(est_pose.rotation @ true_pose.rotation.T)[0].ravel()
 
 
+# Tolerances of the exact-centroid tests, from the arithmetic rather than one machine
+# (issue 11: an AMD EPYC gave 2.3e-9 m against a former 1e-9 m at 60 deg with distortion):
+# - Stopping rule. The tilt/distortion correction loop stops when one round moves the pose
+#   by < PoseOptions.tolerance_m (default 1e-7 m); it contracts with a rate rho (~0.02 here:
+#   2.3e-9 m left after a last step < 1e-7 m), so the error left is <= rho/(1-rho) tol <= tol
+#   for any rho <= 1/2. With the defaults the position is only guaranteed to 1e-7 m.
+# - Rounding floor, reached by running the loop to EXACT's 1e-11 m: the distortion bias is a
+#   Green's-theorem centroid of polygons at |x| ~ 1.1e3 px around blobs of r ~ 10-20 px:
+#   eps |x|^2 / r * sqrt(128 vertices) ~ 2.2e-16 * 1.2e6 / 10 * 11 ~ 3e-10 px per centroid
+#   (the fixed point's reprojection rms is ~1e-10 px); times the pose's sensitivity
+#   (<= 1e-3 m per px of centroid error: the covariance at sigma = 1 px) and sqrt(2N) = 8.5:
+#   ~3e-12 m. POS_FLOOR_M adds a 30x margin for kernels that round differently.
+# - Angles: Pose.angle_to is arccos((tr R - 1) / 2), whose resolution near 0 is
+#   sqrt(2 eps) = 2.1e-8 rad, so no angle test or tolerance_rad can be below that: 1e-7.
+EXACT = PoseOptions(tolerance_m=1e-11, tolerance_rad=1e-7, max_iterations=30)
+POS_FLOOR_M = 1e-10
+ANGLE_FLOOR_RAD = 1e-7
+RMS_FLOOR_PX = 1e-8         # 100x the fixed point's ~1e-10 px (see above)
+PX_FLOOR = 1e-8             # corrected centres: the bias's rounding (~3e-10 px) with a 30x margin
+
+
 @pytest.mark.parametrize("tilt_deg", [0, 45, 60])
 @pytest.mark.parametrize("dist", [(0.0,) * 5, DIST])
 def test_exact_pose_from_exact_centroids(tilt_deg, dist):
     cam = CameraModel(1280, 960, 1000.0, 1000.0, 640.0, 480.0, dist)
     pose = Pose.facing(0.5, tilt_deg=tilt_deg, tilt_axis=(1, 0.3, 0), offset_m=(0.05, -0.03))
     raw = synthetic_centroids(cam, pose)
-    est = estimate_pose(IDS, T, cam, image_xy=raw)
+    est = estimate_pose(IDS, T, cam, EXACT, image_xy=raw)
     assert est and est.converged
-    assert np.linalg.norm(est.position_m - pose.translation_m) < 1e-9
-    assert est.pose.angle_to(pose) < 1e-7          # arccos resolution
-    assert est.reprojection_rms_px < 1e-6
-    assert np.allclose(est.corrected_xy, ideal_projection(cam, pose, T.points()), atol=1e-6)
+    assert np.linalg.norm(est.position_m - pose.translation_m) < POS_FLOOR_M
+    assert est.pose.angle_to(pose) < ANGLE_FLOOR_RAD
+    assert est.reprojection_rms_px < RMS_FLOOR_PX
+    assert np.allclose(est.corrected_xy, ideal_projection(cam, pose, T.points()), atol=PX_FLOOR)
+    # the defaults stop earlier: within their stopping rule (see above)
+    default = estimate_pose(IDS, T, cam, image_xy=raw)
+    assert default.converged
+    assert np.linalg.norm(default.position_m - pose.translation_m) < PoseOptions().tolerance_m
     if tilt_deg or any(dist):
         raw_only = estimate_pose(IDS, T, cam, PoseOptions(compensate_tilt=False, compensate_distortion=False),
                                  image_xy=raw)
@@ -149,8 +174,8 @@ def test_rectified_camera_uses_p():
                            p=[650, 0, 320, 0, 0, 655, 240, 0, 0, 0, 1, 0], rectified=True)
     assert (cam.fx, cam.fy, cam.cx, cam.cy) == (650, 655, 320, 240) and not cam.has_distortion
     pose = Pose.facing(0.6, tilt_deg=20)
-    est = estimate_pose(IDS, T, cam, image_xy=synthetic_centroids(cam, pose))
-    assert np.linalg.norm(est.position_m - pose.translation_m) < 1e-9
+    est = estimate_pose(IDS, T, cam, EXACT, image_xy=synthetic_centroids(cam, pose))
+    assert np.linalg.norm(est.position_m - pose.translation_m) < POS_FLOOR_M
 
 
 @pytest.mark.parametrize("k", [[0.0] * 9, [np.nan, 0, 320, 0, 500, 240, 0, 0, 1], [500, 0, 320, 0, -5, 240, 0, 0, 1]])
@@ -213,6 +238,6 @@ def test_opencv_ippe_nan_falls_back_to_sqpnp(monkeypatch):
     monkeypatch.setattr(pose_mod.cv2, "solvePnPGeneric", nan_ippe)
     cam = CameraModel(640, 480, 797.87, 797.87, 319.5, 239.5)
     pose = Pose.facing(0.5, tilt_deg=30)
-    est = estimate_pose(IDS, T, cam, image_xy=synthetic_centroids(cam, pose))
-    assert est and est.pose.angle_to(pose) < 1e-7
-    assert np.linalg.norm(est.position_m - pose.translation_m) < 1e-9
+    est = estimate_pose(IDS, T, cam, EXACT, image_xy=synthetic_centroids(cam, pose))
+    assert est and est.pose.angle_to(pose) < ANGLE_FLOOR_RAD
+    assert np.linalg.norm(est.position_m - pose.translation_m) < POS_FLOOR_M

@@ -12,9 +12,7 @@ import sys
 
 import numpy as np
 
-from vps_centroid.extract import ESTIMATORS
-
-from ..cli import CliError, write_json
+from ..cli import CliError, add_estimator_argument, require_path, write_json
 
 NAME = "area"
 HELP = "repeatability vs target radius (section 3.2.4, Fig. 11) with the log-log slope"
@@ -30,7 +28,7 @@ def add_arguments(p) -> None:
     p.add_argument("--frames", type=int, default=300, help="images per radius and repeat (paper: 1000)")
     p.add_argument("--repeats", type=int, default=1, help="runs per radius (paper: 5)")
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--estimator", choices=ESTIMATORS, default="binary")
+    add_estimator_argument(p, default="binary")
     p.add_argument("--plot", metavar="PNG")
     p.add_argument("--json", metavar="F")
 
@@ -102,6 +100,8 @@ def run(args) -> int:
             rows.append({"source": f"simulated {args.preset}, r = {r:g} px", "radius_px": float(m[3]),
                          "std_x": float(m[0]), "std_y": float(m[1]), "std_area": float(m[2])})
     else:
+        for path in args.recordings:
+            require_path(path)
         if len(args.recordings) < 2:
             raise CliError("give at least 2 recordings of different radius, or --simulate")
         for path in args.recordings:

@@ -15,19 +15,19 @@ measured, Table 1 style, and set against the prediction.
 """
 from __future__ import annotations
 
-import numpy as np
+import math
 
-from vps_centroid.extract import ESTIMATORS
-
-from ..cli import CliError, write_json
+from ..cli import CliError, add_estimator_argument, require_path, write_json
 
 NAME = "budget"
 HELP = "error budget: eq. (3), section 3.3's arithmetic, moves done right, dithering, pose error"
 
 
 def add_arguments(p) -> None:
-    p.add_argument("--radius", type=float, default=20.0, help="circle radius (px; section 3.3: 20)")
-    p.add_argument("--estimator", choices=ESTIMATORS, default="binary")
+    p.add_argument("--radius", type=float, default=None,
+                   help="circle radius (px); default: measured from --recording or --stage (mean blob area), "
+                        "else section 3.3's 20 px")
+    add_estimator_argument(p, default="binary")
     p.add_argument("--step-px", type=float, default=0.64, help="stage move in px (0.5 mm ~ 0.64 px)")
     p.add_argument("--sigma-j", type=float, default=0.01,
                    help="jitter std of one averaged position (px; paper: 0.01 for 50 images)")
@@ -36,8 +36,8 @@ def add_arguments(p) -> None:
     p.add_argument("--average", type=int, default=50, metavar="M", help="frames averaged per position")
     p.add_argument("--recording", help="stationary recording: measure sigma_j(M) and sigma_1 from it")
     p.add_argument("--stage", help="translation-stage recording: measure the moves per feature")
-    p.add_argument("--estimator-recording", choices=ESTIMATORS,
-                   help="re-extract the recordings with this estimator (default: centroids topic)")
+    add_estimator_argument(p, flag="--estimator-recording",
+                           help="re-extract the recordings with this estimator (default: centroids topic)")
     p.add_argument("--distance", type=float, default=0.5, help="target distance for the pose budget (m)")
     p.add_argument("--target", metavar="T.yaml", help="target file for the pose budget")
     p.add_argument("--json", metavar="F")
@@ -49,6 +49,8 @@ def _series(path, estimator):
 
 
 def run(args) -> int:
+    import numpy as np
+
     from vps_centroid.target import load_target
 
     from ..budget import (
@@ -63,13 +65,31 @@ def run(args) -> int:
     )
     from ..stats import block_std, common_mode
 
-    if args.radius < 2 or args.average < 1:
+    for path in (args.recording, args.stage):
+        if path:
+            require_path(path)
+    if (args.radius is not None and args.radius < 2) or args.average < 1:
         raise CliError(f"--radius must be >= 2 px and --average >= 1, got {args.radius}, {args.average}")
+    series = {k: _series(p, args.estimator_recording) for k, p in (("recording", args.recording),
+                                                                    ("stage", args.stage)) if p}
+    radius, radius_why = args.radius, "given with --radius"
+    for k, fs in series.items():
+        area = float(np.nanmean(fs.area))
+        r_meas = math.sqrt(area / math.pi)
+        if radius is None:
+            radius, radius_why = r_meas, (f"measured on the {k} {getattr(args, k)}: mean blob area {area:.1f} px^2 "
+                                          f"= pi ({r_meas:.1f} px)^2")
+        elif abs(r_meas / radius - 1) > 0.1:
+            radius_why += f"; the {k}'s blobs measure {r_meas:.1f} px"
+        break
+    if radius is None:
+        radius, radius_why = 20.0, "section 3.3's value (no recording given; --radius sets it)"
     lines = []
     pb = paper_budget()
     t1 = table1_stats()
     lines.append("Section 3.3 as the paper computes it:")
-    lines.append(f"  eq. (3): sqrt({pb.sigma_j_px}^2 + {pb.sigma_q_px}^2) = {pb.predicted_px:.5f} px predicted; "
+    lines.append(f"  eq. (3): sqrt(({pb.sigma_j_px} px)^2 + ({pb.sigma_q_px} px)^2) = {pb.predicted_px:.5f} px "
+                 f"predicted; "
                  f"Table 1 average std {pb.measured_px:.5f} px; difference {pb.difference_px:.5f} px")
     lines.append(f"  standard error of the 9-point mean {pb.se_px:.4f} px: t = {pb.t:.2f}, p = {pb.p_value:.2f} "
                  f"-> the difference is {'significant' if pb.significant else 'NOT significant'}")
@@ -78,7 +98,7 @@ def run(args) -> int:
     sigma_j, sigma_1 = args.sigma_j, args.sigma_1
     measured = {}
     if args.recording:
-        fs = _series(args.recording, args.estimator_recording)
+        fs = series["recording"]
         tb, x, y, a = fs.regular()
         M = min(args.average, max(tb.n_slots // 3, 1))
         b = block_std(x, y, a, [1, M])
@@ -89,10 +109,14 @@ def run(args) -> int:
                      f"means {sigma_j:.4f} px (white noise would give {sigma_1 / np.sqrt(M):.4f})")
     from ..report.paper import TABLE1_STD_PX
     t1_min, t1_max = float(TABLE1_STD_PX.min()), float(TABLE1_STD_PX.max())
-    pm = quantization_phase_map(args.radius, args.estimator)
+    # Table 1 is the paper's R = 20 px experiment: judged at the paper's radius unless --radius
+    # says otherwise; a recording's own radius is used for its own budget and the pose below
+    r_paper = args.radius if args.radius is not None else 20.0
+    pm = quantization_phase_map(r_paper, args.estimator)
     mb = move_budget(pm, step_px=args.step_px, sigma_j_px=sigma_j, sigma_j1_px=sigma_1)
-    lines.append(f"Done right ({args.estimator}, R = {args.radius:g} px, moves of {args.step_px} px):")
-    lines.append(f"  sigma_q of a position {mb.sigma_q_px:.5f} px (paper's Fig. 2: 0.033835 at R = 20); "
+    why_paper = radius_why if args.radius is not None else "section 3.3's, the radius of Table 1's circles"
+    lines.append(f"Done right ({args.estimator}, R = {r_paper:g} px: {why_paper}; moves of {args.step_px} px):")
+    lines.append(f"  sigma_q of a position {mb.sigma_q_px:.5f} px (paper's Fig. 2: 0.033835 px at R = 20 px); "
                  f"of a move {mb.sigma_q_move_px:.5f} px = {mb.ratio:.2f} sigma_q")
     lines.append(f"  predicted std of moves sqrt(sigma_q,move^2 + 2 sigma_j^2) = {mb.predicted_move_px:.5f} px; "
                  f"with dithering by {sigma_1:.4f} px jitter {mb.predicted_move_dithered_px:.5f} px")
@@ -110,7 +134,7 @@ def run(args) -> int:
                  "weighted estimator), jitter per line dithers more than whole-frame jitter, or the "
                  "9 features' phases happened to be favourable")
     if args.stage:
-        fs = _series(args.stage, args.estimator_recording)
+        fs = series["stage"]
         tb, x, y, a = fs.regular()
         cm = common_mode(x)
         pl = plateaus(cm, min_jump_px=0.25 * args.step_px)
@@ -129,11 +153,18 @@ def run(args) -> int:
         for i in range(min(9, len(fs.ids))):
             lines.append(f"    feature {fs.ids[i]:>3}: move {mv['mean_move_px'][i]:.4f} px, "
                          f"std {mv['std_move_px'][i]:.5f} px")
+    mb_own = mb
+    if abs(radius - r_paper) > 1e-9:
+        mb_own = move_budget(quantization_phase_map(radius, args.estimator), step_px=args.step_px,
+                             sigma_j_px=sigma_j, sigma_j1_px=sigma_1)
+        lines.append(f"This recording (R = {radius:.1f} px: {radius_why}):")
+        lines.append(f"  sigma_q of a position {mb_own.sigma_q_px:.5f} px; eq. (3) for one position "
+                     f"{mb_own.eq3_position_px:.5f} px without dithering, {mb_own.eq3_dithered_px:.5f} px with it")
     tgt = load_target(args.target) if args.target else None
-    total_px = mb.eq3_dithered_px
-    pose = pose_budget(total_px, target=tgt, radius_px=args.radius, distance_m=args.distance)
-    lines.append(f"Pose ({pose.n_features} features, {args.distance} m, centroid error {total_px:.4f} px, target "
-                 f"tolerance ±0.006 in uniform):")
+    total_px = mb_own.eq3_dithered_px
+    pose = pose_budget(total_px, target=tgt, radius_px=radius, distance_m=args.distance)
+    lines.append(f"Pose ({pose.n_features} features at {args.distance} m, centroid error {total_px:.4f} px; target "
+                 f"circle centres within ±0.006 in = ±{0.006 * 25.4:.3f} mm, uniformly distributed):")
     lines.append("  position std x, y, z: " + ", ".join(f"{1e3 * v:.4f}" for v in pose.position_std_m) + " mm; "
                  "rotation std about x, y, z: " + ", ".join(f"{v:.4f}" for v in pose.rotation_std_deg) + " deg")
     lines.append(f"  centroid error alone: z {1e3 * pose.position_std_centroid_only_m[2]:.4f} mm, "
@@ -141,7 +172,7 @@ def run(args) -> int:
                  f"{1e3 * pose.position_std_tolerance_only_m[2]:.4f} mm, tilt "
                  f"{pose.rotation_std_tolerance_only_deg[0]:.4f} deg (a fixed bias of one target: "
                  "averaging frames does not reduce it)")
-    out = {"paper": pb.__dict__, "table1": t1.__dict__, "moves": mb.to_dict(),
+    out = {"radius_px": radius, "radius_source": radius_why, "paper": pb.__dict__, "table1": t1.__dict__, "moves": mb.to_dict(),
            "dithering": [{"sigma_1_px": s, "sigma_q_px": v, "fraction": f} for s, v, f in dt],
            "measured": measured, "pose": pose.to_dict()}
     write_json(args.json, out)

@@ -1,25 +1,24 @@
 """``vps_analysis extract IMAGES...``: circle features of image files."""
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 
-import cv2
-
-from vps_centroid.errors import InvalidImageError
-from vps_centroid.extract import ESTIMATORS, ExtractOptions, extract
-from vps_centroid.target import load_target
-
-from ..cli import write_json
+from ..cli import add_estimator_argument, require_path, write_json
 
 NAME = "extract"
 HELP = "find circles in image files and print their sub-pixel centroids"
+#: at most this many features are printed as a table (more: the count; --json has all)
+TABLE_MAX = 50
 
 
 def add_arguments(p) -> None:
+    from vps_centroid.extract import ExtractOptions
+
     p.add_argument("images", nargs="+", metavar="IMAGE", help="image files (PNG, JPEG, TIFF, ...)")
     p.add_argument("--target", metavar="T.yaml",
                    help="target file: sets the polarity and keeps only features that fit its grid")
-    p.add_argument("--estimator", choices=ESTIMATORS, default="weighted")
+    add_estimator_argument(p, default="weighted")
     p.add_argument("--polarity", choices=("bright", "dark", "auto"),
                    help="bright circles on dark (default), dark on bright, or try both")
     p.add_argument("--threshold", default="auto", help="gray level, or 'auto' (midway, section 3.2.1)")
@@ -30,6 +29,10 @@ def add_arguments(p) -> None:
 
 
 def read_image(path: str):
+    import cv2
+
+    from vps_centroid.errors import InvalidImageError
+
     p = Path(path)
     if not p.is_file():
         raise InvalidImageError(f"image file {path!r} does not exist")
@@ -42,6 +45,8 @@ def read_image(path: str):
 
 
 def draw_overlay(image, feats, path: Path, labels=None) -> None:
+    import cv2
+
     vis = image.copy()
     if vis.ndim == 2:
         vis = cv2.cvtColor(vis if vis.dtype == "uint8" else (vis >> 8).astype("uint8"), cv2.COLOR_GRAY2BGR)
@@ -57,7 +62,37 @@ def draw_overlay(image, feats, path: Path, labels=None) -> None:
     cv2.imwrite(str(path), vis)
 
 
+def feature_table(feats, ids=None) -> list[str]:
+    """``id x y area`` lines of the features (px, px, px^2); ids are the target's when
+    identified, else the extraction order."""
+    lines = [f"  {'id':>4} {'x (px)':>10} {'y (px)':>10} {'area (px^2)':>12}"]
+    for n, (x, y) in enumerate(feats.xy):
+        i = int(ids[n]) if ids is not None and len(ids) == len(feats) else n
+        lines.append(f"  {i:>4} {x:10.3f} {y:10.3f} {feats.area[n]:12.1f}")
+    return lines
+
+
+def polarity_hint(img, opts, feats) -> str:
+    """A hint when the other polarity finds clearly more circles (e.g. dark circles read
+    as bright: one blob, the plate), else ''."""
+    from dataclasses import replace
+
+    from vps_centroid.extract import extract
+
+    other = "dark" if opts.polarity == "bright" else "bright"
+    alt = extract(img, replace(opts, polarity=other))
+    if len(alt) >= 4 and len(alt) >= 3 * max(len(feats), 1):
+        return (f"--polarity {other} finds {len(alt)} features ({opts.polarity}: {len(feats)}): the circles "
+                f"look {other} on a {'light' if other == 'dark' else 'dark'} plate")
+    return ""
+
+
 def run(args) -> int:
+    from vps_centroid.extract import ExtractOptions, extract
+    from vps_centroid.target import load_target
+
+    for path in args.images:                       # a mistyped path fails before any work
+        require_path(path, "image file")
     target = load_target(args.target) if args.target else None
     polarity = args.polarity or (target.polarity if target else "bright")
     threshold = args.threshold if args.threshold == "auto" else float(args.threshold)
@@ -74,12 +109,21 @@ def run(args) -> int:
         if ids is not None:
             for d, i in zip(entry["features"], ids):
                 d["id"] = int(i)
+        hint = polarity_hint(img, opts, feats) if args.polarity is None and target is None else ""
+        if hint:
+            entry["hint"] = hint
         out.append(entry)
         if args.overlay:
             draw_overlay(img, feats, Path(args.overlay) / (Path(path).stem + "_overlay.png"), ids)
         if args.json != "-":
             extra = f" ({feats.reason})" if feats.reason else ""
             print(f"{path}: {len(feats)} features{extra}")
+            if 0 < len(feats) <= TABLE_MAX:
+                print("\n".join(feature_table(feats, ids)))
+            elif len(feats) > TABLE_MAX:
+                print(f"  (more than {TABLE_MAX}: not listed; --json F writes every feature)")
+        if hint:
+            print(f"hint: {path}: {hint}", file=sys.stderr)
     write_json(args.json, {"images": out})
     return 0
 

@@ -43,8 +43,21 @@ def plot(regions, path) -> None:
     ax.plot(lv, [r.max_std for r in regions], "v--", label="maximum")
     ax.plot(lv, [r.min_std for r in regions], "^--", label="minimum")
     ax.plot(lv, [r.mean_std_corrected for r in regions], "s:", label="average, rounding removed (Sheppard)")
-    ax.set_xlim(0, 255)                                   # the whole 8-bit range, as Fig. 3
-    ax.set_ylim(0, 1.5 * max(max(r.max_std for r in regions), 1e-3))   # room for the legend
+    top = 1.5 * max(max(r.max_std for r in regions), 1e-3)   # room for the legend
+    if len(regions) >= 3:
+        ax.set_xlim(0, 255)                               # the whole 8-bit range, as Fig. 3
+    else:
+        # one or two levels make no curve: show them close up, with their numbers and why
+        ax.set_xlim(min(lv) - 40, max(lv) + 40)
+        for r in regions:
+            ax.vlines(r.level, r.min_std, r.max_std, color="0.5", lw=1)
+            ax.annotate(f"level {r.level:.0f}: average {r.mean_std:.3f}, min {r.min_std:.3f}, max {r.max_std:.3f}",
+                        (r.level, r.mean_std), xytext=(6, 0), textcoords="offset points", fontsize=7, va="center")
+        ax.text(0.02, 0.97, f"only {len(regions)} flat region(s) in view: Fig. 3's fall with intensity needs "
+                "regions\nat several gray levels (the paper: 55, 135, 200, 245)", transform=ax.transAxes,
+                fontsize=7, va="top", color="0.3")
+        top *= 1.4
+    ax.set_ylim(0, top)
     ax.set_xlabel("region gray level (8-bit)")
     ax.set_ylabel("per-pixel std over images (gray levels)")
     ax.set_title(f"Fig. 3 style: gray-level noise, {regions[0].n_images} images", fontsize=10)

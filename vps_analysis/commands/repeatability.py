@@ -9,12 +9,7 @@ from __future__ import annotations
 
 import sys
 
-import numpy as np
-
-from vps_centroid.errors import RecordingError
-from vps_centroid.extract import ESTIMATORS
-
-from ..cli import CliError, write_json
+from ..cli import CliError, add_estimator_argument, write_json
 
 NAME = "repeatability"
 HELP = "repeatability of a stationary target: std, block averaging, ACF, Allan, period, drift, dropouts"
@@ -23,9 +18,8 @@ HELP = "repeatability of a stationary target: std, block averaging, ACF, Allan, 
 def add_recording_arguments(p) -> None:
     """Options shared by the commands that read a recording's centroid series."""
     p.add_argument("recording", metavar="RECORDING", help=".mcap file or rosbag2 directory")
-    p.add_argument("--estimator", choices=ESTIMATORS,
-                   help="re-extract from the images with this estimator (binary is the paper's "
-                        "method); default: read the centroids topic if there is one, else binary")
+    add_estimator_argument(p, help="re-extract from the images with this estimator (binary is the paper's "
+                                   "method); default: read the centroids topic if there is one, else binary")
     p.add_argument("--polarity", choices=("bright", "dark", "auto"), default="bright")
     p.add_argument("--source", choices=("auto", "images", "centroids"), default="auto")
     p.add_argument("--image-topic", help="image topic (default: found by type)")
@@ -84,6 +78,10 @@ def analyse_series(fs, args):
 
 def check_enough(ra, fs, json_path, data) -> None:
     """After partial results are written: a non-zero exit when nothing statistical exists."""
+    import numpy as np
+
+    from vps_centroid.errors import RecordingError
+
     n = ra.timebase.n_frames
     if n < 2 or not np.isfinite(ra.repeatability.std_x):
         write_json(json_path, data)
@@ -92,7 +90,10 @@ def check_enough(ra, fs, json_path, data) -> None:
 
 
 def run(args) -> int:
+    from ..cli import require_path
     from ..report.text import summary_lines
+
+    require_path(args.recording)
     from ..stats import summary_dict
 
     fs = load_series(args)

@@ -47,12 +47,25 @@ def gray_noise_section(args, out: Path):
 
 
 def run(args) -> int:
+    import sys
+    import time
+
+    from ..cli import require_path
     from ..report.figures import all_figures
     from ..report.paper import CONFIGS
     from ..report.text import GrayNoiseSection, summary_lines, write_html, write_markdown
     from ..stats import summary_dict
 
+    require_path(args.recording)
+    tty = sys.stderr.isatty()
+    t0 = time.perf_counter()
+
+    def stage(what):                     # progress between the stages, on a terminal
+        if tty:
+            print(f"report: {what} ({time.perf_counter() - t0:.0f} s)", file=sys.stderr, flush=True)
+
     fs = load_series(args)
+    stage(f"analysing {fs.n_frames} frames x {len(fs.ids)} features")
     ra, x, y, a = analyse_series(fs, args)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -60,11 +73,13 @@ def run(args) -> int:
     data["source"] = fs.source
     data["truncated"] = fs.truncated
     check_enough(ra, fs, str(out / "summary.json"), data)
+    stage("gray-level noise of the images")
     nres, data["noise"], nfig, nnote = gray_noise_section(args, out)
     if nnote:
         data["noise_note"] = nnote
     write_json(str(out / "summary.json"), data)
     write_json(args.json, data)
+    stage("figures")
     figs = all_figures(ra, x, y, a, out, paper=CONFIGS[:3])
     title = args.title or f"Repeatability of {Path(args.recording).name}"
     gn = GrayNoiseSection(nres, nfig, nnote)

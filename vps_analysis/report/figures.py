@@ -40,38 +40,55 @@ def _running_mean(v: np.ndarray, w: int) -> np.ndarray:
         return np.where(den > 0.5 * w, num / den, np.nan)
 
 
+#: Fig. 5 adds "first 30 s" panels only for recordings at least this long (s): for shorter
+#: ones they would repeat the main panels
+ZOOM_S = 30.0
+ZOOM_MIN_RECORDING_S = 4 * ZOOM_S
+
+
 def fig_timeseries(ra: RecordingAnalysis, x, y, area, path: Path) -> Path:
     """Fig. 5: x(t), y(t), area(t) of one feature (deviation from its mean): the whole
-    record with a 1 s running mean, and the first 30 s in detail."""
+    record with a 1 s running mean, and, for recordings much longer than 30 s, the first
+    30 s in detail."""
     k = representative_feature(ra)
     f = ra.repeatability.features[k]
     t = ra.timebase.slot_t_s
     rate = ra.timebase.rate_hz
     w = max(int(round(rate)), 1)
-    zoom = t <= min(30.0, t[-1])
-    fig, axes = plt.subplots(3, 2, figsize=(10, 6.8), dpi=110, sharex="col",
-                             gridspec_kw={"width_ratios": [2.2, 1]})
+    zoomed = t[-1] >= ZOOM_MIN_RECORDING_S
+    zoom = t <= ZOOM_S
+    if zoomed:
+        fig, axes = plt.subplots(3, 2, figsize=(10, 6.8), dpi=110, sharex="col",
+                                 gridspec_kw={"width_ratios": [2.2, 1]})
+    else:
+        fig, axes = plt.subplots(3, 1, figsize=(8, 6.8), dpi=110, sharex=True, squeeze=False)
     for row, (name, v, mean, unit) in enumerate((("x", x, f.mean_x, "px"), ("y", y, f.mean_y, "px"),
                                                   ("area", area, f.mean_area, "px²"))):
         col = v[:, k] - mean
-        a0, a1 = axes[row]
+        a0 = axes[row][0]
+        a1 = axes[row][1] if zoomed else None
         if np.isfinite(col).any():
-            a0.plot(t, col, lw=0.3, color=COLORS[name], alpha=0.45, label="each frame")
-            a0.plot(t, _running_mean(col, w), lw=0.9, color="k", label=f"{w}-frame (1 s) mean")
-            a1.plot(t[zoom], col[zoom], lw=0.5, color=COLORS[name], alpha=0.6)
-            a1.plot(t[zoom], _running_mean(col, w)[zoom], lw=1.0, color="k")
+            a0.plot(t, col, lw=0.3 if zoomed else 0.6, color=COLORS[name], alpha=0.45 if zoomed else 0.7,
+                    marker="" if len(t) > 200 else ".", ms=3, label="each frame")
+            if len(t) >= 3 * w:
+                a0.plot(t, _running_mean(col, w), lw=0.9, color="k", label=f"{w}-frame (1 s) mean")
+            if a1 is not None:
+                a1.plot(t[zoom], col[zoom], lw=0.5, color=COLORS[name], alpha=0.6)
+                a1.plot(t[zoom], _running_mean(col, w)[zoom], lw=1.0, color="k")
         else:
             a0.text(0.5, 0.5, "no data", transform=a0.transAxes, ha="center")
         a0.set_ylabel(f"{name} − mean ({unit})")
         std = getattr(f, f"std_{name}")
         a0.set_title(f"{name}: mean {mean:.3f} {unit}, std {std:.4f} {unit}", fontsize=9, loc="left")
-        a1.set_title("first 30 s", fontsize=9, loc="left")
         for a in (a0, a1):
-            a.grid(True, alpha=0.3)
-        if row == 0:
+            if a is not None:
+                a.grid(True, alpha=0.3)
+        if a1 is not None:
+            a1.set_title(f"first {ZOOM_S:.0f} s", fontsize=9, loc="left")
+        if row == 0 and a0.get_legend_handles_labels()[0]:
             a0.legend(fontsize=7, loc="upper right")
-    axes[-1][0].set_xlabel("time from the first frame (s)")
-    axes[-1][1].set_xlabel("time from the first frame (s)")
+    for a in axes[-1]:
+        a.set_xlabel("time from the first frame (s)")
     fig.suptitle(f"Fig. 5 style: feature id {f.id} over {ra.timebase.n_frames} frames", fontsize=11)
     return save_figure(fig, path)
 
@@ -107,7 +124,7 @@ def fig_acf(ra: RecordingAnalysis, path: Path) -> Path:
     ax.set_ylabel("autocorrelation r(u) (dimensionless)")
     ax.set_title("Fig. 6 style: autocorrelation, mean over features", fontsize=10)
     ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=7, ncol=2)
+    _legend(ax, fontsize=7, ncol=2)
     return save_figure(fig, path)
 
 
@@ -123,9 +140,9 @@ def fig_block_std(ra: RecordingAnalysis, path: Path, paper=None) -> Path:
             ax.plot(b.block_sizes, s, "o-", ms=3, color=COLORS[name], label="this recording")
             ax.plot(b.block_sizes, b.white_expectation(name), ":", color="k",
                     label="white noise: std(1)/√M")
-            red = 1 - s[-1] / s[0]
-            ax.set_title(f"{name}: std(M={b.block_sizes[-1]}) is {100 * red:.0f} % below std(1)",
-                         fontsize=9)
+            red = getattr(b, f"reduction_{name}")
+            ax.set_title(f"{name}: std(M={b.block_sizes[-1]}) is {100 * red:.0f} % below std(1)" if np.isfinite(red)
+                         else f"{name}: std 0 (identical frames): nothing for averaging to reduce", fontsize=9)
         if paper:
             for c in paper:
                 v = getattr(c, f"std_{name}_px")
@@ -134,41 +151,45 @@ def fig_block_std(ra: RecordingAnalysis, path: Path, paper=None) -> Path:
         ax.set_xlabel("images averaged M")
         ax.set_ylabel(f"std of {name} block means (px)")
         ax.grid(True, alpha=0.3)
-        ax.legend(fontsize=7)
+        _legend(ax, fontsize=7)
     fig.suptitle("Fig. 7 style: effect of averaging M images", fontsize=11)
     return save_figure(fig, path)
 
 
 def fig_allan(ra: RecordingAnalysis, path: Path) -> Path:
-    """Overlapping Allan deviation of x and y with the named slopes as guides."""
+    """Overlapping Allan deviation of x and y with the named slopes as guides (each guide
+    drawn only where it stays inside the axes, labelled inside them)."""
     fig, ax = plt.subplots(figsize=(7, 4.5), dpi=110)
-    drawn = False
-    for name in ("x", "y"):
-        a = ra.axes[name].allan
-        if a is None or a.adev.size == 0:
-            continue
-        ax.loglog(a.tau_frames, a.adev, "o-", ms=3, color=COLORS[name], label=f"{name}")
-        drawn = True
-        t0, y0 = a.tau_frames[0], a.adev[0]
-    if drawn:
-        lo = min(float(np.min(ra.axes[k].allan.adev)) for k in ("x", "y") if ra.axes[k].allan is not None
-                 and ra.axes[k].allan.adev.size)
-        hi = max(float(np.max(ra.axes[k].allan.adev)) for k in ("x", "y") if ra.axes[k].allan is not None
-                 and ra.axes[k].allan.adev.size)
-        tt = np.array([t0, a.tau_frames[-1]])
+    curves = [(k, ra.axes[k].allan) for k in ("x", "y") if ra.axes[k].allan is not None
+              and ra.axes[k].allan.adev.size and np.any(ra.axes[k].allan.adev > 0)]
+    if curves:
+        for name, a in curves:
+            ok = a.adev > 0
+            ax.loglog(a.tau_frames[ok], a.adev[ok], "o-", ms=3, color=COLORS[name], label=f"{name}")
+        lo = min(float(np.min(a.adev[a.adev > 0])) for _, a in curves)
+        hi = max(float(np.max(a.adev)) for _, a in curves)
+        t0 = min(float(a.tau_frames[0]) for _, a in curves)
+        t1 = max(float(a.tau_frames[-1]) for _, a in curves)
+        y0 = float(curves[0][1].adev[0])
+        ylo, yhi = lo / 3, hi * 3
         for s, lab in ((-0.5, "white −½"), (0.0, "flicker 0"), (0.5, "random walk +½"), (1.0, "drift +1")):
+            t_end = t1 if s == 0 else min(t1, t0 * ((yhi if s > 0 else ylo) / y0) ** (1 / s))
+            if t_end <= t0 * 1.5:
+                continue
+            tt = np.geomspace(t0, t_end, 20)
             ax.loglog(tt, y0 * (tt / t0) ** s, lw=0.6, ls=":", color="gray")
-            yl = y0 * (tt[-1] / t0) ** s
-            if lo / 3 < yl < hi * 3:
-                ax.annotate(lab, (tt[-1], yl), fontsize=7, color="gray")
-        ax.set_ylim(lo / 3, hi * 3)
+            ax.annotate(lab, (t_end, y0 * (t_end / t0) ** s), fontsize=7, color="gray", ha="right",
+                        va="bottom", xytext=(-2, 2), textcoords="offset points")
+        ax.set_ylim(ylo, yhi)
+        ax.set_xlim(t0 / 1.3, t1 * 1.3)
+        _legend(ax, fontsize=8, loc="lower left")
     else:
-        ax.text(0.5, 0.5, "too few frames", transform=ax.transAxes, ha="center")
+        ax.text(0.5, 0.5, "too few frames, or no scatter (identical frames)", transform=ax.transAxes,
+                ha="center")
     ax.set_xlabel("averaging time τ (frames)")
     ax.set_ylabel("overlapping Allan deviation (px)")
     ax.set_title("Allan deviation (positions as frequency-type data), mean over features", fontsize=10)
     ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=8)
     return save_figure(fig, path)
 
 
@@ -197,41 +218,84 @@ def fig_periodogram(ra: RecordingAnalysis, path: Path) -> Path:
         ax.set_xlabel("frequency (Hz)")
         ax.set_ylabel("power spectral density (px²/Hz)")
         ax.grid(True, which="both", alpha=0.3)
-        ax.legend(fontsize=7)
+        _legend(ax, fontsize=7)
     fig.suptitle("Periodogram of the common-mode series (mean over features)", fontsize=11)
     return save_figure(fig, path)
 
 
-def fig_drift(ra: RecordingAnalysis, path: Path) -> Path:
-    """Fig. 10: block-averaged x (and y) vs time, with dropouts and shifts marked."""
+def _nan_spans(t: np.ndarray, v: np.ndarray) -> list[tuple[float, float]]:
+    """(start, end) times of runs of NaN in ``v`` sampled at ``t``."""
+    bad = ~np.isfinite(v)
+    spans, k = [], 0
+    while k < len(v):
+        if bad[k]:
+            j = k
+            while j + 1 < len(v) and bad[j + 1]:
+                j += 1
+            dt = (t[1] - t[0]) if len(t) > 1 else 1.0
+            spans.append((t[k] - dt / 2, t[j] + dt / 2))
+            k = j + 1
+        else:
+            k += 1
+    return spans
+
+
+def fig_drift(ra: RecordingAnalysis, path: Path, x=None, y=None) -> Path:
+    """Fig. 10: block-averaged common-mode position vs time over the per-frame series (so a
+    wave shorter than a few blocks still reads as a wave), with dropouts (red bands), lasting
+    shifts (purple lines), warm-up and stretches without data (gray) marked, and a note when
+    none was found."""
+    from ..stats import common_mode
+
     fig, axes = plt.subplots(2, 1, figsize=(8, 5.5), dpi=110, sharex=True)
-    for ax, name in zip(axes, ("x", "y")):
+    t = ra.timebase.slot_t_s
+    for ax, name, v in zip(axes, ("x", "y"), (x, y)):
         a = ra.axes[name]
         d = a.drift
         if d is None:
             ax.text(0.5, 0.5, "too few frames", transform=ax.transAxes, ha="center")
-            ax.set_ylabel(f"{name} block mean (px)")
+            ax.set_ylabel(f"{name} (px)")
             continue
-        ax.plot(d.block_t_s, d.block_mean_px, lw=0.8, color=COLORS[name])
-        for ev in a.dropouts:
-            ax.axvspan(ev.start_s, ev.start_s + ev.duration_s, color="red", alpha=0.2)
-            ax.annotate(f"dropout {ev.offset_px:+.2f} px, {ev.duration_s:.0f} s", (ev.start_s, 0),
+        if v is not None:
+            cm = common_mode(v)
+            ax.plot(t, cm, lw=0.4, color=COLORS[name], alpha=0.35, label="each frame")
+            for k, (s0, s1) in enumerate(_nan_spans(t, cm)):
+                ax.axvspan(s0, s1, color="0.6", alpha=0.3, lw=0, label="no data (dropped frames)" if k == 0 else None)
+        ax.plot(d.block_t_s, d.block_mean_px, "o-", ms=2.5, lw=0.9, color="k",
+                label=f"mean of {d.block_size} frames")
+        marked = []
+        for k, ev in enumerate(a.dropouts):
+            ax.axvspan(ev.start_s, ev.start_s + ev.duration_s, color="red", alpha=0.2, lw=0,
+                       label="dropout" if k == 0 else None)
+            ax.annotate(f"dropout {ev.offset_px:+.2f} px, {ev.duration_s:.0f} s", (ev.start_s, 0.02),
                         xycoords=("data", "axes fraction"), fontsize=7, color="red", va="bottom")
-        for sh in a.shifts:
-            ax.axvline(sh.time_s, color="purple", lw=0.8)
+            marked.append("dropout")
+        for k, sh in enumerate(a.shifts):
+            ax.axvline(sh.time_s, color="purple", lw=0.8, label="lasting shift" if k == 0 else None)
             ax.annotate(f"shift {sh.offset_px:+.3f} px", (sh.time_s, 0.9), xycoords=("data", "axes fraction"),
                         fontsize=7, color="purple")
+            marked.append("shift")
         if a.warmup is not None and a.warmup.detected:
             ax.axvline(a.warmup.settling_s, color="gray", ls="--", lw=0.8)
             ax.annotate(f"settled after {a.warmup.settling_s / 60:.1f} min", (a.warmup.settling_s, 0.8),
                         xycoords=("data", "axes fraction"), fontsize=7, color="gray")
-        ax.set_ylabel(f"{name} block mean (px)")
+        if not marked:
+            ax.annotate("no dropout or lasting shift detected", (0.99, 0.03), xycoords="axes fraction",
+                        fontsize=7, color="0.35", ha="right")
+        ax.set_ylabel(f"{name} − mean (px)")
         ax.set_title(f"{name}: blocks of {d.block_size} frames, peak-to-peak {d.peak_to_peak_px:.4f} px, "
                      f"trend {d.slope_px_per_min:+.5f} px/min", fontsize=9)
         ax.grid(True, alpha=0.3)
+        _legend(ax, fontsize=7, loc="upper left", ncol=3)
     axes[-1].set_xlabel("time from the first frame (s)")
-    fig.suptitle("Fig. 10 style: block-averaged common-mode position", fontsize=11)
+    fig.suptitle("Fig. 10 style: common-mode position (mean over features), block-averaged", fontsize=11)
     return save_figure(fig, path)
+
+
+def _legend(ax, **kw) -> None:
+    """A legend only when something is labelled (matplotlib warns otherwise)."""
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(**kw)
 
 
 def all_figures(ra: RecordingAnalysis, x, y, area, out: Path, paper=None) -> dict:
@@ -243,5 +307,5 @@ def all_figures(ra: RecordingAnalysis, x, y, area, out: Path, paper=None) -> dic
         "block_std": fig_block_std(ra, out / "fig7_block_std.png", paper),
         "allan": fig_allan(ra, out / "allan.png"),
         "periodogram": fig_periodogram(ra, out / "periodogram.png"),
-        "drift": fig_drift(ra, out / "fig10_drift.png"),
+        "drift": fig_drift(ra, out / "fig10_drift.png", x, y),
     }

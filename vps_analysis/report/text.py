@@ -17,7 +17,31 @@ import numpy as np
 from ..stats.analysis import RecordingAnalysis
 from .paper import CONFIGS, closest_config
 
-__all__ = ["GrayNoiseSection", "summary_lines", "comparison_table", "findings", "write_markdown", "write_html"]
+__all__ = ["GrayNoiseSection", "summary_lines", "comparison_table", "findings", "conclusion", "write_markdown",
+           "write_html", "GLOSSARY", "MIN_FRAMES_TO_COMPARE"]
+
+#: fewer frames than this and no configuration of the paper is named as the closest: its
+#: configurations differ in periods of 75-150 frames (5-10 s), which need several cycles
+MIN_FRAMES_TO_COMPARE = 300
+
+#: one-line glosses of the jargon, given where each term first appears on the page
+GLOSSARY = {
+    "eq. (1)": "the paper's autocorrelation: every lag sums the same N − M products over N σ², so r(0) = "
+               "(N − M)/N, not 1",
+    "eq. (2)": "the paper's 95 % level ±1.96/√(N − M − 1): a truly random series stays inside it 95 % of "
+               "the time",
+    "family-wise p": "the chance that noise alone makes the largest of all the peaks tried this high (every "
+                     "frequency searched counted, not just this one)",
+    "Ljung-Box": "a test of whether the first lags' autocorrelations, taken together, are larger than "
+                 "chance (small p: not random)",
+    "runs test": "counts runs above and below the median; too few or too many runs means not random",
+    "common mode": "the mean over all circles of each one's deviation from its own mean: the motion the "
+                   "whole image shares (sync, vibration)",
+    "pathre16": "the paper's rendering of a circle: each pixel's coverage computed on a 16 × 16 sub-pixel "
+                "grid",
+    "Allan deviation": "the scatter of successive averages over τ frames; its slope says which kind of "
+                       "noise dominates at that averaging time",
+}
 
 NOISE_TITLE = "Gray-level noise (section 3.2.1)"
 NOISE_TEXT = ("Std of each pixel over the first images of the recording, in regions of nearly constant "
@@ -155,12 +179,25 @@ def _period(ra, name):
     return p.period_frames if p is not None and p.significant else None
 
 
+def no_comparison_reason(ra: RecordingAnalysis) -> str:
+    """Why no paper configuration is named as the closest ('' when one may be)."""
+    rep = ra.repeatability
+    n = ra.timebase.n_frames
+    if not (np.isfinite(rep.std_x) and np.isfinite(rep.std_y)) or max(rep.std_x, rep.std_y) <= 0:
+        return "the positions do not vary at all (std 0: identical frames, e.g. a noiseless simulation)"
+    if n < MIN_FRAMES_TO_COMPARE:
+        return (f"only {n} frames: the configurations differ in periods of 75-150 frames, which need "
+                f"at least {MIN_FRAMES_TO_COMPARE} frames to tell apart")
+    return ""
+
+
 def comparison_table(ra: RecordingAnalysis) -> tuple[list[str], list[list[str]], str]:
-    """(header, rows, closest configuration name): ours beside each configuration of 3.2.2."""
+    """(header, rows, closest configuration name or ''): ours beside each configuration of
+    3.2.2; no name when :func:`no_comparison_reason` gives a reason."""
     rep = ra.repeatability
     px = _period(ra, "x")
     drop = any(ra.axes[k].dropouts for k in ("x", "y"))
-    best, _ = closest_config(rep.std_x, rep.std_y, rep.std_area, px, drop)
+    best = "" if no_comparison_reason(ra) else closest_config(rep.std_x, rep.std_y, rep.std_area, px, drop)[0]
     head = ["", "std x (px)", "std y (px)", "std area (px²)", "period x (frames)", "structure"]
     rows = [["this recording", _f(rep.std_x), _f(rep.std_y), _f(rep.std_area, ".3f"),
              _f(px, ".1f", "none"), structure(ra)]]
@@ -169,6 +206,50 @@ def comparison_table(ra: RecordingAnalysis) -> tuple[list[str], list[list[str]],
         rows.append([f"paper: {c.name}{mark}", _f(c.std_x_px), _f(c.std_y_px), _f(c.std_area_px2, ".3f"),
                      _f(c.period_frames, ".0f", "none"), c.structure])
     return head, rows, best
+
+
+def conclusion(ra: RecordingAnalysis) -> list[str]:
+    """Two or three sentences for a reader who is not a specialist."""
+    tb = ra.timebase
+    rep = ra.repeatability
+    dur = tb.t_s[-1] if len(tb.t_s) else 0.0
+    if not (np.isfinite(rep.std_x) and np.isfinite(rep.std_y)):
+        return [f"The recording ({tb.n_frames} frames) is too short to say how steady the measurement is."]
+    if max(rep.std_x, rep.std_y) <= 0:
+        return [f"The circles were found at exactly the same place in all {tb.n_frames} images: this recording "
+                "has no noise at all (typical of a noiseless simulation), so it says nothing about how "
+                "repeatable a real camera is."]
+    worst = max(rep.std_x, rep.std_y)
+    out = [f"Over {dur:.0f} s ({tb.n_frames} images) the position of each circle varied by about "
+           f"{rep.std_x:.3f} pixel horizontally and {rep.std_y:.3f} pixel vertically (one standard deviation), "
+           f"about 1/{1 / worst:.0f} of a pixel at worst."]
+    kinds = []
+    for k in ("x", "y"):
+        a = ra.axes[k]
+        p = a.period
+        if p is not None and p.significant:
+            kinds.append(f"{'horizontal' if k == 'x' else 'vertical'} position swings back and forth every "
+                         f"{p.period_s:.1f} s")
+        for d in a.dropouts:
+            kinds.append(f"the image jumped by {abs(d.offset_px):.2f} pixel for {d.duration_s:.0f} s")
+        for sh in a.shifts:
+            kinds.append(f"the image moved for good by {abs(sh.offset_px):.3f} pixel at {sh.time_s:.0f} s")
+    b = ra.block
+    avg = ""
+    if b is not None and b.block_sizes.size > 1 and np.isfinite(b.reduction_x):
+        avg = (f"Averaging {b.block_sizes[-1]} images reduces the variation by {100 * b.reduction_x:.0f} % "
+               f"(purely random noise would give {100 * (1 - 1 / np.sqrt(b.block_sizes[-1])):.0f} %)")
+    if kinds:
+        out.append("It is not just random noise: " + "; ".join(kinds) + "." + (f" {avg}." if avg else ""))
+    elif avg:
+        out.append(f"No regular pattern was found. {avg}.")
+    why = no_comparison_reason(ra)
+    if why:
+        out.append(f"Too short to compare with the paper's set-ups ({why}); record a few minutes for that.")
+    else:
+        _, _, best = comparison_table(ra)
+        out.append(f"Of the paper's video set-ups it resembles {best} most (see the comparison below).")
+    return out
 
 
 def summary_lines(ra: RecordingAnalysis, source: str = "") -> list[str]:
@@ -185,14 +266,23 @@ def summary_lines(ra: RecordingAnalysis, source: str = "") -> list[str]:
                      f"area {_f(rc.std_area, '.3f')} px^2")
     b = ra.block
     if b is not None and b.block_sizes.size > 1:
+        low = lambda r: f"{100 * r:.0f} % lower" if np.isfinite(r) else "std 0: nothing to reduce"  # noqa: E731
         lines.append(f"averaging M={b.block_sizes[-1]}: std x {_f(b.std_x[-1])} px "
-                     f"({100 * b.reduction_x:.0f} % lower), y {_f(b.std_y[-1])} px "
-                     f"({100 * b.reduction_y:.0f} % lower); white noise would give "
+                     f"({low(b.reduction_x)}), y {_f(b.std_y[-1])} px "
+                     f"({low(b.reduction_y)}); white noise would give "
                      f"{100 * (1 - 1 / np.sqrt(b.block_sizes[-1])):.0f} %")
     lines += findings(ra)
     for w in ra.warnings:
         lines.append(f"note: {w}")
     return lines
+
+
+def _closest_sentence(ra: RecordingAnalysis, best: str) -> str:
+    why = no_comparison_reason(ra)
+    if why:
+        return f"No closest configuration named: {why}."
+    return (f"Closest configuration: {best} (nearest in std x, y, area and period; a guide, not a "
+            "diagnosis: different hardware can give the same numbers).")
 
 
 def _md_table(head, rows):
@@ -212,26 +302,47 @@ def _feature_rows(ra, limit=40):
 FIG_TEXT = {
     "timeseries": "x(t), y(t) and area(t) of a typical feature (the paper's Fig. 5).",
     "acf": "Autocorrelation by eq. (1) (solid, r(0) = (N−M)/N) and the standard estimate (dashed), "
-           "with the eq. (2) 95 % level (the paper's Fig. 6).",
+           "with the eq. (2) 95 % level (the paper's Fig. 6). Eq. (1): " + GLOSSARY["eq. (1)"] + ". Eq. (2): "
+           + GLOSSARY["eq. (2)"] + ".",
     "block_std": "Std of the N/M block means against M (the paper's Fig. 7), beside what white noise gives.",
-    "allan": "Overlapping Allan deviation with the slopes of white (−½), flicker (0), random-walk (+½) "
-             "and drift (+1) noise.",
+    "allan": "Overlapping Allan deviation (" + GLOSSARY["Allan deviation"] + ") with the slopes of white (−½), "
+             "flicker (0), random-walk (+½) and drift (+1) noise.",
     "periodogram": "Periodogram of the common-mode series with the red-noise background and the level a "
                    "peak must pass after accounting for every frequency tried.",
-    "drift": "Block-averaged positions with dropouts and shifts marked (the paper's Fig. 10).",
+    "drift": "Common-mode position (thin: each frame; dots: block means), the paper's Fig. 10.",
 }
+
+
+def figure_text(ra: RecordingAnalysis, key: str) -> str:
+    """The caption of one figure, saying what this recording's figure actually shows."""
+    text = FIG_TEXT.get(key, "")
+    if key == "drift":
+        n_d = sum(len(ra.axes[k].dropouts) for k in ("x", "y"))
+        n_s = sum(len(ra.axes[k].shifts) for k in ("x", "y"))
+        if n_d or n_s:
+            text += (f" Marked: {n_d} dropout(s) (red bands) and {n_s} lasting shift(s) (purple lines) found by "
+                     "the change-point test.")
+        else:
+            text += " The change-point test found no dropout or lasting shift to mark."
+        text += " Gray bands: stretches without data (dropped frames)."
+    if key == "timeseries" and ra.timebase.t_s[-1] < 120.0:
+        text += " (No separate first-30-s panels: the recording is short enough to show whole.)"
+    return text
 
 
 def write_markdown(ra: RecordingAnalysis, figs: dict, path: Path, *, title: str, source: str,
                    noise: GrayNoiseSection | None = None) -> Path:
     head, rows, best = comparison_table(ra)
     lines = [f"# {title}", "", f"Source: {source}", ""]
+    lines += ["## In short", "", " ".join(conclusion(ra)), ""]
     lines += ["## Summary", ""] + [f"- {s}" for s in summary_lines(ra, source)] + [""]
-    lines += ["## Comparison with the seed paper (section 3.2.2)", "",
-              f"Closest configuration: **{best}**.", ""] + _md_table(head, rows) + [""]
+    lines += [f"Terms: common mode: {GLOSSARY['common mode']}; family-wise p: {GLOSSARY['family-wise p']}; "
+              f"Ljung-Box: {GLOSSARY['Ljung-Box']}; runs test: {GLOSSARY['runs test']}.", ""]
+    lines += ["## Comparison with the seed paper (section 3.2.2)", "", _closest_sentence(ra, best), ""] \
+        + _md_table(head, rows) + [""]
     lines += ["## Figures", ""]
     for k, p in figs.items():
-        lines += [f"![{k}]({Path(p).name})", "", FIG_TEXT.get(k, ""), ""]
+        lines += [f"![{k}]({Path(p).name})", "", figure_text(ra, k), ""]
     if noise is not None and (noise.result is not None or noise.note):
         lines += [f"## {NOISE_TITLE}", ""]
         if noise.result is None:
@@ -254,7 +365,22 @@ td:last-child{text-align:left}tr.ours{background:#eef6ff;font-weight:600}tr.best
 .fig{margin:1em 0}.fig img{max-width:100%;border:1px solid #eee}.fig p{margin:.2em 0;color:#555;font-size:.9em}
 .key{display:grid;grid-template-columns:repeat(auto-fit,minmax(200px,1fr));gap:.6em}
 .card{border:1px solid #ddd;border-radius:6px;padding:.5em .8em}.card b{font-size:1.3em;display:block}
-.note{color:#8a5a00}ul{padding-left:1.2em}"""
+.note{color:#8a5a00}ul{padding-left:1.2em}.gloss{color:#666;font-size:.88em}
+.conclusion{background:#f6f8fa;border-left:4px solid #4a7;padding:.6em 1em;margin:1em 0;font-size:1.05em}"""
+
+
+def _gloss(text: str, done: set) -> str:
+    """``text`` (HTML-escaped) with a one-line gloss after the first use of each term of
+    :data:`GLOSSARY` not glossed yet on the page (``done`` is updated)."""
+    for term, gloss in GLOSSARY.items():
+        if term in done or term.startswith("eq."):
+            continue
+        k = text.find(term)
+        if k >= 0:
+            end = k + len(term)
+            text = text[:end] + f" <span class=gloss>({html.escape(gloss)})</span>" + text[end:]
+            done.add(term)
+    return text
 
 
 def write_html(ra: RecordingAnalysis, figs: dict, path: Path, *, title: str, source: str,
@@ -274,15 +400,17 @@ def write_html(ra: RecordingAnalysis, figs: dict, path: Path, *, title: str, sou
              ("duration", f"{tb.t_s[-1]:.1f} s at {tb.rate_hz:.2f} Hz")]
     parts = [f"<!doctype html><html lang=en><head><meta charset=utf-8><title>{e(title)}</title>"
              f"<style>{CSS}</style></head><body>", f"<h1>{e(title)}</h1>", f"<p>Source: {e(source)}</p>",
+             "<div class=conclusion><b>In short.</b> " + e(" ".join(conclusion(ra))) + "</div>",
              "<div class=key>" + "".join(f"<div class=card>{e(k)}<b>{e(v)}</b></div>" for k, v in cards)
              + "</div>", "<h2>What the analysis found</h2><ul>"]
+    glossed: set = set()
     for s in findings(ra):
-        parts.append(f"<li>{e(s)}</li>")
+        parts.append(f"<li>{_gloss(e(s), glossed)}</li>")
     parts.append("</ul>")
     if ra.warnings:
         parts.append("<ul>" + "".join(f"<li class=note>note: {e(w)}</li>" for w in ra.warnings) + "</ul>")
-    parts.append(f"<h2>Comparison with the seed paper (section 3.2.2)</h2><p>Closest configuration: "
-                 f"<b>{e(best)}</b>. The paper gives numbers, not figure data; ours are means over "
+    parts.append(f"<h2>Comparison with the seed paper (section 3.2.2)</h2><p>{e(_closest_sentence(ra, best))} "
+                 f"The paper gives numbers, not figure data; ours are means over "
                  f"{len(rep.features)} feature(s).</p><table><tr>" + "".join(f"<th>{e(h)}</th>" for h in head)
                  + "</tr>")
     for i, r in enumerate(rows):
@@ -292,7 +420,7 @@ def write_html(ra: RecordingAnalysis, figs: dict, path: Path, *, title: str, sou
     for k, p in figs.items():
         data = base64.b64encode(Path(p).read_bytes()).decode()
         parts.append(f"<div class=fig><img alt='{e(k)}' src='data:image/png;base64,{data}'>"
-                     f"<p>{e(FIG_TEXT.get(k, ''))}</p></div>")
+                     f"<p>{e(figure_text(ra, k))}</p></div>")
     if noise is not None and (noise.result is not None or noise.note):
         parts.append(f"<h2>{e(NOISE_TITLE)}</h2>")
         if noise.result is None:

@@ -145,6 +145,11 @@ def block_means(series, block_size: int) -> np.ndarray:
     return blocks.mean(axis=1)  # NaN propagates: incomplete blocks are NaN
 
 
+def _reduction(s: np.ndarray) -> float:
+    """1 - s[-1] / s[0], NaN (without a warning) when s[0] is zero or not finite."""
+    return float(1 - s[-1] / s[0]) if np.isfinite(s[0]) and s[0] > 0 else float("nan")
+
+
 @dataclass(frozen=True)
 class BlockStd:
     """Std of block means vs block size (Fig. 7), averaged over features.
@@ -166,11 +171,12 @@ class BlockStd:
 
     @property
     def reduction_x(self) -> float:
-        return float(1 - self.std_x[-1] / self.std_x[0])
+        """NaN when there is no scatter to reduce (std(1) zero or unknown)."""
+        return _reduction(self.std_x)
 
     @property
     def reduction_y(self) -> float:
-        return float(1 - self.std_y[-1] / self.std_y[0])
+        return _reduction(self.std_y)
 
     def white_expectation(self, axis: str = "x") -> np.ndarray:
         """std(1)/sqrt(M): what white noise would give (px)."""
