@@ -139,3 +139,28 @@ def test_budget_measures_sigma_j_from_a_stationary_recording(tmp_path):
     st = json.loads(out.read_text())["measured"]["stationary"]
     assert st["sigma_1_px"] == pytest.approx(0.02, rel=0.1)
     assert st["sigma_j_px"] == pytest.approx(0.02 / np.sqrt(50), rel=0.35)
+
+
+def test_budget_uses_the_recordings_measured_radius_and_says_units(tmp_path, capsys):
+    import sys
+    from pathlib import Path
+    sys.path.insert(0, str(Path(__file__).parent))
+    from analysis_samples import RADIUS, write_discs
+
+    p = tmp_path / "still.mcap"
+    write_discs(p, np.random.default_rng(8).normal(0, 0.02, (120, 2)), centroids=True, images=False)
+    out = tmp_path / "b.json"
+    assert main(["budget", "--recording", str(p), "--average", "10", "--json", str(out)]) == 0
+    d = json.loads(out.read_text())
+    assert d["radius_px"] == pytest.approx(RADIUS) and "measured" in d["radius_source"]
+    text = capsys.readouterr().out
+    assert f"This recording (R = {RADIUS:.1f} px: measured" in text
+    assert "R = 20 px: section 3.3's, the radius of Table 1's circles" in text    # Table 1 stays at 20 px
+    assert "±0.006 in = ±0.152 mm" in text and "in uniform" not in text
+    assert "sqrt((0.01 px)^2 + (0.033835 px)^2)" in text
+    # the pose budget uses the recording's radius: smaller circles, larger sigma_q
+    ref = tmp_path / "r.json"
+    assert main(["budget", "--json", str(ref)]) == 0
+    r = json.loads(ref.read_text())
+    assert r["radius_px"] == 20.0 and "no recording" in r["radius_source"]
+    assert d["pose"]["sigma_px"] > r["pose"]["sigma_px"]

@@ -41,3 +41,34 @@ def test_bad_target_file_is_one_line(tmp_path, boofcv_images, capsys):
     assert main(["extract", str(boofcv_images[0]), "--target", str(t)]) == 2
     err = capsys.readouterr().err.strip()
     assert err.startswith("ERROR:") and "radius" in err and "\n" not in err
+
+
+def test_few_features_are_printed_as_a_table(tmp_path, capsys):
+    import cv2
+    import numpy as np
+
+    from vps_centroid.sim.render import render_discs
+    truth = np.array([[40.3, 30.7], [100.6, 31.2], [41.1, 90.4], [99.8, 89.9]])
+    img = render_discs((128, 144), truth, 10.0, foreground=220, background=30)
+    path = tmp_path / "four.png"
+    cv2.imwrite(str(path), img)
+    assert main(["extract", str(path)]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[0].endswith(": 4 features") and lines[1].split() == ["id", "x", "(px)", "y", "(px)", "area",
+                                                                      "(px^2)"]
+    rows = np.array([[float(v) for v in ln.split()] for ln in lines[2:6]])
+    assert list(rows[:, 0]) == [0, 1, 2, 3]
+    order = [int(np.argmin(np.linalg.norm(truth - r[1:3], axis=1))) for r in rows]
+    assert sorted(order) == [0, 1, 2, 3]
+    np.testing.assert_allclose(rows[:, 1:3], truth[order], atol=0.01)      # weighted: < 0.01 px here
+    np.testing.assert_allclose(rows[:, 3], np.pi * 100, rtol=0.05)
+
+
+def test_dark_circles_without_polarity_get_a_hint(boofcv_images, capsys):
+    assert main(["extract", str(boofcv_images[0])]) == 0
+    cap = capsys.readouterr()
+    assert ": 1 features" in cap.out                      # the plate, read as one bright blob
+    assert "hint:" in cap.err and "--polarity dark finds 80 features (bright: 1)" in cap.err
+    assert main(["extract", str(boofcv_images[0]), "--polarity", "dark"]) == 0
+    cap = capsys.readouterr()
+    assert ": 80 features" in cap.out and "not listed" in cap.out and "hint" not in cap.err

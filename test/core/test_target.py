@@ -47,3 +47,25 @@ def test_missing_target_file(tmp_path):
 def test_target_error_is_a_value_error():
     with pytest.raises(ValueError):
         Target(2, 1, 0.02, 0.005)
+
+
+# -- plausibility (issue 11, item 7) -------------------------------------------------------
+
+def test_millimetres_written_as_metres_give_a_warning(tmp_path):
+    from vps_centroid.target import ImplausibleTargetWarning
+    t = tmp_path / "mm.yaml"
+    t.write_text("rows: 6\ncols: 6\npitch: 30\nradius: 10\n")
+    with pytest.warns(ImplausibleTargetWarning, match=r"pitch 30 m is over 1 m.*did you mean 0\.03 m"):
+        target = load_target(t)
+    assert target.pitch_m == 30                                   # still loaded: a warning, not an error
+
+
+def test_nearly_touching_circles_give_a_warning_and_touching_ones_an_error(tmp_path):
+    from vps_centroid.target import ImplausibleTargetWarning, plausibility_warnings
+    near = tmp_path / "near.yaml"
+    near.write_text("rows: 6\ncols: 6\npitch: 0.02\nradius: 0.0095\n")   # gap 0.001 m = 5 % of the pitch
+    with pytest.warns(ImplausibleTargetWarning, match="nearly touch"):
+        load_target(near)
+    with pytest.raises(TargetError, match="overlap"):
+        Target(6, 6, 0.02, 0.0101)                                # radius over half the pitch
+    assert plausibility_warnings(load_target()) == []            # the packaged targets are plausible

@@ -113,3 +113,70 @@ def test_calibrate_cli_mixed_sizes_too_few(tmp_path, capsys):
     assert "40x40 differs from the first image's 64x48" in captured.out
     assert captured.err.splitlines()[-1].startswith("ERROR: no calibration: only 0 usable images")
     assert not (tmp_path / "c.yaml").exists()
+
+
+# -- what the summary says (issue 11, item 4) ----------------------------------------------
+
+def write_shaking_recording(path, camera, n=40, shake_px=0.05):
+    """A recording whose whole image moves by a random shift each frame (sync wobble,
+    vibration): the circles move together, so one frame's residuals cannot see it."""
+    from vps_centroid.sim.formation import Formation
+    from vps_centroid.sim.scene import quantize
+    form = Formation(camera, T, TRUE_POSE, max_shift_px=4 * shake_px)
+    rng = np.random.default_rng(2)
+    with BagWriter(path) as bag:
+        bag.add_topic("/camera/image_raw", "sensor_msgs/msg/Image")
+        bag.add_topic("/camera/camera_info", "sensor_msgs/msg/CameraInfo")
+        for i in range(n):
+            t = T0 + i * 66_666_667
+            dx, dy = np.clip(rng.normal(0, shake_px, 2), -3.9 * shake_px, 3.9 * shake_px)
+            clean = 30.0 + 190.0 * form.coverage_image(None, dx, dy)
+            img = quantize(clean + rng.normal(0, 0.3, clean.shape), np.uint8)
+            bag.write("/camera/image_raw", t, image_msg(img, t))
+            bag.write("/camera/camera_info", t, camera_info_msg(camera, t))
+    return path
+
+
+def test_decimals_follow_the_uncertainty():
+    from vps_analysis.commands.pose import decimals_for
+    assert decimals_for(0.02) == 3          # 0.001 mm on a 0.02 mm problem (issue 11)
+    assert decimals_for(0.2) == 2 and decimals_for(0.0049) == 4 and decimals_for(0.0) == 4
+
+
+def test_pose_summary_precision_and_block_covariance(recording, capsys):
+    from vps_analysis.commands.pose import decimals_for
+    path, _ = recording
+    assert main(["pose", str(path), "--block-size", "8"]) == 0
+    out = capsys.readouterr().out
+    mean_line = next(ln for ln in out.splitlines() if ln.startswith("mean position"))
+    values = mean_line.split(":")[1].split("mm")[0].split(",")
+    scatter = [float(v) for v in next(ln for ln in out.splitlines() if "frame-to-frame scatter" in ln).split()[-3:]]
+    d = decimals_for(min(scatter))
+    assert all(len(v.strip().split(".")[1]) == d for v in values), (mean_line, scatter)
+    assert np.allclose([float(v) for v in values], TRUE_POSE.translation_m * 1e3, atol=0.1)
+    assert "reported per frame (median)" in out and "reported per block of 8 (median)" in out
+    assert "scatter of the 3 block means" in out
+
+
+def test_pose_warns_when_shared_motion_is_invisible_to_the_per_frame_std(tmp_path, capsys):
+    from vps_centroid.sim.scene import camera_for_radius
+    cam = camera_for_radius(15, T)
+    path = write_shaking_recording(tmp_path / "shake.mcap", cam)
+    assert main(["pose", str(path), "--block-size", "8", "--estimator", "weighted"]) == 0
+    err = capsys.readouterr().err
+    line = next(ln for ln in err.splitlines() if "below the frame-to-frame scatter" in ln)
+    assert line.startswith("WARNING: ") and "--common-shift-sigma-px" in line
+    assert int(line.split("up to ")[1].split("x")[0]) > 3
+
+
+def test_pose_warns_that_binary_per_frame_std_is_a_fixed_error(recording, capsys):
+    path, _ = recording
+    assert main(["pose", str(path), "--block-size", "8", "--estimator", "binary"]) == 0
+    err = capsys.readouterr().err
+    assert "above the frame-to-frame scatter: the binary estimator's residual is mostly its fixed " \
+           "quantization error" in err
+
+
+def test_pose_bad_path_is_does_not_exist(capsys):
+    assert main(["pose", "/nope.mcap"]) == 2
+    assert capsys.readouterr().err.strip() == "ERROR: recording '/nope.mcap' does not exist"

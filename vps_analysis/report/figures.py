@@ -14,6 +14,7 @@ import numpy as np
 
 from ..plotting import plt, save_figure
 from ..stats.analysis import RecordingAnalysis
+from ..stats.basic import IDENTICAL_STD_PX
 
 __all__ = ["fig_timeseries", "fig_acf", "fig_block_std", "fig_allan", "fig_periodogram", "fig_drift",
            "representative_feature", "all_figures"]
@@ -161,7 +162,7 @@ def fig_allan(ra: RecordingAnalysis, path: Path) -> Path:
     drawn only where it stays inside the axes, labelled inside them)."""
     fig, ax = plt.subplots(figsize=(7, 4.5), dpi=110)
     curves = [(k, ra.axes[k].allan) for k in ("x", "y") if ra.axes[k].allan is not None
-              and ra.axes[k].allan.adev.size and np.any(ra.axes[k].allan.adev > 0)]
+              and ra.axes[k].allan.adev.size and np.any(ra.axes[k].allan.adev > IDENTICAL_STD_PX)]
     if curves:
         for name, a in curves:
             ok = a.adev > 0

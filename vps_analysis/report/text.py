@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from ..stats.analysis import RecordingAnalysis
+from ..stats.basic import IDENTICAL_STD_PX
 from .paper import CONFIGS, closest_config
 
 __all__ = ["GrayNoiseSection", "summary_lines", "comparison_table", "findings", "conclusion", "write_markdown",
@@ -183,7 +184,7 @@ def no_comparison_reason(ra: RecordingAnalysis) -> str:
     """Why no paper configuration is named as the closest ('' when one may be)."""
     rep = ra.repeatability
     n = ra.timebase.n_frames
-    if not (np.isfinite(rep.std_x) and np.isfinite(rep.std_y)) or max(rep.std_x, rep.std_y) <= 0:
+    if not (np.isfinite(rep.std_x) and np.isfinite(rep.std_y)) or max(rep.std_x, rep.std_y) <= IDENTICAL_STD_PX:
         return "the positions do not vary at all (std 0: identical frames, e.g. a noiseless simulation)"
     if n < MIN_FRAMES_TO_COMPARE:
         return (f"only {n} frames: the configurations differ in periods of 75-150 frames, which need "
@@ -215,7 +216,7 @@ def conclusion(ra: RecordingAnalysis) -> list[str]:
     dur = tb.t_s[-1] if len(tb.t_s) else 0.0
     if not (np.isfinite(rep.std_x) and np.isfinite(rep.std_y)):
         return [f"The recording ({tb.n_frames} frames) is too short to say how steady the measurement is."]
-    if max(rep.std_x, rep.std_y) <= 0:
+    if max(rep.std_x, rep.std_y) <= IDENTICAL_STD_PX:
         return [f"The circles were found at exactly the same place in all {tb.n_frames} images: this recording "
                 "has no noise at all (typical of a noiseless simulation), so it says nothing about how "
                 "repeatable a real camera is."]
@@ -336,8 +337,9 @@ def write_markdown(ra: RecordingAnalysis, figs: dict, path: Path, *, title: str,
     lines = [f"# {title}", "", f"Source: {source}", ""]
     lines += ["## In short", "", " ".join(conclusion(ra)), ""]
     lines += ["## Summary", ""] + [f"- {s}" for s in summary_lines(ra, source)] + [""]
-    lines += [f"Terms: common mode: {GLOSSARY['common mode']}; family-wise p: {GLOSSARY['family-wise p']}; "
-              f"Ljung-Box: {GLOSSARY['Ljung-Box']}; runs test: {GLOSSARY['runs test']}.", ""]
+    terms = _terms_in(" ".join(findings(ra)))
+    if terms:
+        lines += ["Terms: " + "; ".join(f"*{t}*: {GLOSSARY[t]}" for t in terms) + ".", ""]
     lines += ["## Comparison with the seed paper (section 3.2.2)", "", _closest_sentence(ra, best), ""] \
         + _md_table(head, rows) + [""]
     lines += ["## Figures", ""]
@@ -365,22 +367,15 @@ td:last-child{text-align:left}tr.ours{background:#eef6ff;font-weight:600}tr.best
 .fig{margin:1em 0}.fig img{max-width:100%;border:1px solid #eee}.fig p{margin:.2em 0;color:#555;font-size:.9em}
 .key{display:grid;grid-template-columns:repeat(auto-fit,minmax(200px,1fr));gap:.6em}
 .card{border:1px solid #ddd;border-radius:6px;padding:.5em .8em}.card b{font-size:1.3em;display:block}
-.note{color:#8a5a00}ul{padding-left:1.2em}.gloss{color:#666;font-size:.88em}
+.note{color:#8a5a00}ul{padding-left:1.2em}.gloss{color:#555;font-size:.86em;margin-top:-.4em}
 .conclusion{background:#f6f8fa;border-left:4px solid #4a7;padding:.6em 1em;margin:1em 0;font-size:1.05em}"""
 
 
-def _gloss(text: str, done: set) -> str:
-    """``text`` (HTML-escaped) with a one-line gloss after the first use of each term of
-    :data:`GLOSSARY` not glossed yet on the page (``done`` is updated)."""
-    for term, gloss in GLOSSARY.items():
-        if term in done or term.startswith("eq."):
-            continue
-        k = text.find(term)
-        if k >= 0:
-            end = k + len(term)
-            text = text[:end] + f" <span class=gloss>({html.escape(gloss)})</span>" + text[end:]
-            done.add(term)
-    return text
+def _terms_in(text: str) -> list[str]:
+    """The glossary terms (eq. (1)/(2) have their own caption) used in ``text``, in order
+    of first use."""
+    hits = [(text.find(t), t) for t in GLOSSARY if not t.startswith("eq.") and t in text]
+    return [t for _, t in sorted(hits)]
 
 
 def write_html(ra: RecordingAnalysis, figs: dict, path: Path, *, title: str, source: str,
@@ -403,10 +398,13 @@ def write_html(ra: RecordingAnalysis, figs: dict, path: Path, *, title: str, sou
              "<div class=conclusion><b>In short.</b> " + e(" ".join(conclusion(ra))) + "</div>",
              "<div class=key>" + "".join(f"<div class=card>{e(k)}<b>{e(v)}</b></div>" for k, v in cards)
              + "</div>", "<h2>What the analysis found</h2><ul>"]
-    glossed: set = set()
-    for s in findings(ra):
-        parts.append(f"<li>{_gloss(e(s), glossed)}</li>")
+    found = findings(ra)
+    for s in found:
+        parts.append(f"<li>{e(s)}</li>")
     parts.append("</ul>")
+    terms = _terms_in(" ".join(found))
+    if terms:
+        parts.append("<p class=gloss>" + "<br>".join(f"<b>{e(t)}</b>: {e(GLOSSARY[t])}" for t in terms) + "</p>")
     if ra.warnings:
         parts.append("<ul>" + "".join(f"<li class=note>note: {e(w)}</li>" for w in ra.warnings) + "</ul>")
     parts.append(f"<h2>Comparison with the seed paper (section 3.2.2)</h2><p>{e(_closest_sentence(ra, best))} "

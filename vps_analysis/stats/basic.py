@@ -145,9 +145,14 @@ def block_means(series, block_size: int) -> np.ndarray:
     return blocks.mean(axis=1)  # NaN propagates: incomplete blocks are NaN
 
 
+#: a std below this (px) is float rounding of identical positions (|x| ~ 1e3 px: eps |x| ~ 2e-13)
+IDENTICAL_STD_PX = 1e-9
+
+
 def _reduction(s: np.ndarray) -> float:
-    """1 - s[-1] / s[0], NaN (without a warning) when s[0] is zero or not finite."""
-    return float(1 - s[-1] / s[0]) if np.isfinite(s[0]) and s[0] > 0 else float("nan")
+    """1 - s[-1] / s[0], NaN (without a warning) when s[0] is not finite or is only float
+    rounding of identical positions (below IDENTICAL_STD_PX)."""
+    return float(1 - s[-1] / s[0]) if np.isfinite(s[0]) and s[0] > IDENTICAL_STD_PX else float("nan")
 
 
 @dataclass(frozen=True)
