@@ -173,9 +173,10 @@ def fig_allan(ra: RecordingAnalysis, path: Path) -> Path:
         t1 = max(float(a.tau_frames[-1]) for _, a in curves)
         y0 = float(curves[0][1].adev[0])
         ylo, yhi = lo / 3, hi * 3
+        # each guide stops a label's height inside the axes (factor 2.5 in y on these scales)
         for s, lab in ((-0.5, "white −½"), (0.0, "flicker 0"), (0.5, "random walk +½"), (1.0, "drift +1")):
-            t_end = t1 if s == 0 else min(t1, t0 * ((yhi if s > 0 else ylo) / y0) ** (1 / s))
-            if t_end <= t0 * 1.5:
+            t_end = t1 if s == 0 else min(t1, t0 * ((yhi / 2.5 if s > 0 else ylo * 2.5) / y0) ** (1 / s))
+            if t_end <= t0 * 4:              # too short to show a slope (and to hold its label)
                 continue
             tt = np.geomspace(t0, t_end, 20)
             ax.loglog(tt, y0 * (tt / t0) ** s, lw=0.6, ls=":", color="gray")
@@ -257,11 +258,20 @@ def fig_drift(ra: RecordingAnalysis, path: Path, x=None, y=None) -> Path:
             ax.text(0.5, 0.5, "too few frames", transform=ax.transAxes, ha="center")
             ax.set_ylabel(f"{name} (px)")
             continue
+        masked = ra.common.get(name)
         if v is not None:
             cm = common_mode(v)
+            if masked is not None and np.isfinite(masked).any():
+                # the same reference as the block means (which leave dropout intervals out)
+                cm = cm - np.nanmean(cm[np.isfinite(masked)]) + np.nanmean(masked)
             ax.plot(t, cm, lw=0.4, color=COLORS[name], alpha=0.35, label="each frame")
-            for k, (s0, s1) in enumerate(_nan_spans(t, cm)):
-                ax.axvspan(s0, s1, color="0.6", alpha=0.3, lw=0, label="no data (dropped frames)" if k == 0 else None)
+        own = [(ev.start_s, ev.start_s + ev.duration_s) for ev in a.dropouts]
+        if masked is not None:
+            spans = [sp for sp in _nan_spans(t, masked)
+                     if not any(s0 - 1.0 <= sp[0] and sp[1] <= s1 + 1.0 for s0, s1 in own)]
+            for k, (s0, s1) in enumerate(spans):
+                ax.axvspan(s0, s1, color="0.6", alpha=0.3, lw=0,
+                           label="not in the blocks (dropped frames, or the other axis's dropout)" if k == 0 else None)
         ax.plot(d.block_t_s, d.block_mean_px, "o-", ms=2.5, lw=0.9, color="k",
                 label=f"mean of {d.block_size} frames")
         marked = []
