@@ -13,7 +13,7 @@ def test_area_trend_slopes_are_exact_on_power_laws():
     r = np.array([28.0, 42, 56, 70, 84])
     t = area_trend(r, 0.1 * r ** -0.5, 0.02 * r ** -0.1)
     assert t.slope_x == pytest.approx(-0.5) and t.slope_y == pytest.approx(-0.1)
-    assert t.slope_x_se == pytest.approx(0, abs=1e-9)
+    assert t.slope_x_se == pytest.approx(0, abs=1e-9)    # an exact power law: residuals of log values ~ eps
     with pytest.raises(ParameterError, match="distinct radii"):
         area_trend([20, 20], [0.1, 0.1], [0.1, 0.1])
 

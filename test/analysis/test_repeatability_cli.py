@@ -27,6 +27,7 @@ def test_repeatability_json_recovers_what_was_put_in(tmp_path):
     assert main(["repeatability", str(p), "--json", str(out), "--max-lag", "200", "--block-size", "16"]) == 0
     d = json.loads(out.read_text())
     assert SUMMARY_KEYS <= set(d)
+    # float64 centroids of ~300 px with shifts of 0.01 px: the std keeps ~eps * 300 / 0.01 = 7e-12 relative
     assert d["aggregate"]["std_x"] == pytest.approx(np.std(s[:, 0], ddof=1), rel=1e-6)
     assert d["period_frames"]["x"] == pytest.approx(75, rel=0.05)
     assert d["block_std"]["M"] == list(range(1, 17))

@@ -28,7 +28,9 @@ def test_tracked_extraction_equals_full_extraction(estimator):
     assert fs.anchors < 5
     ex = series_from_images(frames, estimator=estimator, exact=True)
     assert ex.anchors == 25
-    tol = 1e-5 if estimator == "ellipse" else 1e-9  # fitEllipse works in float32
+    # the same estimator on the same pixels: only summation order differs (eps x 1e3 px ~ 2e-13 px);
+    # fitEllipse works in float32 (eps32 x 300 px = 4e-5 px, its fit conditions it better: 1e-5)
+    tol = 1e-5 if estimator == "ellipse" else 1e-9
     assert np.allclose(fs.x, ex.x, atol=tol) and np.allclose(fs.y, ex.y, atol=tol)
     direct = extract(frames[7].image, estimator=estimator)
     k = np.argmin(np.hypot(*(direct.xy - [fs.x[7, 3], fs.y[7, 3]]).T))

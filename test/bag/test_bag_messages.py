@@ -122,6 +122,7 @@ def test_pose_messages_carry_translation_quaternion_and_covariance():
     cov = np.diag([1e-8, 2e-8, 3e-8, 1e-6, 2e-6, 3e-6])
     ps = _roundtrip(pose_stamped(pose, 3, "cam"), "geometry_msgs/msg/PoseStamped")
     q = ps.pose.orientation
+    # CDR keeps float64 bit for bit: only the quaternion's own rounding, a few eps of |q| <= 1
     np.testing.assert_allclose([q.x, q.y, q.z, q.w], pose.quaternion, atol=1e-15)
     assert ps.pose.position.z == pytest.approx(pose.translation_m[2], abs=1e-15)
     pc = _roundtrip(pose_with_covariance(pose, cov, 3), "geometry_msgs/msg/PoseWithCovarianceStamped")

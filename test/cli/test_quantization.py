@@ -16,7 +16,7 @@ def sweep():
 def test_binary_std_at_r20_is_the_papers(sweep):
     sx, sy = sweep.at("binary", 20)
     assert sx == pytest.approx(PAPER_STD_R20, rel=0.05)      # ours: 0.0325
-    assert sy == pytest.approx(sx, rel=1e-9)                 # x and y are symmetric
+    assert sy == pytest.approx(sx, rel=1e-9)                 # x and y are symmetric: the same sums transposed
 
 
 def test_binary_curve_falls_as_r_to_the_minus_half(sweep):

@@ -14,6 +14,8 @@ def test_exact_coverage_sums_to_disc_area(radius, offset):
     size = 2 * math.ceil(radius) + 5
     c = np.array([[size / 2 + offset[0], size / 2 + offset[1]]])
     cov = disc_coverage_stack(c, radius, (size, size))
+    # pairwise sum of <= 1e4 coverages in [0, 1] (log2(1e4) eps ~ 3e-15 relative) of arcsin-based quadrant
+    # areas, a few ulp each whichever SIMD kernel computes them: 1e-12
     assert cov.sum() == pytest.approx(math.pi * radius ** 2, rel=1e-12)
     assert cov.min() >= 0 and cov.max() <= 1
 

@@ -12,7 +12,7 @@ def test_default_target_is_the_papers_6x6():
     pts = t.points()
     assert pts.shape == (36, 3)
     # origin at the grid centre, x along columns, ids row-major
-    np.testing.assert_allclose(pts.mean(axis=0), 0, atol=1e-15)
+    np.testing.assert_allclose(pts.mean(axis=0), 0, atol=1e-15)    # symmetric values: the mean is ~eps * pitch
     np.testing.assert_allclose(pts[1] - pts[0], [t.pitch_m, 0, 0])
     np.testing.assert_allclose(pts[6] - pts[0], [0, t.pitch_m, 0])
 

@@ -87,7 +87,7 @@ def test_quaternion_mean_and_stamp():
     q = np.array([Pose(r, BASE.translation_m).quaternion for r in rots])
     q[1] = -q[1]                                            # same rotation, other sign
     avg = average_poses(np.tile(BASE.translation_m, (3, 1)), q, stamps_s=[1.0, 2.0, 4.0])
-    assert avg.pose.angle_to(BASE) < 1e-9
+    assert avg.pose.angle_to(BASE) < 1e-7      # arccos' resolution near 0 is sqrt(2 eps) = 2.1e-8 rad
     assert avg.stamp_s == pytest.approx(7 / 3)
     d = avg.to_dict()
     assert np.array(d["covariance"]).shape == (6, 6) and d["n_frames"] == 3

@@ -104,6 +104,8 @@ def test_covariance_matches_scatter_of_white_centroid_noise():
     dev = np.array([np.r_[e.position_m - pose.translation_m, rot_deviation(e.pose, pose)] for e in ests])
     pred = np.mean([np.diag(e.covariance) for e in ests], axis=0)
     ratio = dev.var(axis=0, ddof=1) / pred
+    # a variance from n = 400 draws has a relative std sqrt(2 / (n - 1)) = 0.071: 0.8-1.25 is ~3 sigma (the
+    # seeded draws are the same on every CPU; kernels change the poses by ~1e-12 m, not the ratio)
     assert np.all((ratio > 0.8) & (ratio < 1.25)), ratio
     assert np.mean([e.sigma_px for e in ests]) == pytest.approx(0.02, rel=0.03)
     # the given sigma gives the same covariance
@@ -166,6 +168,7 @@ def test_rendered_gray_noise_covariance_matches_200_frame_scatter():
     dev = np.array([np.r_[e.position_m, rot_deviation(e.pose, pose)] for e in ests])
     pred = np.mean([np.diag(e.covariance) for e in ests], axis=0)
     ratio = dev.var(axis=0, ddof=1) / pred
+    # n = 200 frames: relative std of a variance sqrt(2 / 199) = 0.10, so 0.7-1.4 is 3-4 sigma
     assert np.all((ratio > 0.7) & (ratio < 1.4)), ratio
 
 

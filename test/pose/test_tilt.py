@@ -24,7 +24,7 @@ def test_issue_scale_r20_f1000(tilt_deg, expected_px):
     # r = 20 px at f = 1000 px: a 1 cm circle at 0.5 m, on the optical axis
     b = tilt_bias_px(CAM, Pose.facing(0.5, tilt_deg=tilt_deg), np.zeros((1, 3)), 0.01)
     assert b[0, 0] == pytest.approx(expected_px, abs=2e-4)
-    assert abs(b[0, 1]) < 1e-9
+    assert abs(b[0, 1]) < 1e-9      # zero by symmetry; rounding of a conic of ~1e6 px^2 terms: ~1e-10
 
 
 @pytest.mark.parametrize("tilt_deg", [0, 20, 45, 60])
@@ -34,6 +34,7 @@ def test_conic_centre_is_the_area_centroid_of_the_projected_circle(tilt_deg):
     b = tilt_bias_px(CAM, pose, c, 0.012)
     for k in range(len(c)):
         brute = dense_projection_centroid(CAM, pose, c[k], 0.012) - CAM.project(pose.apply(c[k:k + 1]))[0]
+        # the brute force integrates on a dense grid: its own discretisation error, not rounding
         assert np.allclose(b[k], brute, atol=1e-6)
 
 
@@ -46,6 +47,7 @@ def test_boundary_points_lie_on_the_conic():
     # normalised algebraic distance: |x^T Q x| / |grad| ~ geometric distance in px
     val = np.einsum("ni,ij,nj->n", h, q, h)
     grad = np.linalg.norm((h @ q)[:, :2], axis=1) * 2
+    # x^T Q x cancels terms of |x|^2 ~ 1e6 px^2: eps * 1e6 / |grad| ~ 1e-10 px
     assert np.max(np.abs(val / grad)) < 1e-9
     assert np.allclose(polygon_centroids(pts[None])[0], pts.mean(axis=0), atol=1e-9)
 

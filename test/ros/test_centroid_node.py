@@ -116,6 +116,7 @@ def test_pose_averaged_every_m_frames_with_a_covariance_from_their_scatter(mcont
                          for p in block])
         mean_pose, dev = pose_deviations(pos, quat)
         got = _pose_of(avg.pose.pose)
+        # the same mean of ~0.5 m values, here and in the node: a few eps * 0.5 m
         assert np.linalg.norm(got.translation_m - pos.mean(axis=0)) < 1e-9
         assert got.angle_to(mean_pose) < 1e-6      # arccos resolution near 0
         cov = np.array(avg.pose.covariance).reshape(6, 6)
@@ -141,6 +142,7 @@ def test_centroids_averaged_hold_n_and_std_of_their_block(mcontext):
         avg = convert.centroids_from_pointcloud2(avg_msg)
         block = np.stack([convert.centroids_from_pointcloud2(c).xy for c in block_msgs])
         np.testing.assert_array_equal(avg.n, np.full(36, m))
+        # float64 through PointCloud2 bit for bit; the mean of ~300 px values: eps * 300 = 7e-14 px
         np.testing.assert_allclose(avg.xy, block.mean(axis=0), atol=1e-12)
         np.testing.assert_allclose(avg.std_xy, block.std(axis=0, ddof=1), atol=1e-12)
         assert np.all(avg.std_xy > 0)

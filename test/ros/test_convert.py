@@ -95,7 +95,7 @@ def test_pose_messages_and_covariance():
     pose = Pose.facing(0.4, tilt_deg=10.0)
     ps = convert.pose_stamped_msg(pose, 7)
     o = ps.pose.orientation
-    np.testing.assert_allclose([o.x, o.y, o.z, o.w], pose.quaternion, atol=1e-15)
+    np.testing.assert_allclose([o.x, o.y, o.z, o.w], pose.quaternion, atol=1e-15)   # a few eps of |q| <= 1
     cov = np.diag(np.arange(1.0, 7.0)) * 1e-8
     pc = convert.pose_with_covariance_msg(pose, cov, 7)
     np.testing.assert_array_equal(np.reshape(pc.pose.covariance, (6, 6)), cov)

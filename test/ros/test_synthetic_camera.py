@@ -70,6 +70,7 @@ def test_a_run_time_pose_change_moves_the_target_and_a_bad_one_is_refused(mconte
         (res,) = cam.set_parameters([Parameter("offset_px", value=[2.5, -1.0])])
         assert res.successful
         after = next(cam.simulator.run(1)).centres_px
+        # an offset turned into metres and projected back: eps * f / Z terms, ~1e-12 px; 1e-6 is loose
         np.testing.assert_allclose(after - before, np.tile([2.5, -1.0], (36, 1)), atol=1e-6)
         sim = cam.simulator
         for param, value, expect in (("preset", "nope", "preset must be one of"),
@@ -93,6 +94,7 @@ def test_simulator_from_values_applies_effect_changes_like_simulate():
     values.update(stage_step_mm=0.5, frames_per_step=2, stage_steps=3)
     poses = simulator_from_values(values).scene.poses
     assert len(poses) == 6
+    # two steps of 0.5 mm added to 0.5 m: eps * 0.5 m = 1e-16 m each
     np.testing.assert_allclose(poses[2].translation_m - poses[0].translation_m, [5e-4, 0, 0], atol=1e-12)
     assert simulator_from_values(values).scene.blur_sigma_px == 0.0
     assert simulator_from_values(dict(values, blur_px=0.8)).scene.blur_sigma_px == 0.8

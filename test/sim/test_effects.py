@@ -91,6 +91,7 @@ def test_common_random_numbers_across_parameter_values():
     b = Simulator(sc, [E.LineJitter(sigma_px=0.10), E.Vibration(0.01, 0.01)], seed=7)
     la = [e for e, _ in a._by_stage("motion")][0].line_shifts(a._by_stage("motion")[0][1], 480)
     lb = [e for e, _ in b._by_stage("motion")][0].line_shifts(b._by_stage("motion")[0][1], 480)
+    # the same unit normals scaled: 2 x is exact in binary, so only sigma's product rounds (< eps * 6 sigma)
     np.testing.assert_allclose(lb, 2.0 * la, atol=1e-15)
 
 
@@ -209,6 +210,8 @@ def test_lens_distortion_moves_truth_not_the_model():
     f = next(sim.run(1))
     assert sim.true_camera.dist[0] == -0.2 and sc.camera.dist[0] == 0.0
     pts = f.pose.apply(sc.target.points())
+    # the same projection twice (cv2.projectPoints vs numpy): eps * |x| ~ 1e-13 px, 1e-9 leaves room for
+    # SIMD kernels that round differently
     np.testing.assert_allclose(f.centres_px, sim.true_camera.project(pts), atol=1e-9)
     feats = extract(f.image, estimator="weighted")
     d = np.linalg.norm(feats.xy[:, None] - f.area_centroids_px[None], axis=2).min(axis=1)
@@ -222,7 +225,7 @@ def test_translation_stage_moves_truth_and_image_by_the_step():
     frames = Simulator(sc, [], seed=0).render(6)
     step_px = sc.camera.fx * 0.0005 / 0.5                                  # 0.5 mm at 0.5 m
     x = np.array([f.centres_px[:, 0] for f in frames])
-    np.testing.assert_allclose(x[2] - x[0], step_px, rtol=1e-9)
+    np.testing.assert_allclose(x[2] - x[0], step_px, rtol=1e-9)   # difference of ~300 px values: eps*300/1.3 ~ 5e-14
     np.testing.assert_allclose(x[1], x[0])
     a = extract(frames[0].image, estimator="weighted").xy
     b = extract(frames[4].image, estimator="weighted").xy

@@ -33,6 +33,8 @@ def test_front_on_exact_coverage_has_the_true_area_and_centre():
     assert f.method == "exact"
     xy, area = _moments(f, f.coverage())
     r_px = 600.0 * 0.009 / 0.4
+    # pairwise sum of ~pi r^2 = 1100 coverages in [0, 1]: ~log2(1100) eps = 2e-15 relative; the arcsin of
+    # the analytic quadrant area may differ by a few ulp between SIMD kernels: 1e-12
     np.testing.assert_allclose(area, math.pi * r_px ** 2, rtol=1e-12)
     # the area-sampled first moment carries only section 3.1's tiny quantization error
     err = np.abs(xy - f.centres_px[f.index])
@@ -79,6 +81,7 @@ def test_shift_lookups_equal_rendering_the_moved_scene(method):
     f = Formation(CAM, TARGET, pose, method=method, max_shift_px=1.5)
     moved = Pose.facing(0.4, offset_m=(0.0007 + dx * 0.4 / 600.0, 0.0002 + dy * 0.4 / 600.0))
     g = Formation(CAM, TARGET, moved, method=method, max_shift_px=1.5)
+    # the same sub-pixel grid moved: summed-area look-ups of values <= 1 over <= 1e4 cells: 1e4 eps = 2e-12
     np.testing.assert_allclose(f.coverage_image(dx=dx, dy=dy), g.coverage_image(), atol=1e-9)
 
 
@@ -94,7 +97,7 @@ def test_line_jitter_moves_each_scan_line_by_its_own_shift():
         for k in range(len(f.index)):
             row = f.origins[k, 1] + i
             ref = f.coverage(None, dx=0.1 + line[row], dy=0.25)[k, i]
-            np.testing.assert_allclose(cov[k, i], ref, atol=1e-12)
+            np.testing.assert_allclose(cov[k, i], ref, atol=1e-12)   # the same look-ups: a few eps of <= 1
     _, a0 = _moments(f, f.coverage())
     _, a1 = _moments(f, cov)
     np.testing.assert_allclose(a1, a0, rtol=1e-9)   # moving lines sideways keeps the area
@@ -132,6 +135,7 @@ def test_strip_area_is_renders_quadrant_area_difference():
     y0 = rng.uniform(-1.4, 1.2, (5, 7, 1))
     y1 = y0 + rng.uniform(0.0, 0.3, (5, 7, 1))
     ref = _quadrant_area(x, y1, 1.0) - _quadrant_area(x, y0, 1.0)
+    # two forms of one formula on areas <= 3.2: a few ulp each (3.2 * 4 eps = 3e-15)
     np.testing.assert_allclose(_strip_area(x, y0, y1), ref, atol=1e-14)
 
 
@@ -149,6 +153,9 @@ def test_blur_keeps_area_and_centre(method):
     assert f.method == method and f.blur_sigma_px == 0.8
     xy, area = _moments(f, f.coverage(dx=0.3, dy=-0.2))
     r_px = 600.0 * 0.009 / 0.4
+    # exact: the Gaussian PSF table is sampled at 1/16 px and truncated at 6 sigma (1e-9 of the mass);
+    # its interpolation error bounds the area to ~1e-7: 1e-6. supersample: 16 x 16 sub-pixels, 1/256 px^2
+    # per edge cell, ~2e-3 relative on the area of a 13.5 px circle
     tol = 1e-6 if method == "exact" else 2e-3
     np.testing.assert_allclose(area, math.pi * r_px ** 2, rtol=tol)
     assert np.abs(xy - f.centres_px[f.index] - [0.3, -0.2]).max() < (1e-4 if method == "exact" else 2e-3)

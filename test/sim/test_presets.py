@@ -35,6 +35,7 @@ def test_preset_names_and_unknown():
 
 def test_ideal_is_quantization_only_and_still():
     s = _summary("ideal", 20)
+    # identical images give identical centroids: only the float rounding of a std of ~300 px values
     assert s["std_x"] < 1e-12 and s["std_y"] < 1e-12 and s["std_area"] == 0.0
     assert 0.0 < abs(s["mean_error_x"]) < 0.05        # section 3.1's bias of the binary centroid
 

@@ -78,7 +78,7 @@ def test_ground_truth_matches_what_the_images_show(bag):
     assert len(truth) == len(frames) == 12
     assert np.array_equal(truth[0].ids, np.arange(9))
     np.testing.assert_allclose(truth[0].area, np.pi * 10.0 ** 2, rtol=1e-3)
-    np.testing.assert_allclose(truth[0].xy_corrected, truth[0].xy, atol=1e-9)     # no distortion
+    np.testing.assert_allclose(truth[0].xy_corrected, truth[0].xy, atol=1e-9)     # no distortion: eps*|x| << 1e-9
     feats = extract(frames[0].image, estimator="weighted")
     d = np.linalg.norm(feats.xy[:, None] - truth[0].xy[None], axis=2).min(axis=1)
     assert len(feats) == 9 and d.max() < 0.1                                          # jitter + wobble

@@ -22,6 +22,8 @@ def test_eq2_level_is_0_0201_at_9500_pairs():
 @pytest.mark.parametrize("m", [5, 64, 65, 200])
 def test_acf_paper_is_eq1_term_by_term(m):
     x = np.random.default_rng(m).normal(size=400).cumsum()
+    # FFT (ours) vs a loop of N - M products on a random walk (|d| up to ~40, var ~100): the FFT's error is
+    # ~eps log2(N) * max|d|^2 / var relative to r(0): ~1e-14; rtol 1e-10 leaves room for other FFT kernels
     assert np.allclose(acf_paper(x, m), _eq1_loop(x, m), rtol=1e-10, atol=1e-12)
 
 
@@ -34,13 +36,14 @@ def test_acf_paper_r0_is_n_minus_m_over_n_not_one():
 
 def test_standard_estimate_is_statsmodels():
     x = np.random.default_rng(2).normal(size=3000).cumsum()
-    assert np.allclose(acf_standard(x, 100), sm_acf(x, nlags=100, fft=False), atol=1e-10)
+    assert np.allclose(acf_standard(x, 100), sm_acf(x, nlags=100, fft=False), atol=1e-10)   # FFT vs sums: ~1e-14
 
 
 def test_columns_equal_single_series():
     v = np.random.default_rng(3).normal(size=(1500, 4)).cumsum(axis=0)
     p, s = acf_columns(v, 300)
     for k in range(4):
+        # the same FFT per column or on the stack: a few eps of r <= 1 (pocketfft is not BLAS-threaded)
         assert np.allclose(p[:, k], acf_paper(v[:, k], 300), atol=1e-12)
         assert np.allclose(s[:, k], acf_standard(v[:, k], 300), atol=1e-12)
 

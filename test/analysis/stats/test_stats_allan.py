@@ -10,6 +10,7 @@ def test_vectorised_oadev_equals_allantools():
     v = np.random.default_rng(0).normal(size=(3000, 2)).cumsum(axis=0) * 0.01
     tau_s, ad, _e, _n = allantools.oadev(v[:, 1], rate=15.0, data_type="freq", taus="octave")
     assert np.allclose(tau_s * 15, octave_taus(3000))
+    # cumulative sums of 3000 values (ours) vs allantools' differences: ~N eps relative = 7e-13
     assert np.allclose(oadev_columns(v, octave_taus(3000))[:, 1], ad, rtol=1e-10)
 
 

@@ -10,6 +10,8 @@ def test_ljung_box_equals_statsmodels():
     x[1:] += 0.2 * x[:-1]
     r = randomness(x, lags=15)
     ref = float(acorr_ljungbox(x, lags=[15])["lb_pvalue"].iloc[0])
+    # the same Q statistic from our ACF and statsmodels' (~1e-14 apart); the chi2 tail's relative
+    # sensitivity dp/p = dQ/2 at Q ~ 15 amplifies it to ~1e-13: rel 1e-8
     assert r.ljung_box_p == pytest.approx(ref, rel=1e-8)
 
 
