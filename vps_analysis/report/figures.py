@@ -66,6 +66,8 @@ def fig_timeseries(ra: RecordingAnalysis, x, y, area, path: Path) -> Path:
     for row, (name, v, mean, unit) in enumerate((("x", x, f.mean_x, "px"), ("y", y, f.mean_y, "px"),
                                                   ("area", area, f.mean_area, "px²"))):
         col = v[:, k] - mean
+        if np.isfinite(col).any() and np.nanstd(col) < IDENTICAL_STD_PX:
+            col = np.where(np.isfinite(col), 0.0, np.nan)       # identical frames: rounding is not a signal
         a0 = axes[row][0]
         a1 = axes[row][1] if zoomed else None
         if np.isfinite(col).any():
