@@ -175,14 +175,18 @@ def fig_allan(ra: RecordingAnalysis, path: Path) -> Path:
         t1 = max(float(a.tau_frames[-1]) for _, a in curves)
         y0 = float(curves[0][1].adev[0])
         ylo, yhi = lo / 3, hi * 3
-        # each guide stops a label's height inside the axes (factor 2.5 in y on these scales)
+        # falling guides start at the first point, rising ones at the curves' lowest point (where
+        # random walk and drift take over); each stops a label's height inside the axes (x2.5 in y)
+        a_min = min(curves, key=lambda c: float(np.min(c[1].adev[c[1].adev > 0])))[1]
+        k_min = int(np.argmin(np.where(a_min.adev > 0, a_min.adev, np.inf)))
         for s, lab in ((-0.5, "white −½"), (0.0, "flicker 0"), (0.5, "random walk +½"), (1.0, "drift +1")):
-            t_end = t1 if s == 0 else min(t1, t0 * ((yhi / 2.5 if s > 0 else ylo * 2.5) / y0) ** (1 / s))
-            if t_end <= t0 * 4:              # too short to show a slope (and to hold its label)
+            ts, ys = (t0, y0) if s <= 0 else (float(a_min.tau_frames[k_min]), float(a_min.adev[k_min]))
+            t_end = t1 if s == 0 else min(t1, ts * ((yhi / 2.5 if s > 0 else ylo * 2.5) / ys) ** (1 / s))
+            if t_end <= ts * 4:              # too short to show a slope (and to hold its label)
                 continue
-            tt = np.geomspace(t0, t_end, 20)
-            ax.loglog(tt, y0 * (tt / t0) ** s, lw=0.6, ls=":", color="gray")
-            ax.annotate(lab, (t_end, y0 * (t_end / t0) ** s), fontsize=7, color="gray", ha="right",
+            tt = np.geomspace(ts, t_end, 20)
+            ax.loglog(tt, ys * (tt / ts) ** s, lw=0.6, ls=":", color="gray")
+            ax.annotate(lab, (t_end, ys * (t_end / ts) ** s), fontsize=7, color="gray", ha="right",
                         va="bottom", xytext=(-2, 2), textcoords="offset points")
         ax.set_ylim(ylo, yhi)
         ax.set_xlim(t0 / 1.3, t1 * 1.3)
@@ -299,7 +303,7 @@ def fig_drift(ra: RecordingAnalysis, path: Path, x=None, y=None) -> Path:
         ax.set_title(f"{name}: blocks of {d.block_size} frames, peak-to-peak {d.peak_to_peak_px:.4f} px, "
                      f"trend {d.slope_px_per_min:+.5f} px/min", fontsize=9)
         ax.grid(True, alpha=0.3)
-        _legend(ax, fontsize=7, loc="upper left", ncol=3)
+        _legend(ax, fontsize=7, loc="best", ncol=3)
     axes[-1].set_xlabel("time from the first frame (s)")
     fig.suptitle("Fig. 10 style: common-mode position (mean over features), block-averaged", fontsize=11)
     return save_figure(fig, path)
