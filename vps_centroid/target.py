@@ -6,6 +6,7 @@ y along increasing row, z = x cross y. Feature ids are row-major from row 0, col
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
@@ -14,7 +15,8 @@ import numpy as np
 
 from .errors import TargetError
 
-__all__ = ["Target", "load_target", "default_target_path", "POLARITIES"]
+__all__ = ["Target", "load_target", "default_target_path", "POLARITIES", "plausibility_warnings",
+           "ImplausibleTargetWarning"]
 
 POLARITIES = ("bright", "dark")
 
@@ -144,6 +146,29 @@ def _check_loaded(data, source: str) -> None:
     for key in data:
         if not isinstance(key, str):
             raise TargetError(f"{source}: keys must be names, got {short_repr(key)}")
+class ImplausibleTargetWarning(UserWarning):
+    """A target file that is valid but probably wrong (e.g. millimetres written as metres)."""
+
+
+#: a pitch above this (m) is more likely millimetres written as metres than a real plate
+MAX_PLAUSIBLE_PITCH_M = 1.0
+#: a radius above this fraction of the pitch leaves a gap under a tenth of the pitch between
+#: neighbours (a radius of half the pitch or more is an error: the circles touch)
+MAX_PLAUSIBLE_RADIUS_PER_PITCH = 0.45
+
+
+def plausibility_warnings(target: Target) -> list[str]:
+    """Reasons a valid target is probably a mistake (empty when it looks plausible): a
+    pitch over 1 m (``pitch: 30`` meant in mm), or circles nearly touching (radius over
+    0.45 pitch; at half the pitch :class:`Target` already refuses it as overlapping)."""
+    out = []
+    if target.pitch_m > MAX_PLAUSIBLE_PITCH_M:
+        out.append(f"pitch {target.pitch_m:g} m is over {MAX_PLAUSIBLE_PITCH_M:g} m: lengths are in metres "
+                   f"(did you mean {target.pitch_m / 1000:g} m?)")
+    if target.radius_m > MAX_PLAUSIBLE_RADIUS_PER_PITCH * target.pitch_m:
+        out.append(f"radius {target.radius_m:g} m is over {MAX_PLAUSIBLE_RADIUS_PER_PITCH:g} x the pitch "
+                   f"{target.pitch_m:g} m: neighbouring circles nearly touch and may merge when thresholded")
+    return out
 
 
 def load_target(path: str | Path | None = None) -> Target:
@@ -152,7 +177,8 @@ def load_target(path: str | Path | None = None) -> Target:
     The file is read by :mod:`vps_centroid.safeio` (regular files only, at most 1 MiB of
     UTF-8, no Python tags, aliases expanding to at most 100,000 nodes) and its values are
     bounded (:data:`MAX_GRID_SIDE`, :data:`MAX_CIRCLES`, :data:`LENGTH_RANGE_M`): every
-    refusal is a :class:`TargetError` of one line.
+    refusal is a :class:`TargetError` of one line. A plausible-looking mistake (see
+    :func:`plausibility_warnings`) gives an :class:`ImplausibleTargetWarning` per reason.
     """
     from .safeio import load_yaml_file
 
@@ -160,4 +186,7 @@ def load_target(path: str | Path | None = None) -> Target:
     data = load_yaml_file(path, "target file", TargetError)
     source = f"target file {str(path)!r}"
     _check_loaded(data, source)
-    return Target.from_dict(data, source=source)
+    target = Target.from_dict(data, source=source)
+    for reason in plausibility_warnings(target):
+        warnings.warn(f"{source}: {reason}", ImplausibleTargetWarning, stacklevel=2)
+    return target

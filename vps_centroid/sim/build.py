@@ -68,16 +68,20 @@ class SceneOptions:
     blur_px: float = 0.0
 
 
-def build_effects(preset: str, specs) -> tuple:
+def build_effects(preset: str, specs, check_parameters=None) -> tuple:
     """The preset's effects with changes applied.
 
     ``specs`` are ``NAME:param=value,...`` strings: a new effect, or a change to the
-    preset's effect of that name; ``NAME:off`` removes it.
+    preset's effect of that name; ``NAME:off`` removes it. ``check_parameters(name,
+    params)``, if given, is called on each spec first (it raises to refuse one, e.g. with
+    the valid parameters named).
     """
     effects = list(preset_effects(preset))
     for spec in specs:
         off = spec.partition(":")[2].strip().lower() == "off"
         name, params = parse_effect(spec.partition(":")[0] if off else spec)
+        if check_parameters is not None:
+            check_parameters(name, params)
         idx = [k for k, e in enumerate(effects) if e.name == name]
         if off:
             effects = [e for e in effects if e.name != name]
