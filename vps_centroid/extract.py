@@ -14,9 +14,22 @@ per blob, then one vectorised estimator over the stack of windows):
     places where the gray level crosses the threshold, interpolated linearly between
     neighbouring pixels.
 
-Threshold ``auto`` is midway between the image's background and circle gray levels
-(section 3.2.1): the two levels are the modes of the histogram on either side of Otsu's
-split. Pixel coordinates as in :mod:`vps_centroid.image` (centre of the top-left pixel
+Threshold ``auto`` is midway between background and circle gray levels (section 3.2.1),
+taken from each circle's neighbourhood, not the whole image, so that a dark floor around
+the target, vignetting or uneven light do not set it. Two steps, with library routines:
+
+1. candidates: per tile of about 1/8 of the image, the midway level between the modes
+   either side of Otsu's split of the tile's histogram (``cv2.calcHist``; tiles with one
+   level take their nearest tile's), bilinear
+   between tile centres (``cv2.resize``);
+2. each candidate re-cut at its own midway level: the median of its pixels one pixel in
+   from its edge (``cv2.erode``) and the median of the plate 2-6 px outside it
+   (``cv2.dilate``), other blobs excluded.
+
+A blob whose own contrast is under ``min_peak_fraction`` of the typical circle's is a
+shallow dip (shadow, smudge) and is dropped. A numeric threshold is one gray level for the
+whole image, as before. On noiseless renders both steps give exactly the image's midway
+level. Pixel coordinates as in :mod:`vps_centroid.image` (centre of the top-left pixel
 is (0, 0)).
 
 The estimators are exposed on window stacks (:func:`estimate_windows`) so the
@@ -60,7 +73,8 @@ class ExtractOptions:
     ----------
     estimator : {"binary", "weighted", "ellipse"}
     threshold : "auto" or float
-        Gray level; ``auto`` = midway between background and circle levels.
+        Gray level for the whole image; ``auto`` = midway between each circle's own
+        background and circle levels (module docstring).
     polarity : {"bright", "dark", "auto"}
         ``auto`` tries both and keeps the one with more accepted circles.
     min_area_px, max_area_px : float
@@ -80,9 +94,10 @@ class ExtractOptions:
         Foreground minus background, in gray levels of 8-bit (scaled for 16-bit), below
         which the image is said to hold no target.
     min_peak_fraction : float
-        A blob's most extreme gray level must lie beyond the threshold by at least this
-        fraction of the threshold-to-circle-level distance: rejects shallow dips (shadows,
-        smudges) that barely cross the threshold.
+        Rejects shallow dips (shadows, smudges) that barely cross the threshold: with
+        ``auto``, a blob's own contrast (circle minus background level) must be at least this
+        fraction of the median blob's; with a numeric threshold, its most extreme gray level
+        must lie beyond the threshold by this fraction of the threshold-to-circle distance.
     background : {"auto", "level", "plane"}
         The ``weighted`` estimator's background under each blob. ``level``: the mean of the
         window's outer ring (least noise: right for an evenly lit plate). ``plane``: a plane
@@ -173,6 +188,9 @@ class Features:
     levels : GrayLevels or None
     reason : str or None
         Why nothing was found, when nothing was.
+    hollow : (N,) bool
+        The blob has a hole (a donut: a marker, never a circle feature; see
+        :mod:`vps_centroid.identify`).
     """
 
     xy: np.ndarray
@@ -184,6 +202,11 @@ class Features:
     levels: GrayLevels | None = None
     reason: str | None = None
     rejected: dict = field(default_factory=dict)
+    hollow: np.ndarray | None = None
+
+    def __post_init__(self):
+        if self.hollow is None:
+            object.__setattr__(self, "hollow", np.zeros(len(self.xy), bool))
 
     def __len__(self) -> int:
         return len(self.xy)
@@ -204,7 +227,7 @@ class Features:
     def select(self, index) -> "Features":
         """The features at ``index`` (an int array or a boolean mask), same levels."""
         return replace(self, xy=self.xy[index], area=self.area[index], bbox=self.bbox[index],
-                       mean_intensity=self.mean_intensity[index])
+                       mean_intensity=self.mean_intensity[index], hollow=self.hollow[index])
 
     def to_dicts(self) -> list[dict]:
         return [{"x": f.x, "y": f.y, "area": f.area, "bbox": list(f.bbox),
@@ -460,39 +483,79 @@ def _ring_plane(stack: np.ndarray, hgt: np.ndarray, wid: np.ndarray, valid: np.n
     return np.einsum("ki,ihw->khw", coef, basis)
 
 
-def _extract_one(gray: np.ndarray, opts: ExtractOptions, polarity: str, levels: GrayLevels) -> Features:
-    h_img, w_img = gray.shape
-    scale = 1.0 if gray.dtype == np.uint8 else 257.0
-    if abs(levels.foreground - levels.background) < opts.min_contrast * scale:
-        return Features.empty(opts.estimator, polarity,
-                              f"no contrast: background {levels.background:g}, circles "
-                              f"{levels.foreground:g} (need {opts.min_contrast * scale:g})", levels)
-    t = float(opts.threshold) if opts.threshold != "auto" else levels.threshold
-    bright = polarity == "bright"
-    # integer images: value >= t  <=>  value > ceil(t) - 1;  value <= t  <=>  not value > floor(t)
-    if bright:
-        binary = cv2.threshold(gray, math.ceil(t) - 1, 255, cv2.THRESH_BINARY)[1]
-    else:
-        binary = cv2.threshold(gray, math.floor(t), 255, cv2.THRESH_BINARY_INV)[1]
-    if binary.dtype != np.uint8:
-        binary = (binary > 0).view(np.uint8)
-    # outer boundaries of every component, also those inside another component's hole (dark
-    # circles on a white card lying on a dark floor: the card is a hole of the floor's blob,
-    # which RETR_EXTERNAL would drop with everything in it)
+def _cut(gray: np.ndarray, t, bright: bool) -> np.ndarray:
+    """uint8 0/255 image of the pixels past threshold ``t`` (a gray level or an (H, W) map)."""
+    if np.ndim(t) == 0:
+        # integer images: value >= t  <=>  value > ceil(t) - 1;  value <= t  <=>  not value > floor(t)
+        if bright:
+            binary = cv2.threshold(gray, math.ceil(t) - 1, 255, cv2.THRESH_BINARY)[1]
+        else:
+            binary = cv2.threshold(gray, math.floor(t), 255, cv2.THRESH_BINARY_INV)[1]
+        return binary if binary.dtype == np.uint8 else (binary > 0).view(np.uint8) * np.uint8(255)
+    return ((gray >= t) if bright else (gray <= t)).view(np.uint8) * np.uint8(255)
+
+
+def _outer_contours(binary: np.ndarray):
+    """Outer boundaries of every component, also those inside another component's hole (dark
+    circles on a white card lying on a dark floor: the card is a hole of the floor's blob,
+    which RETR_EXTERNAL would drop with everything in it), and for each the area of its
+    holes (px^2; a donut's hole)."""
     contours, hier = cv2.findContours(binary, cv2.RETR_CCOMP, cv2.CHAIN_APPROX_NONE)
-    if contours:
-        contours = [c for c, h in zip(contours, hier[0]) if h[3] < 0]
-    rejected = {"area": 0, "border": 0, "shape": 0}
     if not contours:
-        return Features.empty(opts.estimator, polarity, "no blobs above threshold", levels, rejected)
+        return [], np.zeros(0)
+    hier = hier[0]
+    outer = np.nonzero(hier[:, 3] < 0)[0]
+    holes = np.zeros(len(contours))
+    for n in np.nonzero(hier[:, 3] >= 0)[0]:
+        holes[hier[n, 3]] += cv2.contourArea(contours[n])
+    return [contours[n] for n in outer], holes[outer]
+
+
+def _tile_threshold(gray: np.ndarray, polarity: str, levels: GrayLevels, min_contrast: float):
+    """Threshold map: the midway rule (section 3.2.1) on each tile of about 1/8 of the image
+    (the modes either side of Otsu's split of the tile's histogram), bilinear between tile
+    centres; tiles without two levels (plate only, or a uniform floor) take their nearest
+    tile's. A plain gray level when no tile, or every tile alike, says otherwise."""
+    h, w = gray.shape
+    tile = int(max(32, round(min(h, w) / 8)))
+    ny, nx = max(1, round(h / tile)), max(1, round(w / tile))
+    if ny * nx < 4:
+        return levels.threshold
+    ys = np.linspace(0, h, ny + 1).astype(int)
+    xs = np.linspace(0, w, nx + 1).astype(int)
+    tmap = np.full((ny, nx), np.nan)
+    bins = [256] if gray.dtype == np.uint8 else [4096]
+    rng = [0, 256] if gray.dtype == np.uint8 else [0, 65536]
+    width = 1.0 if gray.dtype == np.uint8 else 16.0
+    for i in range(ny):
+        for j in range(nx):
+            sub = np.ascontiguousarray(gray[ys[i]:ys[i + 1], xs[j]:xs[j + 1]])
+            lv = _levels_from_histogram(cv2.calcHist([sub], [0], None, bins, rng).ravel(), width, polarity)
+            if lv is not None and abs(lv.foreground - lv.background) >= min_contrast:
+                tmap[i, j] = lv.threshold
+    good = np.isfinite(tmap)
+    if not good.any():
+        return levels.threshold
+    if not good.all():
+        # each tile without two levels takes its nearest tile's threshold
+        gi, gj = np.nonzero(good)
+        bi, bj = np.nonzero(~good)
+        near = np.argmin((bi[:, None] - gi[None]) ** 2 + (bj[:, None] - gj[None]) ** 2, axis=1)
+        tmap[bi, bj] = tmap[gi[near], gj[near]]
+    if np.all(tmap == tmap.flat[0]):
+        return float(tmap.flat[0])
+    return cv2.resize(tmap.astype(np.float32), (w, h), interpolation=cv2.INTER_LINEAR)
+
+
+def _candidates(contours, w_img: int, h_img: int, opts: ExtractOptions, rejected: dict | None):
+    """Indices of the contours passing the area, border and circularity filters, the
+    bounding boxes (x0, y0, w, h) of all contours, and whether each kept one is plainly round."""
     rects = np.array(list(map(cv2.boundingRect, contours)), dtype=np.int64).reshape(-1, 4)
-    # cheap filters first, on every contour at once: box area and border contact
     box = rects[:, 2] * rects[:, 3]
     size_ok = (box >= opts.min_area_px) & (box * 0.5 <= opts.max_area_px)
     border = ((rects[:, 0] == 0) | (rects[:, 1] == 0) | (rects[:, 0] + rects[:, 2] >= w_img)
               | (rects[:, 1] + rects[:, 3] >= h_img)) if opts.reject_border else np.zeros(len(rects), bool)
-    rejected["area"] += int((~size_ok).sum())
-    rejected["border"] += int((size_ok & border).sum())
+    counts = {"area": int((~size_ok).sum()), "border": int((size_ok & border).sum()), "shape": 0}
     keep, roundish = [], []
     for n in np.nonzero(size_ok & ~border)[0]:
         c = contours[n]
@@ -500,20 +563,107 @@ def _extract_one(gray: np.ndarray, opts: ExtractOptions, polarity: str, levels: 
         # pixel-count area of a blob is about its contour polygon's area + perimeter / 2
         a_pix = cv2.contourArea(c) + 0.5 * perim + 1.0
         if a_pix < opts.min_area_px or a_pix > opts.max_area_px:
-            rejected["area"] += 1
+            counts["area"] += 1
         else:
             circ = 4.0 * math.pi * a_pix / (perim + math.pi) ** 2
             if circ < opts.min_circularity:
-                rejected["shape"] += 1
+                counts["shape"] += 1
             else:
                 keep.append(n)
                 roundish.append(circ >= _ROUND)
+    if rejected is not None:
+        for key, v in counts.items():
+            rejected[key] += v
+    return keep, rects, roundish
+
+
+def _recut(gray: np.ndarray, binary: np.ndarray, contours, keep, rects, bright: bool, tmap):
+    """Each candidate re-cut at its own midway level (section 3.2.1, per circle).
+
+    The circle level is the median of the candidate's pixels one pixel in from its edge,
+    the background the median of the pixels 2-6 px outside it (other blobs excluded): so a
+    dark floor, vignetting or uneven light elsewhere in the image do not move the threshold.
+    Returns the re-cut binary image, the per-pixel threshold used (the candidates' levels
+    painted over ``tmap`` around each), and per-pixel background and circle levels (NaN
+    away from candidates)."""
+    h, w = gray.shape
+    out = binary.copy()
+    tpix = np.full((h, w), np.nan, np.float64) if np.ndim(tmap) == 0 else tmap.astype(np.float64)
+    if np.ndim(tmap) == 0:
+        tpix[:] = float(tmap)
+    bgpix = np.full((h, w), np.nan)
+    fgpix = np.full((h, w), np.nan)
+    pad = 6
+    k3, k5, k7 = (np.ones((n, n), np.uint8) for n in (3, 5, 7))
+    for n in keep:
+        x, y, bw, bh = (int(v) for v in rects[n])
+        x0, y0, x1, y1 = max(x - pad, 0), max(y - pad, 0), min(x + bw + pad, w), min(y + bh + pad, h)
+        sub = gray[y0:y1, x0:x1]
+        own = np.zeros(sub.shape, np.uint8)
+        cv2.drawContours(own, [contours[n]], -1, 1, thickness=-1, offset=(-x0, -y0))
+        inner = cv2.erode(own, k3)
+        if inner.sum() < 3:
+            inner = own
+        others = cv2.dilate(((binary[y0:y1, x0:x1] > 0) & (own == 0)).view(np.uint8), k3)
+        ring = (cv2.dilate(own, k5) == 0) & (others == 0)
+        if ring.sum() < 8:
+            continue
+        bg = float(np.median(sub[ring]))
+        fg = float(np.median(sub[inner > 0]))
+        t = 0.5 * (bg + fg)
+        region = (cv2.dilate(own, k7) > 0) & (others == 0)
+        cut = (sub >= t) if bright else (sub <= t)
+        o = out[y0:y1, x0:x1]
+        o[region] = np.where(cut[region], 255, 0)
+        tpix[y0:y1, x0:x1][region] = t
+        bgpix[y0:y1, x0:x1][region] = bg
+        fgpix[y0:y1, x0:x1][region] = fg
+    return out, tpix, bgpix, fgpix
+
+
+def _extract_one(gray: np.ndarray, opts: ExtractOptions, polarity: str, levels: GrayLevels) -> Features:
+    h_img, w_img = gray.shape
+    scale = 1.0 if gray.dtype == np.uint8 else 257.0
+    if abs(levels.foreground - levels.background) < opts.min_contrast * scale:
+        return Features.empty(opts.estimator, polarity,
+                              f"no contrast: background {levels.background:g}, circles "
+                              f"{levels.foreground:g} (need {opts.min_contrast * scale:g})", levels)
+    bright = polarity == "bright"
+    local = opts.threshold == "auto"
+    rejected = {"area": 0, "border": 0, "shape": 0}
+    if local:
+        tmap = _tile_threshold(gray, polarity, levels, opts.min_contrast * scale)
+        binary = _cut(gray, tmap, bright)
+        contours, _ = _outer_contours(binary)
+        if contours:
+            keep0, rects0, _ = _candidates(contours, w_img, h_img, opts, None)
+            binary, tpix, bgpix, fgpix = _recut(gray, binary, contours, keep0, rects0, bright, tmap)
+    else:
+        binary = _cut(gray, float(opts.threshold), bright)
+    contours, hole_area = _outer_contours(binary)
+    if not contours:
+        return Features.empty(opts.estimator, polarity, "no blobs above threshold", levels, rejected)
+    keep, rects, roundish = _candidates(contours, w_img, h_img, opts, rejected)
     if not keep:
         return Features.empty(opts.estimator, polarity, "no blob passed the area/shape/border filters",
                               levels, rejected)
     keep = np.array(keep)
     rk = rects[keep]
     k = len(keep)
+    # each blob's threshold and levels: its own (section 3.2.1 per circle) or the image's
+    first = np.array([contours[n][0, 0] for n in keep]).reshape(-1, 2)
+    if local:
+        t_k = tpix[first[:, 1], first[:, 0]]
+        fg_k = fgpix[first[:, 1], first[:, 0]]
+        bg_k = bgpix[first[:, 1], first[:, 0]]
+        known = np.isfinite(fg_k) & np.isfinite(bg_k)
+        fg_k = np.where(known, fg_k, levels.foreground)
+        bg_k = np.where(known, bg_k, levels.background)
+    else:
+        t_k = np.full(k, float(opts.threshold))
+        fg_k, bg_k, known = np.full(k, levels.foreground), np.full(k, levels.background), np.ones(k, bool)
+    t = t_k[:, None, None]
+    hollow = hole_area[keep] > np.maximum(2.0, 0.05 * np.array([cv2.contourArea(contours[n]) for n in keep]))
     m = 0 if opts.estimator == "binary" else int(opts.margin_px)
     mk = np.full(k, m)
     if m > 2 and len(rects) > 1:
@@ -562,7 +712,7 @@ def _extract_one(gray: np.ndarray, opts: ExtractOptions, polarity: str, levels: 
     if valid is not None:
         inblob &= valid
     if opts.estimator == "binary":
-        bg = np.full(k, levels.background)
+        bg = bg_k
     else:
         # local background: mean of each window's outer ring (valid pixels only)
         if valid is None:
@@ -580,8 +730,8 @@ def _extract_one(gray: np.ndarray, opts: ExtractOptions, polarity: str, levels: 
             edge &= valid
             cnt = edge.sum(axis=(1, 2))
             ring_sum = (stack * edge).sum(axis=(1, 2), dtype=np.float64)
-        bg = np.where(cnt > 0, ring_sum / np.maximum(cnt, 1), levels.background)
-    est_stack, est_bg, est_fg = stack, bg, levels.foreground
+        bg = np.where(cnt > 0, ring_sum / np.maximum(cnt, 1), bg_k)
+    est_stack, est_bg, est_fg = stack, bg, fg_k
     est_valid = valid
     use_plane = opts.background == "plane" or (opts.background == "auto" and not bright)
     if use_plane and opts.estimator == "weighted":
@@ -591,7 +741,7 @@ def _extract_one(gray: np.ndarray, opts: ExtractOptions, polarity: str, levels: 
             # dark circles on a lit plate: the plate's level is the local illumination, so
             # divide by it (flat-field) rather than only subtracting it
             est_stack = est_stack / np.maximum(plane, 1.0) * bg[:, None, None]
-        est_bg, est_fg = 0.0, levels.foreground - bg
+        est_bg, est_fg = 0.0, fg_k - bg
         # weigh only the blob grown by the margin (its moment ellipse), not the whole box:
         # what the plane does not model then has far less lever arm
         support = _moment_ellipse_mask(inblob, float(m))
@@ -607,17 +757,26 @@ def _extract_one(gray: np.ndarray, opts: ExtractOptions, polarity: str, levels: 
     if check.size:
         ok[check] &= _ellipse_like([contours[keep[j]] for j in check], opts.max_ellipse_deviation)
     rejected["shape"] += int((~ok).sum())
-    # the blob's most extreme level must go well past the threshold (not a shallow dip)
-    masked = stack if valid is None else np.where(valid, stack, fill)
-    peak = masked.max(axis=(1, 2)) if bright else masked.min(axis=(1, 2))
-    shallow = np.abs(peak - t) < opts.min_peak_fraction * abs(levels.foreground - t)
+    if local:
+        # not a shallow dip: the blob's own contrast at least min_peak_fraction of the typical
+        # circle's (the median over the blobs that passed so far), and at least min_contrast
+        contrast = np.abs(fg_k - bg_k)
+        ref = float(np.median(contrast[ok & known])) if (ok & known).any() else abs(
+            levels.foreground - levels.background)
+        shallow = known & ((contrast < opts.min_peak_fraction * ref) | (contrast < opts.min_contrast * scale))
+    else:
+        # the blob's most extreme level must go well past the threshold (not a shallow dip)
+        masked = stack if valid is None else np.where(valid, stack, fill)
+        peak = masked.max(axis=(1, 2)) if bright else masked.min(axis=(1, 2))
+        shallow = np.abs(peak - t_k) < opts.min_peak_fraction * abs(levels.foreground - t_k)
     rejected["shape"] += int((shallow & ok).sum())
     ok &= ~shallow
     if not ok.any():
         return Features.empty(opts.estimator, polarity, "no blob passed the shape filters", levels, rejected)
     order = np.lexsort((xy[:, 0], xy[:, 1]))             # by y, then x (ids come from identification)
     o = order[ok[order]]
-    return Features(xy[o], area[o], rk[o], mean_int[o], opts.estimator, polarity, levels, None, rejected)
+    return Features(xy[o], area[o], rk[o], mean_int[o], opts.estimator, polarity, levels, None, rejected,
+                    hollow[o])
 
 
 def extract(image, options: ExtractOptions | None = None, **overrides) -> Features:

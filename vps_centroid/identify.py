@@ -86,6 +86,12 @@ class Identification:
         Median distance between neighbouring circles in the image (px).
     unmatched : int
         Input blobs not identified (spurious, or outside the grid).
+    alternatives : tuple of (ids, feature_index)
+        When a partial view is ambiguous (then ``reason`` says so): the labellings that fit
+        equally, each as (K,) ids and (K,) feature indices, so that a caller with more
+        knowledge (a calibration from the other views) can choose.
+    markers : int
+        Marker dots of the target found where the labelling puts them.
     """
 
     ids: np.ndarray
@@ -95,6 +101,8 @@ class Identification:
     resolved_by: str = ""
     spacing_px: float = float("nan")
     unmatched: int = 0
+    alternatives: tuple = ()
+    markers: int = 0
 
     def __post_init__(self):
         ids = np.asarray(self.ids, dtype=np.int64).reshape(-1)
@@ -114,9 +122,10 @@ class Identification:
         return self.reason is None
 
     @classmethod
-    def failed(cls, reason: str, *, spacing_px: float = float("nan"), unmatched: int = 0) -> "Identification":
+    def failed(cls, reason: str, *, spacing_px: float = float("nan"), unmatched: int = 0,
+               alternatives: tuple = ()) -> "Identification":
         return cls(np.zeros(0, np.int64), np.zeros((0, 2)), np.zeros(0, np.int64), reason, "",
-                   spacing_px, unmatched)
+                   spacing_px, unmatched, alternatives)
 
     def xy_of(self, ids) -> np.ndarray:
         """(len(ids), 2) image points of the given ids (NaN for ids not identified)."""
@@ -329,6 +338,93 @@ def _window_count(lat: np.ndarray, rows: int, cols: int) -> int:
     return best
 
 
+# the two primitive steps (1, 1) and (-1, 1) of the sites (row + col even) of the asymmetric
+# and hexagonal grids, as columns in (position column, row)
+_CHECKER = np.array([[1, -1], [1, 1]])
+
+
+def _rect_candidates(lat: np.ndarray, rows: int, cols: int) -> list:
+    """Labellings of a lattice on a rows x cols grid: its four rotations in the target plane
+    and every offset, as (count inside, inside, col, row)."""
+    cands = []
+    for rot in _ROT:
+        cr = lat @ rot.T                      # (col', row') in the rotated lattice
+        cmin, rmin = cr.min(axis=0)
+        cmax, rmax = cr.max(axis=0)
+        for oc in range(min(cmax - (cols - 1), cmin), max(cmax - (cols - 1), cmin) + 1):
+            for orow in range(min(rmax - (rows - 1), rmin), max(rmax - (rows - 1), rmin) + 1):
+                c = cr[:, 0] - oc
+                r = cr[:, 1] - orow
+                inside = (c >= 0) & (c < cols) & (r >= 0) & (r < rows)
+                cands.append((int(inside.sum()), inside, c, r))
+    return cands
+
+
+def _lattice_candidates(lat: np.ndarray, target: Target, feature_site: np.ndarray) -> list:
+    """Labellings of a lattice on the sites of an asymmetric or hexagonal grid.
+
+    Every integer map (col, row) = B U (u, v) + offset with U unimodular (entries -2..2,
+    det 1: rotations and shears of the lattice; B the sites' primitive steps) is scored by
+    the number of blobs that land on feature sites (all offsets at once, by template
+    correlation, ``cv2.matchTemplate``). Of the maps that place the most blobs, those whose
+    lattice steps are physically shortest on the target are kept (the image's shortest
+    steps are the target's shortest, up to strong foreshortening): this keeps the grid's
+    symmetries and drops shears, which only a partial view could fit."""
+    sx, sy = target.step_m
+    occ = feature_site.astype(np.float32)
+    rows, pcols = occ.shape
+    best, out = 0, []
+    for u in _UNIMODULAR:
+        m = _CHECKER @ u
+        steps = m.T.astype(np.float64) * [sx, sy]             # physical image of each lattice step
+        length = float((steps ** 2).sum())
+        if np.sqrt((steps ** 2).sum(axis=1)).max() > 2.0 * target.neighbour_m:
+            continue
+        t = lat @ m.T                                        # (K, 2) (col, row), relative
+        tmin = t.min(axis=0)
+        t0 = t - tmin
+        h_t, w_t = int(t0[:, 1].max()) + 1, int(t0[:, 0].max()) + 1
+        tmpl = np.zeros((h_t, w_t), np.float32)
+        tmpl[t0[:, 1], t0[:, 0]] = 1.0
+        padded = cv2.copyMakeBorder(occ, h_t - 1, h_t - 1, w_t - 1, w_t - 1, cv2.BORDER_CONSTANT, value=0)
+        score = cv2.matchTemplate(padded, tmpl, cv2.TM_CCORR)
+        top = int(round(float(score.max())))
+        if top < best or top == 0:
+            continue
+        if top > best:
+            best, out = top, []
+        for i, j in zip(*np.nonzero(np.rint(score) == top)):
+            c = t0[:, 0] + (j - (w_t - 1))
+            r = t0[:, 1] + (i - (h_t - 1))
+            inside = (c >= 0) & (c < pcols) & (r >= 0) & (r < rows)
+            inside[inside] = feature_site[r[inside], c[inside]]
+            out.append((length, (int(inside.sum()), inside, c, r)))
+    if not out:
+        return []
+    shortest = min(length for length, _ in out)
+    return [cand for length, cand in out if length <= shortest * (1 + 1e-9)]
+
+
+def _marker_score(cand, img: np.ndarray, target: Target, marker_xy: np.ndarray, marker_hollow: np.ndarray,
+                  spacing: float) -> int:
+    """Markers of the target found (a marker blob of the right kind within 0.35 spacing)
+    where the labelling ``cand`` puts them."""
+    if not target.markers or not len(marker_xy):
+        return 0
+    _, inside, c, r = cand
+    hmat = _homography(np.stack([c[inside], r[inside]], axis=1), img[inside])
+    if hmat is None:
+        return 0
+    found = 0
+    for mk in target.markers:
+        pred = _apply_h(hmat, np.array([[mk.col, mk.row]], dtype=np.float64))[0]
+        d = np.linalg.norm(marker_xy - pred, axis=1)
+        kind = marker_hollow == mk.hollow
+        if np.any((d < 0.35 * spacing) & kind):
+            found += 1
+    return found
+
+
 def _homography(lat: np.ndarray, img: np.ndarray):
     if len(lat) < 4:
         return None
@@ -349,10 +445,13 @@ def identify(features, target: Target, *, areas=None, image_size=None, previous:
     ----------
     features : Features or (N, 2) float64, (x, y) px
         Blob centroids (raw image pixels); a :class:`~vps_centroid.extract.Features`
-        also supplies the areas.
+        also supplies the areas and which blobs are hollow.
     target : Target
+        Any grid type; its ``markers`` fix the labelling and are never identified as
+        features.
     areas : (N,) float64, px^2, optional
-        Blob areas (used to reject blobs whose size does not match their neighbours').
+        Blob areas (used to reject blobs whose size does not match their neighbours', and
+        to tell a larger marker dot).
     image_size : (width, height) px, optional
         Lets a partial view be placed by the image border (see the module docstring).
     previous : Identification, optional
@@ -366,7 +465,8 @@ def identify(features, target: Target, *, areas=None, image_size=None, previous:
     Returns
     -------
     Identification
-        Falsy with ``reason`` when it fails (too few blobs, no grid, ambiguous view).
+        Falsy with ``reason`` when it fails (too few blobs, no grid, ambiguous view; then
+        ``alternatives`` holds the labellings that fit equally).
 
     References
     ----------
@@ -376,9 +476,12 @@ def identify(features, target: Target, *, areas=None, image_size=None, previous:
         pts = np.asarray(features.xy, dtype=np.float64).reshape(-1, 2)
         if areas is None:
             areas = getattr(features, "area", None)
+        hollow = getattr(features, "hollow", None)
     else:
         pts = np.asarray(features, dtype=np.float64).reshape(-1, 2)
+        hollow = None
     n_in = len(pts)
+    hollow = np.zeros(n_in, bool) if hollow is None or len(hollow) != n_in else np.asarray(hollow, bool)
     area = None if areas is None else np.asarray(areas, dtype=np.float64).reshape(-1)
     if area is not None and (len(area) != n_in or not np.all(area > 0)):
         area = None
@@ -386,10 +489,18 @@ def identify(features, target: Target, *, areas=None, image_size=None, previous:
         return Identification.failed(f"only {n_in} features found, need at least {min_features}",
                                      unmatched=n_in)
     finite = np.all(np.isfinite(pts), axis=1)
-    if not finite.all():
-        keep_idx = np.nonzero(finite)[0]
-    else:
-        keep_idx = np.arange(n_in)
+    # marker candidates: hollow blobs (never features), and blobs far larger than the median
+    # when the target has larger marker dots; they are kept out of the lattice
+    marker_cand = finite & hollow
+    big = [m.radius_m for m in target.markers if not m.hollow and m.radius_m is not None
+           and m.radius_m > 1.2 * target.radius_m]
+    if big and area is not None and (finite & ~hollow).any():
+        med = float(np.median(area[finite & ~hollow]))
+        ratio = ((1.0 + min(big) / target.radius_m) / 2.0) ** 2
+        marker_cand |= finite & ~hollow & (area > ratio * med)
+    marker_idx = np.nonzero(marker_cand)[0]
+    marker_xy, marker_hollow = pts[marker_idx], hollow[marker_idx]
+    keep_idx = np.nonzero(finite & ~marker_cand)[0]
     p = pts[keep_idx]
     ar = None if area is None else area[keep_idx]
     if len(p) < min_features:
@@ -398,6 +509,8 @@ def identify(features, target: Target, *, areas=None, image_size=None, previous:
     tree = cKDTree(p)
     nn_d = tree.query(p, k=2)[0][:, 1]
     spacing = float(np.median(nn_d))
+    rect = target.grid == "rectangular"
+    n_sites = target.count - len(target.markers)
     # seeds: blobs near the middle first
     order = np.argsort(np.linalg.norm(p - np.median(p, axis=0), axis=1))
     best, best_lat, best_fit = {}, None, -1
@@ -411,10 +524,14 @@ def identify(features, target: Target, *, areas=None, image_size=None, previous:
             at = _grow(p, ar, tree, int(s), basis[0], basis[1], 0.15)
             if len(at) < min_features:
                 continue
-            lat_s = _grid_axes(np.array(list(at.keys()), dtype=np.int64))
+            lat_raw = np.array(list(at.keys()), dtype=np.int64)
+            lat_s = _grid_axes(lat_raw)
             if _fill_ratio(lat_s) < min_fill:
                 continue
-            fit = _window_count(lat_s, target.rows, target.cols)
+            if rect:
+                fit = _window_count(lat_s, target.rows, target.cols)
+            else:
+                fit, lat_s = min(len(at), n_sites), lat_raw
             if fit > best_fit:
                 best, best_lat, best_fit = at, lat_s, fit
             if best_fit >= 0.9 * len(p) or tried >= 12:
@@ -428,31 +545,48 @@ def identify(features, target: Target, *, areas=None, image_size=None, previous:
     lat = best_lat
     blob = np.array(list(best.values()), dtype=np.int64)
     img = p[blob]
-    rows, cols = target.rows, target.cols
-    # candidate labellings
-    cands = []
-    for k, rot in enumerate(_ROT):
-        cr = lat @ rot.T                      # (col', row') in the rotated lattice
-        cmin, rmin = cr.min(axis=0)
-        cmax, rmax = cr.max(axis=0)
-        for oc in range(min(cmax - (cols - 1), cmin), max(cmax - (cols - 1), cmin) + 1):
-            for orow in range(min(rmax - (rows - 1), rmin), max(rmax - (rows - 1), rmin) + 1):
-                c = cr[:, 0] - oc
-                r = cr[:, 1] - orow
-                inside = (c >= 0) & (c < cols) & (r >= 0) & (r < rows)
-                cands.append((int(inside.sum()), k, oc, orow, inside, c, r))
-    top = max(c[0] for c in cands)
+    rows, pcols = target.rows, target.position_cols
+    idmap = np.full((rows, pcols), -1, np.int64)
+    rc_all = target.grid_rc()
+    idmap[rc_all[:, 0], rc_all[:, 1]] = target.ids
+    feature_site = idmap >= 0
+    for mk in target.markers:
+        feature_site[mk.row, mk.col] = False
+    # candidate labellings: (count, inside, col, row) per lattice blob
+    if rect:
+        cands = []
+        for n, inside, c, r in _rect_candidates(lat, rows, pcols):
+            if target.markers:
+                inside = inside.copy()
+                inside[inside] = feature_site[r[inside], c[inside]]
+                n = int(inside.sum())
+            cands.append((n, inside, c, r))
+    else:
+        cands = _lattice_candidates(lat, target, feature_site)
+    top = max((c[0] for c in cands), default=0)
+    shape = f"{target.rows} x {target.cols}" + ("" if rect else f" {target.grid}")
     if top < min_features:
-        return Identification.failed(f"only {top} features fit the {rows} x {cols} grid",
+        return Identification.failed(f"only {top} features fit the {shape} grid",
                                      spacing_px=spacing, unmatched=n_in)
     cands = [c for c in cands if c[0] == top]
 
     def ids_of(cand):
-        _, k, oc, orow, inside, c, r = cand
-        return (r[inside] * cols + c[inside]).astype(np.int64), blob[inside], img[inside]
+        _, inside, c, r = cand
+        return idmap[r[inside], c[inside]], blob[inside], img[inside]
 
     resolved = "unique" if len(cands) == 1 else ""
     chosen = cands[0] if len(cands) == 1 else None
+    n_markers = 0
+    if target.markers and len(marker_xy):
+        scores = [_marker_score(c, img, target, marker_xy, marker_hollow, spacing) for c in cands]
+        n_markers = max(scores)
+        if n_markers > 0:
+            narrowed = [c for c, sc in zip(cands, scores) if sc == n_markers]
+            if len(narrowed) < len(cands):
+                resolved = "marker"
+            cands = narrowed
+            if len(cands) == 1:
+                chosen = cands[0]
     if chosen is None and previous is not None and len(previous):
         scores = []
         for cand in cands:
@@ -470,19 +604,20 @@ def identify(features, target: Target, *, areas=None, image_size=None, previous:
         w, h = image_size
         margin = spacing
         viol = []
-        all_rc = np.stack(np.divmod(np.arange(rows * cols), cols), axis=1)     # (row, col)
+        site_rc = rc_all[feature_site[rc_all[:, 0], rc_all[:, 1]]]             # (row, col)
         for cand in cands:
-            _, k, oc, orow, inside, c, r = cand
+            _, inside, c, r = cand
             hmat = _homography(np.stack([c[inside], r[inside]], axis=1), img[inside])
             if hmat is None:
                 viol.append(np.inf)
                 continue
-            seen = set((r[inside] * cols + c[inside]).tolist())
-            miss = np.array([i for i in range(rows * cols) if i not in seen], dtype=np.int64)
+            seen = np.zeros((rows, pcols), bool)
+            seen[r[inside], c[inside]] = True
+            miss = site_rc[~seen[site_rc[:, 0], site_rc[:, 1]]]
             if len(miss) == 0:
                 viol.append(0)
                 continue
-            pr = _apply_h(hmat, all_rc[miss][:, ::-1].astype(np.float64))
+            pr = _apply_h(hmat, miss[:, ::-1].astype(np.float64))
             inimg = ((pr[:, 0] > margin) & (pr[:, 0] < w - 1 - margin)
                      & (pr[:, 1] > margin) & (pr[:, 1] < h - 1 - margin))
             viol.append(int(inimg.sum()))
@@ -499,7 +634,7 @@ def identify(features, target: Target, *, areas=None, image_size=None, previous:
         centre = img.mean(axis=0)
         angles = []
         for cand in cands:
-            _, k, oc, orow, inside, c, r = cand
+            _, inside, c, r = cand
             hmat = _homography(np.stack([c[inside], r[inside]], axis=1).astype(np.float64), img[inside])
             if hmat is None:
                 angles.append(np.pi)
@@ -512,13 +647,23 @@ def identify(features, target: Target, *, areas=None, image_size=None, previous:
         amin = min(angles)
         narrowed = [c for c, a in zip(cands, angles) if a <= amin + 1e-6]
         if len(narrowed) > 1:
+            alts = []
+            for cand in narrowed:
+                ids, bl, _ = ids_of(cand)
+                o = np.argsort(ids)
+                alts.append((ids[o], keep_idx[bl[o]]))
+            decides = ["the image border" if image_size is not None else "",
+                       "a marker" if target.markers else "", "a previous frame" if previous is not None else ""]
+            decides = [d for d in decides if d]
+            why = (f" ({', '.join(decides)} did not tell them apart)" if decides else
+                   " (identify() can use the image size, a previous frame or a marker of the target)")
             return Identification.failed(
                 f"partial view is ambiguous: {len(narrowed)} placements of the {top} visible circles "
-                f"on the {rows} x {cols} target fit equally (give the image size or a previous frame)",
-                spacing_px=spacing, unmatched=n_in)
+                f"on the {shape} target fit equally{why}",
+                spacing_px=spacing, unmatched=n_in, alternatives=tuple(alts))
         chosen = narrowed[0]
         resolved = "convention"
     ids, bl, xy = ids_of(chosen)
     o = np.argsort(ids)
     fi = keep_idx[bl[o]]
-    return Identification(ids[o], pts[fi], fi, None, resolved, spacing, n_in - len(ids))
+    return Identification(ids[o], pts[fi], fi, None, resolved, spacing, n_in - len(ids), (), n_markers)
