@@ -115,7 +115,8 @@ def ellipse_boundaries_px(camera: CameraModel, pose: Pose, centres_m: np.ndarray
 
 
 def distort_ideal_px(camera: CameraModel, ideal_px: np.ndarray) -> np.ndarray:
-    """Ideal pinhole pixels (..., 2) -> raw (distorted) pixels, plumb_bob (OpenCV's model)."""
+    """Ideal pinhole pixels (..., 2) -> raw (distorted) pixels, plumb_bob or rational_polynomial
+    (OpenCV's models)."""
     p = np.asarray(ideal_px, dtype=np.float64)
     if not camera.has_distortion:
         return p.copy()
@@ -124,6 +125,9 @@ def distort_ideal_px(camera: CameraModel, ideal_px: np.ndarray) -> np.ndarray:
     y = (p[..., 1] - camera.cy) / camera.fy
     r2 = x * x + y * y
     radial = 1 + k1 * r2 + k2 * r2 * r2 + k3 * r2 * r2 * r2
+    if len(camera.D) >= 8:                         # rational_polynomial: k4, k5, k6 divide
+        k4, k5, k6 = camera.D[5:8]
+        radial = radial / (1 + k4 * r2 + k5 * r2 * r2 + k6 * r2 * r2 * r2)
     xd = x * radial + 2 * p1 * x * y + p2 * (r2 + 2 * x * x)
     yd = y * radial + p1 * (r2 + 2 * y * y) + 2 * p2 * x * y
     return np.stack([xd * camera.fx + camera.cx, yd * camera.fy + camera.cy], axis=-1)

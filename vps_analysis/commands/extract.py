@@ -69,7 +69,7 @@ def run(args) -> int:
         feats = extract(img, opts)
         ids = None
         if target is not None:
-            feats, ids = _fit_to_target(feats, target)
+            feats, ids = _fit_to_target(feats, target, (img.shape[1], img.shape[0]))
         entry = {"path": path, "features": feats.to_dicts(), "reason": feats.reason}
         if ids is not None:
             for d, i in zip(entry["features"], ids):
@@ -84,14 +84,15 @@ def run(args) -> int:
     return 0
 
 
-def _fit_to_target(feats, target):
+def _fit_to_target(feats, target, image_size):
     """Keep the features that identification assigns to the target's grid (when the
-    identification module is available), with their ids."""
+    identification module is available), with their ids; the image's own size places a
+    partial view by the image border."""
     try:
         from vps_centroid.identify import identify
     except ImportError:
         return feats, None
-    ident = identify(feats, target)
+    ident = identify(feats, target, image_size=image_size)
     if ident.reason is not None:
         return feats.__class__.empty(feats.estimator, feats.polarity,
                                      f"target not identified: {ident.reason}", feats.levels), []
