@@ -13,9 +13,9 @@ spurious blobs, where OpenCV's ``findCirclesGrid`` needs the whole grid). Then:
    repeat until fx, fy, cx, cy change by less than 1e-6 px (typically 3-5 rounds);
 3. a view whose residual RMS is far above the others (5 x the median and > 1 px) is
    dropped, with that reason, and the calibration redone;
-4. a partial view whose labelling is ambiguous on its own is placed by this calibration
-   (each placement's pose fitted with its intrinsics: the wrong ones leave a far larger
-   residual) and the calibration redone with it;
+4. a partial view whose labelling is ambiguous on its own is judged by this calibration
+   (each placement's pose fitted with its intrinsics; see :func:`calibrate`) and the
+   calibration redone with it;
 5. a sanity check: refused (falsy result, ``reason`` in words) when the RMS is above
    ``max_rms_px`` (1 px), fx / fy is outside [0.8, 1.25] or the principal point lies
    outside the image, which is what a target file that does not describe the target gives
@@ -142,8 +142,9 @@ class ImageCalibration:
         Target in the camera frame for this view.
     resolved_by : str
         How its labelling was chosen (:class:`~vps_centroid.identify.Identification`), or
-        ``calibration`` when an ambiguous partial view was placed by the other views'
-        calibration (the wrong labellings leave a far larger residual).
+        for an ambiguous partial view ``calibration`` (placed by the other views'
+        calibration) or ``any placement`` (the placements are symmetric: same residual,
+        same intrinsics; the pose is known up to the symmetry).
     image_xy : (K, 2) float64, px, or None
         The measured centroids used (raw image pixels; after compensation).
     residual_px : (K, 2) float64, px, or None
@@ -301,6 +302,22 @@ def coverage_fraction(points_xy, size, cells=(16, 12)) -> float:
     return len(set(zip(cx.tolist(), cy.tolist()))) / float(cells[0] * cells[1])
 
 
+def _tilt_hint(use: list, target: Target, size) -> str:
+    """When every view is near front-on (tilt from a pose with a nominal camera: f = image
+    width, c = the image centre), the words that say so; else ''."""
+    w, h = size
+    k = np.array([[w, 0, (w - 1) / 2], [0, w, (h - 1) / 2], [0, 0, 1]], np.float64)
+    tilts = []
+    for r in use:
+        ok, rv, _ = cv2.solvePnP(target.points()[r[1]], np.asarray(r[2], np.float64), k, None)
+        if ok:
+            tilts.append(float(np.degrees(np.arccos(min(1.0, abs(cv2.Rodrigues(rv)[0][2, 2]))))))
+    if tilts and max(tilts) < 15.0:
+        return (f"; every view is within about {max(tilts):.0f} deg of front-on: the poses do not pin down f "
+                "or c; add views with the target tilted 30-50 deg about the image's horizontal and vertical axes")
+    return ""
+
+
 def _sanity(cam: CameraModel, rms: float, std: dict, poses: list, coverage: float, opts: CalibrationOptions):
     """(refusal or None, warnings): is this calibration plausible, and is it well posed?"""
     w, h = cam.width, cam.height
@@ -330,7 +347,7 @@ def _sanity(cam: CameraModel, rms: float, std: dict, poses: list, coverage: floa
                     "the image's horizontal and vertical axes")
     else:
         big = [a / np.linalg.norm(a) for a, t in zip(axes, tilts) if t >= 15.0 and np.linalg.norm(a) > 0]
-        spread = max((abs(float(np.cross(a, b))) for a in big for b in big), default=0.0)
+        spread = max((abs(float(a[0] * b[1] - a[1] * b[0])) for a in big for b in big), default=0.0)
         if spread < 0.5:
             warn.append("every tilted view is tilted about the same image axis: f and c are coupled; add "
                         "views tilted 30-50 deg about the other axis")
@@ -365,9 +382,14 @@ def calibrate(images, target: Target, options: CalibrationOptions | None = None,
     Notes
     -----
     A partial view whose labelling is ambiguous on its own (several placements fit the
-    visible circles equally) is placed by the calibration of the other views: each
-    placement's pose is fitted with those intrinsics, and the one whose residual is under a
-    quarter of the next best's (and under 3 x the median view's, at least 1 px) is used.
+    visible circles equally) is judged by the calibration of the other views: each
+    placement's pose is fitted with those intrinsics. One whose residual is under a quarter
+    of the next best's (and under 3 x the median view's, at least 1 px) is used
+    (``resolved_by = "calibration"``). Placements that differ by a symmetry of the grid (a
+    shift by whole rows, a half turn) are a rigid motion of the target in its own plane:
+    they leave exactly the same residual and the same intrinsics, so the view is used with
+    the first (``resolved_by = "any placement"``; its pose is then known only up to that
+    motion).
 
     References
     ----------
@@ -423,7 +445,7 @@ def calibrate(images, target: Target, options: CalibrationOptions | None = None,
         except cv2.error as exc:
             return CalibrationResult(None, float("nan"), tuple(
                 ImageCalibration(r[0], False, "calibration failed", r[3]) for r in records), model=opts.model,
-                reason=f"OpenCV calibration failed: {str(exc).strip().splitlines()[-1]}")
+                reason=f"OpenCV calibration failed: {str(exc).strip().splitlines()[-1]}{_tilt_hint(use, target, size)}")
         per_view = fit["per_view"]
         med = float(np.median(per_view))
         bad = [(r[0], float(e)) for r, e in zip(use, per_view) if e > opts.outlier_factor * med and e > 1.0]
@@ -443,12 +465,22 @@ def calibrate(images, target: Target, options: CalibrationOptions | None = None,
             scores = sorted((_view_rms(target.points()[ids], xy, fit["k"], fit["d"]), k)
                             for k, (ids, xy) in enumerate(r[4]))
             best, second = scores[0], scores[1]
-            if best[0] < limit and best[0] < 0.25 * second[0]:
-                ids, xy = r[4][best[1]]
-                records[n] = (r[0], ids, xy, len(ids), "calibration")
-                resolved_by[r[0]] = "calibration"
-                usable.append(records[n])
-                added = True
+            if not best[0] < limit:
+                continue
+            if best[0] < 0.25 * second[0]:
+                how = "calibration"
+            elif second[0] <= best[0] * 1.01 + 1e-9:
+                # placements that differ by a symmetry of the grid are a rigid motion of the
+                # target in its own plane: the same residual, the same intrinsics; the view
+                # counts fully, its pose is known up to that motion
+                how = "any placement"
+            else:
+                continue
+            ids, xy = r[4][best[1]]
+            records[n] = (r[0], ids, xy, len(ids), how)
+            resolved_by[r[0]] = how
+            usable.append(records[n])
+            added = True
         if not added:
             break
     use = [r for r in usable if r[0] not in dropped]

@@ -156,3 +156,55 @@ def test_rendered_partial_view_with_spurious_bright_blob():
     assert np.array_equal(res.ids, seen)
     assert np.allclose(res.image_xy, frame.area_centroids_px[seen], atol=0.05)
     assert res.unmatched >= 1
+
+
+def dice_like(vignette=0.65):
+    """A rendered DICe-like plate: 9 x 12 bright dots on a dark plate, three hollow marker
+    dots (donuts), and vignetting darkening the corners to 1 - ``vignette`` of the centre."""
+    from vps_centroid.sim.render import render_discs
+    from vps_centroid.target import Marker
+    markers = (Marker(2, 2, None, 0.5), Marker(2, 8, None, 0.5), Marker(6, 2, None, 0.5))
+    t = Target(9, 12, 4.0, 1.2, markers=markers)             # units: 10 px
+    rng = np.random.default_rng(4)
+    rc = t.grid_rc()
+    centres = np.stack([80.0 + 40.0 * rc[:, 1], 80.0 + 40.0 * rc[:, 0]], axis=1) + rng.uniform(-0.5, 0.5, (t.count, 2))
+    cov = render_discs((480, 640), centres, 12.0, foreground=1.0, background=0.0, dtype=np.float64)
+    holes = render_discs((480, 640), centres[t.marker_ids], 5.0, foreground=1.0, background=0.0, dtype=np.float64)
+    yy, xx = np.mgrid[:480, :640]
+    v = 1.0 - vignette * ((xx - 320.0) ** 2 + (yy - 240.0) ** 2) / (320.0 ** 2 + 240.0 ** 2)
+    img = np.clip(np.rint((20.0 + 210.0 * (cov - holes)) * v), 0, 255).astype(np.uint8)
+    return img, t, centres
+
+
+def test_dice_like_donut_markers_are_never_features_and_vignetting_loses_no_dot():
+    from vps_centroid.extract import extract
+    img, t, truth = dice_like()
+    f = extract(img)
+    assert f.hollow.sum() == 3                               # the three donuts, flagged
+    ident = identify(f, t, image_size=(640, 480))
+    assert ident and len(ident) == 105 and ident.markers == 3   # every solid dot, no donut
+    assert not set(ident.ids.tolist()) & set(t.marker_ids.tolist())
+    assert not np.any(f.hollow[ident.feature_index])
+    err = np.linalg.norm(ident.image_xy - truth[ident.ids], axis=1)
+    # vignetting tilts each dot's own level: its intensity centroid moves towards the image
+    # centre (measured 0.18 px at most, in the corners); each id is on its own dot
+    assert err.max() < 0.25
+    # the whole-image midway level (about 125) would lose the darkened corner dots
+    g = extract(img, threshold=125.0)
+    assert len(g) < 105
+
+
+def test_markers_fix_the_labelling_of_a_rolled_view():
+    # a 180-degree roll of a 9 x 12 grid: without markers the convention picks row 0 at the
+    # top of the image (the wrong ids); the donuts give the right ones
+    from vps_centroid.extract import extract
+    img, t, truth = dice_like(vignette=0.0)
+    rolled = np.ascontiguousarray(img[::-1, ::-1])
+    truth_r = np.array([639.0, 479.0]) - truth
+    ident = identify(extract(rolled), t, image_size=(640, 480))
+    assert ident and len(ident) == 105
+    np.testing.assert_allclose(ident.image_xy, truth_r[ident.ids], atol=0.01)
+    plain = Target(9, 12, 4.0, 1.2)
+    other = identify(extract(rolled), plain, image_size=(640, 480))
+    assert other.resolved_by == "convention"
+    assert np.linalg.norm(other.xy_of([0])[0] - truth_r[0]) > 100
