@@ -105,3 +105,16 @@ def test_front_on_views_warn_that_f_is_not_pinned_down():
     square = [(0.40, 0, (1, 0, 0), roll, ox, oy) for _, _, _, roll, ox, oy in flat]
     none = calibrate(render(grid, square, cam), grid)
     assert not none and "front-on" in none.reason and "tilted 30-50 deg" in none.reason
+
+
+@pytest.mark.parametrize("target", [ASYM, HEX], ids=["asymmetric", "hexagonal"])
+def test_node_pipeline_pose_on_the_other_grid_types(target):
+    # what centroid_node runs per frame (PoseTracker: identify, pose with compensation)
+    from vps_centroid.pose import PoseTracker
+    from vps_centroid.sim.scene import render_target
+    pose = view_pose(0.40, 35, (1, 0.3, 0), 20, 0.01, -0.01)
+    img = render_target(TRUE, target, pose, supersample=4).image
+    step = PoseTracker(target, TRUE).process(extract(img, polarity="dark"))
+    assert step.identification and len(step.identification) == target.count
+    assert np.linalg.norm(step.estimate.pose.translation_m - pose.translation_m) < 2e-4
+    assert np.degrees(step.estimate.pose.angle_to(pose)) < 0.05
