@@ -34,12 +34,27 @@ order:
    front-on view — track with ``previous`` to keep ids through larger rolls.
 
 If several offsets remain (a partial view that the image border does not place, and
-no previous frame), identification fails with a reason rather than guessing.
+no previous frame), identification fails with a reason rather than guessing, and lists
+the labellings that fit (``alternatives``).
+
+Other grid types (:mod:`vps_centroid.target`): for ``asymmetric`` and ``hexagonal`` grids
+the sites are the checkerboard half of a (row, position column) lattice; the grown lattice
+is mapped onto them by every integer map of small entries (rotations and shears, scored
+at all offsets at once by template correlation) and, of the maps placing the most blobs,
+those whose steps are physically shortest on the target are kept; the same rules 2-4
+then choose among them.
+
+Markers: hollow blobs (donuts) and, when the target has larger marker dots, blobs far
+larger than the median are kept out of the lattice (never features). Before rules 2-4, a
+labelling that puts the target's markers where marker blobs are seen wins (``resolved_by
+= "marker"``); on a rectangular grid a marker site also counts against a labelling that
+puts an ordinary blob on it.
 
 Limits: random clutter can still form a chance lattice of 4-9 blobs (measured: 50 draws
 of 30 uniform points: median 5, at most 9 in 300); :func:`vps_centroid.pose.estimate_pose`'s
 reprojection RMS exposes such a fit. Tested to 60 deg of tilt, k1 = -0.27 and the six
-real BoofCV photos (all 80 circles each).
+real BoofCV photos (all 80 circles each), BoofCV's hexagonal photos (336 each) and
+robot_cal_tools' 15 photos (99 dots and the origin marker each).
 
 References
 ----------
@@ -79,9 +94,9 @@ class Identification:
     reason : str or None
         Why identification failed (then ``ids`` is empty); None on success.
     resolved_by : str
-        How the labelling was chosen: ``unique``, ``previous``, ``border`` (the image
-        border placed a partial view), ``convention`` (front-on, row 0 at the top) or
-        ``""`` on failure.
+        How the labelling was chosen: ``unique``, ``marker`` (the target's marker dots),
+        ``previous``, ``border`` (the image border placed a partial view), ``convention``
+        (front-on, row 0 at the top) or ``""`` on failure.
     spacing_px : float
         Median distance between neighbouring circles in the image (px).
     unmatched : int
