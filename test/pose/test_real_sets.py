@@ -99,3 +99,13 @@ def test_boofcv_movie_every_tenth_frame_identified():
             counts.append(len(ident))
         n += 1
     assert n == 630 and len(counts) == 63 and np.median(counts) == 80
+
+
+def test_extract_command_on_robot_cal_tools_photo_5_needs_no_option(tmp_path):
+    # before: 0 dots, "partial view is ambiguous ... give the image size" (no such option)
+    out = tmp_path / "f.json"
+    photo = RCT / "images" / "5.png"
+    assert main(["extract", str(photo), "--target", str(RCT_TARGET), "--json", str(out)]) == 0
+    feats = json.loads(out.read_text())["images"][0]["features"]
+    ids = sorted(f["id"] for f in feats)
+    assert len(ids) == 99 and 90 not in ids and ids == sorted(set(range(100)) - {90})
