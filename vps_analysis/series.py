@@ -202,6 +202,11 @@ class _Tracker:
         if not inside.all() or hit.any():
             self.win = None
             return
+        if np.any(getattr(feats, "local_levels", False)):
+            # extract cut some blob at its own levels (dark floor, uneven light): the tracked
+            # windows use the image's, so every frame gets the full extraction instead
+            self.win = None
+            return
         self.win = (x0, y0, hh, ww)
         self.levels = feats.levels
         self.polarity = feats.polarity

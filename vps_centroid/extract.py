@@ -24,7 +24,9 @@ the target, vignetting or uneven light do not set it. Two steps, with library ro
    between tile centres (``cv2.resize``);
 2. each candidate re-cut at its own midway level: the median of its pixels one pixel in
    from its edge (``cv2.erode``) and the median of the plate 2-6 px outside it
-   (``cv2.dilate``), other blobs excluded.
+   (``cv2.dilate``), other blobs excluded; where that is within 10 % of the contrast of the
+   image's own midway level, the image's is used (less noise; a plainly lit image gives
+   exactly the whole-image rule's result).
 
 A blob whose own contrast is under ``min_peak_fraction`` of the typical circle's is a
 shallow dip (shadow, smudge) and is dropped. A numeric threshold is one gray level for the
@@ -191,6 +193,9 @@ class Features:
     hollow : (N,) bool
         The blob has a hole (a donut: a marker, never a circle feature; see
         :mod:`vps_centroid.identify`).
+    local_levels : (N,) bool
+        The blob was cut at its own levels, not the image's (they differed by more than
+        10 % of the contrast).
     """
 
     xy: np.ndarray
@@ -203,10 +208,12 @@ class Features:
     reason: str | None = None
     rejected: dict = field(default_factory=dict)
     hollow: np.ndarray | None = None
+    local_levels: np.ndarray | None = None
 
     def __post_init__(self):
-        if self.hollow is None:
-            object.__setattr__(self, "hollow", np.zeros(len(self.xy), bool))
+        for name in ("hollow", "local_levels"):
+            if getattr(self, name) is None:
+                object.__setattr__(self, name, np.zeros(len(self.xy), bool))
 
     def __len__(self) -> int:
         return len(self.xy)
@@ -227,7 +234,8 @@ class Features:
     def select(self, index) -> "Features":
         """The features at ``index`` (an int array or a boolean mask), same levels."""
         return replace(self, xy=self.xy[index], area=self.area[index], bbox=self.bbox[index],
-                       mean_intensity=self.mean_intensity[index], hollow=self.hollow[index])
+                       mean_intensity=self.mean_intensity[index], hollow=self.hollow[index],
+                       local_levels=self.local_levels[index])
 
     def to_dicts(self) -> list[dict]:
         return [{"x": f.x, "y": f.y, "area": f.area, "bbox": list(f.bbox),
@@ -577,20 +585,22 @@ def _candidates(contours, w_img: int, h_img: int, opts: ExtractOptions, rejected
     return keep, rects, roundish
 
 
-def _recut(gray: np.ndarray, binary: np.ndarray, contours, keep, rects, bright: bool, tmap):
+def _recut(gray: np.ndarray, binary: np.ndarray, contours, keep, rects, bright: bool, tmap,
+           levels: GrayLevels):
     """Each candidate re-cut at its own midway level (section 3.2.1, per circle).
 
     The circle level is the median of the candidate's pixels one pixel in from its edge,
     the background the median of the pixels 2-6 px outside it (other blobs excluded): so a
     dark floor, vignetting or uneven light elsewhere in the image do not move the threshold.
-    Returns the re-cut binary image, the per-pixel threshold used (the candidates' levels
-    painted over ``tmap`` around each), and per-pixel background and circle levels (NaN
-    away from candidates)."""
+    Where that level is within 10 % of the contrast of the image's own midway level, the
+    image's is used (its histogram modes pool far more pixels: less noise, and the result
+    of a plain image is exactly the whole-image rule's). Returns the re-cut binary image,
+    the per-pixel threshold used (the candidates' levels painted over ``tmap`` around each),
+    and per-pixel background and circle levels (NaN where the image's levels hold)."""
     h, w = gray.shape
     out = binary.copy()
-    tpix = np.full((h, w), np.nan, np.float64) if np.ndim(tmap) == 0 else tmap.astype(np.float64)
-    if np.ndim(tmap) == 0:
-        tpix[:] = float(tmap)
+    tpix = np.full((h, w), float(tmap)) if np.ndim(tmap) == 0 else tmap.astype(np.float64)
+    same = 0.1 * abs(levels.foreground - levels.background)
     bgpix = np.full((h, w), np.nan)
     fgpix = np.full((h, w), np.nan)
     pad = 6
@@ -611,13 +621,17 @@ def _recut(gray: np.ndarray, binary: np.ndarray, contours, keep, rects, bright: 
         bg = float(np.median(sub[ring]))
         fg = float(np.median(sub[inner > 0]))
         t = 0.5 * (bg + fg)
+        local = abs(t - levels.threshold) > same
+        if not local:
+            t = levels.threshold
         region = (cv2.dilate(own, k7) > 0) & (others == 0)
         cut = (sub >= t) if bright else (sub <= t)
         o = out[y0:y1, x0:x1]
         o[region] = np.where(cut[region], 255, 0)
         tpix[y0:y1, x0:x1][region] = t
-        bgpix[y0:y1, x0:x1][region] = bg
-        fgpix[y0:y1, x0:x1][region] = fg
+        if local:
+            bgpix[y0:y1, x0:x1][region] = bg
+            fgpix[y0:y1, x0:x1][region] = fg
     return out, tpix, bgpix, fgpix
 
 
@@ -637,7 +651,7 @@ def _extract_one(gray: np.ndarray, opts: ExtractOptions, polarity: str, levels: 
         contours, _ = _outer_contours(binary)
         if contours:
             keep0, rects0, _ = _candidates(contours, w_img, h_img, opts, None)
-            binary, tpix, bgpix, fgpix = _recut(gray, binary, contours, keep0, rects0, bright, tmap)
+            binary, tpix, bgpix, fgpix = _recut(gray, binary, contours, keep0, rects0, bright, tmap, levels)
     else:
         binary = _cut(gray, float(opts.threshold), bright)
     contours, hole_area = _outer_contours(binary)
@@ -661,7 +675,7 @@ def _extract_one(gray: np.ndarray, opts: ExtractOptions, polarity: str, levels: 
         bg_k = np.where(known, bg_k, levels.background)
     else:
         t_k = np.full(k, float(opts.threshold))
-        fg_k, bg_k, known = np.full(k, levels.foreground), np.full(k, levels.background), np.ones(k, bool)
+        fg_k, bg_k, known = np.full(k, levels.foreground), np.full(k, levels.background), np.zeros(k, bool)
     t = t_k[:, None, None]
     hollow = hole_area[keep] > np.maximum(2.0, 0.05 * np.array([cv2.contourArea(contours[n]) for n in keep]))
     m = 0 if opts.estimator == "binary" else int(opts.margin_px)
@@ -757,18 +771,17 @@ def _extract_one(gray: np.ndarray, opts: ExtractOptions, polarity: str, levels: 
     if check.size:
         ok[check] &= _ellipse_like([contours[keep[j]] for j in check], opts.max_ellipse_deviation)
     rejected["shape"] += int((~ok).sum())
-    if local:
-        # not a shallow dip: the blob's own contrast at least min_peak_fraction of the typical
+    # a blob on the image's levels: its most extreme gray level must go well past the
+    # threshold (not a shallow dip)
+    masked = stack if valid is None else np.where(valid, stack, fill)
+    peak = masked.max(axis=(1, 2)) if bright else masked.min(axis=(1, 2))
+    shallow = ~known & (np.abs(peak - t_k) < opts.min_peak_fraction * abs(levels.foreground - t_k))
+    if known.any():
+        # a blob on its own levels: its contrast at least min_peak_fraction of the typical
         # circle's (the median over the blobs that passed so far), and at least min_contrast
-        contrast = np.abs(fg_k - bg_k)
-        ref = float(np.median(contrast[ok & known])) if (ok & known).any() else abs(
-            levels.foreground - levels.background)
-        shallow = known & ((contrast < opts.min_peak_fraction * ref) | (contrast < opts.min_contrast * scale))
-    else:
-        # the blob's most extreme level must go well past the threshold (not a shallow dip)
-        masked = stack if valid is None else np.where(valid, stack, fill)
-        peak = masked.max(axis=(1, 2)) if bright else masked.min(axis=(1, 2))
-        shallow = np.abs(peak - t_k) < opts.min_peak_fraction * abs(levels.foreground - t_k)
+        contrast = np.where(known, np.abs(fg_k - bg_k), abs(levels.foreground - levels.background))
+        ref = float(np.median(contrast[ok])) if ok.any() else abs(levels.foreground - levels.background)
+        shallow |= known & ((contrast < opts.min_peak_fraction * ref) | (contrast < opts.min_contrast * scale))
     rejected["shape"] += int((shallow & ok).sum())
     ok &= ~shallow
     if not ok.any():
@@ -776,7 +789,7 @@ def _extract_one(gray: np.ndarray, opts: ExtractOptions, polarity: str, levels: 
     order = np.lexsort((xy[:, 0], xy[:, 1]))             # by y, then x (ids come from identification)
     o = order[ok[order]]
     return Features(xy[o], area[o], rk[o], mean_int[o], opts.estimator, polarity, levels, None, rejected,
-                    hollow[o])
+                    hollow[o], known[o])
 
 
 def extract(image, options: ExtractOptions | None = None, **overrides) -> Features:
