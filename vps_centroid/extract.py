@@ -24,8 +24,8 @@ the target, vignetting or uneven light do not set it. Two steps, with library ro
    between tile centres (``cv2.resize``);
 2. each candidate re-cut at its own midway level: the median of its pixels one pixel in
    from its edge (``cv2.erode``) and the median of the plate 2-6 px outside it
-   (``cv2.dilate``), other blobs excluded; where that is within 10 % of the contrast of the
-   image's own midway level, the image's is used (less noise; a plainly lit image gives
+   (``cv2.dilate``), other blobs excluded; where both are within 10 % of the contrast of
+   the image's own levels, the image's are used (less noise; a plainly lit image gives
    exactly the whole-image rule's result).
 
 A blob whose own contrast is under ``min_peak_fraction`` of the typical circle's is a
@@ -194,8 +194,8 @@ class Features:
         The blob has a hole (a donut: a marker, never a circle feature; see
         :mod:`vps_centroid.identify`).
     local_levels : (N,) bool
-        The blob was cut at its own levels, not the image's (they differed by more than
-        10 % of the contrast).
+        The blob was cut at its own levels, not the image's (its background or circle level
+        differed from the image's by more than 10 % of the contrast).
     """
 
     xy: np.ndarray
@@ -592,8 +592,8 @@ def _recut(gray: np.ndarray, binary: np.ndarray, contours, keep, rects, bright: 
     The circle level is the median of the candidate's pixels one pixel in from its edge,
     the background the median of the pixels 2-6 px outside it (other blobs excluded): so a
     dark floor, vignetting or uneven light elsewhere in the image do not move the threshold.
-    Where that level is within 10 % of the contrast of the image's own midway level, the
-    image's is used (its histogram modes pool far more pixels: less noise, and the result
+    Where both levels are within 10 % of the contrast of the image's own levels, the
+    image's are used (its histogram modes pool far more pixels: less noise, and the result
     of a plain image is exactly the whole-image rule's). Returns the re-cut binary image,
     the per-pixel threshold used (the candidates' levels painted over ``tmap`` around each),
     and per-pixel background and circle levels (NaN where the image's levels hold)."""
@@ -621,7 +621,7 @@ def _recut(gray: np.ndarray, binary: np.ndarray, contours, keep, rects, bright: 
         bg = float(np.median(sub[ring]))
         fg = float(np.median(sub[inner > 0]))
         t = 0.5 * (bg + fg)
-        local = abs(t - levels.threshold) > same
+        local = abs(bg - levels.background) > same or abs(fg - levels.foreground) > same
         if not local:
             t = levels.threshold
         region = (cv2.dilate(own, k7) > 0) & (others == 0)
