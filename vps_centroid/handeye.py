@@ -41,7 +41,7 @@ geometry_msgs/PoseWithCovariance do for one pose.
 
 The robot's implied pose error of image i is the camera's ``base_T_wrist`` (from ``X``,
 ``Y`` and the image's own pose) against the reported one: position difference in base
-(m) and the rotation ``R_reported^T R_measured`` (rad, as a rotation vector in the wrist).
+(m) and the rotation ``R_measured R_reported^T`` (rad, a rotation vector about the base axes).
 
 References
 ----------
@@ -67,7 +67,7 @@ from .geometry import Pose, average_quaternions
 __all__ = ["MOUNTS", "CLOSED_FORMS", "View", "HandEyeImage", "ClosedForm", "HandEyeResult",
            "inverse", "exp_rotation", "closed_form", "chain_poses", "chain_residuals",
            "calibrate_hand_eye", "implied_robot_poses", "pose_error", "pose_from_dict",
-           "orient_by_marker", "view_from_points"]
+           "orient_by_marker", "view_from_points", "view_from_image", "interpolate_pose"]
 
 MOUNTS = ("wrist", "static")
 CLOSED_FORMS = {
@@ -97,8 +97,9 @@ def _perturb(p: Pose, d: np.ndarray) -> Pose:
 
 def pose_error(reported: Pose, measured: Pose) -> tuple[np.ndarray, np.ndarray]:
     """(position difference measured - reported (3,) m in the parent frame,
-    rotation vector of ``R_reported^T R_measured`` (3,) rad)."""
-    dr = reported.rotation.T @ measured.rotation
+    rotation vector of ``R_measured R_reported^T`` (3,) rad, about the parent frame's axes:
+    the covariance convention, ``R_measured = exp([d]x) R_reported``)."""
+    dr = measured.rotation @ reported.rotation.T
     return measured.translation_m - reported.translation_m, cv2.Rodrigues(dr)[0].reshape(3)
 
 
@@ -120,6 +121,9 @@ class View:
         ``camera_T_target`` from this image alone (None: the image gave no pose).
     reason : str or None
         Why there is no pose (then the view is rejected).
+    camera_covariance : (6, 6) float64 or None
+        Of ``camera_pose`` (pose.py's convention: position m, rotations about the camera's
+        axes rad); gives the implied robot pose error its uncertainty.
     """
 
     name: str
@@ -128,6 +132,7 @@ class View:
     ideal_xy: np.ndarray
     camera_pose: Pose | None
     reason: str | None = None
+    camera_covariance: np.ndarray | None = None
 
     def __post_init__(self):
         ids = np.asarray(self.ids, dtype=np.int64).reshape(-1)
@@ -157,7 +162,11 @@ class HandEyeImage:
     position_error_m : (3,) float64
         The robot's implied position error (camera's minus reported wrist position, base).
     rotation_error_rad : (3,) float64
-        The robot's implied rotation error (rotation vector, wrist frame).
+        The robot's implied rotation error (rotation vector about the base axes;
+        ``R_camera = exp([d]x) R_reported``).
+    error_covariance : (6, 6) float64
+        Of (position error, rotation error): this image's own pose covariance and the
+        calibration's covariance propagated through the chain (NaN when unknown).
     """
 
     name: str
@@ -168,6 +177,13 @@ class HandEyeImage:
     own_rms_px: float
     position_error_m: np.ndarray
     rotation_error_rad: np.ndarray
+    error_covariance: np.ndarray = field(default_factory=lambda: np.full((6, 6), np.nan))
+
+    @property
+    def error_std(self) -> tuple[np.ndarray, np.ndarray]:
+        """(position std (3,) m, rotation std (3,) rad) of the implied error."""
+        s = np.sqrt(np.diag(self.error_covariance))
+        return s[:3], s[3:]
 
     def to_dict(self) -> dict:
         return {"name": self.name, "used": self.used, "reason": self.reason, "points": self.points,
@@ -175,7 +191,9 @@ class HandEyeImage:
                 "position_error_mm": (1e3 * self.position_error_m).tolist(),
                 "position_error_norm_mm": float(1e3 * np.linalg.norm(self.position_error_m)),
                 "rotation_error_deg": np.rad2deg(self.rotation_error_rad).tolist(),
-                "rotation_error_norm_deg": float(np.rad2deg(np.linalg.norm(self.rotation_error_rad)))}
+                "rotation_error_norm_deg": float(np.rad2deg(np.linalg.norm(self.rotation_error_rad))),
+                "position_error_std_mm": (1e3 * self.error_std[0]).tolist(),
+                "rotation_error_std_deg": np.rad2deg(self.error_std[1]).tolist()}
 
 
 @dataclass(frozen=True)
@@ -188,10 +206,11 @@ class ClosedForm:
     rms_px: float
     per_image_rms_px: np.ndarray
     reason: str | None = None
+    names: tuple = ()
 
     def to_dict(self) -> dict:
         return {"method": self.method, "rms_px": self.rms_px, "reason": self.reason,
-                "per_image_rms_px": self.per_image_rms_px.tolist(),
+                "per_image_rms_px": dict(zip(self.names, self.per_image_rms_px.tolist())),
                 "x": _pose_dict(self.x), "y": _pose_dict(self.y)}
 
 
@@ -502,10 +521,12 @@ def calibrate_hand_eye(views, points_m: np.ndarray, camera: CameraModel, *, moun
         try:
             x, y = closed_form(good, name, mount)
         except PoseError as exc:
-            forms.append(ClosedForm(name, None, None, float("nan"), np.full(len(good), np.nan), str(exc)))
+            forms.append(ClosedForm(name, None, None, float("nan"), np.full(len(good), np.nan), str(exc),
+                                    tuple(v.name for v in good)))
             continue
         res = chain_residuals(x, y, good, pts, camera, mount)
-        forms.append(ClosedForm(name, x, y, _rms(np.concatenate(res)), np.array([_rms(r) for r in res])))
+        forms.append(ClosedForm(name, x, y, _rms(np.concatenate(res)), np.array([_rms(r) for r in res]), None,
+                                tuple(v.name for v in good)))
     ok = [f for f in forms if f.x is not None and math.isfinite(f.rms_px)]
     if not ok:
         raise PoseError("no closed form succeeded: " + "; ".join(f"{f.method}: {f.reason}" for f in forms))
@@ -540,12 +561,34 @@ def calibrate_hand_eye(views, points_m: np.ndarray, camera: CameraModel, *, moun
             r = chain_residuals(x, y, [v], pts, camera, mount)[0]
             own = v.ideal_xy - _project(camera, v.camera_pose, pts[v.ids])
             dp, dr = pose_error(v.robot_pose, imp)
-            images.append(HandEyeImage(v.name, used, rejected.get(v.name), len(v.ids), _rms(r), _rms(own), dp, dr))
+            ecov = _implied_error_covariance(x, y, v, cov, mount)
+            images.append(HandEyeImage(v.name, used, rejected.get(v.name), len(v.ids), _rms(r), _rms(own), dp, dr,
+                                       ecov))
         else:
             images.append(HandEyeImage(v.name, False, rejected.get(v.name), len(v.ids), float("nan"), float("nan"),
                                        np.full(3, np.nan), np.full(3, np.nan)))
     return HandEyeResult(mount, x, y, cov, clustered, sigma, _rms(flat), tuple(images), tuple(forms),
                          first.method, bool(sol.success), str(sol.message), dof)
+
+
+def _implied_error_covariance(x: Pose, y: Pose, view: View, cov_xy: np.ndarray, mount: str) -> np.ndarray:
+    """Covariance of (position error, rotation error) of one image's implied robot pose:
+    numerical Jacobians (central differences) of the chain in the camera pose and in X, Y."""
+    def err(d_cam, d_xy):
+        c = _perturb(view.camera_pose, d_cam)
+        imp = implied_robot_poses(_perturb(x, d_xy[:6]), _perturb(y, d_xy[6:]), [c], mount)[0]
+        return np.concatenate(pose_error(view.robot_pose, imp))
+
+    h = 1e-6
+    z6, z12 = np.zeros(6), np.zeros(12)
+    jc = np.stack([(err(z6 + h * e, z12) - err(z6 - h * e, z12)) / (2 * h) for e in np.eye(6)], axis=1)
+    jx = np.stack([(err(z6, z12 + h * e) - err(z6, z12 - h * e)) / (2 * h) for e in np.eye(12)], axis=1)
+    out = jx @ cov_xy @ jx.T
+    if view.camera_covariance is not None and np.all(np.isfinite(view.camera_covariance)):
+        out = out + jc @ view.camera_covariance @ jc.T
+    else:
+        out = np.full((6, 6), np.nan)
+    return 0.5 * (out + out.T)
 
 
 def pose_from_dict(d: dict) -> Pose:
@@ -634,4 +677,55 @@ def view_from_points(name: str, robot_pose: Pose, ids, raw_xy, target, camera: C
                         image_xy=np.asarray(raw_xy, np.float64).reshape(-1, 2))
     if not est:
         return View(name, robot_pose, np.zeros(0, np.int64), np.zeros((0, 2)), None, est.reason)
-    return View(name, robot_pose, est.ids, est.corrected_xy, est.pose, None)
+    return View(name, robot_pose, est.ids, est.corrected_xy, est.pose, None, est.covariance)
+
+
+def view_from_image(name: str, robot_pose: Pose, image, target, camera: CameraModel, *,
+                    extract_options=None, pose_options=None) -> View:
+    """A :class:`View` from one image: the package's extraction and identification, then
+    :func:`view_from_points`. A failed step gives a view with its reason."""
+    from .extract import ExtractOptions, extract
+    from .identify import identify
+
+    opts = extract_options or ExtractOptions(polarity=target.polarity)
+    feats = extract(image, opts)
+    ident = identify(feats, target, image_size=(camera.width, camera.height))
+    if not ident:
+        return View(name, robot_pose, np.zeros(0, np.int64), np.zeros((0, 2)), None,
+                    f"no identification: {ident.reason}")
+    return view_from_points(name, robot_pose, ident.ids, ident.image_xy, target, camera, pose_options)
+
+
+def interpolate_pose(stamps_ns, poses, t_ns: int, *, max_gap_ns: int | None = None) -> Pose | str:
+    """The robot's pose at ``t_ns`` from its stamped poses: translation linear, rotation by
+    slerp between the two neighbours. A str reason when ``t_ns`` lies outside the stamps or
+    between two more than ``max_gap_ns`` apart.
+
+    Parameters
+    ----------
+    stamps_ns : (P,) int, ascending
+    poses : sequence of P Pose
+    t_ns : int
+    """
+    st = np.asarray(stamps_ns, dtype=np.int64).reshape(-1)
+    if len(st) == 0:
+        return "no robot pose received yet"
+    if len(st) != len(poses):
+        raise ParameterError(f"{len(st)} stamps but {len(poses)} poses")
+    t_ns = int(t_ns)
+    if t_ns < st[0] or t_ns > st[-1]:
+        if len(st) and (t_ns == st[0] or t_ns == st[-1]):
+            return poses[0] if t_ns == st[0] else poses[-1]
+        return (f"image stamp {t_ns} ns outside the robot poses' {st[0]}..{st[-1]} ns "
+                f"({(t_ns - (st[0] if t_ns < st[0] else st[-1])) * 1e-6:+.1f} ms)")
+    k = int(np.searchsorted(st, t_ns, side="right")) - 1
+    if k >= len(st) - 1 or st[k] == t_ns:
+        return poses[k]
+    gap = int(st[k + 1] - st[k])
+    if max_gap_ns is not None and gap > max_gap_ns:
+        return f"robot poses {gap * 1e-6:.1f} ms apart around the image stamp (more than {max_gap_ns * 1e-6:.1f} ms)"
+    f = (t_ns - st[k]) / gap
+    a, b = poses[k], poses[k + 1]
+    rel = cv2.Rodrigues(b.rotation @ a.rotation.T)[0].reshape(3)
+    r = exp_rotation(f * rel) @ a.rotation
+    return Pose(r, (1 - f) * a.translation_m + f * b.translation_m)
