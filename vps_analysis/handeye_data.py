@@ -130,6 +130,20 @@ def _marker_by_annulus(gray: np.ndarray, xy: np.ndarray, spacing_px: float, pola
     return int(np.argmin(level) if polarity == "dark" else np.argmax(level))
 
 
+def _marker_at_corners(gray, rc, xy, target, spacing_px):
+    h, _ = cv2.findHomography(rc[:, ::-1].astype(np.float64), xy, 0)
+    if h is None:
+        return None
+    n_r, n_c = target.rows - 1, target.cols - 1
+    corners = np.array([[0, 0], [n_c, 0], [0, n_r], [n_c, n_r]], dtype=np.float64)
+    pc = cv2.perspectiveTransform(corners.reshape(1, -1, 2), h)[0]
+    inside = (pc[:, 0] > 0) & (pc[:, 1] > 0) & (pc[:, 0] < gray.shape[1] - 1) & (pc[:, 1] < gray.shape[0] - 1)
+    if not np.any(inside):
+        return None
+    cand = pc[inside]
+    return cand[_marker_by_annulus(gray, cand, spacing_px, target.polarity)]
+
+
 def detect(image, target, *, detector: str = "ours", threshold="auto", marker_rc=None):
     """Identified raw centroids of one photo of a marked square grid.
 
@@ -172,7 +186,10 @@ def detect(image, target, *, detector: str = "ours", threshold="auto", marker_rc
         m_feat = int(np.argmax(feats.area))
         marker_xy = feats.xy[m_feat]
         if feats.area[m_feat] < 2.0 * float(np.median(feats.area)):
-            return "no marker dot (no blob twice the median area)"
+            # the marker blob was not extracted: look at the grid's four corners in the image
+            marker_xy = _marker_at_corners(gray, rc, xy, target, ident.spacing_px)
+            if marker_xy is None:
+                return "no marker dot (no blob twice the median area, no corner darker at 1.5 radii)"
     try:
         rc2 = orient_by_marker(rc, xy, marker_xy, target, marker_rc)
     except PoseError as exc:
