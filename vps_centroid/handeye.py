@@ -65,9 +65,10 @@ from .errors import ParameterError, PoseError
 from .geometry import Pose, average_quaternions
 
 __all__ = ["MOUNTS", "CLOSED_FORMS", "View", "HandEyeImage", "ClosedForm", "HandEyeResult",
-           "inverse", "exp_rotation", "closed_form", "chain_poses", "chain_residuals",
+           "inverse", "exp_rotation", "log_rotation", "closed_form", "chain_poses", "chain_residuals",
            "calibrate_hand_eye", "implied_robot_poses", "pose_error", "pose_from_dict",
-           "orient_by_marker", "view_from_points", "view_from_image", "interpolate_pose"]
+           "orient_by_marker", "view_from_points", "view_from_image", "interpolate_pose",
+           "implied_error_jacobians"]
 
 MOUNTS = ("wrist", "static")
 CLOSED_FORMS = {
@@ -90,6 +91,19 @@ def exp_rotation(rvec) -> np.ndarray:
     return cv2.Rodrigues(np.asarray(rvec, dtype=np.float64).reshape(3))[0]
 
 
+def log_rotation(r: np.ndarray) -> np.ndarray:
+    """Rotation vector (3,) rad of a rotation matrix, accurate for tiny angles too
+    (``cv2.Rodrigues`` returns exactly 0 below about 1e-5 rad)."""
+    r = np.asarray(r, dtype=np.float64)
+    s = 0.5 * np.array([r[2, 1] - r[1, 2], r[0, 2] - r[2, 0], r[1, 0] - r[0, 1]])
+    sn = float(np.linalg.norm(s))
+    c = 0.5 * (np.trace(r) - 1.0)
+    if c < -0.99:                                  # near pi: the skew part loses the axis
+        return cv2.Rodrigues(r)[0].reshape(3)
+    theta = math.atan2(sn, c)
+    return s * (theta / sn) if sn > 1e-300 else s
+
+
 def _perturb(p: Pose, d: np.ndarray) -> Pose:
     """``(exp([d[3:]]x) R, t + d[:3])``: the covariance convention of this module."""
     return Pose(exp_rotation(d[3:]) @ p.rotation, p.translation_m + d[:3])
@@ -100,7 +114,7 @@ def pose_error(reported: Pose, measured: Pose) -> tuple[np.ndarray, np.ndarray]:
     rotation vector of ``R_measured R_reported^T`` (3,) rad, about the parent frame's axes:
     the covariance convention, ``R_measured = exp([d]x) R_reported``)."""
     dr = measured.rotation @ reported.rotation.T
-    return measured.translation_m - reported.translation_m, cv2.Rodrigues(dr)[0].reshape(3)
+    return measured.translation_m - reported.translation_m, log_rotation(dr)
 
 
 @dataclass(frozen=True)
@@ -571,23 +585,33 @@ def calibrate_hand_eye(views, points_m: np.ndarray, camera: CameraModel, *, moun
                          first.method, bool(sol.success), str(sol.message), dof)
 
 
-def _implied_error_covariance(x: Pose, y: Pose, view: View, cov_xy: np.ndarray, mount: str) -> np.ndarray:
-    """Covariance of (position error, rotation error) of one image's implied robot pose:
-    numerical Jacobians (central differences) of the chain in the camera pose and in X, Y."""
+def implied_error_jacobians(x: Pose, y: Pose, robot_pose: Pose, camera_pose: Pose, mount: str = "wrist"):
+    """The robot's implied pose error (camera's minus reported, :func:`pose_error`) and its
+    Jacobians (central differences) in the camera pose (6: pose.py's convention) and in X, Y
+    (12: this module's convention).
+
+    Returns
+    -------
+    (error (6,): position m, rotation rad; J_camera (6, 6); J_xy (6, 12))
+    """
     def err(d_cam, d_xy):
-        c = _perturb(view.camera_pose, d_cam)
+        c = _perturb(camera_pose, d_cam)
         imp = implied_robot_poses(_perturb(x, d_xy[:6]), _perturb(y, d_xy[6:]), [c], mount)[0]
-        return np.concatenate(pose_error(view.robot_pose, imp))
+        return np.concatenate(pose_error(robot_pose, imp))
 
     h = 1e-6
     z6, z12 = np.zeros(6), np.zeros(12)
     jc = np.stack([(err(z6 + h * e, z12) - err(z6 - h * e, z12)) / (2 * h) for e in np.eye(6)], axis=1)
     jx = np.stack([(err(z6, z12 + h * e) - err(z6, z12 - h * e)) / (2 * h) for e in np.eye(12)], axis=1)
-    out = jx @ cov_xy @ jx.T
-    if view.camera_covariance is not None and np.all(np.isfinite(view.camera_covariance)):
-        out = out + jc @ view.camera_covariance @ jc.T
-    else:
-        out = np.full((6, 6), np.nan)
+    return err(z6, z12), jc, jx
+
+
+def _implied_error_covariance(x: Pose, y: Pose, view: View, cov_xy: np.ndarray, mount: str) -> np.ndarray:
+    """Covariance of (position error, rotation error) of one image's implied robot pose."""
+    _, jc, jx = implied_error_jacobians(x, y, view.robot_pose, view.camera_pose, mount)
+    if view.camera_covariance is None or not np.all(np.isfinite(view.camera_covariance)):
+        return np.full((6, 6), np.nan)
+    out = jx @ cov_xy @ jx.T + jc @ view.camera_covariance @ jc.T
     return 0.5 * (out + out.T)
 
 
@@ -726,6 +750,6 @@ def interpolate_pose(stamps_ns, poses, t_ns: int, *, max_gap_ns: int | None = No
         return f"robot poses {gap * 1e-6:.1f} ms apart around the image stamp (more than {max_gap_ns * 1e-6:.1f} ms)"
     f = (t_ns - st[k]) / gap
     a, b = poses[k], poses[k + 1]
-    rel = cv2.Rodrigues(b.rotation @ a.rotation.T)[0].reshape(3)
+    rel = log_rotation(b.rotation @ a.rotation.T)
     r = exp_rotation(f * rel) @ a.rotation
     return Pose(r, (1 - f) * a.translation_m + f * b.translation_m)

@@ -30,7 +30,7 @@ from ..errors import ParameterError
 from ..geometry import Pose, rotation_about
 
 __all__ = ["SerialArm", "ur5", "RobotErrors", "RobotMotion", "look_at", "viewing_poses", "robot_motion",
-           "render_sequence"]
+           "render_sequence", "robot_motion_to", "verification_program"]
 
 
 def _dh(a, alpha, d, theta) -> np.ndarray:
@@ -244,13 +244,22 @@ def robot_motion(arm: SerialArm, errors: RobotErrors, wrist_T_camera: Pose, base
     """
     from ..handeye import inverse
 
+    xi = inverse(wrist_T_camera)
+    wrists = [base_T_target.compose(inverse(t)).compose(xi) for t in targets_in_camera]
+    return robot_motion_to(arm, errors, wrist_T_camera, base_T_target, wrists, q0=q0, rng=rng, labels=labels)
+
+
+def robot_motion_to(arm: SerialArm, errors: RobotErrors, wrist_T_camera: Pose, base_T_target: Pose,
+                    wrist_poses, *, q0, rng=None, labels=None) -> RobotMotion:
+    """As :func:`robot_motion`, commanding ``base_T_wrist`` poses directly (nominal IK)."""
+    from ..handeye import inverse
+
     rng = np.random.default_rng(rng)
     true_arm = arm.with_errors(errors)
     xi = inverse(wrist_T_camera)
     qs, cmd, act, cams = [], [], [], []
     q = np.asarray(q0, dtype=np.float64)
-    for t in targets_in_camera:
-        want = base_T_target.compose(inverse(t)).compose(xi)      # base_T_wrist
+    for want in wrist_poses:
         q = arm.inverse(want, q)
         qs.append(q.copy())
         cmd.append(arm.forward(q))
@@ -263,6 +272,39 @@ def robot_motion(arm: SerialArm, errors: RobotErrors, wrist_T_camera: Pose, base
         cams.append(xi.compose(inverse(a)).compose(base_T_target))
     labels = tuple(str(k) for k in range(len(qs))) if labels is None else tuple(str(s) for s in labels)
     return RobotMotion(np.array(qs), tuple(cmd), tuple(act), tuple(cams), labels)
+
+
+def verification_program(arm: SerialArm, wrist_T_camera: Pose, base_T_target: Pose, *, n_positions: int = 8,
+                         returns: int = 3, steps_m=(0.0005, 0.001, 0.002), rng=0, distance_m=(0.3, 0.4),
+                         tilt_deg: float = 15.0):
+    """A verification program in the seed paper's spirit (section 1): ``n_positions`` wrist
+    poses that keep the target in view (accuracy); the first two visited ``returns`` times,
+    alternately (repeatability); small steps along base x from the first (incremental motion).
+
+    Returns (wrist poses, labels): labels name the commanded pose (returns share one).
+    """
+    from ..handeye import inverse
+
+    cams = viewing_poses(n_positions, rng, distance_m=distance_m, tilt_deg=tilt_deg, roll_deg=10.0)
+    xi = inverse(wrist_T_camera)
+    base = [base_T_target.compose(inverse(t)).compose(xi) for t in cams]
+    poses, labels = [], []
+    for k, p in enumerate(base):
+        poses.append(p)
+        labels.append(f"P{k}")
+    for _ in range(max(0, returns - 1)):
+        for k in (0, 1):
+            poses.append(base[k])
+            labels.append(f"P{k}")
+    poses.append(base[0])
+    labels.append("P0")
+    total = 0.0
+    for s in steps_m:
+        total += s
+        p0 = base[0]
+        poses.append(Pose(p0.rotation, p0.translation_m + np.array([total, 0.0, 0.0])))
+        labels.append(f"P0+{total * 1e3:g}mm")
+    return poses, labels
 
 
 def _exp(rvec) -> np.ndarray:
