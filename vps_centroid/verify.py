@@ -341,6 +341,17 @@ class JointFit:
                                 if abs(o) > 4 * s]}
 
 
+def _whitener(cov: np.ndarray) -> np.ndarray:
+    """W with W C W^T = I on C's range; eigenvalues floored at 1e-8 of the largest (a block of
+    few frames gives a nearly singular covariance)."""
+    c = 0.5 * (np.asarray(cov, dtype=np.float64) + np.asarray(cov, dtype=np.float64).T)
+    if not np.all(np.isfinite(c)):
+        raise ParameterError("a station's camera covariance is not finite")
+    lam, v = np.linalg.eigh(c)
+    lam = np.maximum(lam, max(float(lam.max()), 1e-30) * 1e-8)
+    return (v / np.sqrt(lam)).T
+
+
 def fit_joint_offsets(arm, stations, x: Pose, y: Pose, *, mount: str = "wrist", joints=None) -> JointFit:
     """Joint zero offsets of ``arm`` (nominal DH) that, with X and Y refitted, best explain
     the camera poses of the stations (residuals whitened by each station's covariance).
@@ -352,10 +363,7 @@ def fit_joint_offsets(arm, stations, x: Pose, y: Pose, *, mount: str = "wrist", 
 
     st = list(stations)
     j_idx = tuple(range(1, arm.joints - 1)) if joints is None else tuple(int(j) for j in joints)
-    chol = []
-    for s in st:
-        c = 0.5 * (s.camera_covariance + s.camera_covariance.T)
-        chol.append(np.linalg.inv(np.linalg.cholesky(c + 1e-30 * np.eye(6))))
+    chol = [_whitener(s.camera_covariance) for s in st]
 
     def res(p):
         xx = _perturb(x, p[:6])

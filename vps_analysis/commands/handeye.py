@@ -32,6 +32,7 @@ from vps_centroid.handeye import (
     View,
     calibrate_hand_eye,
     interpolate_pose,
+    pose_error,
     view_from_image,
     view_from_points,
 )
@@ -64,6 +65,9 @@ def add_arguments(p) -> None:
     p.add_argument("--robot-topic", default="/robot/tool_pose", help="recording: robot base_T_wrist PoseStamped")
     p.add_argument("--image-topic", help="recording: image topic (default: found by type)")
     p.add_argument("--every", type=int, default=1, help="recording: use every N-th image")
+    p.add_argument("--moving-mm", type=float, default=0.001,
+                   help="recording: an image whose robot poses either side differ by more is left out (moving)")
+    p.add_argument("--moving-deg", type=float, default=0.001)
     p.add_argument("--no-compensate", action="store_true", help="no tilt/distortion centroid correction")
     p.add_argument("--json", metavar="F", help="write the result as JSON to F ('-' for stdout)")
     p.add_argument("--plot", metavar="F.png", help="per-image chain RMS, ours and the closed forms")
@@ -146,19 +150,11 @@ def _recording_views(args, popts, ex):
         camera = load_intrinsics(args.camera, width=1, height=1)
     else:
         camera = bag.camera_info()
+    from ..robot_recording import read_robot_poses
     topic = args.robot_topic
-    stamps, poses = [], []
-    from vps_centroid.geometry import Pose
-    for rec in bag.messages([bag.topic_of_type("geometry_msgs/msg/PoseStamped", topic)]):
-        m = rec.msg
-        p, q = m.pose.position, m.pose.orientation
-        stamps.append(int(m.header.stamp.sec) * 1_000_000_000 + int(m.header.stamp.nanosec))
-        poses.append(Pose.from_quaternion([q.x, q.y, q.z, q.w], [p.x, p.y, p.z]))
+    stamps, poses = read_robot_poses(bag, topic)
     if not poses:
         raise CliError(f"{args.data}: no robot poses on {topic}")
-    order = np.argsort(stamps, kind="stable")
-    stamps = [stamps[k] for k in order]
-    poses = [poses[k] for k in order]
     if args.camera:
         fr0 = next(iter(bag.images(args.image_topic)), None)
         if fr0 is None:
@@ -173,6 +169,14 @@ def _recording_views(args, popts, ex):
         name = f"{n}"
         if isinstance(rp, str):
             views.append(View(name, poses[0], np.zeros(0, np.int64), np.zeros((0, 2)), None, rp))
+            continue
+        k = int(np.searchsorted(stamps, fr.stamp_ns, side="right")) - 1
+        lo, hi = poses[max(k, 0)], poses[min(k + 1, len(poses) - 1)]
+        dp, dr = pose_error(lo, hi)
+        if np.linalg.norm(dp) > args.moving_mm * 1e-3 or np.linalg.norm(dr) > np.radians(args.moving_deg):
+            views.append(View(name, rp, np.zeros(0, np.int64), np.zeros((0, 2)), None,
+                              f"robot moving at the image stamp ({np.linalg.norm(dp) * 1e3:.3f} mm between its "
+                              f"poses around it)"))
             continue
         views.append(view_from_image(name, rp, fr.image, target, camera, extract_options=ex, pose_options=popts))
     if not views:

@@ -1,0 +1,81 @@
+"""``vps_analysis handeye`` and ``vps_analysis verify`` end to end: the robot_cal_tools folder,
+a rendered robot recording with a PoseStamped robot topic, and bad input."""
+import json
+import math
+
+import numpy as np
+import pytest
+from conftest import REPO
+
+from vps_analysis.cli import main
+from vps_analysis.robot_recording import write_robot_recording
+from vps_centroid.camera import CameraModel
+from vps_centroid.geometry import Pose
+from vps_centroid.handeye import pose_error
+from vps_centroid.sim.effects import GrayNoise
+from vps_centroid.sim.robot import RobotErrors, robot_motion_to, ur5, verification_program
+from vps_centroid.target import load_target
+
+SET = REPO / "data" / "robot_cal_tools" / "test_set_10x10"
+CAM = CameraModel(640, 480, 800.0, 800.0, 319.5, 239.5)
+X = Pose(np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]]), [0.0, 0.05, 0.03])
+Y = Pose(np.diag([1.0, -1.0, -1.0]), [-0.55, -0.11, -0.05])
+Q0 = np.radians([0.0, -90.0, 90.0, -90.0, -90.0, 0.0])
+
+
+def test_handeye_on_the_robot_cal_tools_folder(tmp_path, capsys):
+    out = tmp_path / "he.json"
+    assert main(["handeye", str(SET), "--detector", "opencv", "--json", str(out), "--plot",
+                 str(tmp_path / "he.png")]) == 0
+    d = json.loads(out.read_text())
+    assert d["images_used"] == 15 and d["ratio_to_best_closed_form"] <= 0.8
+    assert len(d["closed_forms"]) == 5 and (tmp_path / "he.png").stat().st_size > 1000
+    assert "15 of 15 images used" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("argv, msg", [
+    (["handeye", "/nonexistent/folder"], "no such file"),
+    (["handeye", str(SET), "--threshold", "dark"], "--threshold"),
+    (["verify", str(SET / "cal_data.yaml"), "--handeye", "/nonexistent.json"], "cannot read"),
+])
+def test_bad_input_is_one_line_and_exit_2(argv, msg, capsys):
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("ERROR:") and msg in err[0]
+
+
+@pytest.fixture(scope="module")
+def recording(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("robot")
+    arm = ur5()
+    wp, labels = verification_program(arm, X, Y, n_positions=6, returns=2, steps_m=(0.001,), rng=5)
+    err = RobotErrors(joint_offset_rad={2: math.radians(0.05)})
+    mot = robot_motion_to(arm, err, X, Y, wp, q0=Q0, labels=labels)
+    path = tmp / "robot.mcap"
+    write_robot_recording(path, mot, CAM, load_target(), frames_per_station=5, effects=[GrayNoise(sigma_gray=1.0)],
+                          supersample=4)
+    return path, mot
+
+
+@pytest.mark.slow
+def test_handeye_and_verify_on_a_robot_recording(recording, tmp_path):
+    path, mot = recording
+    he = tmp_path / "he.json"
+    assert main(["handeye", str(path), "--json", str(he)]) == 0
+    d = json.loads(he.read_text())
+    # the robot's pose is written a third of a frame either side of each image; moves fall between
+    assert d["images_used"] == 5 * len(mot.commanded)
+    # the joint offset shifts X and Y, so only a loose check against the truth here
+    x = Pose.from_quaternion(d["wrist_T_camera"]["quaternion_xyzw"], d["wrist_T_camera"]["position_m"])
+    assert np.linalg.norm(pose_error(X, x)[0]) < 0.01
+    out = tmp_path / "v.json"
+    assert main(["verify", str(path), "--handeye", str(he), "--arm", "ur5", "--json", str(out),
+                 "--html", str(tmp_path / "html")]) == 0
+    v = json.loads(out.read_text())
+    assert v["stations"] == len(mot.commanded)
+    assert {r["label"] for r in v["repeatability"]} == {"S0", "S1"}
+    assert len(v["incremental"]) == 1
+    assert abs(v["incremental"][0]["commanded_step_mm"][0] - 1.0) < 1e-6
+    assert {x["requirement"] for x in v["verdicts"]} == {"accuracy", "incremental", "repeatability"}
+    page = (tmp_path / "html" / "verify.html").read_text()
+    assert "Can this camera verify the FTS requirements?" in page and "data:image/png;base64" in page
