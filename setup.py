@@ -46,6 +46,7 @@ setup(
             "recorder = vps_centroid.ros.recorder:main",
             "centroid_node = vps_centroid.ros.centroid_node:main",
             "synthetic_camera = vps_centroid.ros.synthetic_camera:main",
+            "verify_node = vps_centroid.ros.verify_node:main",
         ],
     },
 )

@@ -68,7 +68,7 @@ __all__ = ["MOUNTS", "CLOSED_FORMS", "View", "HandEyeImage", "ClosedForm", "Hand
            "inverse", "exp_rotation", "log_rotation", "closed_form", "chain_poses", "chain_residuals",
            "calibrate_hand_eye", "implied_robot_poses", "pose_error", "pose_from_dict",
            "orient_by_marker", "view_from_points", "view_from_image", "interpolate_pose",
-           "implied_error_jacobians"]
+           "implied_error_jacobians", "SavedHandEye", "load_handeye"]
 
 MOUNTS = ("wrist", "static")
 CLOSED_FORMS = {
@@ -753,3 +753,39 @@ def interpolate_pose(stamps_ns, poses, t_ns: int, *, max_gap_ns: int | None = No
     rel = log_rotation(b.rotation @ a.rotation.T)
     r = exp_rotation(f * rel) @ a.rotation
     return Pose(r, (1 - f) * a.translation_m + f * b.translation_m)
+
+
+@dataclass(frozen=True)
+class SavedHandEye:
+    """A hand-eye result read back from ``vps_analysis handeye --json``."""
+
+    mount: str
+    x: Pose
+    y: Pose
+    covariance: np.ndarray
+    covariance_clustered: np.ndarray
+
+
+def load_handeye(path) -> SavedHandEye:
+    """Read the JSON ``vps_analysis handeye`` writes; ParameterError names what is wrong."""
+    import json
+    from pathlib import Path
+
+    try:
+        d = json.loads(Path(path).read_text())
+    except OSError as exc:
+        raise ParameterError(f"cannot read {str(path)!r}: {exc.strerror or exc}") from None
+    except json.JSONDecodeError as exc:
+        raise ParameterError(f"{str(path)!r} is not JSON: {exc}") from None
+    try:
+        mount = d["mount"]
+        _check_mount(mount)
+        xn, yn = ("wrist_T_camera", "base_T_target") if mount == "wrist" else ("base_T_camera", "wrist_T_target")
+        x = Pose.from_quaternion(d[xn]["quaternion_xyzw"], d[xn]["position_m"])
+        y = Pose.from_quaternion(d[yn]["quaternion_xyzw"], d[yn]["position_m"])
+        cov = np.asarray(d["covariance"], dtype=np.float64).reshape(12, 12)
+        ccl = np.asarray([[np.nan if v is None else v for v in row] for row in d["covariance_clustered"]],
+                         dtype=np.float64).reshape(12, 12)
+    except (KeyError, TypeError, ValueError) as exc:
+        raise ParameterError(f"{str(path)!r} is not a vps_analysis handeye result ({exc})") from None
+    return SavedHandEye(mount, x, y, cov, ccl)

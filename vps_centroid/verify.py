@@ -44,7 +44,7 @@ from .geometry import Pose
 from .handeye import implied_error_jacobians, implied_robot_poses, inverse, pose_error
 
 __all__ = ["Requirement", "FTS_REQUIREMENTS", "Station", "Verdict", "VerifyResult", "verify", "fit_joint_offsets",
-           "JointFit"]
+           "JointFit", "LiveVerifier", "LiveDeviation"]
 
 INCH_M = 0.0254
 
@@ -389,3 +389,102 @@ def fit_joint_offsets(arm, stations, x: Pose, y: Pose, *, mount: str = "wrist", 
     cov = np.linalg.pinv(jac.T @ jac) * max(s2, 1.0)
     return JointFit(j_idx, sol.x[12:], np.sqrt(np.diag(cov))[12:], float(np.sqrt(np.mean(r0 ** 2))),
                     float(np.sqrt(np.mean(sol.fun ** 2))))
+
+
+@dataclass(frozen=True)
+class LiveDeviation:
+    """One camera pose turned into the tool's measured pose and its deviation.
+
+    Attributes
+    ----------
+    stamp_ns : int
+        The image's stamp.
+    measured : Pose
+        ``base_T_wrist`` from the camera.
+    reported : Pose
+        The robot's pose interpolated to ``stamp_ns``.
+    position_error_m : (3,) float64, base axes
+    rotation_error_rad : (3,) float64, rotation vector about the base axes
+    """
+
+    stamp_ns: int
+    measured: Pose
+    reported: Pose
+    position_error_m: np.ndarray
+    rotation_error_rad: np.ndarray
+
+
+class LiveVerifier:
+    """The live path's core (``verify_node``): robot poses in, camera poses in, for every
+    camera pose the camera-measured tool pose in base and its deviation from the robot's
+    pose interpolated to the image stamp.
+
+    A camera pose newer than the last robot pose waits (at most ``max_pending``) until a
+    robot pose after its stamp arrives; one older than the robot buffer, or between robot
+    poses more than ``max_gap_ns`` apart, is rejected with its reason.
+
+    Parameters
+    ----------
+    x, y : Pose
+        Hand-eye transforms; ``mount`` as :mod:`vps_centroid.handeye`.
+    buffer : int
+        Robot poses kept.
+    """
+
+    def __init__(self, x: Pose, y: Pose, *, mount: str = "wrist", buffer: int = 2000, max_gap_ns: int = 200_000_000,
+                 max_pending: int = 30):
+        from collections import deque
+
+        if buffer < 2 or max_pending < 1 or max_gap_ns <= 0:
+            raise ParameterError(f"buffer must be >= 2, max_pending >= 1, max_gap_ns > 0; got {buffer}, "
+                                 f"{max_pending}, {max_gap_ns}")
+        self.x, self.y, self.mount = x, y, mount
+        self.max_gap_ns = int(max_gap_ns)
+        self._robot = deque(maxlen=int(buffer))
+        self._pending = deque(maxlen=int(max_pending))
+        self.rejected: dict[str, int] = {}
+
+    def _reject(self, reason: str) -> str:
+        key = reason.split(" (")[0]
+        self.rejected[key] = self.rejected.get(key, 0) + 1
+        return reason
+
+    def add_robot(self, stamp_ns: int, pose: Pose) -> list:
+        """A robot pose; returns the deviations of camera poses it released (maybe [])."""
+        stamp_ns = int(stamp_ns)
+        if self._robot and stamp_ns <= self._robot[-1][0]:
+            if stamp_ns < self._robot[-1][0]:
+                self._reject("robot pose older than the previous one")
+            return []
+        self._robot.append((stamp_ns, pose))
+        out = []
+        while self._pending and self._pending[0][0] <= stamp_ns:
+            t, c = self._pending.popleft()
+            r = self._evaluate(t, c)
+            if isinstance(r, LiveDeviation):
+                out.append(r)
+        return out
+
+    def add_camera(self, stamp_ns: int, camera_pose: Pose):
+        """A camera pose (``camera_T_target``); a LiveDeviation, None (waiting for the robot)
+        or a str reason."""
+        stamp_ns = int(stamp_ns)
+        if self._robot and stamp_ns > self._robot[-1][0]:
+            if len(self._pending) == self._pending.maxlen:
+                self._reject("camera pose waited too long for a robot pose")
+            self._pending.append((stamp_ns, camera_pose))
+            return None
+        return self._evaluate(stamp_ns, camera_pose)
+
+    def _evaluate(self, stamp_ns, camera_pose):
+        from .handeye import interpolate_pose
+
+        if not self._robot:
+            return self._reject("no robot pose received yet")
+        st = [s for s, _ in self._robot]
+        rp = interpolate_pose(st, [p for _, p in self._robot], stamp_ns, max_gap_ns=self.max_gap_ns)
+        if isinstance(rp, str):
+            return self._reject(rp)
+        meas = implied_robot_poses(self.x, self.y, [camera_pose], self.mount)[0]
+        dp, dr = pose_error(rp, meas)
+        return LiveDeviation(stamp_ns, meas, rp, dp, dr)

@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import base64
 import html
-import json
 import sys
 from pathlib import Path
 
@@ -29,7 +28,7 @@ from vps_centroid.averaging import average_poses
 from vps_centroid.errors import ParameterError, RecordingError
 from vps_centroid.extract import ESTIMATORS, ExtractOptions, extract
 from vps_centroid.geometry import Pose
-from vps_centroid.handeye import interpolate_pose, pose_error
+from vps_centroid.handeye import interpolate_pose, load_handeye, pose_error
 from vps_centroid.identify import identify
 from vps_centroid.pose import PoseOptions, estimate_pose
 from vps_centroid.target import load_target
@@ -61,21 +60,10 @@ def add_arguments(p) -> None:
 
 def _load_handeye(path):
     try:
-        d = json.loads(Path(path).read_text())
-    except OSError as exc:
-        raise CliError(f"cannot read {path}: {exc.strerror or exc}") from None
-    except json.JSONDecodeError as exc:
-        raise CliError(f"{path} is not JSON: {exc}") from None
-    try:
-        mount = d["mount"]
-        xn, yn = ("wrist_T_camera", "base_T_target") if mount == "wrist" else ("base_T_camera", "wrist_T_target")
-        x = Pose.from_quaternion(d[xn]["quaternion_xyzw"], d[xn]["position_m"])
-        y = Pose.from_quaternion(d[yn]["quaternion_xyzw"], d[yn]["position_m"])
-        cov = np.asarray(d["covariance"], dtype=np.float64)
-        ccl = np.asarray([[np.nan if v is None else v for v in row] for row in d["covariance_clustered"]])
-    except (KeyError, TypeError, ValueError) as exc:
-        raise CliError(f"{path} is not a vps_analysis handeye result ({exc})") from None
-    return mount, x, y, cov, ccl
+        h = load_handeye(path)
+    except ParameterError as exc:
+        raise CliError(str(exc)) from None
+    return h.mount, h.x, h.y, h.covariance, h.covariance_clustered
 
 
 def _same(a: Pose, b: Pose, tol_m=1e-7, tol_rad=1e-7) -> bool:
