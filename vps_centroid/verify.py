@@ -7,15 +7,16 @@ At every *station* (the robot at rest at a commanded pose) the camera's block-av
 
 accuracy
     per station, actual minus reported: position (m, base axes) and rotation (rad, about
-    the base axes); uncertainty = camera part (the block mean's covariance) + calibration
-    part (the hand-eye covariance; common to all stations, so it is a systematic error);
+    the base axes); uncertainty = camera jitter (the block mean's covariance) + the error
+    averaging leaves (quantization: ``Station.systematic_covariance``) + calibration (the
+    hand-eye covariance; common to all stations, so a systematic error);
 repeatability
     stations sharing a label are returns to one commanded pose: the spread of their actual
     poses about their mean (the calibration cancels: camera part only);
 incremental motion
     consecutive stations whose commanded step is small: measured step minus commanded step
-    (camera parts of both ends; the calibration's effect on a small step is second order
-    and left out).
+    (jitter and quantization of both ends; the calibration's effect on a small step is
+    second order and left out).
 
 Per requirement (the FTS's, :data:`FTS_REQUIREMENTS`) the verdict is whether the
 measurement can verify it: ``can verify`` when the expanded uncertainty (k = 2) is at most
@@ -88,6 +89,12 @@ class Station:
     stamp_s : float
     joints_rad : (J,) float64 or None
         Commanded joint angles, when known (for :func:`fit_joint_offsets`).
+    systematic_covariance : (6, 6) float64 or None
+        What averaging does not remove: the covariance of the pose fitted to the station's
+        time-averaged centroids, from its residuals (quantization, the part of the seed
+        paper's sigma_q that is fixed while the target is; eq. 3). Enters accuracy and
+        incremental motion (a step moves the circles to new sub-pixel phases), not
+        repeatability (a return to the same pose meets the same error).
     """
 
     label: str
@@ -99,16 +106,19 @@ class Station:
     n_eff: float
     stamp_s: float = float("nan")
     joints_rad: np.ndarray | None = None
+    systematic_covariance: np.ndarray | None = None
 
     @classmethod
-    def from_average(cls, label: str, reported: Pose, averaged, *, joints_rad=None) -> "Station":
+    def from_average(cls, label: str, reported: Pose, averaged, *, joints_rad=None,
+                     systematic_covariance=None) -> "Station":
         """From a :class:`vps_centroid.averaging.AveragedPose` (n_eff: the smallest of its
         per-component effective sample sizes, the conservative one)."""
         neff = float(np.min(averaged.n_effective)) if np.all(np.isfinite(averaged.n_effective)) \
             else float(averaged.n_frames)
         return cls(str(label), reported, averaged.pose, np.asarray(averaged.covariance),
                    np.asarray(averaged.scatter_covariance), int(averaged.n_frames), neff, float(averaged.stamp_s),
-                   None if joints_rad is None else np.asarray(joints_rad, dtype=np.float64))
+                   None if joints_rad is None else np.asarray(joints_rad, dtype=np.float64),
+                   None if systematic_covariance is None else np.asarray(systematic_covariance, dtype=np.float64))
 
 
 @dataclass(frozen=True)
@@ -165,7 +175,7 @@ def _std(cov):
 
 
 def _verdict(req, u_p, u_r, u_cam1_p, u_cam1_r, u_fix_p, u_fix_r, c_inflate, n_now, scale,
-             worst_p=float("nan"), worst_r=float("nan")):
+             worst_p=float("nan"), worst_r=float("nan"), fixed_name="calibration"):
     """Verdict and the images needed for 4:1 (scale: how camera variances combine, e.g. 2 for a
     difference of two stations)."""
     lim_p, lim_r = req.position_m / 8.0, req.rotation_rad / 8.0           # 2u <= tol/4
@@ -181,7 +191,7 @@ def _verdict(req, u_p, u_r, u_cam1_p, u_cam1_r, u_fix_p, u_fix_r, c_inflate, n_n
         room = lim ** 2 - uf ** 2
         if room <= 0:
             need.append(None)
-            limited = "calibration (hand-eye covariance)"
+            limited = fixed_name
             continue
         need.append(max(1, math.ceil(scale * u1 ** 2 * c_inflate / room)))
     m = None if any(n is None for n in need) else max(need)
@@ -219,12 +229,14 @@ def verify(stations, x: Pose, y: Pose, covariance_xy: np.ndarray, *, mount: str 
         raise ParameterError("verify needs at least one station")
     cov_xy = np.asarray(covariance_xy, dtype=np.float64).reshape(12, 12)
     acc, meas, jcs = [], [], []
-    u_cal, u_cam, u_cam1, cinf = [], [], [], []
+    u_cal, u_cam, u_cam1, u_sys, cinf = [], [], [], [], []
     for s in st:
         e, jc, jx = implied_error_jacobians(x, y, s.reported, s.camera_pose, mount)
         c_cam = jc @ s.camera_covariance @ jc.T
         c_cal = jx @ cov_xy @ jx.T
         c_one = jc @ s.frame_covariance @ jc.T
+        c_sys = jc @ s.systematic_covariance @ jc.T if s.systematic_covariance is not None else np.zeros((6, 6))
+        u_sys.append(_std(c_sys))
         jcs.append(jc)
         meas.append(implied_robot_poses(x, y, [s.camera_pose], mount)[0])
         sp_cam, sr_cam = _std(c_cam)
@@ -233,7 +245,7 @@ def verify(stations, x: Pose, y: Pose, covariance_xy: np.ndarray, *, mount: str 
         u_cal.append((sp_cal, sr_cal))
         u_cam1.append(_std(c_one))
         cinf.append(s.n_frames / s.n_eff if s.n_eff > 0 else float("inf"))
-        sp, sr = _std(c_cam + c_cal)
+        sp, sr = _std(c_cam + c_cal + c_sys)
         acc.append({"label": s.label, "stamp_s": s.stamp_s, "frames": s.n_frames, "n_eff": s.n_eff,
                     "position_error_mm": (1e3 * e[:3]).tolist(), "position_error_norm_mm": 1e3 * np.linalg.norm(e[:3]),
                     "rotation_error_deg": np.rad2deg(e[3:]).tolist(),
@@ -282,8 +294,8 @@ def verify(stations, x: Pose, y: Pose, covariance_xy: np.ndarray, *, mount: str 
         if np.linalg.norm(cmd_dp) == 0 and np.linalg.norm(cmd_dr) == 0:
             continue
         m_dp, m_dr = pose_error(meas[k], meas[k + 1])
-        up = np.sqrt(u_cam[k][0] ** 2 + u_cam[k + 1][0] ** 2)
-        ur = np.sqrt(u_cam[k][1] ** 2 + u_cam[k + 1][1] ** 2)
+        up = np.sqrt(u_cam[k][0] ** 2 + u_cam[k + 1][0] ** 2 + u_sys[k][0] ** 2 + u_sys[k + 1][0] ** 2)
+        ur = np.sqrt(u_cam[k][1] ** 2 + u_cam[k + 1][1] ** 2 + u_sys[k][1] ** 2 + u_sys[k + 1][1] ** 2)
         inc.append({"from": a.label, "to": b.label, "commanded_step_mm": (1e3 * cmd_dp).tolist(),
                     "commanded_step_deg": np.rad2deg(cmd_dr).tolist(),
                     "measured_step_mm": (1e3 * m_dp).tolist(), "measured_step_deg": np.rad2deg(m_dr).tolist(),
@@ -297,6 +309,7 @@ def verify(stations, x: Pose, y: Pose, covariance_xy: np.ndarray, *, mount: str 
 
     cam_p, cam_r = worst(u_cam, 0), worst(u_cam, 1)
     cal_p, cal_r = worst(u_cal, 0), worst(u_cal, 1)
+    sys_p, sys_r = worst(u_sys, 0), worst(u_sys, 1)
     one_p, one_r = worst(u_cam1, 0), worst(u_cam1, 1)
     c_inf = float(np.median(cinf))
     n_now = float(np.median([s.n_frames for s in st]))
@@ -305,13 +318,15 @@ def verify(stations, x: Pose, y: Pose, covariance_xy: np.ndarray, *, mount: str 
     if "accuracy" in reqs:
         wp = float(np.max(np.abs(errs[:, :3]))) * 1e-3
         wr = math.radians(float(np.max(np.abs(errs[:, 3:]))))
-        verdicts.append(_verdict(reqs["accuracy"], math.hypot(cam_p, cal_p), math.hypot(cam_r, cal_r), one_p, one_r,
-                                 cal_p, cal_r, c_inf, n_now, 1.0, wp, wr))
+        fix_p, fix_r = math.hypot(cal_p, sys_p), math.hypot(cal_r, sys_r)
+        verdicts.append(_verdict(reqs["accuracy"], math.hypot(cam_p, fix_p), math.hypot(cam_r, fix_r), one_p, one_r,
+                                 fix_p, fix_r, c_inf, n_now, 1.0, wp, wr, "calibration (hand-eye) and quantization"))
     if "incremental" in reqs:
         wp = max((np.max(np.abs(i["step_error_mm"])) for i in inc), default=float("nan")) * 1e-3
         wr = math.radians(max((np.max(np.abs(i["step_error_deg"])) for i in inc), default=float("nan")))
-        verdicts.append(_verdict(reqs["incremental"], math.sqrt(2) * cam_p, math.sqrt(2) * cam_r, one_p, one_r,
-                                 0.0, 0.0, c_inf, n_now, 2.0, wp, wr))
+        verdicts.append(_verdict(reqs["incremental"], math.sqrt(2) * math.hypot(cam_p, sys_p),
+                                 math.sqrt(2) * math.hypot(cam_r, sys_r), one_p, one_r, math.sqrt(2) * sys_p,
+                                 math.sqrt(2) * sys_r, c_inf, n_now, 2.0, wp, wr, "quantization (fixed per pose)"))
     if "repeatability" in reqs:
         wp = max((np.max(r["position_spread_max_mm"]) for r in rep), default=float("nan")) * 1e-3
         wr = math.radians(max((np.max(r["rotation_spread_max_deg"]) for r in rep), default=float("nan")))

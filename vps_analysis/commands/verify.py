@@ -110,8 +110,10 @@ def stations_from_recording(bag, target, camera, *, robot_topic, joint_topic, im
             if joints is not None:
                 j = int(np.argmin(np.abs(joints[0] - fr.stamp_ns)))
                 q = joints[1][j]
-            cur = {"reported": rp, "pos": [], "quat": [], "t": [], "joints": q}
+            cur = {"reported": rp, "pos": [], "quat": [], "t": [], "joints": q, "xy": {}}
             groups.append(cur)
+        for i, xy in zip(ident.ids.tolist(), ident.image_xy):
+            cur["xy"].setdefault(i, []).append(xy)
         cur["pos"].append(est.position_m)
         cur["quat"].append(est.quaternion)
         cur["t"].append((fr.stamp_ns - t0) * 1e-9)
@@ -126,8 +128,20 @@ def stations_from_recording(bag, target, camera, *, robot_topic, joint_topic, im
             label = f"S{len(labels)}"
             labels.append((label, g["reported"]))
         av = average_poses(np.array(g["pos"]), np.array(g["quat"]), stamps_s=np.array(g["t"]))
-        stations.append(Station.from_average(label, g["reported"], av, joints_rad=g["joints"]))
+        stations.append(Station.from_average(label, g["reported"], av, joints_rad=g["joints"],
+                                             systematic_covariance=systematic_covariance(g["xy"], target, camera)))
     return stations, notes
+
+
+def systematic_covariance(xy_by_id: dict, target, camera):
+    """Covariance of the pose fitted to a station's time-averaged centroids (residual-scaled):
+    the error averaging leaves (quantization, fixed while the target is). None without a pose."""
+    ids = np.array(sorted(xy_by_id), dtype=np.int64)
+    if len(ids) < 4:
+        return None
+    mean = np.array([np.mean(xy_by_id[i], axis=0) for i in ids])
+    est = estimate_pose(ids, target, camera, PoseOptions(), image_xy=mean)
+    return est.covariance if est else None
 
 
 def run(args) -> int:
