@@ -68,3 +68,14 @@ def test_robot_cal_tools_with_our_extraction():
         pytest.xfail(f"issue 12 (extraction on the black carpet) not in yet: no detection in {missing}, "
                      f"fewer than 99 dots in {short}")
     _check(views, cam)
+
+
+def test_robot_cal_tools_with_our_extraction_at_an_explicit_threshold():
+    """Works today: a fixed threshold of 190 between the white card and the blue dots (the
+    auto levels see the carpet's black and the card's white; issue 12 fixes the default)."""
+    views, missing, cam = _views("ours", threshold=190.0)
+    assert not missing, missing
+    assert sum(len(v.ids) for v in views) >= 15 * 99 - 15            # measured: 1474 of 1485 (image 0: 90)
+    res = _check(views, cam)
+    # measured 1.91 px against Andreff's 5.52 and Tsai's 6.89 (the issue's 6.9 px)
+    assert res.rms_px < 2.5
