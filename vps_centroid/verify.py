@@ -378,7 +378,8 @@ def fit_joint_offsets(arm, stations, x: Pose, y: Pose, *, mount: str = "wrist", 
 
     st = list(stations)
     j_idx = tuple(range(1, arm.joints - 1)) if joints is None else tuple(int(j) for j in joints)
-    chol = [_whitener(s.camera_covariance) for s in st]
+    chol = [_whitener(s.camera_covariance + (s.systematic_covariance if s.systematic_covariance is not None else 0.0))
+            for s in st]
 
     def res(p):
         xx = _perturb(x, p[:6])
