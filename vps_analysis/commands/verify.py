@@ -44,8 +44,10 @@ DESCRIPTION = __doc__
 def add_arguments(p) -> None:
     p.add_argument("recording", metavar="RECORDING", help=".mcap file or rosbag2 folder")
     p.add_argument("--handeye", metavar="HE.json", required=True, help="vps_analysis handeye --json output")
-    p.add_argument("--covariance", choices=("iid", "clustered"), default="iid",
-                   help="which hand-eye covariance to use (clustered: honest under per-image robot errors)")
+    p.add_argument("--covariance", choices=("auto", "iid", "clustered"), default="auto",
+                   help="hand-eye covariance: clustered (image-clustered, honest when every image carries its own "
+                        "robot error: measured 1.5x optimistic with 20 images, the iid one 33x), iid "
+                        "(residual-scaled), auto (clustered when the calibration had 13 or more images)")
     p.add_argument("--target", metavar="T.yaml", help="target file (default: the packaged 6 x 6)")
     p.add_argument("--estimator", choices=ESTIMATORS, default="weighted")
     p.add_argument("--robot-topic", default="/robot/tool_pose")
@@ -150,10 +152,12 @@ def run(args) -> int:
     if args.min_frames < 3:
         raise CliError(f"--min-frames must be >= 3, got {args.min_frames}")
     mount, x, y, cov, ccl = _load_handeye(args.handeye)
-    if args.covariance == "clustered":
-        if not np.all(np.isfinite(ccl)):
-            raise CliError(f"{args.handeye} has no clustered covariance (fewer than 13 images)")
-        cov = ccl
+    if args.covariance == "clustered" and not np.all(np.isfinite(ccl)):
+        raise CliError(f"{args.handeye} has no clustered covariance (fewer than 13 images)")
+    if args.covariance == "clustered" or (args.covariance == "auto" and np.all(np.isfinite(ccl))):
+        cov, args.covariance = ccl, "clustered"
+    else:
+        args.covariance = "iid"
     target = load_target(args.target)
     try:
         bag = open_bag(args.recording)
