@@ -79,3 +79,28 @@ def test_handeye_and_verify_on_a_robot_recording(recording, tmp_path):
     assert {x["requirement"] for x in v["verdicts"]} == {"accuracy", "incremental", "repeatability"}
     page = (tmp_path / "html" / "verify.html").read_text()
     assert "Can this camera verify the FTS requirements?" in page and "data:image/png;base64" in page
+
+
+def test_the_written_out_choices_are_the_cores():
+    from vps_analysis.commands import handeye, verify
+    from vps_centroid.extract import ESTIMATORS
+    from vps_centroid.handeye import CLOSED_FORMS, MOUNTS
+
+    assert handeye.ESTIMATOR_CHOICES == ESTIMATORS == verify.ESTIMATOR_CHOICES
+    assert handeye.MOUNT_CHOICES == MOUNTS and handeye.CLOSED_FORM_CHOICES == tuple(CLOSED_FORMS)
+
+
+def test_importing_the_commands_imports_nothing_heavy_beyond_the_cli():
+    """The command modules import OpenCV, SciPy, matplotlib and mcap inside their functions
+    (the CLI lists and helps without them); compared with what importing the CLI itself
+    brings in, so the check holds whether the package root is lazy or not."""
+    import subprocess
+    import sys
+
+    def heavy_after(code):
+        out = subprocess.run([sys.executable, "-c", code + "; import sys; print(' '.join(sorted(sys.modules)))"],
+                             capture_output=True, text=True, check=True).stdout.split()
+        return {m.split(".")[0] for m in out} & {"cv2", "scipy", "matplotlib", "mcap"}
+
+    base = heavy_after("import vps_analysis.cli")
+    assert heavy_after("import vps_analysis.cli, vps_analysis.commands.handeye, vps_analysis.commands.verify") == base

@@ -21,25 +21,13 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-import cv2
-import numpy as np
-
-from vps_centroid.errors import PoseError, RecordingError
-from vps_centroid.extract import ESTIMATORS, ExtractOptions
-from vps_centroid.handeye import (
-    CLOSED_FORMS,
-    MOUNTS,
-    View,
-    calibrate_hand_eye,
-    interpolate_pose,
-    pose_error,
-    view_from_image,
-    view_from_points,
-)
-from vps_centroid.pose import PoseOptions
-from vps_centroid.target import Target, load_target
-
 from ..cli import CliError, write_json
+
+# choices as vps_centroid.extract.ESTIMATORS, .handeye.MOUNTS and .CLOSED_FORMS (checked by a test):
+# written out so that listing and --help import nothing heavy (the CLI starts lazily)
+ESTIMATOR_CHOICES = ("binary", "weighted", "ellipse")
+MOUNT_CHOICES = ("wrist", "static")
+CLOSED_FORM_CHOICES = ("tsai", "park", "horaud", "andreff", "daniilidis")
 
 NAME = "handeye"
 HELP = "hand-eye calibration (camera on the wrist, or static) from photos + robot poses or a recording"
@@ -48,7 +36,7 @@ DESCRIPTION = __doc__
 
 def add_arguments(p) -> None:
     p.add_argument("data", metavar="DATA", help="cal_data.yaml folder, or .mcap recording / rosbag2 folder")
-    p.add_argument("--mount", choices=MOUNTS, default="wrist",
+    p.add_argument("--mount", choices=MOUNT_CHOICES, default="wrist",
                    help="wrist: camera on the wrist, target fixed (default); static: camera fixed, target on the wrist")
     p.add_argument("--target", metavar="T.yaml", help="target file (default: the folder's target.yaml, else 6 x 6)")
     p.add_argument("--camera", metavar="camera.yaml",
@@ -56,8 +44,8 @@ def add_arguments(p) -> None:
     p.add_argument("--detector", choices=("ours", "opencv"), default="ours",
                    help="ours: the package's extraction; opencv: cv2.findCirclesGrid (marked square grids)")
     p.add_argument("--threshold", default="auto", help="extraction threshold: auto or a gray level")
-    p.add_argument("--estimator", choices=ESTIMATORS, default="weighted")
-    p.add_argument("--start", choices=("best",) + tuple(CLOSED_FORMS), default="best",
+    p.add_argument("--estimator", choices=ESTIMATOR_CHOICES, default="weighted")
+    p.add_argument("--start", choices=("best",) + CLOSED_FORM_CHOICES, default="best",
                    help="closed form the refinement starts from (best: the smallest chain RMS)")
     p.add_argument("--reject-factor", type=float, default=4.0,
                    help="reject an image whose chain RMS exceeds this x the median (and --reject-floor-px)")
@@ -83,7 +71,9 @@ def _threshold(text):
     return v
 
 
-def _folder_target(folder: Path, arg) -> Target:
+def _folder_target(folder: Path, arg):
+    from vps_centroid.target import Target, load_target
+
     if arg:
         return load_target(arg)
     f = folder / "target.yaml"
@@ -101,6 +91,11 @@ def _folder_target(folder: Path, arg) -> Target:
 
 
 def _folder_views(args, popts, ex):
+    import cv2
+    import numpy as np
+
+    from vps_centroid.handeye import View, view_from_image, view_from_points
+
     from ..handeye_data import detect, load_cal_data, load_intrinsics
 
     folder = Path(args.data)
@@ -140,6 +135,11 @@ def _folder_views(args, popts, ex):
 
 
 def _recording_views(args, popts, ex):
+    import numpy as np
+
+    from vps_centroid.handeye import View, interpolate_pose, pose_error, view_from_image
+    from vps_centroid.target import load_target
+
     from ..bag import open_bag
 
     target = load_target(args.target)
@@ -193,6 +193,12 @@ def _progress(it, desc):
 
 
 def run(args) -> int:
+    from vps_centroid.errors import PoseError, RecordingError
+    from vps_centroid.extract import ExtractOptions
+    from vps_centroid.handeye import calibrate_hand_eye
+    from vps_centroid.pose import PoseOptions
+    from vps_centroid.target import load_target
+
     thr = _threshold(args.threshold)
     data = Path(args.data)
     popts = PoseOptions(compensate_tilt=not args.no_compensate, compensate_distortion=not args.no_compensate)
@@ -230,6 +236,8 @@ def run(args) -> int:
 
 
 def _summary(res, best) -> None:
+    import numpy as np
+
     xn, yn = ("wrist_T_camera", "base_T_target") if res.mount == "wrist" else ("base_T_camera", "wrist_T_target")
     print(f"{res.used} of {len(res.images)} images used; chain reprojection RMS {res.rms_px:.3f} px "
           f"(best closed form {best.method} {best.rms_px:.3f} px, ratio {res.rms_px / best.rms_px:.2f}); "
@@ -257,11 +265,15 @@ def _summary(res, best) -> None:
 
 
 def _cl(res, k):
+    import numpy as np
+
     s = np.sqrt(np.diag(res.covariance_clustered))
     return s[k:k + 3], s[k + 3:k + 6]
 
 
 def _plot(res, path) -> None:
+    import numpy as np
+
     from ..plotting import plt
 
     names = [im.name for im in res.images]

@@ -22,19 +22,10 @@ import html
 import sys
 from pathlib import Path
 
-import numpy as np
-
-from vps_centroid.averaging import average_poses
-from vps_centroid.errors import ParameterError, RecordingError
-from vps_centroid.extract import ESTIMATORS, ExtractOptions, extract
-from vps_centroid.geometry import Pose
-from vps_centroid.handeye import interpolate_pose, load_handeye, pose_error
-from vps_centroid.identify import identify
-from vps_centroid.pose import PoseOptions, estimate_pose
-from vps_centroid.target import load_target
-from vps_centroid.verify import Station, verify
-
 from ..cli import CliError, write_json
+
+# as vps_centroid.extract.ESTIMATORS, written out so --help imports nothing heavy (checked by a test)
+ESTIMATOR_CHOICES = ("binary", "weighted", "ellipse")
 
 NAME = "verify"
 HELP = "hold a robot's reported tool poses against the wrist camera's: accuracy, repeatability, incremental motion"
@@ -49,7 +40,7 @@ def add_arguments(p) -> None:
                         "robot error: measured 1.5x optimistic with 20 images, the iid one 33x), iid "
                         "(residual-scaled), auto (clustered when the calibration had 13 or more images)")
     p.add_argument("--target", metavar="T.yaml", help="target file (default: the packaged 6 x 6)")
-    p.add_argument("--estimator", choices=ESTIMATORS, default="weighted")
+    p.add_argument("--estimator", choices=ESTIMATOR_CHOICES, default="weighted")
     p.add_argument("--robot-topic", default="/robot/tool_pose")
     p.add_argument("--joint-topic", default="/robot/joint_states")
     p.add_argument("--arm", choices=("none", "ur5"), default="none", help="nominal arm for the joint-offset fit")
@@ -61,6 +52,9 @@ def add_arguments(p) -> None:
 
 
 def _load_handeye(path):
+    from vps_centroid.errors import ParameterError
+    from vps_centroid.handeye import load_handeye
+
     try:
         h = load_handeye(path)
     except ParameterError as exc:
@@ -68,7 +62,11 @@ def _load_handeye(path):
     return h.mount, h.x, h.y, h.covariance, h.covariance_clustered
 
 
-def _same(a: Pose, b: Pose, tol_m=1e-7, tol_rad=1e-7) -> bool:
+def _same(a, b, tol_m=1e-7, tol_rad=1e-7) -> bool:
+    import numpy as np
+
+    from vps_centroid.handeye import pose_error
+
     dp, dr = pose_error(a, b)
     return bool(np.linalg.norm(dp) < tol_m and np.linalg.norm(dr) < tol_rad)
 
@@ -76,6 +74,15 @@ def _same(a: Pose, b: Pose, tol_m=1e-7, tol_rad=1e-7) -> bool:
 def stations_from_recording(bag, target, camera, *, robot_topic, joint_topic, image_topic=None, estimator="weighted",
                             min_frames=4, progress=False):
     """(stations, notes): frames grouped by the reported pose, each block averaged."""
+    import numpy as np
+
+    from vps_centroid.averaging import average_poses
+    from vps_centroid.extract import ExtractOptions, extract
+    from vps_centroid.handeye import interpolate_pose
+    from vps_centroid.identify import identify
+    from vps_centroid.pose import PoseOptions, estimate_pose
+    from vps_centroid.verify import Station
+
     from ..robot_recording import read_joint_states, read_robot_poses
 
     stamps, poses = read_robot_poses(bag, robot_topic)
@@ -138,6 +145,10 @@ def stations_from_recording(bag, target, camera, *, robot_topic, joint_topic, im
 def systematic_covariance(xy_by_id: dict, target, camera):
     """Covariance of the pose fitted to a station's time-averaged centroids (residual-scaled):
     the error averaging leaves (quantization, fixed while the target is). None without a pose."""
+    import numpy as np
+
+    from vps_centroid.pose import PoseOptions, estimate_pose
+
     ids = np.array(sorted(xy_by_id), dtype=np.int64)
     if len(ids) < 4:
         return None
@@ -147,6 +158,12 @@ def systematic_covariance(xy_by_id: dict, target, camera):
 
 
 def run(args) -> int:
+    import numpy as np
+
+    from vps_centroid.errors import ParameterError, RecordingError
+    from vps_centroid.target import load_target
+    from vps_centroid.verify import verify
+
     from ..bag import open_bag
 
     if args.min_frames < 3:
@@ -191,6 +208,8 @@ def run(args) -> int:
 
 
 def summary_text(out) -> str:
+    import numpy as np
+
     lines = [f"{out['stations']} stations at about {out['range_m']:.2f} m; frames left out: "
              + ", ".join(f"{k} {v}" for k, v in out["frames_left_out"].items() if v)]
     acc = out["accuracy"]
@@ -219,6 +238,8 @@ def summary_text(out) -> str:
 
 
 def _figure(out, path: Path) -> Path:
+    import numpy as np
+
     from ..plotting import new_figure, save_figure
 
     fig, ax = new_figure(8, 3.8)
