@@ -75,6 +75,14 @@ CAMERA_PARAMETERS = (
     Spec("reliability", "reliable", "QoS reliability of the publishers (reliable matches every subscriber)",
          read_only=True, choices=RELIABILITIES),
     Spec("depth", 2, "QoS depth (KEEP_LAST) of the publishers", range=(1, 100), read_only=True),
+    Spec("robot_program", "", "'' (off), 'verification' or 'calibration': the camera rides a simulated UR5 "
+         "(vps_centroid.sim.robot.program_motion) through the program, once, and the node publishes the "
+         "robot's reported pose on robot/tool_pose (PoseStamped in 'base', stamped with each image)",
+         choices=("", "verification", "calibration"), read_only=True),
+    Spec("robot_frames_per_station", 30, "images at each station of the robot program", range=(1, 1000000),
+         read_only=True),
+    Spec("robot_joint_offset_deg", [0.0, 0.0, 0.0, 0.0, 0.0, 0.0], "the true arm's joint zero errors (deg, "
+         "joints 0-5): what the verification should find", read_only=True),
 )
 
 _SCENE_KEYS = ("preset", "effects", "seed", "target_file", "width", "height", "radius_px", "distance_m",
@@ -112,9 +120,10 @@ class SyntheticCamera(Node):
         p = self.get_parameter
         self._values = values_of(self, CAMERA_PARAMETERS)
         self._sim = simulator_from_values(self._values)
+        self._robot = self._robot_program(self._values)
         self._warn_fit(self._sim)
         self._chunk = 0
-        self._frames = self._sim.run(CHUNK_FRAMES)
+        self._frames = self._sim.run(CHUNK_FRAMES)       # the robot program's scene when there is one
         self.published = 0
         self._limit = int(p("frames").value)
         self._pool = None
@@ -123,6 +132,9 @@ class SyntheticCamera(Node):
         qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=int(p("depth").value), reliability=rel)
         self.pub_image = self.create_publisher(Image, "camera/image_raw", qos)
         self.pub_info = self.create_publisher(CameraInfo, "camera/camera_info", qos)
+        if self._robot is not None:
+            from geometry_msgs.msg import PoseStamped
+            self.pub_robot = self.create_publisher(PoseStamped, "robot/tool_pose", qos)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         fast = bool(p("max_rate").value)
         if fast and int(p("pool_frames").value) > 0:
@@ -135,6 +147,29 @@ class SyntheticCamera(Node):
             f"{'max rate' if fast else str(p('fps').value) + ' fps'}, effects "
             f"{', '.join(e.name for e in self._sim.effects) or 'none'}")
 
+    def _robot_program(self, values):
+        """With ``robot_program``: the RobotMotion (None without), and the simulator's scene
+        moved through it (station k's camera pose for ``robot_frames_per_station`` frames each)."""
+        if not values["robot_program"]:
+            return None
+        from dataclasses import replace
+
+        from vps_centroid.sim.robot import program_motion
+
+        if int(values["pool_frames"]) > 0:
+            raise ParameterError("robot_program and pool_frames cannot be combined (a pool repeats frames, the robot "
+                                 "moves on)")
+        offs = [math.radians(float(v)) for v in values["robot_joint_offset_deg"]]
+        if len(offs) != 6 or not all(math.isfinite(v) for v in offs):
+            raise ParameterError(f"robot_joint_offset_deg must be 6 finite angles, got {values['robot_joint_offset_deg']!r}")
+        motion = program_motion(values["robot_program"], joint_offset_rad=offs, seed=int(values["seed"]))
+        per = int(values["robot_frames_per_station"])
+        poses = tuple(p for p in motion.camera_poses for _ in range(per))
+        sim = self._sim
+        self._sim = Simulator(replace(sim.scene, poses=poses), sim.effects, seed=sim.seed)
+        self._robot_per = per
+        return motion
+
     def _warn_fit(self, sim: Simulator) -> None:
         from vps_analysis.commands.simulate import check_fits
 
@@ -146,6 +181,9 @@ class SyntheticCamera(Node):
     def _on_set_parameters(self, params) -> SetParametersResult:
         if not any(p.name in _SCENE_KEYS for p in params):
             return SetParametersResult(successful=True)
+        if self._robot is not None:
+            return SetParametersResult(successful=False, reason="the scene is the robot program's while it runs "
+                                                                 "(robot_program is set)")
         try:
             values = values_of(self, CAMERA_PARAMETERS, params)
             sim = simulator_from_values(values)
@@ -168,7 +206,12 @@ class SyntheticCamera(Node):
             return next(self._frames).image
         except StopIteration:
             self._chunk += 1
-            self._frames = simulator_from_values(self._values, seed_offset=self._chunk).run(CHUNK_FRAMES)
+            sim = simulator_from_values(self._values, seed_offset=self._chunk)
+            if self._robot is not None:                 # the program is over: the robot stays at its last station
+                from dataclasses import replace
+                sim = Simulator(replace(sim.scene, poses=(self._robot.camera_poses[-1],)), sim.effects,
+                                seed=sim.seed)
+            self._frames = sim.run(CHUNK_FRAMES)
             return next(self._frames).image
 
     def _tick(self) -> None:
@@ -179,6 +222,9 @@ class SyntheticCamera(Node):
         image = self._next_image()
         self.pub_info.publish(convert.camera_info_msg(self._sim.scene.camera, stamp, self._frame_id))
         self.pub_image.publish(convert.image_msg_from_gray(image, stamp, self._frame_id))
+        if self._robot is not None:
+            k = min(self.published // self._robot_per, len(self._robot.commanded) - 1)
+            self.pub_robot.publish(convert.pose_stamped_msg(self._robot.commanded[k], stamp, "base"))
         self.published += 1
 
 

@@ -30,7 +30,8 @@ from ..errors import ParameterError
 from ..geometry import Pose, rotation_about
 
 __all__ = ["SerialArm", "ur5", "RobotErrors", "RobotMotion", "look_at", "viewing_poses", "robot_motion",
-           "render_sequence", "robot_motion_to", "verification_program"]
+           "render_sequence", "robot_motion_to", "verification_program", "program_motion", "DEFAULT_WRIST_T_CAMERA",
+           "DEFAULT_BASE_T_TARGET", "UR5_HOME_RAD"]
 
 
 def _dh(a, alpha, d, theta) -> np.ndarray:
@@ -323,3 +324,27 @@ def render_sequence(camera, target, camera_poses, *, effects=(), seed=0, supersa
     poses = tuple(camera_poses)
     sim = Simulator(Scene(camera, target, poses, supersample=supersample), list(effects), seed=seed)
     return sim.render(len(poses))
+
+
+#: the cell of the simulated UR5 (``bench/bench_verify.py``, ``synthetic_camera``'s robot program):
+#: the camera 5 cm beside and 3 cm beyond the flange looking along it, the target 5 cm below
+#: the base plane facing up; ``UR5_HOME_RAD`` puts the flange pointing down above it
+DEFAULT_WRIST_T_CAMERA = Pose(np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]]), [0.0, 0.05, 0.03])
+DEFAULT_BASE_T_TARGET = Pose(np.diag([1.0, -1.0, -1.0]), [-0.55, -0.11, -0.05])
+UR5_HOME_RAD = np.radians([0.0, -90.0, 90.0, -90.0, -90.0, 0.0])
+
+
+def program_motion(program: str, *, joint_offset_rad=(), repeat_sigma_m: float = 0.0, seed: int = 0) -> RobotMotion:
+    """A named program of the simulated UR5 in its default cell: ``verification``
+    (:func:`verification_program`) or ``calibration`` (15 varied views for hand-eye)."""
+    arm = ur5()
+    err = RobotErrors(joint_offset_rad={j: float(v) for j, v in enumerate(joint_offset_rad) if v},
+                      repeat_sigma_m=float(repeat_sigma_m))
+    if program == "verification":
+        wp, labels = verification_program(arm, DEFAULT_WRIST_T_CAMERA, DEFAULT_BASE_T_TARGET, rng=seed + 2)
+        return robot_motion_to(arm, err, DEFAULT_WRIST_T_CAMERA, DEFAULT_BASE_T_TARGET, wp, q0=UR5_HOME_RAD,
+                               labels=labels, rng=seed + 3)
+    if program == "calibration":
+        cams = viewing_poses(15, seed + 1, distance_m=(0.3, 0.4), tilt_deg=20.0)
+        return robot_motion(arm, err, DEFAULT_WRIST_T_CAMERA, DEFAULT_BASE_T_TARGET, cams, q0=UR5_HOME_RAD, rng=seed)
+    raise ParameterError(f"robot program must be 'verification' or 'calibration', got {program!r}")
