@@ -14,32 +14,27 @@ import sys
 import time
 from pathlib import Path
 
-import numpy as np
-
 from vps_analysis.cli import main as cli
 from vps_analysis.robot_recording import write_robot_recording
 from vps_centroid.camera import CameraModel
-from vps_centroid.geometry import Pose
 from vps_centroid.sim.effects import GrayNoise
-from vps_centroid.sim.robot import RobotErrors, robot_motion, robot_motion_to, ur5, verification_program, viewing_poses
+from vps_centroid.sim.robot import program_motion
 from vps_centroid.target import load_target
 
 CAMERA = CameraModel(640, 480, 800.0, 800.0, 319.5, 239.5)
-WRIST_T_CAMERA = Pose(np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]]), [0.0, 0.05, 0.03])
-BASE_T_TARGET = Pose(np.diag([1.0, -1.0, -1.0]), [-0.55, -0.11, -0.05])
-Q0 = np.radians([0.0, -90.0, 90.0, -90.0, -90.0, 0.0])
 
 
-def make(out: Path, *, offset_deg=0.05, joint=2, frames=16, cal_views=15, seed=0, supersample=8, repeat_um=2.0):
-    arm, target = ur5(), load_target()
-    err = RobotErrors(joint_offset_rad={joint: math.radians(offset_deg)}, repeat_sigma_m=repeat_um * 1e-6)
-    cal = robot_motion(arm, err, WRIST_T_CAMERA, BASE_T_TARGET,
-                       viewing_poses(cal_views, seed + 1, distance_m=(0.3, 0.4), tilt_deg=20.0), q0=Q0, rng=seed)
+def make(out: Path, *, offset_deg=0.05, joint=2, frames=16, seed=0, supersample=8, repeat_um=2.0):
+    """Render the calibration and verification programs of the default cell
+    (:func:`vps_centroid.sim.robot.program_motion`) as two recordings in ``out``."""
+    target = load_target()
+    offs = [0.0] * 6
+    offs[joint] = math.radians(offset_deg)
+    cal = program_motion("calibration", joint_offset_rad=offs, repeat_sigma_m=repeat_um * 1e-6, seed=seed)
     fx = [GrayNoise(sigma_gray=1.0)]
     write_robot_recording(out / "calibration.mcap", cal, CAMERA, target, frames_per_station=3, effects=fx,
                           seed=seed, supersample=supersample)
-    wp, labels = verification_program(arm, WRIST_T_CAMERA, BASE_T_TARGET, rng=seed + 2)
-    mot = robot_motion_to(arm, err, WRIST_T_CAMERA, BASE_T_TARGET, wp, q0=Q0, labels=labels, rng=seed + 3)
+    mot = program_motion("verification", joint_offset_rad=offs, repeat_sigma_m=repeat_um * 1e-6, seed=seed)
     write_robot_recording(out / "verification.mcap", mot, CAMERA, target, frames_per_station=frames, effects=fx,
                           seed=seed + 1, supersample=supersample, progress=True)
     return mot
