@@ -61,10 +61,10 @@ def recording(tmp_path_factory):
 def test_handeye_and_verify_on_a_robot_recording(recording, tmp_path):
     path, mot = recording
     he = tmp_path / "he.json"
-    assert main(["handeye", str(path), "--json", str(he)]) == 0
+    assert main(["handeye", str(path), "--every", "5", "--json", str(he)]) == 0      # one image a station
     d = json.loads(he.read_text())
     # the robot's pose is written a third of a frame either side of each image; moves fall between
-    assert d["images_used"] == 5 * len(mot.commanded)
+    assert d["images_used"] == len(mot.commanded)
     # the joint offset shifts X and Y, so only a loose check against the truth here
     x = Pose.from_quaternion(d["wrist_T_camera"]["quaternion_xyzw"], d["wrist_T_camera"]["position_m"])
     assert np.linalg.norm(pose_error(X, x)[0]) < 0.01
