@@ -738,8 +738,6 @@ def interpolate_pose(stamps_ns, poses, t_ns: int, *, max_gap_ns: int | None = No
         raise ParameterError(f"{len(st)} stamps but {len(poses)} poses")
     t_ns = int(t_ns)
     if t_ns < st[0] or t_ns > st[-1]:
-        if len(st) and (t_ns == st[0] or t_ns == st[-1]):
-            return poses[0] if t_ns == st[0] else poses[-1]
         return (f"image stamp {t_ns} ns outside the robot poses' {st[0]}..{st[-1]} ns "
                 f"({(t_ns - (st[0] if t_ns < st[0] else st[-1])) * 1e-6:+.1f} ms)")
     k = int(np.searchsorted(st, t_ns, side="right")) - 1
