@@ -43,6 +43,7 @@ def test_each_closed_form_is_exact_on_noiseless_views(method):
     assert max(tx, ty) < 1e-6 and max(rx, ry) < 1e-6
 
 
+@pytest.mark.slow
 def test_reported_covariance_matches_the_scatter_over_20_seeds():
     errs, var = [], []
     for seed in range(20):

@@ -15,6 +15,7 @@ from vps_centroid.sim.robot import RobotErrors, robot_motion, robot_motion_to, u
 from vps_centroid.target import load_target
 from vps_centroid.verify import FTS_REQUIREMENTS, Station, verify
 
+pytestmark = pytest.mark.slow
 CAM = CameraModel(640, 480, 800.0, 800.0, 319.5, 239.5)
 X = Pose(np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]]), [0.0, 0.05, 0.03])
 Y = Pose(np.diag([1.0, -1.0, -1.0]), [-0.55, -0.11, -0.05])
