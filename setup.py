@@ -49,6 +49,7 @@ setup(
             "centroid_node = vps_centroid.ros.centroid_node:main",
             "synthetic_camera = vps_centroid.ros.synthetic_camera:main",
             "player = vps_centroid.ros.player:main",
+            "verify_node = vps_centroid.ros.verify_node:main",
         ],
     },
 )
