@@ -1,45 +1,115 @@
-"""The rule that names a periodic common-mode component (sync_wobble or slow_drift)."""
+"""The rules that name what the data cannot rank: sync_wobble vs slow_drift by physics
+(period range, axes, waveform), and what a short recording cannot tell."""
+import math
 from types import SimpleNamespace
 
-from vps_analysis.gap.diagnose import EffectFit, _periodic_choice, _reduction
+import numpy as np
+import pytest
+
+from vps_analysis.gap.diagnose import DRIFT_MIN_S, WOBBLE_MAX_S, EffectFit, _cannot_tell, _periodic_choice, _reduction, _wave_alias
+from vps_analysis.gap.signature import Selection
+
+FPS = 15.0
 
 
-def _ctx(floor=0.4, floor_hi=1.0):
-    sp = SimpleNamespace(floor=floor, floor_hi=floor_hi)
-    return SimpleNamespace(spaces={"time_held": sp, "features_held": sp})
+def _ctx(shift, n=750, floor=0.4, floor_hi=1.0, noise=0.0005, seed=0):
+    """A context whose recording's 36 features all move by ``shift(t)`` (F, 2) plus white noise."""
+    t = np.arange(n) / FPS
+    rng = np.random.default_rng(seed)
+    xy = shift(t)[:, None, :] + noise * rng.standard_normal((n, 36, 2))
+    rec = SimpleNamespace(xy=xy, t_s=t, n_frames=n)
+    sp = SimpleNamespace(floor=floor, floor_hi=floor_hi, names=["cm_std_x", "cm_std_y"],
+                         base_vec=np.log([noise / 6, noise / 6]))
+    sel = {"all": Selection(((0, n // 2), (n // 2, n)), tuple(range(36)))}
+    return SimpleNamespace(rec=rec, sel=sel, spaces={"all": sp, "time_held": sp, "features_held": sp})
 
 
-def _fit(name, before, after):
+def _fit(name, period, before=200.0, after=1.0):
     split = "time" if name == "sync_wobble" else "features"
-    return EffectFit(name, {}, 100.0, 1.0, before, after, split)
+    p = {"period_s": period, "amplitude_x_px": 0.01, "amplitude_y_px": 0.0, "amplitude_px": 0.01}
+    return EffectFit(name, p, 100.0, 1.0, before, after, split)
+
+
+def _sine(P, ax=0.01, ay=0.0):
+    return lambda t: np.stack([ax * np.sin(2 * math.pi * t / P + 0.3), ay * np.sin(2 * math.pi * t / P + 0.3)], 1)
+
+
+def _triangle(P, a=0.05):
+    def f(t):
+        ph = (t / P + 0.17) % 1.0
+        return np.stack([a * (4 * np.abs(ph - 0.5) - 1.0), 0 * t], 1)
+    return f
+
+
+def _choose(shift, P):
+    ctx = _ctx(shift)
+    w, d = _fit("sync_wobble", P), _fit("slow_drift", P)
+    # the all-data ranking puts the drift first (as a tie-break would): physics must decide
+    return _periodic_choice(d, [d, w], ctx).name
 
 
 def test_reduction_is_fraction_of_excess_over_floor():
-    assert abs(_reduction(_fit("slow_drift", 100.4, 50.4), _ctx()) - 0.5) < 1e-12
+    assert abs(_reduction(_fit("slow_drift", 20.0, 100.4, 50.4), _ctx(_sine(5.0))) - 0.5) < 1e-12
 
 
-def test_larger_heldout_reduction_wins_over_the_all_data_ranking():
-    ctx = _ctx()
-    w, d = _fit("sync_wobble", 200.0, 30.0), _fit("slow_drift", 200.0, 2.0)
-    assert _periodic_choice(w, [w, d], ctx).name == "slow_drift"
-    w, d = _fit("sync_wobble", 200.0, 2.0), _fit("slow_drift", 200.0, 30.0)
-    assert _periodic_choice(d, [d, w], ctx).name == "sync_wobble"
+@pytest.mark.parametrize("P", [2.0, 4.0, 10.0])
+def test_a_sinusoid_of_seconds_is_a_wobble_even_in_x_only(P):
+    assert P < DRIFT_MIN_S
+    assert _choose(_sine(P), P) == "sync_wobble"
 
 
-def test_tie_at_the_floor_keeps_the_plainer_drift():
-    ctx = _ctx()
-    w, d = _fit("sync_wobble", 200.0, 0.3), _fit("slow_drift", 200.0, 0.9)
-    assert _periodic_choice(w, [w, d], ctx).name == "slow_drift"
+def test_minutes_long_period_is_a_drift():
+    assert _choose(_sine(45.0), 45.0) == "slow_drift"
+    assert 45.0 > WOBBLE_MAX_S
+
+
+def test_between_the_ranges_y_motion_makes_a_wobble():
+    assert _choose(_sine(23.0, 0.01, 0.008), 23.0) == "sync_wobble"
+
+
+def test_between_the_ranges_a_triangle_is_a_drift():
+    # a sinusoidal wobble with a strong 2nd harmonic (the second generator's) stays a wobble
+    def wob(t):
+        w = 2 * math.pi * t / 18.0
+        return np.stack([0.01 * (np.sin(w) + 0.3 * np.sin(2 * w + 0.7)), 0 * t], 1)
+    assert _choose(_triangle(23.0), 23.0) == "slow_drift"
+    assert _choose(wob, 18.0) == "sync_wobble"
 
 
 def test_no_competitor_keeps_the_best():
-    ctx = _ctx()
-    w = _fit("sync_wobble", 200.0, 30.0)
-    assert _periodic_choice(w, [w, _fit("dropout", 5.0, 1.0)], ctx) is w
+    ctx = _ctx(_sine(5.0))
+    w = _fit("sync_wobble", 5.0)
+    assert _periodic_choice(w, [w, EffectFit("dropout", {}, 5.0, 1.0, 5.0, 1.0, "features")], ctx) is w
+
+
+def test_a_period_longer_than_half_a_block_cannot_be_told():
+    ctx = _ctx(_sine(5.0), n=150)                     # 10 s, two blocks of 5 s
+    w = _fit("sync_wobble", 5.0)
+    c = _cannot_tell([w], [w], ctx, FPS, 2, {}, ["lens_distortion"], True)
+    assert len(c) == 1 and "sync_wobble" in c[0]["effects"]
+    # two blocks, each holding 2 cycles of 5 s (+10 %): 22 s = 330 frames
+    assert c[0]["frames_needed"] == 330
+    assert _cannot_tell([_fit("sync_wobble", 2.0)], [], ctx, FPS, 2, {}, ["lens_distortion"], True) == []
+
+
+def test_slow_vibration_cannot_be_told_from_a_wobble():
+    ctx = _ctx(_sine(5.0), n=150)
+    v = EffectFit("vibration", {"sigma_x_px": 0.01, "sigma_y_px": 0.01, "correlation_time_s": 0.7}, 1, 1, 1, 1,
+                  "time")
+    c = _cannot_tell([v], [v], ctx, FPS, 2, {}, ["lens_distortion"], True)
+    assert c and c[0]["seconds_needed"] > 10.0
+    v.params["correlation_time_s"] = 0.1
+    assert _cannot_tell([v], [v], ctx, FPS, 2, {}, ["lens_distortion"], True) == []
+
+
+def test_too_few_features_for_a_lens_is_cannot_tell():
+    ctx = _ctx(_sine(5.0))
+    c = _cannot_tell([], [], ctx, FPS, 2, {"spatial_rms": 8.0}, [], True)
+    assert c and c[0]["effects"] == ["lens_distortion"]
+    assert _cannot_tell([], [], ctx, FPS, 2, {"spatial_rms": 8.0}, ["lens_distortion"], True) == []
 
 
 def test_a_period_at_a_waves_frame_alias_is_the_waves_own():
-    from vps_analysis.gap.diagnose import _wave_alias
     # 27371 Hz at 15 frames/s advances 0.7333 cycle per frame: a 4 Hz (0.25 s) alias
     assert "frame alias" in _wave_alias(0.2501, 27371.0, 15.0)
     assert "harmonic 2" in _wave_alias(1.0 / 7.0, 27371.0, 15.0)     # 2 x 0.7333 -> 0.4667: 7 Hz

@@ -20,11 +20,22 @@ ROOT = Path(__file__).resolve().parents[2]
 PY = sys.executable
 
 
-def _gap(path, out):
-    r = subprocess.run([PY, "-m", "vps_analysis", "gap", str(path), "--replicas", "4", "--json", str(out)],
-                       capture_output=True, text=True, cwd=ROOT, timeout=900)
+OUTPUTS = {}
+
+
+def _gap(path, out, *extra):
+    rep = Path(out).with_suffix("")
+    r = subprocess.run([PY, "-m", "vps_analysis", "gap", str(path), "--replicas", "4", "--json", str(out),
+                        "--report", str(rep), *extra], capture_output=True, text=True, cwd=ROOT, timeout=900)
     assert r.returncode == 0, r.stderr[-2000:]
-    return json.loads(Path(out).read_text())
+    d = json.loads(Path(out).read_text())
+    OUTPUTS[str(path)] = (r.stdout, d, (rep / "gap.md").read_text(), (rep / "gap.html").read_text())
+    return d
+
+
+def _consistent(path):
+    from vps_analysis.gap.verdict import check_outputs
+    assert check_outputs(*OUTPUTS[str(path)]) == []
 
 
 @pytest.fixture(scope="module")
@@ -70,6 +81,14 @@ def test_lowpass_and_coherent_noise_named_and_fitted(signal_pair):
     assert (h["gap_before"] - h["gap_after"]) / (h["gap_before"] - h["floor"]) >= 0.5
 
 
+def test_verdict_stated_once_and_identically(pair, clean, signal_pair):
+    assert len(OUTPUTS) >= 3
+    for path in OUTPUTS:
+        _consistent(path)
+    assert clean["verdict"] == "no gap"
+    assert pair[1]["verdict"] in ("explained", "partly explained")
+
+
 def test_clean_recording_claims_nothing(clean):
     assert clean["diagnosis"] == []
     assert clean["unexplained"] is False
@@ -100,6 +119,35 @@ def test_pair_heldout_gap_reduced_toward_floor(pair):
     for e in d["effects"]:
         assert {"name", "params", "gap_before", "gap_after", "heldout_gap_before", "heldout_gap_after",
                 "split"} <= set(e)
+
+
+@pytest.mark.parametrize("args,msg", [(["--baseline-preset", "nope"], "unknown preset"),
+                                      (["--baseline", "MISSING"], "cannot read"),
+                                      (["--baseline-preset", "ideal", "--baseline", "x.yaml"], "not both")])
+def test_bad_baseline_is_one_error_line(tmp_path, args, msg):
+    generate(Spec(effects={}, frames=20, seed=1), tmp_path / "c.mcap")
+    args = [str(tmp_path / "MISSING.yaml") if a == "MISSING" else a for a in args]
+    r = subprocess.run([PY, "-m", "vps_analysis", "gap", str(tmp_path / "c.mcap"), *args], capture_output=True,
+                       text=True, cwd=ROOT, timeout=300)
+    assert r.returncode != 0
+    last = r.stderr.strip().splitlines()[-1]
+    assert last.startswith("ERROR:") and msg in last, last
+
+
+def test_baseline_config_file(tmp_path):
+    from vps_analysis.cli import CliError
+    from vps_analysis.commands.gap import baseline_options
+    p = tmp_path / "sim.yaml"
+    p.write_text("preset: camera_sync\neffects:\n  sync_wobble: {period_s: 4.0}\n  line_jitter: 'off'\n"
+                 "scene: {blur_px: 0.5}\n")
+    o = baseline_options(None, str(p))
+    names = [e.name for e in o["effects"]]
+    assert "line_jitter" not in names and "gray_noise" in names
+    assert next(e for e in o["effects"] if e.name == "sync_wobble").period_s == 4.0
+    assert o["blur_px"] == 0.5
+    p.write_text("preset: ideal\nscene: {width: 100}\n")
+    with pytest.raises(CliError, match="recording's own"):
+        baseline_options(None, str(p))
 
 
 def test_missing_recording_is_one_error_line(tmp_path):

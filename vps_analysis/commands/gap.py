@@ -8,7 +8,7 @@ from __future__ import annotations
 import sys
 import time
 
-from vps_centroid.errors import RecordingError
+from vps_centroid.errors import ParameterError, RecordingError
 from vps_centroid.extract import ESTIMATORS
 from vps_centroid.target import load_target
 
@@ -29,10 +29,73 @@ def add_arguments(p) -> None:
     p.add_argument("--blocks", type=int, help="time blocks, even fit / odd held out (default 4 from 60 s, else 2)")
     p.add_argument("--max-frames", type=int, help="use only the first N frames")
     p.add_argument("--seed", type=int, default=12345, help="master seed of the simulations")
+    p.add_argument("--baseline-preset", metavar="NAME",
+                   help="simulate the baseline with this preset's effect chain (default ideal: the recording's "
+                        "scene with its measured gray noise, nothing else); a recording of preset P against "
+                        "--baseline-preset P gives 'no gap'")
+    p.add_argument("--baseline", metavar="SIM.yaml",
+                   help="the baseline as a simulate configuration: preset, effects (NAME:param=value strings "
+                        "or {NAME: {param: value}}), scene (plate_level, circle_level, blur_px)")
     p.add_argument("--summary", metavar="PAPER.yaml",
                    help="summary-statistics mode: published numbers instead of a recording")
     p.add_argument("--json", metavar="F", help="write the result as JSON ('-' for stdout)")
     p.add_argument("--report", metavar="DIR", help="write gap.md / gap.html with figures into DIR")
+
+
+def verdict_line(d: dict) -> str:
+    """The CLI's verdict line (the JSON's ``verdict_text``, as gap.md states it)."""
+    return f"verdict: {d['verdict_text']}"
+
+
+def baseline_options(preset: str | None, config: str | None) -> dict:
+    """Keyword arguments of :func:`vps_analysis.gap.baseline.make_baseline` for
+    ``--baseline-preset`` / ``--baseline`` (one ``ERROR:`` line on bad input)."""
+    from .simulate import build_effects
+    if preset and config:
+        raise CliError("give --baseline-preset or --baseline, not both")
+    if not (preset or config):
+        return {}
+    scene = {}
+    if config:
+        from pathlib import Path
+
+        import yaml
+        try:
+            cfg = yaml.safe_load(Path(config).read_text()) or {}
+        except OSError as exc:
+            raise CliError(f"cannot read --baseline {config}: {exc.strerror}") from None
+        except yaml.YAMLError as exc:
+            raise CliError(f"--baseline {config} is not YAML: {str(exc).splitlines()[0]}") from None
+        if not isinstance(cfg, dict):
+            raise CliError(f"--baseline {config}: expected a mapping with preset / effects / scene")
+        bad = set(cfg) - {"preset", "effects", "scene"}
+        if bad:
+            raise CliError(f"--baseline {config}: unknown keys {sorted(bad)} (known: preset, effects, scene)")
+        preset = cfg.get("preset", "ideal")
+        eff = cfg.get("effects") or []
+        if isinstance(eff, dict):
+            def spec(n, p):
+                if p is False or (isinstance(p, str) and p.strip().lower() == "off"):     # YAML reads off as False
+                    return f"{n}:off"
+                if isinstance(p, dict):
+                    return f"{n}:" + ",".join(f"{k}={v}" for k, v in p.items())
+                if p in (None, True):
+                    return n
+                raise CliError(f"--baseline {config}: effect {n}: expected a mapping of parameters or 'off'")
+            eff = [spec(n, p) for n, p in eff.items()]
+        scene = cfg.get("scene") or {}
+        bad = set(scene) - {"plate_level", "circle_level", "blur_px"}
+        if bad:
+            raise CliError(f"--baseline {config}: scene keys {sorted(bad)} are the recording's own "
+                           f"(known: plate_level, circle_level, blur_px)")
+    else:
+        eff = []
+    try:
+        effects = build_effects(preset, [str(e) for e in eff])
+    except ParameterError as exc:
+        raise CliError(str(exc)) from None
+    name = preset + (f" + {len(eff)} effect change(s)" if eff else "")
+    return {"effects": effects, "name": name, **{k: float(v) for k, v in scene.items()}}
 
 
 def _frames(bag, topic, limit):
@@ -85,16 +148,21 @@ def run(args) -> int:
     bar.close()
     if moving:
         from ..gap.moving import diagnose_moving
+        if args.baseline_preset or args.baseline:
+            raise CliError("--baseline-preset / --baseline need a stationary target (this recording moves)")
         print("gap: the target moves (or is seen intermittently): per-frame residual diagnosis", file=sys.stderr)
         res = diagnose_moving(_frames(bag, args.image_topic, args.max_frames), target, camera,
                               estimator=args.estimator, polarity=args.polarity, seed=args.seed,
                               progress=lambda s: print(f"gap: {s}", file=sys.stderr))
         if args.json:
             write_json(args.json, res)
+        if args.report:
+            from ..gap.report import write_moving_report
+            print(f"report: {write_moving_report(res, args.report)}")
         for line in res["conclusions"]:
             print(line)
         return 0
-    baseline = make_baseline(rec, camera, target)
+    baseline = make_baseline(rec, camera, target, **baseline_options(args.baseline_preset, args.baseline))
     steps = tqdm(desc="gap", unit="step", file=sys.stderr, leave=False)
 
     def prog(s):
@@ -111,9 +179,10 @@ def run(args) -> int:
     if args.report:
         p = write_report(out, d.stats, args.report, fps=rec.fps)
         print(f"report: {p}")
-    print(f"gap {d.gap:.3g} (floor {d.floor:.3g}) -> {d.gap_after:.3g} with "
+    print(verdict_line(out))
+    print(f"  gap {d.gap:.3g} (floor {d.floor:.3g}) -> {d.gap_after:.3g} with "
           f"{', '.join(d.diagnosis) or 'nothing added'}; held out ({d.heldout['split']}): "
-          f"{d.heldout['gap_before']:.3g} -> {d.heldout['gap_after']:.3g}; unexplained: {d.unexplained}")
+          f"{d.heldout['gap_before']:.3g} -> {d.heldout['gap_after']:.3g} (floor {d.heldout['floor']:.3g})")
     for w in d.where[:6]:
         print(f"  where: {w['words']} [{w['stage'] or 'ok'}]")
     for e in d.effects[:4]:

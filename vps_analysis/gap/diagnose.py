@@ -82,6 +82,7 @@ from .measure import Observations
 from .proxy import CENTROID_EFFECTS, Proxy
 from .signal import SIGNAL_EFFECTS, WAVE_RANGE_HZ, SignalModel, estimate_wave, lowpass_minus3db_hz
 from .signature import Selection, band_periods_s, blocks_of, signature, stat_info
+from .verdict import decide, sentence
 
 __all__ = ["GapSpace", "Diagnosis", "diagnose", "SPLITS"]
 
@@ -336,9 +337,13 @@ class Diagnosis:
     remaining: list
     baseline: dict
     stats: dict = field(default_factory=dict)
+    verdict: str = ""
+    verdict_text: str = ""
+    cannot_tell: list = field(default_factory=list)
 
     def to_dict(self) -> dict:
-        return {"where": self.where, "effects": [e.to_dict() for e in self.effects],
+        return {"verdict": self.verdict, "verdict_text": self.verdict_text, "cannot_tell": self.cannot_tell,
+                "where": self.where, "effects": [e.to_dict() for e in self.effects],
                 "diagnosis": self.diagnosis, "unexplained": self.unexplained, "floor": self.floor,
                 "gap": self.gap, "gap_after": self.gap_after, "heldout": self.heldout,
                 "not_identifiable": self.not_identifiable, "confounders": self.confounders,
@@ -607,24 +612,113 @@ def _reduction(e: EffectFit, ctx: _Ctx) -> float:
     return (e.heldout_gap_before - e.heldout_gap_after) / max(e.heldout_gap_before - fl, 1e-12)
 
 
-def _periodic_choice(best: EffectFit, usable: list, ctx: _Ctx) -> EffectFit:
-    """Name a periodic common-mode component: ``sync_wobble`` or ``slow_drift``.
+#: the catalogue's periods: a sync wobble is a beat of the sync loop, seconds (the paper: 5 s
+#: camera sync, 10 s external sync); a slow drift is the VCR/TBC's, minutes (10,000 frames)
+WOBBLE_MAX_S = 30.0
+DRIFT_MIN_S = 15.0
+#: a harmonic counts when it is this many standard errors out and this fraction of the fundamental
+HARMONIC_Z = 4.0
+HARMONIC_FRACTION = 0.04
 
-    Both models are fitted over the same periods (each on its own split); the one whose fit
-    removes the larger fraction of its held-out excess over the floor is kept. When both bring
-    their held-out gap below the explained level (``floor_hi`` of the held-out selection) the
-    data cannot tell them apart and the plainer model is kept: ``slow_drift`` (one horizontal
-    amplitude against the wobble's two).
+
+def _harmonics(ctx, period_s: float) -> tuple[np.ndarray, np.ndarray, float]:
+    """Amplitudes of harmonics 1-3 of the common mode at ``period_s``: (x (3,), y (3,), se)."""
+    cm, t, blk = _cm(ctx.rec, ctx.sel["all"])
+    w = 2 * math.pi / period_s
+    cols = [f(k * w * t) for k in (1, 2, 3) for f in (np.sin, np.cos)]
+    A = np.concatenate([np.stack(cols, 1), blk], 1)
+    amps = []
+    for ax in (0, 1):
+        c, *_ = np.linalg.lstsq(A, cm[:, ax], rcond=None)
+        amps.append(np.hypot(c[0:6:2], c[1:6:2]))
+    # standard error of one amplitude: the baseline's common-mode std (white) over sqrt(n / 2)
+    s_all = ctx.spaces["all"]
+    sig = max(math.exp(s_all.base_vec[s_all.names.index(k)]) for k in ("cm_std_x", "cm_std_y"))
+    return amps[0], amps[1], sig * math.sqrt(2.0 / max(t.size, 1))
+
+
+def _periodic_choice(best: EffectFit, usable: list, ctx: _Ctx) -> EffectFit:
+    """Name a periodic common-mode component: ``sync_wobble`` or ``slow_drift``, by physics.
+
+    Both models are fitted over overlapping periods (each on its own split), and on a
+    sinusoid in x they fit alike, so the ranking cannot decide. What does:
+
+    - period: below ``DRIFT_MIN_S`` it is a sync wobble (seconds), above ``WOBBLE_MAX_S`` a
+      drift (minutes);
+    - axes: a drift is horizontal only; a component in y (significant, and >= 30 % of x) is
+      a wobble;
+    - waveform: a wobble is a sinusoid (a harmonic of it, e.g. the 2nd, is allowed); a drift
+      of a tape transport is not one: a 3rd harmonic stronger than the 2nd (a triangle has
+      1/9) makes it a drift.
+
+    Between the two period limits with neither sign, the period decides against the geometric
+    midpoint of the two limits.
     """
     other = next((e for e in usable if e.name in PERIODIC and e.name != best.name), None)
     if other is None:
         return best
     w, d = (best, other) if best.name == "sync_wobble" else (other, best)
-    w_ok = w.heldout_gap_after <= ctx.spaces[f"{SPLITS[w.name]}_held"].floor_hi
-    d_ok = d.heldout_gap_after <= ctx.spaces[f"{SPLITS[d.name]}_held"].floor_hi
-    if w_ok and d_ok:
+    P = float(best.params["period_s"])
+    if P < DRIFT_MIN_S:
+        return w
+    hx, hy, se = _harmonics(ctx, P)
+    if hy[0] > HARMONIC_Z * se and hy[0] >= 0.3 * hx[0]:
+        return w
+    if P > WOBBLE_MAX_S:
         return d
-    return w if _reduction(w, ctx) > _reduction(d, ctx) else d
+    if hx[2] > HARMONIC_Z * se and hx[2] >= HARMONIC_FRACTION * hx[0] and hx[2] > hx[1]:
+        return d
+    return w if P < math.sqrt(DRIFT_MIN_S * WOBBLE_MAX_S) else d
+
+
+#: cycles of a period each time block must hold for a periodic model to be told from slow
+#: random motion (a block whose mean is removed keeps less than a cycle of a longer period)
+CYCLES_PER_BLOCK = 2.0
+#: a random motion's correlation time may be at most this fraction of a block: slower, and it
+#: is as much a period of a block's length as a random motion
+TAU_PER_BLOCK = 0.1
+
+
+def _cannot_tell(chosen, effects, ctx, fps, n_blocks, zs, candidates, above_floor) -> list:
+    """What this recording is too short (or has too few features) to tell apart.
+
+    Each item: ``effects`` (the candidates it cannot tell apart), ``reason`` (words),
+    ``frames_needed`` / ``seconds_needed`` (the length that would do, NaN when no length
+    would: features). Rules (physics of the catalogue's models, not the fit's ranking): a
+    periodic common mode needs ``CYCLES_PER_BLOCK`` cycles in each time block to be a period
+    rather than slow random motion; a random motion's correlation time must be well inside
+    a block; a static residual pattern needs enough features for the spatial split.
+    """
+    out = []
+    blk_s = ctx.sel["all"].block_len / fps
+    T = ctx.rec.n_frames / fps
+
+    def need(seconds):
+        s_ = float(max(seconds, T))
+        return {"frames_needed": int(math.ceil(s_ * fps)), "seconds_needed": s_}
+    for e in chosen:
+        if e.name == "sync_wobble":
+            P = float(e.params["period_s"])
+            if P * CYCLES_PER_BLOCK > blk_s:
+                out.append({"effects": ["sync_wobble", "vibration", "slow_drift"],
+                            "reason": f"a whole-frame motion at periods near {P:.3g} s, longer than half of this "
+                                      f"recording's {blk_s:.3g} s time blocks: a sync wobble, slow random "
+                                      f"vibration and a drift look alike here",
+                            **need(n_blocks * CYCLES_PER_BLOCK * P * 1.1)})
+        elif e.name == "vibration":
+            tau = float(e.params["correlation_time_s"])
+            if tau > TAU_PER_BLOCK * blk_s:
+                out.append({"effects": ["vibration", "sync_wobble", "slow_drift"],
+                            "reason": f"a slow whole-frame motion (correlation time {tau:.3g} s against "
+                                      f"{blk_s:.3g} s time blocks): random vibration, a sync wobble of a "
+                                      f"period this long and a drift look alike here",
+                            **need(n_blocks * tau / TAU_PER_BLOCK * 1.1)})
+    if above_floor and "lens_distortion" not in candidates and max(zs.get("spatial_rms", 0.0),
+                                                                   abs(zs.get("radial_coef", 0.0))) > 3.0:
+        out.append({"effects": ["lens_distortion"], "reason": "a static pattern in the mean positions, but too "
+                    "few features for a held-out spatial split (>= 12 needed)", "frames_needed": float("nan"),
+                    "seconds_needed": float("nan")})
+    return out
 
 
 def diagnose(rec: Observations, baseline: Baseline, camera: CameraModel, target: Target, *,
@@ -803,7 +897,12 @@ def diagnose(rec: Observations, baseline: Baseline, camera: CameraModel, target:
             confounders.append("static pattern of the mean residual not explained by lens_distortion k1: wrong "
                                "intrinsics, target-model error or an unmodelled lens (unexplained)")
     where = _where(s_all, s_all.base_vec, fps, ctx.sel["all"].block_len)
-    return Diagnosis(where=where, effects=effects, diagnosis=[n for n, _ in selected], unexplained=unexplained,
+    cannot = _cannot_tell(chosen, effects, ctx, fps, n_blocks, zs, candidates, gap0 > floor_hi)
+    verdict = decide(selected, hb, ha, held.floor_hi, cannot)
+    unexplained = verdict in ("unexplained", "partly explained")
+    text = sentence(verdict, [n for n, _ in selected], where=where, remaining=remaining, cannot=cannot)
+    return Diagnosis(verdict=verdict, verdict_text=text, cannot_tell=cannot,
+                     where=where, effects=effects, diagnosis=[n for n, _ in selected], unexplained=unexplained,
                      floor=floor, gap=gap0, gap_after=cur,
                      heldout={"split": SPLIT_TEXT[split_name], "gap_before": hb, "gap_after": ha,
                               "floor": held.floor, "floor_hi": held.floor_hi},
@@ -812,4 +911,4 @@ def diagnose(rec: Observations, baseline: Baseline, camera: CameraModel, target:
                      stats={"names": s_all.names, "recording": s_all.rec_vec.tolist(),
                             "baseline": s_all.base_vec.tolist(), "u": s_all.u.tolist(),
                             "after": s_all.model_vec(selected).tolist(), "floor_hi": floor_hi,
-                            "floor_values": s_all.floor_values})
+                            "floor_values": s_all.floor_values, "block_len": ctx.sel["all"].block_len})

@@ -70,6 +70,13 @@ class NoiseMeasurement:
     min_plate, max_plate, min_circle, max_circle : float
         Extremes of the per-pixel std (Fig. 3).
     n_frames : int
+    mean_plate, mean_circle : float
+        Mean gray level of each region (its median is a whole level, the mean is not).
+    var_plate, var_circle : float
+        Mean per-pixel temporal variance (gray^2): what the baseline's rounded, clipped
+        noise must reproduce (:func:`vps_analysis.gap.baseline.latent_noise`).
+    full_scale : float
+        Largest value of the image type (255 or 65535): where the camera clipped.
     """
 
     plate_level: float
@@ -81,6 +88,11 @@ class NoiseMeasurement:
     min_circle: float
     max_circle: float
     n_frames: int
+    mean_plate: float = float("nan")
+    mean_circle: float = float("nan")
+    var_plate: float = float("nan")
+    var_circle: float = float("nan")
+    full_scale: float = 255.0
 
     def to_dict(self) -> dict:
         return {k: float(v) if isinstance(v, float) else v for k, v in self.__dict__.items()}
@@ -256,12 +268,15 @@ class _PixelProbe:
         return out
 
 
-def _noise_measurement(stack_plate, stack_circle) -> NoiseMeasurement:
-    sp = stack_plate.std(axis=0, ddof=1)
-    sc = stack_circle.std(axis=0, ddof=1)
+def _noise_measurement(stack_plate, stack_circle, full_scale: float = 255.0) -> NoiseMeasurement:
+    vp = stack_plate.astype(np.float64).var(axis=0, ddof=1)
+    vc = stack_circle.astype(np.float64).var(axis=0, ddof=1)
+    sp, sc = np.sqrt(vp), np.sqrt(vc)
     return NoiseMeasurement(float(np.median(stack_plate)), float(np.median(stack_circle)), float(sp.mean()),
                             float(sc.mean()), float(sp.min()), float(sp.max()), float(sc.min()),
-                            float(sc.max()), int(stack_plate.shape[0]))
+                            float(sc.max()), int(stack_plate.shape[0]), float(stack_plate.mean(dtype=np.float64)),
+                            float(stack_circle.mean(dtype=np.float64)), float(vp.mean()), float(vc.mean()),
+                            float(full_scale))
 
 
 def measure(frames, target: Target, *, estimator: str = "weighted", polarity: str | None = None,
@@ -400,7 +415,7 @@ def measure(frames, target: Target, *, estimator: str = "weighted", polarity: st
                       "frames": np.array(kept_frames), "data": np.array(kept_rows)}
     noise = None
     if not moving and len(stack_p) >= 3:
-        noise = _noise_measurement(np.array(stack_p), np.array(stack_c))
+        noise = _noise_measurement(np.array(stack_p), np.array(stack_c), 255.0 if gray_scale == 1.0 else 65535.0)
     else:
         pix = {k: np.full(n, np.nan) for k in PIXEL_STATS}
         fuzz, plate_rows = None, None

@@ -203,8 +203,12 @@ def diagnose_moving(frames, target: Target, camera: CameraModel, *, estimator="w
                            f"{camera.fx:.0f} px), rms {rms_k:.2f} -> {rms_f:.2f} px; with the principal point and "
                            f"k1, k2 free: f {K_fd[0, 0]:.0f}, {K_fd[1, 1]:.0f} px, c ({K_fd[0, 2]:.0f}, {K_fd[1, 2]:.0f}), "
                            f"k1 {D_fd.ravel()[0]:.3f}, k2 {D_fd.ravel()[1]:.3f}, rms {rms_fd:.2f} px")
-    unexplained = (ha if use_lens else hb) > 2 * max(loo)
-    concl = [f"moving target: {len(rec)} frames with >= {MIN_IDS} identified circles; gray levels {levels[0]:.0f}/"
+    from .verdict import decide, sentence
+    verdict = decide(["lens_distortion"] if use_lens else [], hb, ha, 2 * max(loo), [])
+    unexplained = verdict in ("unexplained", "partly explained")
+    remaining = [dict(w, stage="per-frame residual") for w in words if abs(w["z"]) > 3]
+    text = sentence(verdict, ["lens_distortion"] if use_lens else [], where=remaining, remaining=remaining)
+    concl = [f"verdict: {text}",f"moving target: {len(rec)} frames with >= {MIN_IDS} identified circles; gray levels {levels[0]:.0f}/"
              f"{levels[1]:.0f}, noise {noise:.2f} gray (neighbour residual)",
              f"gap {g0:.3g} (floor {floor:.3g}); with lens_distortion k1 = {r.x:.4f}: {g1:.3g}; held out "
              f"(interleaved frames) {hb:.3g} -> {ha:.3g}"]
@@ -214,7 +218,8 @@ def diagnose_moving(frames, target: Target, camera: CameraModel, *, estimator="w
         concl.append("unexplained: the residual stays above the floor. Outside the catalogue and likely here: motion "
                      "blur and rolling shutter of a hand-held consumer camera, H.264 compression, print/clipboard "
                      "flatness (target-model error)")
-    return {"where": words, "effects": [{"name": "lens_distortion", "params": {"k1": float(r.x)}, "gap_before": g0,
+    return {"verdict": verdict, "verdict_text": text, "cannot_tell": [], "where": words,
+            "effects": [{"name": "lens_distortion", "params": {"k1": float(r.x)}, "gap_before": g0,
                                          "gap_after": g1, "heldout_gap_before": hb, "heldout_gap_after": ha,
                                          "split": "interleaved identified frames (even fit, odd held out)"}],
             "diagnosis": ["lens_distortion"] if use_lens else [], "unexplained": bool(unexplained), "floor": floor,

@@ -1,49 +1,94 @@
-"""Report section of the gap diagnosis: Markdown + HTML with PNG figures.
+"""Report of the gap diagnosis: gap.md and gap.html (with PNG figures), for a reader who has
+not read the code.
 
-Figures: per-statistic z bars before and after the selected effects; the signature
-(Allan deviation and periodogram bands of the common mode, per axis) of the recording
-beside the baseline and the fitted model, with the uncertainty as error bars.
+Order: the verdict (the same sentence as the CLI line and the JSON's ``verdict_text``), a
+plain-language paragraph (what differs, what explains it, how sure), key numbers as cards,
+then the details: where the recording differs (statistics in words), the effects fitted
+(parameters in words), what this recording cannot reveal, and two figures: per-statistic
+mismatch before and after the diagnosis (|z|, the band of "as predicted" shaded), and the
+signature (Allan deviation and power of the whole-frame motion) of the recording, the
+baseline and the fitted model. The page is styled like the repeatability report
+(:mod:`vps_analysis.report.text`). A moving-target recording writes its own, shorter page
+(:func:`write_moving_report`).
 """
 from __future__ import annotations
 
+import base64
 import html
-import math
 from pathlib import Path
 
 import numpy as np
 
-__all__ = ["write_report"]
+from .signature import stat_label
+
+__all__ = ["write_report", "write_moving_report", "effect_words", "EFFECT_WORDS"]
 
 
-def _plots(d: dict, stats: dict, out: Path, fps: float) -> list[str]:
+def _f(v, nd=3):
+    return f"{float(v):.{nd}g}"
+
+
+#: each fitted effect's parameters in words (one entry per catalogue effect the gap fits)
+EFFECT_WORDS = {
+    "line_jitter": lambda p: (f"scan-line jitter: each video line shifted at random by {_f(p['sigma_px'])} px "
+                              f"(correlation between lines {_f(p.get('line_correlation', 0.0), 2)}; as white jitter "
+                              f"{_f(p.get('white_equivalent_sigma_px', p['sigma_px']))} px)"),
+    "sync_wobble": lambda p: (f"a sync wobble: the whole frame swings with a period of {_f(p['period_s'])} s, "
+                              f"{_f(p['amplitude_x_px'])} px in x and {_f(p['amplitude_y_px'])} px in y (peak)"),
+    "slow_drift": lambda p: (f"a slow horizontal drift with a period of {_f(p['period_s'])} s, "
+                             f"{_f(p['amplitude_px'])} px peak"),
+    "dropout": lambda p: (f"a dropout: the image moves {_f(p['offset_y_px'])} px in y from {_f(p['start_s'])} s "
+                          f"for {_f(p['duration_s'])} s"),
+    "vibration": lambda p: (f"random whole-frame vibration, std {_f(p['sigma_x_px'])} px in x and "
+                            f"{_f(p['sigma_y_px'])} px in y, correlation time {_f(p['correlation_time_s'])} s"),
+    "lens_distortion": lambda p: f"lens distortion the CameraInfo lacks: radial k1 = {p['k1']:+.4f}",
+    "lowpass": lambda p: (f"a low-pass video cable: -3 dB at {p['minus3db_hz'] / 1e6:.3g} MHz (about "
+                          f"{p['cable_length_m']:.0f} m of cable)"),
+    "coherent_noise": lambda p: (f"interference along the video lines: a {_f(p['amplitude_mv'])} mV square wave at "
+                                 f"{p['frequency_hz']:.6g} Hz, duty {_f(p['duty'], 2)}"),
+}
+
+
+def effect_words(name: str, params: dict) -> str:
+    fn = EFFECT_WORDS.get(name)
+    try:
+        return fn(params) if fn else f"{name} {params}"
+    except (KeyError, TypeError, ValueError):
+        return f"{name} {params}"
+
+
+def _plots(d: dict, stats: dict, out: Path, fps: float) -> list[tuple[str, str]]:
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from .signature import stat_info
-
     names = stats["names"]
+    n_block = int(stats.get("block_len", 0) or 0)
     rec, base, after, u = (np.array(stats[k]) for k in ("recording", "baseline", "after", "u"))
-    zb, za = (rec - base) / u, (rec - after) / u
+    zb, za = np.abs(rec - base) / u, np.abs(rec - after) / u
     files = []
-    order = np.argsort(-np.abs(zb))[:40]
-    fig, ax = plt.subplots(figsize=(8, max(4, 0.22 * len(order))))
+    order = np.argsort(-zb)[:30]
+    fig, ax = plt.subplots(figsize=(9, max(4, 0.28 * len(order) + 1)))
     y = np.arange(len(order))
-    ax.barh(y + 0.2, zb[order], height=0.4, label="baseline", color="tab:red")
-    ax.barh(y - 0.2, za[order], height=0.4, label="with " + (", ".join(d["diagnosis"]) or "nothing added"),
-            color="tab:blue")
-    ax.set_yticks(y, [names[i] for i in order], fontsize=7)
+    lab_after = "with " + (", ".join(d["diagnosis"]) or "nothing added")
+    ax.axvspan(0.01, 3, color="#e8f5e9", zorder=0, label="as predicted (|z| < 3)")
+    ax.barh(y - 0.2, np.maximum(zb[order], 0.01), height=0.4, color="#c62828", label="baseline simulation")
+    ax.barh(y + 0.2, np.maximum(za[order], 0.01), height=0.4, color="#1565c0", hatch="//", edgecolor="white",
+            label=lab_after)
+    ax.set_yticks(y, [stat_label(names[i], fps, n_block) for i in order], fontsize=8)
     ax.invert_yaxis()
-    ax.axvline(3, color="k", lw=0.5, ls="--")
-    ax.axvline(-3, color="k", lw=0.5, ls="--")
-    ax.set_xscale("symlog", linthresh=3)
-    ax.set_xlabel("z = (recording - model) / uncertainty")
-    ax.set_title(f"Per-statistic z (40 largest); gap {d['gap']:.3g} -> {d['gap_after']:.3g}, floor {d['floor']:.3g}")
-    ax.legend(fontsize=8)
+    ax.set_xscale("log")
+    ax.set_xlim(0.1, max(10.0, float(zb[order].max()) * 2))
+    ax.set_xlabel("mismatch |z| = |recording - simulation| / uncertainty (log scale)")
+    ax.set_title("How far each statistic is from the simulation, before (red) and after (blue)", fontsize=10)
+    ax.legend(fontsize=8, loc="lower right")
+    ax.grid(axis="x", alpha=0.3)
     fig.tight_layout()
-    fig.savefig(out / "gap_z.png", dpi=110)
+    fig.savefig(out / "gap_z.png", dpi=100)
     plt.close(fig)
-    files.append("gap_z.png")
+    files.append(("gap_z.png", "Each row is one statistic of the recording, largest mismatch first. Red: against "
+                  "the baseline simulation; blue: with the diagnosed effects added. Inside the green band the "
+                  "simulation predicts the recording within its uncertainty."))
     fig, axs = plt.subplots(2, 2, figsize=(10, 7))
     for col, ax_name in enumerate(("x", "y")):
         for row, kind in enumerate(("adev", "psd")):
@@ -55,102 +100,148 @@ def _plots(d: dict, stats: dict, out: Path, fps: float) -> list[str]:
             xs = np.array([int(names[i].split("_")[-1]) for i in ks], dtype=float)
             if kind == "adev":
                 xs = xs / fps
-            for vec, lab, c in ((rec, "recording", "k"), (base, "baseline", "tab:red"), (after, "fitted model", "tab:blue")):
+            for vec, lab, c in ((rec, "recording", "k"), (base, "baseline simulation", "#c62828"),
+                                (after, lab_after, "#1565c0")):
                 v = np.exp(vec[ks])
                 if lab == "recording":
                     lo, hi = np.exp(vec[ks] - u[ks]), np.exp(vec[ks] + u[ks])
-                    a.errorbar(xs, v, yerr=[v - lo, hi - v], fmt="o-", color=c, label=lab, ms=3)
+                    a.errorbar(xs, v, yerr=[v - lo, hi - v], fmt="o-", color=c, label=lab, ms=4)
                 else:
                     a.plot(xs, v, "s--", color=c, label=lab, ms=3)
             a.set_yscale("log")
             if kind == "adev":
                 a.set_xscale("log")
-                a.set_xlabel("averaging time tau (s)")
-                a.set_ylabel(f"Allan deviation of common-mode {ax_name} (px)")
+                a.set_xlabel("averaging time (s)")
+                a.set_ylabel(f"whole-frame {ax_name} motion: Allan deviation (px)")
             else:
                 a.set_xlabel("period band (0 = longest periods)")
-                a.set_ylabel(f"common-mode {ax_name} power (px^2 per bin)")
+                a.set_ylabel(f"whole-frame {ax_name} motion: power (px² per bin)")
             a.legend(fontsize=7)
             a.grid(alpha=0.3)
-    fig.suptitle("Signature: recording vs baseline vs fitted model")
+    fig.suptitle("Whole-frame motion: recording (with its uncertainty) against the simulations")
     fig.tight_layout()
-    fig.savefig(out / "gap_signature.png", dpi=110)
+    fig.savefig(out / "gap_signature.png", dpi=100)
     plt.close(fig)
-    files.append("gap_signature.png")
-    _ = stat_info
+    files.append(("gap_signature.png", "How the whole frame moves, at each averaging time (top) and in each band "
+                  "of periods (bottom). Where the black points leave the red line the baseline simulation misses "
+                  "something; the blue line is the simulation with the diagnosed effects."))
     return files
+
+
+def _paragraph(d: dict) -> str:
+    b = d.get("baseline", {})
+    g = b.get("gray_noise", {})
+    n = d.get("n_frames")
+    fps = b.get("fps", 15.0)
+    dur = f"{n} frames ({n / fps:.0f} s)" if n else "the recording"
+    bl = b.get("name", "ideal")
+    bl_words = ("the ideal camera (area sampling, rounding, the measured gray noise)" if bl == "ideal"
+                else f"the simulator configuration '{bl}'")
+    diff = [w["words"] for w in d.get("where", []) if w.get("stage")][:3]
+    s = (f"{dur.capitalize()} were compared with a simulation of the same scene by {bl_words}: the camera from "
+         f"the recording's CameraInfo, the target's pose fitted, plate and circle at gray "
+         f"{b.get('plate_level', float('nan')):.0f} / {b.get('circle_level', float('nan')):.0f}, gray noise "
+         f"{g.get('sigma_gray', float('nan')):.2f} levels. ")
+    s += (f"What differs: {'; '.join(diff)}. " if diff else "No statistic differs beyond its uncertainty. ")
+    sel = [e for e in d.get("effects", []) if e.get("selected")]
+    if sel:
+        s += "What explains it: " + "; ".join(effect_words(e["name"], e["params"]) for e in sel) + ". "
+    h = d["heldout"]
+    s += (f"How sure: on data the fit did not see ({h['split']}), the mismatch goes from {h['gap_before']:.3g} to "
+          f"{h['gap_after']:.3g}, where two simulations of the same scene differ by {h['floor']:.3g} "
+          f"(a mismatch below {h['floor_hi']:.3g} is as good as a simulation can do).")
+    return s
+
+
+def _render(title: str, verdict_text: str, paragraph: str, cards, sections, figs, out: Path) -> Path:
+    from ..report.text import CSS
+    e = html.escape
+    md = [f"# {title}", "", f"**Verdict: {verdict_text}**", "", paragraph, ""]
+    md += [f"- {k}: {v}" for k, v in cards] + [""]
+    page = [f"<!doctype html><html lang=en><head><meta charset=utf-8><title>{e(title)}</title>"
+            f"<style>{CSS}.verdict{{font-size:1.25em;padding:.6em .9em;border-radius:6px;background:#f4f6fb;"
+            f"border-left:6px solid #1565c0}}</style></head><body>", f"<h1>{e(title)}</h1>",
+            f"<p class=verdict>Verdict: <b>{e(verdict_text)}</b></p>", f"<p>{e(paragraph)}</p>",
+            "<div class=key>" + "".join(f"<div class=card>{e(k)}<b>{e(v)}</b></div>" for k, v in cards) + "</div>"]
+    for head, kind, rows in sections:
+        if not rows:
+            continue
+        md += [f"## {head}", ""]
+        page.append(f"<h2>{e(head)}</h2>")
+        if kind == "list":
+            md += [f"- {r}" for r in rows] + [""]
+            page.append("<ul>" + "".join(f"<li>{e(r)}</li>" for r in rows) + "</ul>")
+        else:
+            hdr, body = rows
+            md += ["| " + " | ".join(hdr) + " |", "|" + "---|" * len(hdr)]
+            md += ["| " + " | ".join(r) + " |" for r in body] + [""]
+            page.append("<table><tr>" + "".join(f"<th>{e(h)}</th>" for h in hdr) + "</tr>"
+                        + "".join("<tr>" + "".join(f"<td>{e(c)}</td>" for c in r) + "</tr>" for r in body)
+                        + "</table>")
+    if figs:
+        md += ["## Figures", ""]
+        page.append("<h2>Figures</h2>")
+        for f, cap in figs:
+            md += [f"![{f}]({f})", "", cap, ""]
+            data = base64.b64encode((out / f).read_bytes()).decode()
+            page.append(f"<div class=fig><img alt='{e(f)}' src='data:image/png;base64,{data}'><p>{e(cap)}</p></div>")
+    page.append("</body></html>")
+    (out / "gap.md").write_text("\n".join(md) + "\n")
+    p = out / "gap.html"
+    p.write_text("\n".join(page))
+    return p
 
 
 def write_report(d: dict, stats: dict, out_dir, *, fps: float, title: str = "Sim-to-real gap") -> Path:
     """Write ``gap.md``, ``gap.html`` and figures into ``out_dir``; returns the HTML path."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    files = _plots(d, stats, out, fps) if stats.get("names") else []
-    lines = [f"# {title}", "",
-             f"Gap (mean z^2 over {len(stats.get('names', []))} statistics): **{d['gap']:.3g}** against the "
-             f"baseline, **{d['gap_after']:.3g}** with the diagnosis; floor (baseline vs baseline) "
-             f"{d['floor']:.3g}.", "",
-             f"Diagnosis: **{', '.join(d['diagnosis']) or 'nothing: the baseline explains the recording'}**; "
-             f"unexplained: **{d['unexplained']}**.", "",
-             f"Held out ({d['heldout']['split']}): {d['heldout']['gap_before']:.3g} -> "
-             f"{d['heldout']['gap_after']:.3g} (floor {d['heldout']['floor']:.3g}).", "", "## Where", ""]
-    for w in d["where"][:15]:
-        lines.append(f"- {w['words']} (z = {w['z']:.1f}; {w['stage'] or 'as predicted'})")
-    lines += ["", "## Which (ranked)", "", "| effect | params | gap before | after | held-out before | after | split |",
-              "|---|---|---|---|---|---|---|"]
-    for e in d["effects"]:
-        ps = ", ".join(f"{k}={v:.4g}" if isinstance(v, float) else f"{k}={v}" for k, v in e["params"].items())
-        lines.append(f"| {e['name']}{' (selected)' if e.get('selected') else ''} | {ps} | {e['gap_before']:.3g} | "
-                     f"{e['gap_after']:.3g} | {e['heldout_gap_before']:.3g} | {e['heldout_gap_after']:.3g} | "
-                     f"{e['split']} |")
-    if d.get("confounders"):
-        lines += ["", "## Confounders outside the catalogue", ""] + [f"- {c}" for c in d["confounders"]]
-    if d.get("remaining"):
-        lines += ["", "## Remaining after the diagnosis (held out)", ""] + [f"- {w['words']} (z = {w['z']:.1f})"
-                                                                              for w in d["remaining"][:10]]
-    lines += ["", "## Not identifiable / not fitted", ""] + [f"- {k}: {v}" for k, v in d.get("not_identifiable", {}).items()]
-    lines += [""] + [f"![{f}]({f})" for f in files]
-    md = "\n".join(lines) + "\n"
-    (out / "gap.md").write_text(md)
-    body = []
-    for ln in lines:
-        if ln.startswith("# "):
-            body.append(f"<h1>{html.escape(ln[2:])}</h1>")
-        elif ln.startswith("## "):
-            body.append(f"<h2>{html.escape(ln[3:])}</h2>")
-        elif ln.startswith("- "):
-            body.append(f"<li>{html.escape(ln[2:])}</li>")
-        elif ln.startswith("|"):
-            if set(ln) <= set("|-"):
-                continue
-            cells = [html.escape(c.strip()) for c in ln.strip("|").split("|")]
-            body.append("<tr>" + "".join(f"<td>{c}</td>" for c in cells) + "</tr>")
-        elif ln.startswith("!["):
-            f = ln[ln.index("(") + 1:-1]
-            body.append(f'<p><img src="{html.escape(f)}" style="max-width:100%"></p>')
-        elif ln:
-            body.append(f"<p>{html.escape(ln).replace('**', '')}</p>")
-    page = ("<!doctype html><html><head><meta charset='utf-8'><title>gap</title><style>body{font-family:sans-serif;"
-            "max-width:1000px;margin:auto} td{border:1px solid #ccc;padding:2px 6px;font-size:90%}</style></head><body>"
-            + "\n".join(body).replace("</li>\n<tr>", "</li>\n<table><tr>") + "</body></html>")
-    page = _tables(page)
-    p = out / "gap.html"
-    p.write_text(page)
-    _ = math
-    return p
+    figs = _plots(d, stats, out, fps) if stats.get("names") else []
+    h = d["heldout"]
+    cards = [("verdict", d["verdict"]), ("mismatch before", f"{d['gap']:.3g}"),
+             ("mismatch after", f"{d['gap_after']:.3g}"), ("simulation vs simulation", f"{d['floor']:.3g}"),
+             ("held out: before / after", f"{h['gap_before']:.3g} / {h['gap_after']:.3g}")]
+    if d.get("n_frames"):
+        cards.append(("frames", str(d["n_frames"])))
+    where = [f"{w['words']} (z = {w['z']:.1f}; points to: {w['stage'] or 'as predicted'})" for w in d["where"][:15]]
+    sel = [e for e in d["effects"] if e.get("selected")]
+    expl = [f"{effect_words(e['name'], e['params'])}. Mismatch {e['gap_before']:.3g} -> {e['gap_after']:.3g}; held "
+            f"out {e['heldout_gap_before']:.3g} -> {e['heldout_gap_after']:.3g} ({e['split']})" for e in sel]
+    others = [e for e in d["effects"] if not e.get("selected")]
+    tab = (["effect tried (not selected)", "in words", "mismatch after", "held out after", "note"],
+           [[e["name"], effect_words(e["name"], e["params"]), f"{e['gap_after']:.3g}", f"{e['heldout_gap_after']:.3g}",
+             e.get("note", "")] for e in others])
+    cannot = [f"{c['reason']} (effects: {', '.join(c['effects'])})" for c in d.get("cannot_tell", [])]
+    sections = [("What this recording cannot tell", "list", cannot),
+                ("Where the recording differs from the simulation", "list", where),
+                ("What explains it", "list", expl),
+                ("What remains after the diagnosis (held out)", "list",
+                 [f"{w['words']} (z = {w['z']:.1f})" for w in d.get("remaining", [])[:10]]),
+                ("Causes outside the catalogue", "list", d.get("confounders", [])),
+                ("Other effects tried", "table", tab if others else None),
+                ("Not looked for or not identifiable", "list",
+                 [f"{k}: {v}" for k, v in d.get("not_identifiable", {}).items()])]
+    return _render(title, d["verdict_text"], _paragraph(d), cards, sections, figs, out)
 
 
-def _tables(page: str) -> str:
-    """Wrap runs of <tr> lines in <table>."""
-    out, inside = [], False
-    for ln in page.split("\n"):
-        if ln.startswith("<tr>") and not inside:
-            out.append("<table>")
-            inside = True
-        if not ln.startswith("<tr>") and inside:
-            out.append("</table>")
-            inside = False
-        out.append(ln.replace("<table><tr>", "<tr>"))
-    if inside:
-        out.append("</table>")
-    return "\n".join(out)
+def write_moving_report(d: dict, out_dir, *, title: str = "Sim-to-real gap (moving target)") -> Path:
+    """The report of :func:`vps_analysis.gap.moving.diagnose_moving`'s result."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    e0 = d["effects"][0]
+    para = (f"The target moves in this recording ({d['n_frames_used']} frames with enough circles), so whole-frame "
+            f"motion is the target's own and the temporal effects cannot be told from it. Each frame's circles were "
+            f"compared with a simulation of that frame at its fitted pose (gray levels {d['levels'][0]:.0f} / "
+            f"{d['levels'][1]:.0f}, noise {d['noise_gray']:.2f} levels). The residual after the pose fit gives a "
+            f"mismatch of {e0['gap_before']:.3g} against {d['floor']:.3g} between simulations; lens "
+            f"distortion k1 = {e0['params']['k1']:+.4f} takes it to {e0['gap_after']:.3g} (held out on interleaved "
+            f"frames: {e0['heldout_gap_before']:.3g} -> {e0['heldout_gap_after']:.3g}).")
+    cards = [("verdict", d["verdict"]), ("frames used", str(d["n_frames_used"])),
+             ("mismatch before / after", f"{e0['gap_before']:.3g} / {e0['gap_after']:.3g}"),
+             ("simulation vs simulation", f"{d['floor']:.3g}")]
+    where = [f"{w['words']} (z = {w['z']:.1f})" for w in d["where"]]
+    sections = [("Where the recording differs from the simulation", "list", where),
+                ("Causes outside the catalogue", "list", d.get("confounders", [])),
+                ("Not identifiable with a moving target", "list",
+                 [f"{k}: {v}" for k, v in d.get("not_identifiable", {}).items()])]
+    return _render(title, d["verdict_text"], para, cards, sections, [], out)

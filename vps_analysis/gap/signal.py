@@ -54,7 +54,7 @@ from vps_centroid.sim.scene import Scene
 from vps_centroid.sim.simulator import Simulator
 
 from .measure import Observations, _PixelProbe, measure
-from .signature import stat_info
+from .signature import flog, stat_info
 
 __all__ = ["SIGNAL_EFFECTS", "PhasedCoherentNoise", "WaveEstimate", "estimate_wave", "SignalModel",
            "lowpass_minus3db_hz"]
@@ -446,9 +446,10 @@ class SignalModel:
         eff, var = self._effects(sig, phases)
         got = self._stats(self._render(eff, self._gray(var), 2 * fr.size), feat_ids)
         out = {}
+        gs = float(self.rec.gray_scale)
         for k, v in got.items():
             if k in ref:
-                out[k] = (math.log(max(v, 1e-9)) - math.log(max(ref[k], 1e-9))) if stat_info(k).log else v - ref[k]
+                out[k] = (flog(k, v, gs) - flog(k, ref[k], gs)) if stat_info(k).log else v - ref[k]
         if len(self._memo) > 64:
             self._memo.clear()
         self._memo[key] = out

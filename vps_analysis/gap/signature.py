@@ -48,7 +48,8 @@ from vps_centroid.target import Target
 
 from .measure import PIXEL_STATS, Observations
 
-__all__ = ["Selection", "StatInfo", "signature", "stat_info", "blocks_of", "ADEV_TAUS", "ACF_LAGS"]
+__all__ = ["Selection", "StatInfo", "signature", "stat_info", "flog", "log_floor", "LOG_FLOORS", "stat_label",
+           "blocks_of", "ADEV_TAUS", "ACF_LAGS"]
 
 ADEV_TAUS = (1, 2, 4, 8, 16, 32, 64, 128)
 ACF_LAGS = (1, 2, 4, 8, 16, 32)
@@ -111,6 +112,58 @@ def _stage(name: str) -> tuple[str, str]:
         "noise_plate": "gray noise on the plate", "noise_circle": "gray noise in the circles",
         "line_coherence": "noise coherent along video lines", "hcorr": "noise correlation along lines",
         "edge_ratio": "edge width along lines vs across"}.get(name, name)
+
+
+#: resolution of the std-like statistics (their units): a value is taken as hypot(value,
+#: floor) before its log, so a predicted zero (a saturated circle's noise, a motion-free
+#: axis) is a small number with an uncertainty, never a division by zero; far below any
+#: value a recording or a replica gives (clean weighted centroids: ~3e-3 px per feature)
+LOG_FLOORS = {"std_area": 1e-3, "std": 1e-4, "cm": 1e-5, "dif": 1e-5, "adev": 1e-6, "psd": 1e-6, "step": 1e-5,
+              "noise": 0.01, "line": 1e-3, "psd_peak": 1e-3}
+
+
+def log_floor(name: str, gray_scale: float = 1.0) -> float:
+    """The floor (in the statistic's units; gray levels for noise: times ``gray_scale``)."""
+    if name in LOG_FLOORS:
+        return LOG_FLOORS[name]
+    if name.startswith("psd_peak"):
+        return LOG_FLOORS["psd_peak"]
+    f = LOG_FLOORS.get(name.split("_")[0], 1e-9)
+    return f * gray_scale if name.startswith("noise") else f
+
+
+def flog(name: str, value: float, gray_scale: float = 1.0) -> float:
+    """log of a std-like statistic above its floor (see :data:`LOG_FLOORS`); periodogram
+    bands (px^2) take the floor squared."""
+    f = log_floor(name, gray_scale)
+    v = float(value)
+    if not math.isfinite(v):
+        return v
+    if name.startswith("psd_") and not name.startswith("psd_peak"):
+        return math.log(abs(v) + f * f)
+    return math.log(math.hypot(v, f))
+
+
+def stat_label(name: str, fps: float = 15.0, n_block: int = 0) -> str:
+    """A short label of a statistic in words (for plots and tables), e.g. ``psd_x_3`` ->
+    "x motion power, periods 1.2-2.5 s"."""
+    parts = name.split("_")
+    if name.startswith("adev_"):
+        return f"{parts[1]} Allan deviation at {int(parts[2]) / fps:.2g} s"
+    if name.startswith("acf_"):
+        return f"{parts[1]} autocorrelation at {int(parts[2]) / fps:.2g} s"
+    if name.startswith("psd_peak"):
+        return f"{name[-1]} spectral line strength"
+    if name.startswith("psd_"):
+        if n_block:
+            lo, hi = band_periods_s(n_block, fps)[int(parts[2])]
+            return f"{parts[1]} motion power, periods {lo:.2g}-{hi:.2g} s"
+        return f"{parts[1]} motion power, band {parts[2]}"
+    if name.startswith("step_"):
+        return f"largest {name[-1]} step"
+    if name.startswith("cm_std"):
+        return f"whole-frame {name[-1]} motion (std)"
+    return _stage(name)[1]
 
 
 def stat_info(name: str) -> StatInfo:
@@ -216,17 +269,17 @@ def signature(obs: Observations, sel: Selection, camera: CameraModel, target: Ta
         n = r.shape[0]
         s = acc.setdefault
         sd = r.std(0)
-        s("std_x", []).append(math.log(max(sd[:, 0].mean(), 1e-9)))
-        s("std_y", []).append(math.log(max(sd[:, 1].mean(), 1e-9)))
+        s("std_x", []).append(flog("std_x", sd[:, 0].mean()))
+        s("std_y", []).append(flog("std_y", sd[:, 1].mean()))
         if area:
             ar_all = obs.area if area_arr is None else area_arr
-            s("std_area", []).append(math.log(max(float(np.nanmean(np.nanstd(ar_all[idx][:, fe], 0))), 1e-9)))
+            s("std_area", []).append(flog("std_area", float(np.nanmean(np.nanstd(ar_all[idx][:, fe], 0)))))
         cs = cm.std(0)
-        s("cm_std_x", []).append(math.log(max(cs[0], 1e-9)))
-        s("cm_std_y", []).append(math.log(max(cs[1], 1e-9)))
+        s("cm_std_x", []).append(flog("cm_std_x", cs[0]))
+        s("cm_std_y", []).append(flog("cm_std_y", cs[1]))
         ds = dif.std(0)
-        s("dif_std_x", []).append(math.log(max(ds[:, 0].mean(), 1e-9)))
-        s("dif_std_y", []).append(math.log(max(ds[:, 1].mean(), 1e-9)))
+        s("dif_std_x", []).append(flog("dif_std_x", ds[:, 0].mean()))
+        s("dif_std_y", []).append(flog("dif_std_y", ds[:, 1].mean()))
         dx = dif[:, :, 0]
         z = (dx - dx.mean(0)) / np.maximum(dx.std(0), 1e-12)
         cc = (z.T @ z) / n
@@ -237,8 +290,8 @@ def signature(obs: Observations, sel: Selection, camera: CameraModel, target: Ta
         for m in ADEV_TAUS:
             if 4 * m <= n:
                 ad = _adev(cm, m)
-                s(f"adev_x_{m}", []).append(math.log(max(ad[0], 1e-12)))
-                s(f"adev_y_{m}", []).append(math.log(max(ad[1], 1e-12)))
+                s(f"adev_x_{m}", []).append(flog("adev", ad[0]))
+                s(f"adev_y_{m}", []).append(flog("adev", ad[1]))
         lags = [L for L in ACF_LAGS if L < n // 4]
         if lags:
             ac = _acf(cm, lags)
@@ -251,20 +304,20 @@ def signature(obs: Observations, sel: Selection, camera: CameraModel, target: Ta
         for k in range(N_BANDS):
             m_ = (f >= edges[k]) & (f < edges[k + 1] if k < N_BANDS - 1 else f <= edges[k + 1] + 1e-9)
             if m_.any():
-                s(f"psd_x_{k}", []).append(math.log(max(float(p[m_, 0].mean()), 1e-20)))
-                s(f"psd_y_{k}", []).append(math.log(max(float(p[m_, 1].mean()), 1e-20)))
+                s(f"psd_x_{k}", []).append(flog("psd_x", float(p[m_, 0].mean())))
+                s(f"psd_y_{k}", []).append(flog("psd_y", float(p[m_, 1].mean())))
         if p.shape[0] > 8:
             # line vs broadband: largest bin over the median bin (a sinusoid's line stands out)
             pk = p[1:].max(0) / np.maximum(np.median(p[1:], 0), 1e-30)
-            s("psd_peak_x", []).append(math.log(max(float(pk[0]), 1e-9)))
-            s("psd_peak_y", []).append(math.log(max(float(pk[1]), 1e-9)))
+            s("psd_peak_x", []).append(flog("psd_peak_x", float(pk[0])))
+            s("psd_peak_y", []).append(flog("psd_peak_y", float(pk[1])))
         w = max(2, int(round(STEP_WINDOW_S * fps)))
         if n > 3 * w:
             c = np.concatenate([np.zeros((1, 2)), np.cumsum(cm, 0)])
             mv = (c[w:] - c[:-w]) / w
             d = np.abs(mv[w:] - mv[:-w]).max(0)
-            s("step_x", []).append(math.log(max(d[0], 1e-9)))
-            s("step_y", []).append(math.log(max(d[1], 1e-9)))
+            s("step_x", []).append(flog("step_x", d[0]))
+            s("step_y", []).append(flog("step_y", d[1]))
         if pixel:
             for k in PIXEL_STATS:
                 if k == "edge_ratio" and obs.fuzz is not None:
@@ -280,7 +333,7 @@ def signature(obs: Observations, sel: Selection, camera: CameraModel, target: Ta
                 v = v[np.isfinite(v)]
                 if v.size:
                     val = float(v.mean())
-                    s(k, []).append(math.log(max(val, 1e-9)) if stat_info(k).log else val)
+                    s(k, []).append(flog(k, val, obs.gray_scale) if stat_info(k).log else val)
     out = {k: float(np.mean(v)) for k, v in acc.items()}
     wsum = sum(w for _, w in means)
     mu = sum(m * w for m, w in means) / wsum
