@@ -1,4 +1,6 @@
-"""Benchmark: gap diagnosis of a 1,500-frame VGA recording (target: <= 10 min on this machine).
+"""Benchmark: gap diagnosis of a 1,500-frame VGA recording (target: <= 3 min on this machine,
+issue 18; it was <= 10 min in issue 7). The machine's load (1-min average, before and after)
+is printed with the times: on a shared machine the time depends on it.
 
     .venv/bin/python bench/bench_gap.py [--frames 1500] [--replicas 6] [--signal]
 
@@ -13,6 +15,7 @@ peer measured in the same run, the time of one measurement pass over the recordi
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import tempfile
 import time
@@ -54,18 +57,21 @@ def main(argv=None):
             for fr in bag.images():
                 first = fr.stamp_ns if first is None else first
                 yield (fr.stamp_ns - first) * 1e-9, fr.image
+        load0 = os.getloadavg()[0]
         t0 = time.perf_counter()
         rec = measure(frames(), tgt)
         t_measure = time.perf_counter() - t0
         bl = make_baseline(rec, cam, tgt)
         d_ = diagnose(rec, bl, cam, tgt, replicas=a.replicas)
         total = time.perf_counter() - t0
+    load1 = os.getloadavg()[0]
     print(f"frames {a.frames} (640x480, 36 circles r=15), replicas {a.replicas}, effects {sorted(effects)}")
+    print(f"load average (1 min) {load0:.1f} before, {load1:.1f} after, on {os.cpu_count()} cores")
     print(f"one measurement pass: {t_measure:.1f} s ({a.frames / t_measure:.0f} frames/s)")
-    print(f"whole gap diagnosis: {total:.1f} s = {total / 60:.2f} min (target <= 10 min) = "
+    print(f"whole gap diagnosis: {total:.1f} s = {total / 60:.2f} min (target <= 3 min) = "
           f"{total / t_measure:.1f}x one measurement pass")
-    print(f"diagnosis {d_.diagnosis}, gap {d_.gap:.3g} -> {d_.gap_after:.3g}, floor {d_.floor:.3g}")
-    return 0 if total <= 600 else 1
+    print(f"verdict: {d_.verdict_text}; gap {d_.gap:.3g} -> {d_.gap_after:.3g}, floor {d_.floor:.3g}")
+    return 0 if total <= 180 else 1
 
 
 if __name__ == "__main__":

@@ -17,11 +17,12 @@ def _ctx(shift, n=750, floor=0.4, floor_hi=1.0, noise=0.0005, seed=0):
     t = np.arange(n) / FPS
     rng = np.random.default_rng(seed)
     xy = shift(t)[:, None, :] + noise * rng.standard_normal((n, 36, 2))
-    rec = SimpleNamespace(xy=xy, t_s=t, n_frames=n)
+    rec = SimpleNamespace(xy=xy, t_s=t, n_frames=n, ids=np.arange(36))
     sp = SimpleNamespace(floor=floor, floor_hi=floor_hi, names=["cm_std_x", "cm_std_y"],
                          base_vec=np.log([noise / 6, noise / 6]))
     sel = {"all": Selection(((0, n // 2), (n // 2, n)), tuple(range(36)))}
-    return SimpleNamespace(rec=rec, sel=sel, spaces={"all": sp, "time_held": sp, "features_held": sp})
+    return SimpleNamespace(rec=rec, sel=sel, spaces={"all": sp, "time_held": sp, "features_held": sp},
+                           A=tuple(range(0, 36, 2)))
 
 
 def _fit(name, period, before=200.0, after=1.0):
@@ -104,9 +105,12 @@ def test_slow_vibration_cannot_be_told_from_a_wobble():
 
 def test_too_few_features_for_a_lens_is_cannot_tell():
     ctx = _ctx(_sine(5.0))
+    ctx.rec.ids, ctx.A = np.arange(9), tuple(range(0, 9, 2))           # a 3 x 3 target: 5 / 4 per colour
     c = _cannot_tell([], [], ctx, FPS, 2, {"spatial_rms": 8.0}, [], True)
     assert c and c[0]["effects"] == ["lens_distortion"]
-    assert _cannot_tell([], [], ctx, FPS, 2, {"spatial_rms": 8.0}, ["lens_distortion"], True) == []
+    assert _cannot_tell([], [], ctx, FPS, 2, {"spatial_rms": 1.0}, [], True) == []
+    ctx.rec.ids, ctx.A = np.arange(36), tuple(range(0, 36, 2))
+    assert _cannot_tell([], [], ctx, FPS, 2, {"spatial_rms": 8.0}, [], True) == []
 
 
 def test_a_period_at_a_waves_frame_alias_is_the_waves_own():

@@ -42,6 +42,22 @@ def add_arguments(p) -> None:
     p.add_argument("--report", metavar="DIR", help="write gap.md / gap.html with figures into DIR")
 
 
+def cli_lines(d, out: dict) -> list[str]:
+    """What the command prints for a stationary recording's :class:`Diagnosis` ``d`` (its
+    ``to_dict()`` is ``out``): the verdict line first, then the numbers it rests on."""
+    h = d.heldout
+    lines = [verdict_line(out),
+             f"  gap {d.gap:.3g} (floor {d.floor:.3g}) -> {d.gap_after:.3g} with "
+             f"{', '.join(d.diagnosis) or 'nothing added'}; held out ({h['split']}): "
+             f"{h['gap_before']:.3g} -> {h['gap_after']:.3g} (floor {h['floor']:.3g})"]
+    lines += [f"  where: {w['words']} [{w['stage'] or 'ok'}]" for w in d.where[:6]]
+    lines += [f"  effect {e.name}: gap {e.gap_before:.3g} -> {e.gap_after:.3g}, held out "
+              f"{e.heldout_gap_before:.3g} -> {e.heldout_gap_after:.3g} {e.params}" for e in d.effects[:4]]
+    lines += [f"  cannot tell: {c['reason']}" for c in d.cannot_tell[1:]]
+    lines += [f"  confounder: {c}" for c in d.confounders]
+    return lines
+
+
 def verdict_line(d: dict) -> str:
     """The CLI's verdict line (the JSON's ``verdict_text``, as gap.md states it)."""
     return f"verdict: {d['verdict_text']}"
@@ -179,15 +195,6 @@ def run(args) -> int:
     if args.report:
         p = write_report(out, d.stats, args.report, fps=rec.fps)
         print(f"report: {p}")
-    print(verdict_line(out))
-    print(f"  gap {d.gap:.3g} (floor {d.floor:.3g}) -> {d.gap_after:.3g} with "
-          f"{', '.join(d.diagnosis) or 'nothing added'}; held out ({d.heldout['split']}): "
-          f"{d.heldout['gap_before']:.3g} -> {d.heldout['gap_after']:.3g} (floor {d.heldout['floor']:.3g})")
-    for w in d.where[:6]:
-        print(f"  where: {w['words']} [{w['stage'] or 'ok'}]")
-    for e in d.effects[:4]:
-        print(f"  effect {e.name}: gap {e.gap_before:.3g} -> {e.gap_after:.3g}, held out "
-              f"{e.heldout_gap_before:.3g} -> {e.heldout_gap_after:.3g} {e.params}")
-    for c in d.confounders:
-        print(f"  confounder: {c}")
+    for line in cli_lines(d, out):
+        print(line)
     return 0

@@ -511,11 +511,15 @@ def _fit_effect(name, ctx: _Ctx, fixed, rec: Observations, fps, progress):
         base_cm = np.exp(np.array([sp_fit.base_vec[sp_fit.names.index(k)] for k in ("cm_std_x", "cm_std_y")]))
         rec_cm = np.exp(np.array([sp_fit.rec_vec[sp_fit.names.index(k)] for k in ("cm_std_x", "cm_std_y")]))
         ex = np.sqrt(np.maximum(rec_cm ** 2 - base_cm ** 2, 1e-8))
-        x0 = np.log([ex[0], ex[1], 0.3])
+        x0 = np.array([math.log(ex[0]), math.log(ex[1]), math.log(0.3), 0.0])
 
         def unpack(v):
+            # two components (a chain can have both, as board_sync does): a white part and an
+            # Ornstein-Uhlenbeck part of correlation time tau; white_fraction is the white
+            # part's share of the variance (the same on both axes)
+            wf = float(1.0 / (1.0 + math.exp(-v[3])))
             return {"sigma_x_px": float(math.exp(v[0])), "sigma_y_px": float(math.exp(v[1])),
-                    "correlation_time_s": float(math.exp(v[2]))}
+                    "correlation_time_s": float(math.exp(v[2])), "white_fraction": wf}
     elif name == "line_jitter":
         i = sp_fit.names.index("dif_std_x")
         ex2 = math.exp(2 * sp_fit.rec_vec[i]) - math.exp(2 * sp_fit.base_vec[i])
@@ -671,6 +675,17 @@ def _periodic_choice(best: EffectFit, usable: list, ctx: _Ctx) -> EffectFit:
     return w if P < math.sqrt(DRIFT_MIN_S * WOBBLE_MAX_S) else d
 
 
+#: the statistics (name prefixes) each centroid-moving effect moves: it is fitted only when
+#: one of them stands out of the baseline by more than SCREEN_Z
+EFFECT_STATS = {
+    "line_jitter": ("dif_std_x", "corr_shared_x", "corr_apart_x", "std_x", "std_area"),
+    "sync_wobble": ("cm_std", "adev", "acf", "psd", "std_x", "std_y"),
+    "slow_drift": ("cm_std_x", "adev_x", "acf_x", "psd_x", "std_x", "step_x"),
+    "dropout": ("step_y", "cm_std_y", "adev_y", "psd_y", "std_y"),
+    "vibration": ("cm_std", "adev", "acf", "psd", "std_x", "std_y"),
+    "lens_distortion": ("spatial_rms", "radial_coef"),
+}
+SCREEN_Z = 3.0
 #: cycles of a period each time block must hold for a periodic model to be told from slow
 #: random motion (a block whose mean is removed keeps less than a cycle of a longer period)
 CYCLES_PER_BLOCK = 2.0
@@ -707,14 +722,18 @@ def _cannot_tell(chosen, effects, ctx, fps, n_blocks, zs, candidates, above_floo
                             **need(n_blocks * CYCLES_PER_BLOCK * P * 1.1)})
         elif e.name == "vibration":
             tau = float(e.params["correlation_time_s"])
-            if tau > TAU_PER_BLOCK * blk_s:
+            if tau > TAU_PER_BLOCK * blk_s and 1.0 - float(e.params.get("white_fraction", 0.0)) > 0.2:
                 out.append({"effects": ["vibration", "sync_wobble", "slow_drift"],
                             "reason": f"a slow whole-frame motion (correlation time {tau:.3g} s against "
                                       f"{blk_s:.3g} s time blocks): random vibration, a sync wobble of a "
                                       f"period this long and a drift look alike here",
-                            **need(n_blocks * tau / TAU_PER_BLOCK * 1.1)})
-    if above_floor and "lens_distortion" not in candidates and max(zs.get("spatial_rms", 0.0),
-                                                                   abs(zs.get("radial_coef", 0.0))) > 3.0:
+                            # blocks long enough for tau, and for CYCLES_PER_BLOCK cycles of the
+                            # period that looks alike (2 pi tau) or of a wobble fitted beside it
+                            **need(n_blocks * 1.1 * max(tau / TAU_PER_BLOCK, CYCLES_PER_BLOCK * 2 * math.pi * tau,
+                                                        *[CYCLES_PER_BLOCK * float(f.params["period_s"])
+                                                          for f in effects if f.name == "sync_wobble"]))})
+    few = len(ctx.A) < 6 or len(ctx.rec.ids) - len(ctx.A) < 6
+    if above_floor and few and max(zs.get("spatial_rms", 0.0), abs(zs.get("radial_coef", 0.0))) > 3.0:
         out.append({"effects": ["lens_distortion"], "reason": "a static pattern in the mean positions, but too "
                     "few features for a held-out spatial split (>= 12 needed)", "frames_needed": float("nan"),
                     "seconds_needed": float("nan")})
@@ -761,8 +780,17 @@ def diagnose(rec: Observations, baseline: Baseline, camera: CameraModel, target:
         "gain": "not identifiable: the baseline uses the measured plate and circle levels, and a gain only "
                 "rescales them; it would need the camera's nominal levels",
     }
-    candidates = list(CENTROID_EFFECTS)
     zs = dict(zip(s_all.names, s_all.z(s_all.base_vec)))
+    # screening: an effect is fitted only when a statistic it moves stands out of the
+    # baseline (|z| > SCREEN_Z); the others are reported as showing no sign
+    candidates = []
+    for name in CENTROID_EFFECTS:
+        zmax = max((abs(v) for k, v in zs.items() if k.startswith(EFFECT_STATS[name])), default=0.0)
+        if zmax > SCREEN_Z:
+            candidates.append(name)
+        else:
+            not_ident[name] = (f"not fitted: no sign in this recording (the statistics it moves are as predicted, "
+                               f"largest |z| = {zmax:.1f})")
 
     def zt(k):
         return f"{k} z = {zs[k]:.1f}" if k in zs else f"{k} not measured"
@@ -791,7 +819,8 @@ def diagnose(rec: Observations, baseline: Baseline, camera: CameraModel, target:
         not_ident["coherent_noise"] = (f"not fitted: no sign in this recording (noise along the lines as "
                                        f"predicted: {zt('line_coherence')}, {zt('hcorr')})")
     if len(ctx.A) < 6 or len(rec.ids) - len(ctx.A) < 6:
-        candidates.remove("lens_distortion")
+        if "lens_distortion" in candidates:
+            candidates.remove("lens_distortion")
         not_ident["lens_distortion"] = "not identifiable: too few features for a spatial split"
     gap0 = s_all.gap([])
     floor, floor_hi = s_all.floor, s_all.floor_hi
@@ -839,6 +868,27 @@ def diagnose(rec: Observations, baseline: Baseline, camera: CameraModel, target:
         if best.name in PERIODIC:
             best = _periodic_choice(best, usable, ctx)
         ok = (cur - best.gap_after >= 0.3 * (cur - floor) and best.heldout_gap_after < best.heldout_gap_before)
+        if not ok and selected:
+            # polish: an effect chosen first may have absorbed part of what a newcomer explains
+            # (a correlated vibration soaking up a wobble); refit the chosen ones given each of
+            # the round's two best newcomers and judge the combination
+            for cand in [best] + [e for e in usable if e is not best][:1]:
+                kept = [fit_eval(n, [x for x in selected if x[0] != n] + [(cand.name, cand.params)], cur)
+                        for n, _ in selected]
+                combo = [(e.name, e.params) for e in kept] + [(cand.name, cand.params)]
+                g = s_all.gap(combo)
+                held_c = ctx.spaces[f"{SPLITS[cand.name]}_held"]
+                if cur - g >= 0.3 * (cur - floor) and held_c.gap(combo) < held_c.gap(selected):
+                    for e_old, e_new in zip(chosen, kept):
+                        e_old.selected = False
+                        e_new.selected = True
+                        fits[e_new.name] = e_new
+                    chosen = kept
+                    selected = [(e.name, e.params) for e in kept]
+                    best = cand
+                    best.gap_after = g
+                    ok = True
+                    break
         if not ok:
             break
         best.selected = True

@@ -137,6 +137,16 @@ class Proxy:
             d0 = self.camera.project(pts)
             d1 = ld.distort(self.camera).project(pts)
             return np.broadcast_to((d1 - d0)[None], (F, N, 2)).copy()
+        if name == "vibration" and float(params.get("white_fraction", 0.0)) > 0.0:
+            # a white and a correlated component: each the catalogue's Vibration, own draws
+            wf = float(params["white_fraction"])
+            sx, sy = float(params["sigma_x_px"]), float(params["sigma_y_px"])
+            cor = make_effect(name, sigma_x_px=sx * math.sqrt(1 - wf), sigma_y_px=sy * math.sqrt(1 - wf),
+                              correlation_time_s=float(params["correlation_time_s"]))
+            wh = make_effect(name, sigma_x_px=sx * math.sqrt(wf), sigma_y_px=sy * math.sqrt(wf),
+                             correlation_time_s=0.0)
+            sh = cor.frame_shifts(self.t, _rng(self.seed, name)) + wh.frame_shifts(self.t, _rng(self.seed, name, 1))
+            return np.broadcast_to(sh[:, None, :], (F, N, 2)).copy()
         eff = make_effect(name, **{k: v for k, v in params.items() if not k.startswith("white_")})
         sh = eff.frame_shifts(self.t, _rng(self.seed, name))
         return np.broadcast_to(sh[:, None, :], (F, N, 2)).copy()

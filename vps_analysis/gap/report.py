@@ -40,7 +40,9 @@ EFFECT_WORDS = {
     "dropout": lambda p: (f"a dropout: the image moves {_f(p['offset_y_px'])} px in y from {_f(p['start_s'])} s "
                           f"for {_f(p['duration_s'])} s"),
     "vibration": lambda p: (f"random whole-frame vibration, std {_f(p['sigma_x_px'])} px in x and "
-                            f"{_f(p['sigma_y_px'])} px in y, correlation time {_f(p['correlation_time_s'])} s"),
+                            f"{_f(p['sigma_y_px'])} px in y; {100 * p.get('white_fraction', 0.0):.0f} % of its "
+                            f"variance white (frame to frame), the rest with a correlation time of "
+                            f"{_f(p['correlation_time_s'])} s"),
     "lens_distortion": lambda p: f"lens distortion the CameraInfo lacks: radial k1 = {p['k1']:+.4f}",
     "lowpass": lambda p: (f"a low-pass video cable: -3 dB at {p['minus3db_hz'] / 1e6:.3g} MHz (about "
                           f"{p['cable_length_m']:.0f} m of cable)"),
