@@ -389,6 +389,8 @@ def main(argv=None):
     ap.add_argument("--skip-res", nargs="*", default=[], help="skip these resolutions (e.g. 1080p)")
     ap.add_argument("--summary", metavar="RESULTS", help="print the must-show numbers of a results file")
     ap.add_argument("--limit", type=int, help="stop after this many recordings")
+    ap.add_argument("--short-first", action="store_true", help="run the shortest recordings first (useful "
+                    "partial results on a loaded machine)")
     a = ap.parse_args(argv)
     if a.summary:
         p = Path(a.summary)
@@ -404,6 +406,8 @@ def main(argv=None):
     if a.max_frames:
         specs = [s for s in specs if s["frames"] <= a.max_frames]
     specs = [s for s in specs if s["res"] not in a.skip_res]
+    if a.short_first:
+        specs.sort(key=lambda s: (s["frames"] * RESOLUTIONS[s["res"]][0] * RESOLUTIONS[s["res"]][1], s["id"]))
     if a.limit:
         specs = specs[:a.limit]
     out = Path(a.out)

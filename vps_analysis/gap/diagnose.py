@@ -98,6 +98,9 @@ EFFECT_SPLIT_TEXT = {
     "coherent_noise": "alternating time blocks (even fit, odd held out; the wave's frequency, duty and amplitude "
                       "from the even blocks only, each frame's phase read from its own plate rows)",
 }
+#: effects whose displacement differs between features in the block means (the others move
+#: every feature alike or average out over a block: a pose fit absorbs them)
+STATIC_EFFECTS = ("lens_distortion",)
 #: the two periodic common-mode models; both search the same periods (no cut between them)
 PERIODIC = ("sync_wobble", "slow_drift")
 N_BOOT = 16
@@ -202,8 +205,9 @@ class GapSpace:
                     xy += px.displacement(name, params)
                 # the pixel-domain statistics (and, without coherent_noise, the area's std)
                 # do not depend on xy: the replica's own (computed once) are exact
+                # the spatial statistics move only with a static, per-feature displacement
                 s = signature(rep, self.sel, self.camera, self.target, xy=xy, pixel=False, area=ar is not None,
-                              area_arr=ar)
+                              area_arr=ar, spatial=any(n in STATIC_EFFECTS for n, _ in mot))
             else:
                 s = {}
             vals.append([s.get(k, base.get(k, np.nan)) + pdelta.get(k, 0.0) for k in self.names])

@@ -200,7 +200,7 @@ def write_report(d: dict, stats: dict, out_dir, *, fps: float, title: str = "Sim
     out.mkdir(parents=True, exist_ok=True)
     figs = _plots(d, stats, out, fps) if stats.get("names") else []
     h = d["heldout"]
-    cards = [("verdict", d["verdict"]), ("mismatch before", f"{d['gap']:.3g}"),
+    cards = [("mismatch before", f"{d['gap']:.3g}"),
              ("mismatch after", f"{d['gap_after']:.3g}"), ("simulation vs simulation", f"{d['floor']:.3g}"),
              ("held out: before / after", f"{h['gap_before']:.3g} / {h['gap_after']:.3g}")]
     if d.get("n_frames"):
@@ -238,7 +238,7 @@ def write_moving_report(d: dict, out_dir, *, title: str = "Sim-to-real gap (movi
             f"mismatch of {e0['gap_before']:.3g} against {d['floor']:.3g} between simulations; lens "
             f"distortion k1 = {e0['params']['k1']:+.4f} takes it to {e0['gap_after']:.3g} (held out on interleaved "
             f"frames: {e0['heldout_gap_before']:.3g} -> {e0['heldout_gap_after']:.3g}).")
-    cards = [("verdict", d["verdict"]), ("frames used", str(d["n_frames_used"])),
+    cards = [("frames used", str(d["n_frames_used"])),
              ("mismatch before / after", f"{e0['gap_before']:.3g} / {e0['gap_after']:.3g}"),
              ("simulation vs simulation", f"{d['floor']:.3g}")]
     where = [f"{w['words']} (z = {w['z']:.1f})" for w in d["where"]]

@@ -222,7 +222,7 @@ def _spatial(xy_mean: np.ndarray, ids: np.ndarray, camera: CameraModel, target: 
 
 
 def signature(obs: Observations, sel: Selection, camera: CameraModel, target: Target, *, xy=None,
-              pixel: bool = True, area: bool = True, resample=None, area_arr=None) -> dict:
+              pixel: bool = True, area: bool = True, resample=None, area_arr=None, spatial: bool = True) -> dict:
     """Statistics of ``obs`` (or of positions ``xy`` (F, N, 2) replacing its own) on ``sel``.
 
     Parameters
@@ -240,6 +240,9 @@ def signature(obs: Observations, sel: Selection, camera: CameraModel, target: Ta
         Frame resampling within each block (block bootstrap).
     area_arr : (F, N) float64 px^2, optional
         Areas to use instead of ``obs.area`` (a proxy model's).
+    spatial : bool
+        Include the spatial statistics (a pose fit per call: left out when the positions
+        differ from the observations' only by motion, whose block means a pose absorbs).
 
     Returns
     -------
@@ -334,7 +337,9 @@ def signature(obs: Observations, sel: Selection, camera: CameraModel, target: Ta
                 if v.size:
                     val = float(v.mean())
                     s(k, []).append(flog(k, val, obs.gray_scale) if stat_info(k).log else val)
-    out = {k: float(np.mean(v)) for k, v in acc.items()}
+    out = {k: float(sum(v) / len(v)) for k, v in acc.items()}
+    if not spatial:
+        return out
     wsum = sum(w for _, w in means)
     mu = sum(m * w for m, w in means) / wsum
     rms, coef = _spatial(mu, obs.ids[fe], camera, target)

@@ -39,7 +39,7 @@ def decide(selected, heldout_before: float, heldout_after: float, heldout_floor_
 
 def _words(where, n=2) -> str:
     w = [x["words"] for x in where if x.get("stage")][:n]
-    return "; ".join(w) if w else "no single statistic stands out"
+    return "; ".join(w) if w else "a small excess spread over many statistics, none beyond 3 standard errors"
 
 
 def sentence(verdict: str, diagnosis, *, where=(), remaining=(), cannot=()) -> str:
