@@ -21,17 +21,21 @@ value times 2) is the level below which a recording counts as explained.
 
 Which effect
 ------------
-Each centroid-moving catalogue effect is fitted (direct estimate from the recording's
-common mode, then Nelder-Mead on the gap of its fit selection through the proxies of
-:mod:`vps_analysis.gap.proxy`, common random numbers) and ranked by how much it lowers
-the gap. Greedy forward selection adds the best effect while the gap is above ``floor_hi``
-and the effect removes at least 30 % of the excess over the floor and lowers its own
-held-out gap. A periodic common mode is fitted both as ``sync_wobble`` (x and y amplitudes)
-and as ``slow_drift`` (horizontal only) over the same periods (2.5 frames to half the
-recording, resp. four recordings), there is no fixed period cut between them; when the
-round's best is one of the two, the one removing the larger fraction of its held-out excess
-over the floor is kept, and when both reach the held-out ``floor_hi`` the plainer
-``slow_drift`` (see ``_periodic_choice``).
+Each centroid-moving catalogue effect whose statistics stand out of the baseline
+(``EFFECT_STATS``, |z| > 3; the others are reported as showing no sign) is fitted (direct
+estimate from the recording's common mode, then Nelder-Mead on the gap of its fit selection
+through the proxies of :mod:`vps_analysis.gap.proxy`, common random numbers) and ranked by
+how much it lowers the gap. Greedy forward selection adds the best effect while the gap is
+above ``floor_hi`` and the effect removes at least 30 % of the excess over the floor and
+lowers its own held-out gap; when the round's best does not, the effects already chosen are
+refitted given each of the round's two best newcomers (a correlated vibration chosen first
+may have soaked up a wobble) and the combination is judged. ``vibration`` is fitted as a
+white part plus a correlated (Ornstein-Uhlenbeck) part (``white_fraction`` of the variance):
+a chain can have both. A periodic common mode is fitted both as ``sync_wobble`` (x and y
+amplitudes) and as ``slow_drift`` (horizontal only); on a sinusoid in x they fit alike, so
+physics names it, not the ranking (``_periodic_choice``): periods below 15 s are a sync
+wobble, above 30 s a drift, and between them a component in y makes a wobble and a waveform
+with a 3rd harmonic stronger than the 2nd (a triangle) a drift.
 
 The signal-stage effects (:mod:`vps_analysis.gap.signal`) are candidates when a pixel
 statistic they move stands out of the baseline (z > 3): ``lowpass`` when the edges are wider
@@ -43,6 +47,15 @@ fitted, moving the pixel statistics and, through a simulator-rendered table, the
 and areas). A periodic common mode at the found wave's frame alias is the wave's own: the
 periodic models do not search those periods (and a fit landing there is not used). ``gain`` stays not identifiable (the
 baseline uses the measured levels).
+
+Verdict
+-------
+One of ``explained``, ``partly explained``, ``no gap``, ``unexplained``, ``cannot tell``
+(:mod:`vps_analysis.gap.verdict`): ``cannot tell`` when the recording is too short for what
+it shows (``_cannot_tell``: a periodic common mode needs two cycles in each time block; a
+random motion's correlation time must be under a tenth of a block; a static residual
+pattern needs >= 6 features of each colour of the spatial split), with the length that
+would do.
 
 Held out
 --------
