@@ -376,6 +376,57 @@ def summary(rows: list[dict]) -> dict:
                                                           and r["spec"]["frames"] == 1500] or [float("nan")]))}
 
 
+#: the magnitude of each effect a power curve is drawn against (the parameter varied)
+MAG_KEY = {"line_jitter": "sigma_px", "sync_wobble": "amplitude_x_px", "slow_drift": "amplitude_px",
+           "dropout": "offset_y_px", "vibration": "sigma_x_px", "lens_distortion": "k1", "lowpass": "cutoff_hz",
+           "coherent_noise": "amplitude_mv"}
+
+
+def limits(rows: list[dict], plot: Path | None = None) -> dict:
+    """Per effect and magnitude: the fraction of single-effect recordings naming it; the
+    detection limit is the smallest magnitude named in >= 90 % (None: none reached)."""
+    out = {}
+    for name in MAGNITUDES:
+        pts = {}
+        for r in rows:
+            s = r["spec"]
+            if s["kind"] != "single" or s["what"][0] != name or r.get("verdict") == "error":
+                continue
+            m = abs(float(MAGNITUDES[name][s["magnitude"][0]][MAG_KEY[name]]))
+            pts.setdefault(m, []).append(name in r["diagnosis"])
+        curve = sorted((m, sum(v) / len(v), len(v)) for m, v in pts.items())
+        if name == "lowpass":                          # a lower cut-off is a stronger effect
+            curve = curve[::-1]
+        lim = next((m for m, f, _ in curve if f >= 0.9), None)
+        out[name] = {"parameter": MAG_KEY[name], "curve": [{"magnitude": m, "named": f, "n": n} for m, f, n in curve],
+                     "detection_limit": lim}
+    if plot is not None and any(v["curve"] for v in out.values()):
+        import matplotlib
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+        names = [n for n in out if out[n]["curve"]]
+        fig, axs = plt.subplots(2, (len(names) + 1) // 2, figsize=(3.2 * ((len(names) + 1) // 2), 6), squeeze=False)
+        for ax, n in zip(axs.ravel(), names):
+            c = out[n]["curve"]
+            ax.plot([p["magnitude"] for p in c], [p["named"] for p in c], "o-")
+            for p in c:
+                ax.annotate(f"n={p['n']}", (p["magnitude"], p["named"]), fontsize=7, xytext=(3, -10),
+                            textcoords="offset points")
+            ax.axhline(0.9, color="gray", ls="--", lw=0.8)
+            ax.set_xscale("log")
+            ax.set_ylim(-0.05, 1.05)
+            ax.set_title(n, fontsize=9)
+            ax.set_xlabel(out[n]["parameter"], fontsize=8)
+            ax.set_ylabel("fraction named", fontsize=8)
+        for ax in axs.ravel()[len(names):]:
+            ax.set_visible(False)
+        fig.suptitle("Power curves: single-effect recordings of the matrix naming the effect")
+        fig.tight_layout()
+        fig.savefig(plot, dpi=100)
+        plt.close(fig)
+    return out
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sample", type=int, help="a random, stratified sample of this many recordings")
@@ -389,6 +440,7 @@ def main(argv=None):
     ap.add_argument("--skip-res", nargs="*", default=[], help="skip these resolutions (e.g. 1080p)")
     ap.add_argument("--summary", metavar="RESULTS", help="print the must-show numbers of a results file")
     ap.add_argument("--limit", type=int, help="stop after this many recordings")
+    ap.add_argument("--plot", metavar="PNG", help="with --summary: the power curves")
     ap.add_argument("--short-first", action="store_true", help="run the shortest recordings first (useful "
                     "partial results on a loaded machine)")
     a = ap.parse_args(argv)
@@ -396,7 +448,9 @@ def main(argv=None):
         p = Path(a.summary)
         rows = ([json.loads(ln) for ln in p.read_text().splitlines() if ln.strip()] if p.suffix == ".jsonl"
                 else json.loads(p.read_text())["results"])
-        print(json.dumps(summary(rows), indent=1))
+        out = summary(rows)
+        out["detection_limits"] = limits(rows, Path(a.plot) if a.plot else None)
+        print(json.dumps(out, indent=1))
         return 0
     if not (a.sample or a.full):
         ap.error("give --sample N or --full")

@@ -26,5 +26,10 @@ def test_baseline_levels_and_noise_are_on_the_8_bit_scale(dtype, scale):
     np.testing.assert_allclose([base.scene.plate_level, base.scene.circle_level], scene.levels, atol=1.0)
     assert base.gray_noise.sigma_gray == pytest.approx(1.5, rel=0.15)
     # a replica of the baseline looks like the recording in image units
-    rep = simulate(base, seed=1, n_frames=6)
-    np.testing.assert_allclose(rep.levels, obs.levels, rtol=0.02)
+    rep = simulate(base, seed=1, n_frames=24)
+    # the histogram modes of one noisy image: within one 8-bit level's bin either way
+    np.testing.assert_allclose(rep.levels, obs.levels, atol=2.0 * scale)
+    # the regions' mean levels (rounded, clipped values, as the camera gave them): within
+    # 5 standard errors of a 24-frame mean of the noise (1.5 gray over a few thousand pixels)
+    np.testing.assert_allclose([rep.noise.mean_plate, rep.noise.mean_circle],
+                               [obs.noise.mean_plate, obs.noise.mean_circle], atol=0.05 * scale)
