@@ -18,6 +18,16 @@ NAME = "gap"
 HELP = "diagnose the sim-to-real gap of a recording: where, which catalogue effect, how far (held out)"
 
 
+def _description() -> str:
+    from ..gap.limits import help_text
+    return (HELP + ".\n\nThe verdict (first line of the output, the JSON's 'verdict' and 'verdict_text', the "
+            "report's first line) is one of:\n  explained, partly explained, no gap, unexplained, cannot tell "
+            "(with the length that would do).\n\n" + help_text())
+
+
+DESCRIPTION = _description()
+
+
 def add_arguments(p) -> None:
     p.add_argument("recording", nargs="?", metavar="RECORDING", help=".mcap file or rosbag2 directory")
     p.add_argument("--target", metavar="T.yaml", help="target file (default: the packaged 6x6)")
