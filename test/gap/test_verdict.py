@@ -15,6 +15,11 @@ def test_decide_covers_the_five_verdicts():
     assert decide([], 50.0, 50.0, 1.0, []) == "unexplained"
     assert decide(["line_jitter"], 50.0, 0.9, 1.0, []) == "explained"
     assert decide(["line_jitter"], 50.0, 3.0, 1.0, []) == "partly explained"
+    # 99 % of the way to the floor, nothing left beyond 3 standard errors: explained
+    assert decide(["vibration"], 679.0, 1.29, 1.18, [], heldout_floor=0.49, remaining=[]) == "explained"
+    assert decide(["vibration"], 679.0, 1.29, 1.18, [], heldout_floor=0.49,
+                  remaining=[{"words": "x", "stage": "s"}]) == "partly explained"
+    assert decide(["vibration"], 20.0, 3.0, 1.18, [], heldout_floor=0.49, remaining=[]) == "partly explained"
     assert decide(["line_jitter"], 50.0, 0.9, 1.0, c) == "cannot tell"
     for v in VERDICTS:
         s = sentence(v, ["line_jitter"], cannot=c)

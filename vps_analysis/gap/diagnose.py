@@ -959,13 +959,14 @@ def diagnose(rec: Observations, baseline: Baseline, camera: CameraModel, target:
     unexplained = bool(ha > held.floor_hi)
     remaining = _where(held, held.model_vec(selected), fps, held.sel.block_len) if unexplained else []
     remaining = [w for w in remaining if w["stage"]]
+    remaining_z = remaining
     if unexplained and not confounders:
         if any(w["statistic"] in ("spatial_rms", "radial_coef") for w in remaining):
             confounders.append("static pattern of the mean residual not explained by lens_distortion k1: wrong "
                                "intrinsics, target-model error or an unmodelled lens (unexplained)")
     where = _where(s_all, s_all.base_vec, fps, ctx.sel["all"].block_len)
     cannot = _cannot_tell(chosen, effects, ctx, fps, n_blocks, zs, candidates, gap0 > floor_hi)
-    verdict = decide(selected, hb, ha, held.floor_hi, cannot)
+    verdict = decide(selected, hb, ha, held.floor_hi, cannot, heldout_floor=held.floor, remaining=remaining_z)
     unexplained = verdict in ("unexplained", "partly explained")
     text = sentence(verdict, [n for n, _ in selected], where=where, remaining=remaining, cannot=cannot)
     return Diagnosis(verdict=verdict, verdict_text=text, cannot_tell=cannot,

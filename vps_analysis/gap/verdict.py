@@ -5,7 +5,9 @@ Exactly one of :data:`VERDICTS`:
 ``no gap``
     Nothing selected and the baseline's held-out gap is at the floor (below ``floor_hi``).
 ``explained``
-    Effects selected and the held-out gap with them is at the floor.
+    Effects selected and the held-out gap with them is at the floor (below ``floor_hi``), or
+    it falls >= 95 % of the way to the floor with no held-out statistic left beyond 3
+    standard errors.
 ``partly explained``
     Effects selected, they lower the held-out gap, but it stays above the floor: the residual
     that remains is listed.
@@ -27,14 +29,26 @@ __all__ = ["VERDICTS", "decide", "sentence", "parse"]
 VERDICTS = ("explained", "partly explained", "no gap", "unexplained", "cannot tell")
 
 
+#: explained also when the held-out gap falls this far toward the floor and no held-out
+#: statistic stays beyond 3 standard errors: what is left is the fitted parameters' own
+#: uncertainty spread over the statistics, not a missing effect
+EXPLAINED_FALL = 0.95
+
+
 def decide(selected, heldout_before: float, heldout_after: float, heldout_floor_hi: float,
-           cannot: list) -> str:
+           cannot: list, *, heldout_floor: float | None = None, remaining=()) -> str:
     """The verdict from the selection and the held-out gap (see the module docstring)."""
     if cannot:
         return "cannot tell"
     if not selected:
         return "no gap" if heldout_before <= heldout_floor_hi else "unexplained"
-    return "explained" if heldout_after <= heldout_floor_hi else "partly explained"
+    if heldout_after <= heldout_floor_hi:
+        return "explained"
+    if heldout_floor is not None and heldout_before > heldout_floor and not remaining:
+        fall = (heldout_before - heldout_after) / (heldout_before - heldout_floor)
+        if fall >= EXPLAINED_FALL:
+            return "explained"
+    return "partly explained"
 
 
 def _words(where, n=2) -> str:
