@@ -58,18 +58,22 @@ def main(argv=None):
                 first = fr.stamp_ns if first is None else first
                 yield (fr.stamp_ns - first) * 1e-9, fr.image
         load0 = os.getloadavg()[0]
+        c0 = time.process_time()
         t0 = time.perf_counter()
         rec = measure(frames(), tgt)
         t_measure = time.perf_counter() - t0
         bl = make_baseline(rec, cam, tgt)
         d_ = diagnose(rec, bl, cam, tgt, replicas=a.replicas)
         total = time.perf_counter() - t0
+        cpu = time.process_time() - c0
     load1 = os.getloadavg()[0]
     print(f"frames {a.frames} (640x480, 36 circles r=15), replicas {a.replicas}, effects {sorted(effects)}")
     print(f"load average (1 min) {load0:.1f} before, {load1:.1f} after, on {os.cpu_count()} cores")
     print(f"one measurement pass: {t_measure:.1f} s ({a.frames / t_measure:.0f} frames/s)")
     print(f"whole gap diagnosis: {total:.1f} s = {total / 60:.2f} min (target <= 3 min) = "
           f"{total / t_measure:.1f}x one measurement pass")
+    print(f"CPU time of this process: {cpu:.1f} s ({cpu / total:.0%} of the wall time: the rest went to the "
+          f"machine's other load)")
     print(f"verdict: {d_.verdict_text}; gap {d_.gap:.3g} -> {d_.gap_after:.3g}, floor {d_.floor:.3g}")
     return 0 if total <= 180 else 1
 

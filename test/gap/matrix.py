@@ -308,6 +308,7 @@ def compare(name: str, truth: dict, fit: dict, s: dict, tol_amp=0.25, tol_period
 
 def run_one(s: dict, out: Path, replicas: int) -> dict:
     t0 = time.time()
+    c0 = time.process_time()
     with tempfile.TemporaryDirectory() as tmp:
         if s["gen"] == "sim":
             frames, cam, tgt, pol, fx = _sim_recording(s)
@@ -340,7 +341,8 @@ def run_one(s: dict, out: Path, replicas: int) -> dict:
     r = {"spec": s, "verdict": res["verdict"], "verdict_text": res["verdict_text"], "diagnosis": diag,
          "expected": expected, "gap": res["gap"], "gap_after": res["gap_after"], "floor": res["floor"],
          "heldout": h, "heldout_fall_toward_floor": fall, "params": params, "consistency_problems": problems,
-         "cannot_tell": res["cannot_tell"], "runtime_s": time.time() - t0, "measure_s": t_meas}
+         "cannot_tell": res["cannot_tell"], "runtime_s": time.time() - t0, "measure_s": t_meas,
+         "cpu_s": time.process_time() - c0, "load_1min": __import__("os").getloadavg()[0]}
     if s["kind"] in ("clean", "own_preset"):
         r["false_claim"] = bool(diag)
     elif s["kind"] == "single":
@@ -373,7 +375,13 @@ def summary(rows: list[dict]) -> dict:
                                if rows else None},
             "verdicts": {v: sum(r["verdict"] == v for r in rows) for v in sorted({r["verdict"] for r in rows})},
             "median_runtime_s_vga_1500": float(np.median([r["runtime_s"] for r in rows if r["spec"]["res"] == "VGA"
-                                                          and r["spec"]["frames"] == 1500] or [float("nan")]))}
+                                                          and r["spec"]["frames"] == 1500] or [float("nan")])),
+            "median_cpu_s_vga_1500": float(np.median([r.get("cpu_s", float("nan")) for r in rows
+                                                      if r["spec"]["res"] == "VGA" and r["spec"]["frames"] == 1500]
+                                                     or [float("nan")])),
+            "runtime_s_and_cpu_s_and_load": [(r["spec"]["id"], r["spec"]["frames"], r["spec"]["res"],
+                                              round(r["runtime_s"]), round(r.get("cpu_s", float("nan"))),
+                                              r.get("load_1min")) for r in rows]}
 
 
 #: the magnitude of each effect a power curve is drawn against (the parameter varied)
