@@ -21,17 +21,21 @@ value times 2) is the level below which a recording counts as explained.
 
 Which effect
 ------------
-Each centroid-moving catalogue effect is fitted (direct estimate from the recording's
-common mode, then Nelder-Mead on the gap of its fit selection through the proxies of
-:mod:`vps_analysis.gap.proxy`, common random numbers) and ranked by how much it lowers
-the gap. Greedy forward selection adds the best effect while the gap is above ``floor_hi``
-and the effect removes at least 30 % of the excess over the floor and lowers its own
-held-out gap. A periodic common mode is fitted both as ``sync_wobble`` (x and y amplitudes)
-and as ``slow_drift`` (horizontal only) over the same periods (2.5 frames to half the
-recording, resp. four recordings), there is no fixed period cut between them; when the
-round's best is one of the two, the one removing the larger fraction of its held-out excess
-over the floor is kept, and when both reach the held-out ``floor_hi`` the plainer
-``slow_drift`` (see ``_periodic_choice``).
+Each centroid-moving catalogue effect whose statistics stand out of the baseline
+(``EFFECT_STATS``, |z| > 3; the others are reported as showing no sign) is fitted (direct
+estimate from the recording's common mode, then Nelder-Mead on the gap of its fit selection
+through the proxies of :mod:`vps_analysis.gap.proxy`, common random numbers) and ranked by
+how much it lowers the gap. Greedy forward selection adds the best effect while the gap is
+above ``floor_hi`` and the effect removes at least 30 % of the excess over the floor and
+lowers its own held-out gap; when the round's best does not, the effects already chosen are
+refitted given each of the round's two best newcomers (a correlated vibration chosen first
+may have soaked up a wobble) and the combination is judged. ``vibration`` is fitted as a
+white part plus a correlated (Ornstein-Uhlenbeck) part (``white_fraction`` of the variance):
+a chain can have both. A periodic common mode is fitted both as ``sync_wobble`` (x and y
+amplitudes) and as ``slow_drift`` (horizontal only); on a sinusoid in x they fit alike, so
+physics names it, not the ranking (``_periodic_choice``): periods below 15 s are a sync
+wobble, above 30 s a drift, and between them a component in y makes a wobble and a waveform
+with a 3rd harmonic stronger than the 2nd (a triangle) a drift.
 
 The signal-stage effects (:mod:`vps_analysis.gap.signal`) are candidates when a pixel
 statistic they move stands out of the baseline (z > 3): ``lowpass`` when the edges are wider
@@ -43,6 +47,15 @@ fitted, moving the pixel statistics and, through a simulator-rendered table, the
 and areas). A periodic common mode at the found wave's frame alias is the wave's own: the
 periodic models do not search those periods (and a fit landing there is not used). ``gain`` stays not identifiable (the
 baseline uses the measured levels).
+
+Verdict
+-------
+One of ``explained``, ``partly explained``, ``no gap``, ``unexplained``, ``cannot tell``
+(:mod:`vps_analysis.gap.verdict`): ``cannot tell`` when the recording is too short for what
+it shows (``_cannot_tell``: a periodic common mode needs two cycles in each time block; a
+random motion's correlation time must be under a tenth of a block; a static residual
+pattern needs >= 6 features of each colour of the spatial split), with the length that
+would do.
 
 Held out
 --------
@@ -82,6 +95,7 @@ from .measure import Observations
 from .proxy import CENTROID_EFFECTS, Proxy
 from .signal import SIGNAL_EFFECTS, WAVE_RANGE_HZ, SignalModel, estimate_wave, lowpass_minus3db_hz
 from .signature import Selection, band_periods_s, blocks_of, signature, stat_info
+from .verdict import decide, sentence
 
 __all__ = ["GapSpace", "Diagnosis", "diagnose", "SPLITS"]
 
@@ -97,6 +111,9 @@ EFFECT_SPLIT_TEXT = {
     "coherent_noise": "alternating time blocks (even fit, odd held out; the wave's frequency, duty and amplitude "
                       "from the even blocks only, each frame's phase read from its own plate rows)",
 }
+#: effects whose displacement differs between features in the block means (the others move
+#: every feature alike or average out over a block: a pose fit absorbs them)
+STATIC_EFFECTS = ("lens_distortion",)
 #: the two periodic common-mode models; both search the same periods (no cut between them)
 PERIODIC = ("sync_wobble", "slow_drift")
 N_BOOT = 16
@@ -201,8 +218,9 @@ class GapSpace:
                     xy += px.displacement(name, params)
                 # the pixel-domain statistics (and, without coherent_noise, the area's std)
                 # do not depend on xy: the replica's own (computed once) are exact
+                # the spatial statistics move only with a static, per-feature displacement
                 s = signature(rep, self.sel, self.camera, self.target, xy=xy, pixel=False, area=ar is not None,
-                              area_arr=ar)
+                              area_arr=ar, spatial=any(n in STATIC_EFFECTS for n, _ in mot))
             else:
                 s = {}
             vals.append([s.get(k, base.get(k, np.nan)) + pdelta.get(k, 0.0) for k in self.names])
@@ -336,9 +354,13 @@ class Diagnosis:
     remaining: list
     baseline: dict
     stats: dict = field(default_factory=dict)
+    verdict: str = ""
+    verdict_text: str = ""
+    cannot_tell: list = field(default_factory=list)
 
     def to_dict(self) -> dict:
-        return {"where": self.where, "effects": [e.to_dict() for e in self.effects],
+        return {"verdict": self.verdict, "verdict_text": self.verdict_text, "cannot_tell": self.cannot_tell,
+                "where": self.where, "effects": [e.to_dict() for e in self.effects],
                 "diagnosis": self.diagnosis, "unexplained": self.unexplained, "floor": self.floor,
                 "gap": self.gap, "gap_after": self.gap_after, "heldout": self.heldout,
                 "not_identifiable": self.not_identifiable, "confounders": self.confounders,
@@ -506,11 +528,15 @@ def _fit_effect(name, ctx: _Ctx, fixed, rec: Observations, fps, progress):
         base_cm = np.exp(np.array([sp_fit.base_vec[sp_fit.names.index(k)] for k in ("cm_std_x", "cm_std_y")]))
         rec_cm = np.exp(np.array([sp_fit.rec_vec[sp_fit.names.index(k)] for k in ("cm_std_x", "cm_std_y")]))
         ex = np.sqrt(np.maximum(rec_cm ** 2 - base_cm ** 2, 1e-8))
-        x0 = np.log([ex[0], ex[1], 0.3])
+        x0 = np.array([math.log(ex[0]), math.log(ex[1]), math.log(0.3), 0.0])
 
         def unpack(v):
+            # two components (a chain can have both, as board_sync does): a white part and an
+            # Ornstein-Uhlenbeck part of correlation time tau; white_fraction is the white
+            # part's share of the variance (the same on both axes)
+            wf = float(1.0 / (1.0 + math.exp(-v[3])))
             return {"sigma_x_px": float(math.exp(v[0])), "sigma_y_px": float(math.exp(v[1])),
-                    "correlation_time_s": float(math.exp(v[2]))}
+                    "correlation_time_s": float(math.exp(v[2])), "white_fraction": wf}
     elif name == "line_jitter":
         i = sp_fit.names.index("dif_std_x")
         ex2 = math.exp(2 * sp_fit.rec_vec[i]) - math.exp(2 * sp_fit.base_vec[i])
@@ -607,24 +633,128 @@ def _reduction(e: EffectFit, ctx: _Ctx) -> float:
     return (e.heldout_gap_before - e.heldout_gap_after) / max(e.heldout_gap_before - fl, 1e-12)
 
 
-def _periodic_choice(best: EffectFit, usable: list, ctx: _Ctx) -> EffectFit:
-    """Name a periodic common-mode component: ``sync_wobble`` or ``slow_drift``.
+#: the catalogue's periods: a sync wobble is a beat of the sync loop, seconds (the paper: 5 s
+#: camera sync, 10 s external sync); a slow drift is the VCR/TBC's, minutes (10,000 frames)
+WOBBLE_MAX_S = 30.0
+DRIFT_MIN_S = 15.0
+#: a harmonic counts when it is this many standard errors out and this fraction of the fundamental
+HARMONIC_Z = 4.0
+HARMONIC_FRACTION = 0.04
 
-    Both models are fitted over the same periods (each on its own split); the one whose fit
-    removes the larger fraction of its held-out excess over the floor is kept. When both bring
-    their held-out gap below the explained level (``floor_hi`` of the held-out selection) the
-    data cannot tell them apart and the plainer model is kept: ``slow_drift`` (one horizontal
-    amplitude against the wobble's two).
+
+def _harmonics(ctx, period_s: float) -> tuple[np.ndarray, np.ndarray, float]:
+    """Amplitudes of harmonics 1-3 of the common mode at ``period_s``: (x (3,), y (3,), se)."""
+    cm, t, blk = _cm(ctx.rec, ctx.sel["all"])
+    w = 2 * math.pi / period_s
+    cols = [f(k * w * t) for k in (1, 2, 3) for f in (np.sin, np.cos)]
+    A = np.concatenate([np.stack(cols, 1), blk], 1)
+    amps = []
+    for ax in (0, 1):
+        c, *_ = np.linalg.lstsq(A, cm[:, ax], rcond=None)
+        amps.append(np.hypot(c[0:6:2], c[1:6:2]))
+    # standard error of one amplitude: the baseline's common-mode std (white) over sqrt(n / 2)
+    s_all = ctx.spaces["all"]
+    sig = max(math.exp(s_all.base_vec[s_all.names.index(k)]) for k in ("cm_std_x", "cm_std_y"))
+    return amps[0], amps[1], sig * math.sqrt(2.0 / max(t.size, 1))
+
+
+def _periodic_choice(best: EffectFit, usable: list, ctx: _Ctx) -> EffectFit:
+    """Name a periodic common-mode component: ``sync_wobble`` or ``slow_drift``, by physics.
+
+    Both models are fitted over overlapping periods (each on its own split), and on a
+    sinusoid in x they fit alike, so the ranking cannot decide. What does:
+
+    - period: below ``DRIFT_MIN_S`` it is a sync wobble (seconds), above ``WOBBLE_MAX_S`` a
+      drift (minutes);
+    - axes: a drift is horizontal only; a component in y (significant, and >= 30 % of x) is
+      a wobble;
+    - waveform: a wobble is a sinusoid (a harmonic of it, e.g. the 2nd, is allowed); a drift
+      of a tape transport is not one: a 3rd harmonic stronger than the 2nd (a triangle has
+      1/9) makes it a drift.
+
+    Between the two period limits with neither sign, the period decides against the geometric
+    midpoint of the two limits.
     """
     other = next((e for e in usable if e.name in PERIODIC and e.name != best.name), None)
     if other is None:
         return best
     w, d = (best, other) if best.name == "sync_wobble" else (other, best)
-    w_ok = w.heldout_gap_after <= ctx.spaces[f"{SPLITS[w.name]}_held"].floor_hi
-    d_ok = d.heldout_gap_after <= ctx.spaces[f"{SPLITS[d.name]}_held"].floor_hi
-    if w_ok and d_ok:
+    P = float(best.params["period_s"])
+    if P < DRIFT_MIN_S:
+        return w
+    hx, hy, se = _harmonics(ctx, P)
+    if hy[0] > HARMONIC_Z * se and hy[0] >= 0.3 * hx[0]:
+        return w
+    if P > WOBBLE_MAX_S:
         return d
-    return w if _reduction(w, ctx) > _reduction(d, ctx) else d
+    if hx[2] > HARMONIC_Z * se and hx[2] >= HARMONIC_FRACTION * hx[0] and hx[2] > hx[1]:
+        return d
+    return w if P < math.sqrt(DRIFT_MIN_S * WOBBLE_MAX_S) else d
+
+
+#: the statistics (name prefixes) each centroid-moving effect moves: it is fitted only when
+#: one of them stands out of the baseline by more than SCREEN_Z
+EFFECT_STATS = {
+    "line_jitter": ("dif_std_x", "corr_shared_x", "corr_apart_x", "std_x", "std_area"),
+    "sync_wobble": ("cm_std", "adev", "acf", "psd", "std_x", "std_y"),
+    "slow_drift": ("cm_std_x", "adev_x", "acf_x", "psd_x", "std_x", "step_x"),
+    "dropout": ("step_y", "cm_std_y", "adev_y", "psd_y", "std_y"),
+    "vibration": ("cm_std", "adev", "acf", "psd", "std_x", "std_y"),
+    "lens_distortion": ("spatial_rms", "radial_coef"),
+}
+SCREEN_Z = 3.0
+#: cycles of a period each time block must hold for a periodic model to be told from slow
+#: random motion (a block whose mean is removed keeps less than a cycle of a longer period)
+CYCLES_PER_BLOCK = 2.0
+#: a random motion's correlation time may be at most this fraction of a block: slower, and it
+#: is as much a period of a block's length as a random motion
+TAU_PER_BLOCK = 0.1
+
+
+def _cannot_tell(chosen, effects, ctx, fps, n_blocks, zs, candidates, above_floor) -> list:
+    """What this recording is too short (or has too few features) to tell apart.
+
+    Each item: ``effects`` (the candidates it cannot tell apart), ``reason`` (words),
+    ``frames_needed`` / ``seconds_needed`` (the length that would do, NaN when no length
+    would: features). Rules (physics of the catalogue's models, not the fit's ranking): a
+    periodic common mode needs ``CYCLES_PER_BLOCK`` cycles in each time block to be a period
+    rather than slow random motion; a random motion's correlation time must be well inside
+    a block; a static residual pattern needs enough features for the spatial split.
+    """
+    out = []
+    blk_s = ctx.sel["all"].block_len / fps
+    T = ctx.rec.n_frames / fps
+
+    def need(seconds):
+        s_ = float(max(seconds, T))
+        return {"frames_needed": int(math.ceil(s_ * fps)), "seconds_needed": s_}
+    for e in chosen:
+        if e.name == "sync_wobble":
+            P = float(e.params["period_s"])
+            if P * CYCLES_PER_BLOCK > blk_s:
+                out.append({"effects": ["sync_wobble", "vibration", "slow_drift"],
+                            "reason": f"a whole-frame motion at periods near {P:.3g} s, longer than half of this "
+                                      f"recording's {blk_s:.3g} s time blocks: a sync wobble, slow random "
+                                      f"vibration and a drift look alike here",
+                            **need(n_blocks * CYCLES_PER_BLOCK * P * 1.1)})
+        elif e.name == "vibration":
+            tau = float(e.params["correlation_time_s"])
+            if tau > TAU_PER_BLOCK * blk_s and 1.0 - float(e.params.get("white_fraction", 0.0)) > 0.2:
+                out.append({"effects": ["vibration", "sync_wobble", "slow_drift"],
+                            "reason": f"a slow whole-frame motion (correlation time {tau:.3g} s against "
+                                      f"{blk_s:.3g} s time blocks): random vibration, a sync wobble of a "
+                                      f"period this long and a drift look alike here",
+                            # blocks long enough for tau, and for CYCLES_PER_BLOCK cycles of the
+                            # period that looks alike (2 pi tau) or of a wobble fitted beside it
+                            **need(n_blocks * 1.1 * max(tau / TAU_PER_BLOCK, CYCLES_PER_BLOCK * 2 * math.pi * tau,
+                                                        *[CYCLES_PER_BLOCK * float(f.params["period_s"])
+                                                          for f in effects if f.name == "sync_wobble"]))})
+    few = len(ctx.A) < 6 or len(ctx.rec.ids) - len(ctx.A) < 6
+    if above_floor and few and max(zs.get("spatial_rms", 0.0), abs(zs.get("radial_coef", 0.0))) > 3.0:
+        out.append({"effects": ["lens_distortion"], "reason": "a static pattern in the mean positions, but too "
+                    "few features for a held-out spatial split (>= 12 needed)", "frames_needed": float("nan"),
+                    "seconds_needed": float("nan")})
+    return out
 
 
 def diagnose(rec: Observations, baseline: Baseline, camera: CameraModel, target: Target, *,
@@ -667,8 +797,17 @@ def diagnose(rec: Observations, baseline: Baseline, camera: CameraModel, target:
         "gain": "not identifiable: the baseline uses the measured plate and circle levels, and a gain only "
                 "rescales them; it would need the camera's nominal levels",
     }
-    candidates = list(CENTROID_EFFECTS)
     zs = dict(zip(s_all.names, s_all.z(s_all.base_vec)))
+    # screening: an effect is fitted only when a statistic it moves stands out of the
+    # baseline (|z| > SCREEN_Z); the others are reported as showing no sign
+    candidates = []
+    for name in CENTROID_EFFECTS:
+        zmax = max((abs(v) for k, v in zs.items() if k.startswith(EFFECT_STATS[name])), default=0.0)
+        if zmax > SCREEN_Z:
+            candidates.append(name)
+        else:
+            not_ident[name] = (f"not fitted: no sign in this recording (the statistics it moves are as predicted, "
+                               f"largest |z| = {zmax:.1f})")
 
     def zt(k):
         return f"{k} z = {zs[k]:.1f}" if k in zs else f"{k} not measured"
@@ -697,7 +836,8 @@ def diagnose(rec: Observations, baseline: Baseline, camera: CameraModel, target:
         not_ident["coherent_noise"] = (f"not fitted: no sign in this recording (noise along the lines as "
                                        f"predicted: {zt('line_coherence')}, {zt('hcorr')})")
     if len(ctx.A) < 6 or len(rec.ids) - len(ctx.A) < 6:
-        candidates.remove("lens_distortion")
+        if "lens_distortion" in candidates:
+            candidates.remove("lens_distortion")
         not_ident["lens_distortion"] = "not identifiable: too few features for a spatial split"
     gap0 = s_all.gap([])
     floor, floor_hi = s_all.floor, s_all.floor_hi
@@ -745,6 +885,27 @@ def diagnose(rec: Observations, baseline: Baseline, camera: CameraModel, target:
         if best.name in PERIODIC:
             best = _periodic_choice(best, usable, ctx)
         ok = (cur - best.gap_after >= 0.3 * (cur - floor) and best.heldout_gap_after < best.heldout_gap_before)
+        if not ok and selected:
+            # polish: an effect chosen first may have absorbed part of what a newcomer explains
+            # (a correlated vibration soaking up a wobble); refit the chosen ones given each of
+            # the round's two best newcomers and judge the combination
+            for cand in [best] + [e for e in usable if e is not best][:1]:
+                kept = [fit_eval(n, [x for x in selected if x[0] != n] + [(cand.name, cand.params)], cur)
+                        for n, _ in selected]
+                combo = [(e.name, e.params) for e in kept] + [(cand.name, cand.params)]
+                g = s_all.gap(combo)
+                held_c = ctx.spaces[f"{SPLITS[cand.name]}_held"]
+                if cur - g >= 0.3 * (cur - floor) and held_c.gap(combo) < held_c.gap(selected):
+                    for e_old, e_new in zip(chosen, kept):
+                        e_old.selected = False
+                        e_new.selected = True
+                        fits[e_new.name] = e_new
+                    chosen = kept
+                    selected = [(e.name, e.params) for e in kept]
+                    best = cand
+                    best.gap_after = g
+                    ok = True
+                    break
         if not ok:
             break
         best.selected = True
@@ -798,12 +959,18 @@ def diagnose(rec: Observations, baseline: Baseline, camera: CameraModel, target:
     unexplained = bool(ha > held.floor_hi)
     remaining = _where(held, held.model_vec(selected), fps, held.sel.block_len) if unexplained else []
     remaining = [w for w in remaining if w["stage"]]
+    remaining_z = remaining
     if unexplained and not confounders:
         if any(w["statistic"] in ("spatial_rms", "radial_coef") for w in remaining):
             confounders.append("static pattern of the mean residual not explained by lens_distortion k1: wrong "
                                "intrinsics, target-model error or an unmodelled lens (unexplained)")
     where = _where(s_all, s_all.base_vec, fps, ctx.sel["all"].block_len)
-    return Diagnosis(where=where, effects=effects, diagnosis=[n for n, _ in selected], unexplained=unexplained,
+    cannot = _cannot_tell(chosen, effects, ctx, fps, n_blocks, zs, candidates, gap0 > floor_hi)
+    verdict = decide(selected, hb, ha, held.floor_hi, cannot, heldout_floor=held.floor, remaining=remaining_z)
+    unexplained = verdict in ("unexplained", "partly explained")
+    text = sentence(verdict, [n for n, _ in selected], where=where, remaining=remaining, cannot=cannot)
+    return Diagnosis(verdict=verdict, verdict_text=text, cannot_tell=cannot,
+                     where=where, effects=effects, diagnosis=[n for n, _ in selected], unexplained=unexplained,
                      floor=floor, gap=gap0, gap_after=cur,
                      heldout={"split": SPLIT_TEXT[split_name], "gap_before": hb, "gap_after": ha,
                               "floor": held.floor, "floor_hi": held.floor_hi},
@@ -812,4 +979,4 @@ def diagnose(rec: Observations, baseline: Baseline, camera: CameraModel, target:
                      stats={"names": s_all.names, "recording": s_all.rec_vec.tolist(),
                             "baseline": s_all.base_vec.tolist(), "u": s_all.u.tolist(),
                             "after": s_all.model_vec(selected).tolist(), "floor_hi": floor_hi,
-                            "floor_values": s_all.floor_values})
+                            "floor_values": s_all.floor_values, "block_len": ctx.sel["all"].block_len})
