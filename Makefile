@@ -17,7 +17,7 @@ venv: $(STAMP)
 
 $(STAMP): setup.py setup.cfg constraints.txt package.xml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
-	$(PY) -m pip install --quiet -c constraints.txt -e '.[test,ros]'
+	$(PY) -m pip install --quiet -c constraints.txt -e '.[test,ros,batch]'
 	touch $(STAMP)
 
 test: venv

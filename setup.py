@@ -33,7 +33,9 @@ setup(
         # The ROS 2 Jazzy wheels, for machines without an apt-installed ROS. `colcon build`
         # on a robot does not install extras, so it never pulls these.
         "ros": ["ros-jazzy-rclpy[fastrtps]", "ros-jazzy-common-interfaces"],
-        "test": ["pytest>=7", "ruff>=0.6"],
+        "test": ["pytest>=7", "ruff>=0.6", "duckdb>=1.0"],
+        # `vps_analysis batch` (fleet analysis on Dask): the engine, the table, remote paths.
+        "batch": ["dask[distributed]>=2024.1", "pyarrow>=14", "fsspec>=2023.1"],
     },
     zip_safe=True,
     maintainer="vps_centroid developers",

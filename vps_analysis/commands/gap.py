@@ -45,6 +45,58 @@ def _frames(bag, topic, limit):
         yield (fr.stamp_ns - first) * 1e-9, fr.image
 
 
+def diagnose_recording(args, *, progress: bool = True):
+    """The diagnosis of ``args.recording`` with this command's options: (result dict, Diagnosis,
+    frame rate); Diagnosis and rate are None for a moving target (per-frame residual diagnosis).
+    Used by ``run`` and ``batch``."""
+    from tqdm import tqdm
+
+    from ..bag import open_bag
+    from ..gap.baseline import make_baseline
+    from ..gap.diagnose import diagnose
+    from ..gap.measure import measure
+
+    if args.replicas < 3:
+        raise CliError(f"--replicas must be >= 3, got {args.replicas}")
+    if args.blocks is not None and args.blocks < 2:
+        raise CliError(f"--blocks must be >= 2, got {args.blocks}")
+    target = load_target(args.target)
+    bag = open_bag(args.recording)
+    camera = bag.camera_info()
+    t0 = time.time()
+    bar = tqdm(desc="measure recording", unit="frame", file=sys.stderr, leave=False, disable=not progress)
+    try:
+        rec = measure(_frames(bag, args.image_topic, args.max_frames), target, estimator=args.estimator,
+                      polarity=args.polarity, progress=lambda n: bar.update(1))
+        moving = rec.moving
+    except RecordingError as err:
+        if "too few frames" not in str(err):
+            raise
+        moving = True
+    bar.close()
+    if moving:
+        from ..gap.moving import diagnose_moving
+        say = (lambda s: print(f"gap: {s}", file=sys.stderr)) if progress else (lambda s: None)
+        say("the target moves (or is seen intermittently): per-frame residual diagnosis")
+        res = diagnose_moving(_frames(bag, args.image_topic, args.max_frames), target, camera,
+                              estimator=args.estimator, polarity=args.polarity, seed=args.seed,
+                              progress=say)
+        return res, None, None
+    baseline = make_baseline(rec, camera, target)
+    steps = tqdm(desc="gap", unit="step", file=sys.stderr, leave=False, disable=not progress)
+
+    def prog(s):
+        steps.set_postfix_str(s)
+        steps.update(1)
+    d = diagnose(rec, baseline, camera, target, replicas=args.replicas, n_blocks=args.blocks, seed=args.seed,
+                 progress=prog)
+    steps.close()
+    out = d.to_dict()
+    out["runtime_s"] = time.time() - t0
+    out["n_frames"] = rec.n_frames
+    return out, d, rec.fps
+
+
 def run(args) -> int:
     if args.summary:
         from ..gap.paper import summary_gap
@@ -57,59 +109,18 @@ def run(args) -> int:
         return 0
     if not args.recording:
         raise CliError("give a RECORDING (or --summary PAPER.yaml)")
-    if args.replicas < 3:
-        raise CliError(f"--replicas must be >= 3, got {args.replicas}")
-    if args.blocks is not None and args.blocks < 2:
-        raise CliError(f"--blocks must be >= 2, got {args.blocks}")
-    from tqdm import tqdm
-
-    from ..bag import open_bag
-    from ..gap.baseline import make_baseline
-    from ..gap.diagnose import diagnose
-    from ..gap.measure import measure
-    from ..gap.report import write_report
-
-    target = load_target(args.target)
-    bag = open_bag(args.recording)
-    camera = bag.camera_info()
-    t0 = time.time()
-    bar = tqdm(desc="measure recording", unit="frame", file=sys.stderr, leave=False)
-    try:
-        rec = measure(_frames(bag, args.image_topic, args.max_frames), target, estimator=args.estimator,
-                      polarity=args.polarity, progress=lambda n: bar.update(1))
-        moving = rec.moving
-    except RecordingError as err:
-        if "too few frames" not in str(err):
-            raise
-        moving = True
-    bar.close()
-    if moving:
-        from ..gap.moving import diagnose_moving
-        print("gap: the target moves (or is seen intermittently): per-frame residual diagnosis", file=sys.stderr)
-        res = diagnose_moving(_frames(bag, args.image_topic, args.max_frames), target, camera,
-                              estimator=args.estimator, polarity=args.polarity, seed=args.seed,
-                              progress=lambda s: print(f"gap: {s}", file=sys.stderr))
+    out, d, fps = diagnose_recording(args)
+    if d is None:
         if args.json:
-            write_json(args.json, res)
-        for line in res["conclusions"]:
+            write_json(args.json, out)
+        for line in out["conclusions"]:
             print(line)
         return 0
-    baseline = make_baseline(rec, camera, target)
-    steps = tqdm(desc="gap", unit="step", file=sys.stderr, leave=False)
-
-    def prog(s):
-        steps.set_postfix_str(s)
-        steps.update(1)
-    d = diagnose(rec, baseline, camera, target, replicas=args.replicas, n_blocks=args.blocks, seed=args.seed,
-                 progress=prog)
-    steps.close()
-    out = d.to_dict()
-    out["runtime_s"] = time.time() - t0
-    out["n_frames"] = rec.n_frames
     if args.json:
         write_json(args.json, out)
     if args.report:
-        p = write_report(out, d.stats, args.report, fps=rec.fps)
+        from ..gap.report import write_report
+        p = write_report(out, d.stats, args.report, fps=fps)
         print(f"report: {p}")
     print(f"gap {d.gap:.3g} (floor {d.floor:.3g}) -> {d.gap_after:.3g} with "
           f"{', '.join(d.diagnosis) or 'nothing added'}; held out ({d.heldout['split']}): "

@@ -56,7 +56,9 @@ def _frame_dict(t, step) -> dict:
     return d
 
 
-def run(args) -> int:
+def poses_of_recording(args, *, progress: bool = True) -> dict:
+    """The poses of ``args.recording`` with this command's options: the ``--json`` dict. Used by
+    ``run`` and ``batch``."""
     from ..bag import open_bag
 
     if args.block_size < 3:
@@ -73,7 +75,8 @@ def run(args) -> int:
     t0 = None
     try:
         from tqdm import tqdm
-        it = tqdm(bag.images(args.image_topic), desc="pose", unit="frame", file=sys.stderr, disable=None)
+        it = tqdm(bag.images(args.image_topic), desc="pose", unit="frame", file=sys.stderr,
+                  disable=None if progress else True)
     except ImportError:                                      # pragma: no cover
         it = bag.images(args.image_topic)
     for n, fr in enumerate(it):
@@ -90,11 +93,17 @@ def run(args) -> int:
             averaged.append(step.averaged.to_dict())
     if not frames:
         raise CliError(f"{args.recording}: no image frames")
-    with_pose = [f for f in frames if f["position"] is not None]
     out = {"recording": str(args.recording), "target": target.to_dict(), "estimator": args.estimator,
            "block_size": args.block_size, "camera": camera.to_dict(), "frames": frames, "averaged": averaged,
            "covariance_order": ["x", "y", "z", "rot_x", "rot_y", "rot_z"],
            "frame": "target in the camera optical frame (x right, y down, z forward); m, rad"}
+    return out
+
+
+def run(args) -> int:
+    out = poses_of_recording(args)
+    frames, averaged = out["frames"], out["averaged"]
+    with_pose = [f for f in frames if f["position"] is not None]
     write_json(args.json, out)
     if args.json != "-":
         print(f"{len(frames)} frames, {len(with_pose)} with a pose, {len(averaged)} averaged blocks of "

@@ -46,10 +46,13 @@ def gray_noise_section(args, out: Path):
     return res, noise.result_dict(res), fig, ""
 
 
-def run(args) -> int:
+def build_report(args, *, pages: bool = True):
+    """Write the report of ``args.recording`` into ``args.out``; (RecordingAnalysis, FeatureSeries,
+    GrayNoiseSection, page path, summary.json dict). ``pages=False``: summary.json only (no
+    figures, page None). Used by ``run`` and ``batch``."""
     from ..report.figures import all_figures
     from ..report.paper import CONFIGS
-    from ..report.text import GrayNoiseSection, summary_lines, write_html, write_markdown
+    from ..report.text import GrayNoiseSection, write_html, write_markdown
     from ..stats import summary_dict
 
     fs = load_series(args)
@@ -65,11 +68,21 @@ def run(args) -> int:
         data["noise_note"] = nnote
     write_json(str(out / "summary.json"), data)
     write_json(args.json, data)
+    gn = GrayNoiseSection(nres, nfig, nnote)
+    if not pages:
+        return ra, fs, gn, None, data
     figs = all_figures(ra, x, y, a, out, paper=CONFIGS[:3])
     title = args.title or f"Repeatability of {Path(args.recording).name}"
-    gn = GrayNoiseSection(nres, nfig, nnote)
     write_markdown(ra, figs, out / "report.md", title=title, source=fs.source, noise=gn)
     page = write_html(ra, figs, out / "report.html", title=title, source=fs.source, noise=gn)
+    return ra, fs, gn, page, data
+
+
+def run(args) -> int:
+    from ..report.text import summary_lines
+
+    ra, fs, gn, page, _ = build_report(args)
+    out = Path(args.out)
     print("\n".join(summary_lines(ra, fs.source)))
     print("\n".join(gn.lines()))
     print(f"report: {page}  (Markdown: {out / 'report.md'}, data: {out / 'summary.json'})")
