@@ -1,13 +1,14 @@
 """A synthetic fleet through ``vps_analysis batch``: 6 cameras x 10 days, one camera (cam5)
 whose line jitter grows day by day (a cable going bad), the others steady.
 
-Each recording: ``vps_analysis simulate`` library functions, 200 frames of 160 x 120 mono8,
+Each recording: ``vps_analysis simulate`` library functions, 120 frames of 160 x 120 mono8,
 circles of radius 6 px, gray noise 0.8-1.3 levels (per camera), line jitter 0.02 px per line
-(cam5: 0.02 + 0.02 per day, to 0.20 on day 10). The batch runs report (with pages) and gap
-(``--replicas 3 --max-frames 120``) on a LocalCluster, writes the table and the fleet page,
-and prints what the page flags.
+(cam5: 0.02 + 0.02 per day, to 0.20 on day 10). The batch runs report (statistics only;
+``--pages`` for each recording's page) and, with ``--gap``, the gap diagnosis
+(``--replicas 3 --max-frames 60``: about 10 CPU-s a recording here) on a LocalCluster, writes
+the table and the fleet page, and prints what the page flags.
 
-    .venv/bin/python bench/fleet_demo.py --out /tmp/fleet_demo [--workers 2] [--no-gap]
+    .venv/bin/python bench/fleet_demo.py --out /tmp/fleet_demo [--workers 2] [--gap] [--pages]
 
 Exit code 0 when cam5 is the camera whose std x trends and at least one of its recordings is
 an outlier, and no other camera trends; 1 otherwise.
@@ -53,17 +54,18 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", required=True)
     ap.add_argument("--workers", type=int, default=2)
-    ap.add_argument("--frames", type=int, default=200)
-    ap.add_argument("--no-gap", action="store_true")
+    ap.add_argument("--frames", type=int, default=120)
+    ap.add_argument("--gap", action="store_true", help="also the gap diagnosis")
+    ap.add_argument("--pages", action="store_true", help="each recording's report page")
     args = ap.parse_args(argv)
     out = Path(args.out)
     t0 = time.perf_counter()
     make_fleet(out / "recordings", args.frames)
     print(f"fleet of {N_CAM * N_DAY} recordings made in {time.perf_counter() - t0:.0f} s", flush=True)
-    analyses = ("report",) if args.no_gap else ("report", "gap")
+    analyses = ("report", "gap") if args.gap else ("report",)
     s = run_batch([str(out / "recordings")], out / "batch", analyses=analyses,
-                  options={"gap": "--replicas 3 --max-frames 120"}, workers=args.workers, id_pattern=PATTERN,
-                  dashboard=False)
+                  options={"gap": "--replicas 3 --max-frames 60"}, workers=args.workers, id_pattern=PATTERN,
+                  dashboard=False, report_pages=args.pages)
     print(f"batch: {s.done} done, {s.skipped} skipped, {s.failed} failed in {s.seconds:.0f} s; page {s.page}")
     rows = read_table(s.table)
     tr = [t for t in trends(rows) if t["flagged"]]

@@ -174,7 +174,9 @@ def _g(v, fmt=".4g"):
 
 
 def _when(t):
-    return t.strftime("%Y-%m-%d %H:%M") if t is not None else ""
+    if t is None:
+        return ""
+    return t.strftime("%Y-%m-%d") if (t.hour, t.minute, t.second) == (0, 0, 0) else t.strftime("%Y-%m-%d %H:%M")
 
 
 def write_fleet_page(table, path, *, title: str = "Fleet") -> Path:

@@ -141,9 +141,14 @@ def _connect(scheduler: str, workers, memory_limit, dashboard: bool):
                              "pyarrow, fsspec)") from None
     import logging
 
+    has_dashboard = False
     if scheduler == "local":
         n, limit = local_cluster_size(workers, memory_limit)
-        dash = "127.0.0.1:0" if dashboard else None
+        import importlib.util
+
+        # the dashboard needs bokeh; on 127.0.0.1 (a free port) like the scheduler and workers
+        dash = "127.0.0.1:0" if dashboard and importlib.util.find_spec("bokeh") else None
+        has_dashboard = dash is not None
         cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, memory_limit=limit,
                                host="127.0.0.1", dashboard_address=dash, silence_logs=logging.ERROR)
         client = Client(cluster)
@@ -159,12 +164,13 @@ def _connect(scheduler: str, workers, memory_limit, dashboard: bool):
             raise ParameterError(f"cannot reach the Dask scheduler {scheduler}: {one_line(exc)}") from None
         info = client.scheduler_info()
         desc = f"cluster {scheduler} ({len(info.get('workers', {}))} workers)"
+        has_dashboard = "dashboard" in info.get("services", {})
         close = client.close
     else:
         raise ParameterError(f"--scheduler must be local, synchronous or an address like tcp://HOST:8786, "
                              f"got {scheduler!r}")
     link = getattr(client, "dashboard_link", None) if dashboard else None
-    if link:
+    if link and has_dashboard:
         desc += f"; dashboard {link}"
     return client, as_completed, desc, close
 
