@@ -64,8 +64,13 @@ def robust_z(values) -> np.ndarray:
 
 
 def _present(rows):
-    return [(c, lab) for c, lab in STATISTICS
-            if sum(r.get(c) is not None and math.isfinite(r[c]) for r in rows) >= 3]
+    """The statistics with >= 3 finite values that are not all equal."""
+    out = []
+    for c, lab in STATISTICS:
+        v = [r[c] for r in rows if r.get(c) is not None and math.isfinite(r[c])]
+        if len(v) >= 3 and max(v) > min(v):
+            out.append((c, lab))
+    return out
 
 
 def _val(r, c):
@@ -221,16 +226,19 @@ def write_fleet_page(table, path, *, title: str = "Fleet") -> Path:
     parts.append(f"<h2>Outlier recordings</h2><p>A statistic whose robust z against the whole fleet "
                  f"(0.6745 (value − median) / MAD) exceeds {Z_OUTLIER} in size.</p>")
     if outl:
-        parts.append("<table><tr><th>camera</th><th>start</th><th>statistic</th><th>value</th>"
-                     "<th>fleet median</th><th>robust z</th><th>recording</th></tr>")
-        for o in outl[:60]:
-            r = ok[o["row"]]
+        by_row = {}
+        for o in outl:
+            by_row.setdefault(o["row"], []).append(o)
+        parts.append("<table><tr><th>camera</th><th>start</th><th>statistics flagged: value (fleet median, "
+                     "robust z)</th><th>recording</th></tr>")
+        for i, os_ in sorted(by_row.items(), key=lambda kv: -max(abs(o["z"]) for o in kv[1]))[:60]:
+            r = ok[i]
             link = (f"<a href='{e(r['report_page'])}'>{e(r['recording'])}</a>" if r.get("report_page")
                     else e(r["recording"]))
-            parts.append(f"<tr class=bad><td>{e(str(o['camera']))}</td><td>{e(_when(o['start']))}</td>"
-                         f"<td>{e(o['label'])}</td><td>{_g(o['value'])}</td><td>{_g(o['median'])}</td>"
-                         f"<td>{o['z']:+.1f}</td><td>{link}</td></tr>")
-        parts.append("</table>" + (f"<p>… and {len(outl) - 60} more.</p>" if len(outl) > 60 else ""))
+            what = "; ".join(f"{o['label']} {_g(o['value'])} ({_g(o['median'])}, {o['z']:+.1f})" for o in os_)
+            parts.append(f"<tr class=bad><td>{e(str(r['camera_id']))}</td><td>{e(_when(r['start_time']))}</td>"
+                         f"<td>{e(what)}</td><td>{link}</td></tr>")
+        parts.append("</table>" + (f"<p>… and {len(by_row) - 60} more recordings.</p>" if len(by_row) > 60 else ""))
     else:
         parts.append("<p>None.</p>")
     parts.append("<h2>Cameras whose gap verdict changed</h2>")

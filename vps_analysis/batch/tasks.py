@@ -198,7 +198,7 @@ def analyse(url: str, name: str, options: str, sha256: str, pages: bool = True) 
     """One analysis of one recording (never raises for a bad one).
 
     Returns ``{"url", "analysis", "sha256", "options_key", "status": "done"|"failed", "error",
-    "seconds", "warnings": [str], "result": dict, "files": {name: bytes}, "pid", "peak_rss_mb"}``
+    "seconds", "cpu_s", "warnings": [str], "result": dict, "files": {name: bytes}, "pid", "peak_rss_mb"}``
     (``peak_rss_mb``: the worker process's peak so far, Linux ``ru_maxrss``). ``result`` is the
     compact result the table reads (:mod:`vps_analysis.batch.results`); ``files`` are the report's
     summary.json, page and figures (report only; ``pages=False``: summary.json and the gray-noise
@@ -207,7 +207,7 @@ def analyse(url: str, name: str, options: str, sha256: str, pages: bool = True) 
     """
     from . import results
 
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     rec = {"url": str(url), "analysis": name, "sha256": sha256, "status": "done", "warnings": [], "files": {}}
     try:
         rec["options_key"] = options_key(name, analysis_namespace(name, options), pages=pages)
@@ -234,6 +234,7 @@ def analyse(url: str, name: str, options: str, sha256: str, pages: bool = True) 
     except Exception as exc:  # noqa: BLE001 - a bad recording fails alone, with its reason
         _failed(rec, exc)
     rec["seconds"] = time.perf_counter() - t0
+    rec["cpu_s"] = time.process_time() - c0
     rec["pid"] = os.getpid()
     rec["peak_rss_mb"] = _peak_rss_mb()
     return rec
