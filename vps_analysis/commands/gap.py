@@ -140,36 +140,27 @@ def _frames(bag, topic, limit):
         yield (fr.stamp_ns - first) * 1e-9, fr.image
 
 
-def run(args) -> int:
-    if args.summary:
-        from ..gap.paper import summary_gap
-        res = summary_gap(args.summary, estimator=args.estimator, seed=args.seed,
-                          progress=lambda s: print(f"gap: {s}", file=sys.stderr))
-        if args.json:
-            write_json(args.json, res)
-        for line in res["conclusions"]:
-            print(line)
-        return 0
-    if not args.recording:
-        raise CliError("give a RECORDING (or --summary PAPER.yaml)")
-    if args.replicas < 3:
-        raise CliError(f"--replicas must be >= 3, got {args.replicas}")
-    if args.blocks is not None and args.blocks < 2:
-        raise CliError(f"--blocks must be >= 2, got {args.blocks}")
+def diagnose_recording(args, *, progress: bool = True):
+    """The diagnosis of ``args.recording`` with this command's options: (result dict, Diagnosis,
+    frame rate); Diagnosis and rate are None for a moving target (per-frame residual diagnosis).
+    Used by ``run`` and ``batch``."""
     from tqdm import tqdm
 
     from ..bag import open_bag
     from ..gap.baseline import make_baseline
     from ..gap.diagnose import diagnose
     from ..gap.measure import measure
-    from ..gap.report import write_report
 
+    if args.replicas < 3:
+        raise CliError(f"--replicas must be >= 3, got {args.replicas}")
+    if args.blocks is not None and args.blocks < 2:
+        raise CliError(f"--blocks must be >= 2, got {args.blocks}")
     target = load_target(args.target)
     bag = open_bag(args.recording, salvage=salvage_of(args))
     camera = bag.camera_info()
     print_notes(bag)
     t0 = time.time()
-    bar = tqdm(desc="measure recording", unit="frame", file=sys.stderr, leave=False)
+    bar = tqdm(desc="measure recording", unit="frame", file=sys.stderr, leave=False, disable=not progress)
     try:
         rec = measure(_frames(bag, args.image_topic, args.max_frames), target, estimator=args.estimator,
                       polarity=args.polarity, progress=lambda n: bar.update(1))
@@ -183,24 +174,18 @@ def run(args) -> int:
         from ..gap.moving import diagnose_moving
         if args.baseline_preset or args.baseline:
             raise CliError("--baseline-preset / --baseline need a stationary target (this recording moves)")
-        print("gap: the target moves (or is seen intermittently): per-frame residual diagnosis", file=sys.stderr)
+        say = (lambda s: print(f"gap: {s}", file=sys.stderr)) if progress else (lambda s: None)
+        say("the target moves (or is seen intermittently): per-frame residual diagnosis")
         res = diagnose_moving(_frames(bag, args.image_topic, args.max_frames), target, camera,
                               estimator=args.estimator, polarity=args.polarity, seed=args.seed,
-                              progress=lambda s: print(f"gap: {s}", file=sys.stderr))
-        if args.json:
-            write_json(args.json, res)
-        if args.report:
-            from ..gap.report import write_moving_report
-            print(f"report: {write_moving_report(res, args.report)}")
-        for line in res["conclusions"]:
-            print(line)
-        return 0
+                              progress=say)
+        return res, None, None
     need = MIN_FRAMES_PER_BLOCK * (args.blocks or 2)
     if rec.n_frames < need:
         raise CliError(f"{args.recording}: {rec.n_frames} frame(s); the gap diagnosis needs at least {need} "
                        f"({MIN_FRAMES_PER_BLOCK} per time block, {args.blocks or 2} blocks)")
     baseline = make_baseline(rec, camera, target, **baseline_options(args.baseline_preset, args.baseline))
-    steps = tqdm(desc="gap", unit="step", file=sys.stderr, leave=False)
+    steps = tqdm(desc="gap", unit="step", file=sys.stderr, leave=False, disable=not progress)
 
     def prog(s):
         steps.set_postfix_str(s)
@@ -211,10 +196,36 @@ def run(args) -> int:
     out = d.to_dict()
     out["runtime_s"] = time.time() - t0
     out["n_frames"] = rec.n_frames
+    return out, d, rec.fps
+
+
+def run(args) -> int:
+    if args.summary:
+        from ..gap.paper import summary_gap
+        res = summary_gap(args.summary, estimator=args.estimator, seed=args.seed,
+                          progress=lambda s: print(f"gap: {s}", file=sys.stderr))
+        if args.json:
+            write_json(args.json, res)
+        for line in res["conclusions"]:
+            print(line)
+        return 0
+    if not args.recording:
+        raise CliError("give a RECORDING (or --summary PAPER.yaml)")
+    out, d, fps = diagnose_recording(args)
+    if d is None:
+        if args.json:
+            write_json(args.json, out)
+        if args.report:
+            from ..gap.report import write_moving_report
+            print(f"report: {write_moving_report(out, args.report)}")
+        for line in out["conclusions"]:
+            print(line)
+        return 0
     if args.json:
         write_json(args.json, out)
     if args.report:
-        p = write_report(out, d.stats, args.report, fps=rec.fps)
+        from ..gap.report import write_report
+        p = write_report(out, d.stats, args.report, fps=fps)
         print(f"report: {p}")
     for line in cli_lines(d, out):
         print(line)

@@ -119,7 +119,9 @@ def summary_lines(frames: list[dict], averaged: list[dict], block_size: int,
     return lines, warn
 
 
-def run(args) -> int:
+def poses_of_recording(args, *, progress: bool = True) -> dict:
+    """The poses of ``args.recording`` with this command's options: the ``--json`` dict. Used by
+    ``run`` and ``batch``."""
     require_path(args.recording)
     if args.block_size < 3:
         raise CliError(f"--block-size must be >= 3, got {args.block_size}")
@@ -142,7 +144,8 @@ def run(args) -> int:
     t0 = None
     try:
         from tqdm import tqdm
-        it = tqdm(bag.images(args.image_topic), desc="pose", unit="frame", file=sys.stderr, disable=None)
+        it = tqdm(bag.images(args.image_topic), desc="pose", unit="frame", file=sys.stderr,
+                  disable=None if progress else True)
     except ImportError:                                      # pragma: no cover
         it = bag.images(args.image_topic)
     for n, fr in enumerate(it):
@@ -159,12 +162,18 @@ def run(args) -> int:
             averaged.append(step.averaged.to_dict())
     if not frames:
         raise CliError(f"{args.recording}: no image frames")
-    with_pose = [f for f in frames if f["position"] is not None]
     out = {"recording": str(args.recording), "target": target.to_dict(), "estimator": args.estimator,
            "block_size": args.block_size, "camera": camera.to_dict(), "frames": frames, "averaged": averaged,
            "covariance_order": ["x", "y", "z", "rot_x", "rot_y", "rot_z"],
            "frame": "target in the camera optical frame (x right, y down, z forward); m, rad",
            "notes": print_notes(bag), "skipped_chunks": bag.skipped}
+    return out
+
+
+def run(args) -> int:
+    out = poses_of_recording(args)
+    frames, averaged = out["frames"], out["averaged"]
+    with_pose = [f for f in frames if f["position"] is not None]
     write_json(args.json, out)
     if args.json != "-":
         lines, warn = summary_lines(frames, averaged, args.block_size, args.estimator)
