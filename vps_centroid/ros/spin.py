@@ -9,8 +9,8 @@
 - A bad start-up value or a parameter of the wrong type is one line ``ERROR: ...`` and
   exit 2.
 - Parameter changes at run time are logged (name, old -> new).
-- SIGINT, an external shutdown, or an RCLError raised because SIGINT shut the context
-  down mid-spin (wait set or publish) is a clean exit 0. Only those are caught
+- SIGINT, an external shutdown, or an RCLError / RuntimeError raised because SIGINT shut
+  the context down mid-spin (wait set, take or publish) is a clean exit 0. Only those are caught
   (ros2/demos' habit). A node with a ``done`` future ends when it completes.
 """
 from __future__ import annotations
@@ -96,7 +96,9 @@ def spin_node(make_node, args=None, *, name: str = "", specs=(), description: st
             rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
-    except _rclpy.RCLError:
+    except (_rclpy.RCLError, RuntimeError):
+        # SIGINT shut the context down while the executor was taking a message (rclpy raises
+        # RCLError, or pybind11's RuntimeError "Unable to convert call argument"): a clean stop
         if rclpy.ok():
             raise
     finally:
