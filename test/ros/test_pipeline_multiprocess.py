@@ -16,11 +16,13 @@ import pytest
 rclpy = pytest.importorskip("rclpy")
 
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
-from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped  # noqa: E402
+from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped, TransformStamped  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
 from rclpy.parameter_client import AsyncParameterClient  # noqa: E402
 from ros_helpers import spin_until  # noqa: E402
+from sensor_msgs.msg import Image  # noqa: E402
+from visualization_msgs.msg import MarkerArray  # noqa: E402
 
 from vps_analysis.bag import open_bag  # noqa: E402
 from vps_centroid.geometry import Pose  # noqa: E402
@@ -94,13 +96,18 @@ def test_camera_node_and_recorder_as_processes(install_prefix, tmp_path):
     node.create_subscription(PoseStamped, "pose", poses.append, 50)
     node.create_subscription(PoseWithCovarianceStamped, "pose_averaged", averaged.append, 50)
     node.create_subscription(DiagnosticArray, "/diagnostics", diags.append, 50)
+    # an independent subscriber in another process sees the outputs for people and TF (issue 15)
+    transforms, markers, overlays = [], [], []
+    node.create_subscription(TransformStamped, "target_transform", transforms.append, 50)
+    node.create_subscription(MarkerArray, "markers", markers.append, 50)
+    node.create_subscription(Image, "/centroid_node/overlay", overlays.append, 5)
     ex = SingleThreadedExecutor(context=ctx)
     ex.add_node(node)
     outputs = {}
     refused, kept = [], []
     try:
         ok = spin_until(ex, lambda: len(averaged) >= 2 and len(diags) >= 1 and diags[-1].status[0].level == b"\x00"
-                        and recorder_subscribed(node, RECORDED)
+                        and recorder_subscribed(node, RECORDED) and len(overlays) >= 1 and len(markers) >= 1
                         or any(p.poll() is not None for p in running.values()), 60)
         assert ok and all(p.poll() is None for p in running.values()), "a process ended or nothing came"
         # what `ros2 param set /centroid_node estimator bogus` does: refused with a reason, old value kept
@@ -141,6 +148,11 @@ def test_camera_node_and_recorder_as_processes(install_prefix, tmp_path):
     for msg in poses:
         t = np.array([msg.pose.position.x, msg.pose.position.y, msg.pose.position.z])
         assert np.linalg.norm(t - truth.translation_m) < 1e-3
+    pose_stamps = {m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec for m in poses}
+    assert transforms and all(t.header.frame_id == "camera" and t.child_frame_id == "target" for t in transforms)
+    assert {t.header.stamp.sec * 1_000_000_000 + t.header.stamp.nanosec for t in transforms} & pose_stamps
+    assert all(m.header.frame_id == "camera" for ma in markers for m in ma.markers)
+    assert overlays[-1].encoding == "bgr8" and overlays[-1].header.frame_id == "camera"
     values = {kv.key: kv.value for kv in diags[-1].status[0].values}
     assert values["features_identified"] == "36" and int(values["poses"]) >= 10
     reader = open_bag(out)
