@@ -19,3 +19,11 @@
     image_reliability: best_effort   # best_effort (matches every publisher) | reliable
     image_depth: 1               # KEEP_LAST depth; the node itself keeps only the latest frame
     diagnostics_period_s: 1.0
+    # outputs for people and TF (README topic table)
+    overlay_rate_hz: 5.0         # ~/overlay at most this often, drawn only while subscribed; 0: never
+    overlay_ids: true            # feature ids on ~/overlay
+    axis_length_m: 0.0           # pose axes on ~/overlay; 0: half the target's width
+    camera_frame: ""             # optical frame of the pose (REP 103); "": the image's header.frame_id
+    target_frame: target         # child frame of target_transform / TF
+    publish_tf: true             # also on /tf where tf2_ros is installed
+    markers: true                # MarkerArray of the target on 'markers'

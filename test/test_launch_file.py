@@ -76,3 +76,11 @@ def test_launch_file_is_installed_to_share():
     tree = ast.parse((ROOT / "setup.py").read_text())
     text = ast.unparse(tree)
     assert "share/{PACKAGE}/launch" in text and "launch/*.launch.py" in text
+
+
+def test_the_shipped_params_file_names_every_parameter_of_centroid_node():
+    import yaml
+
+    data = yaml.safe_load((ROOT / "config" / "centroid_node.yaml").read_text())
+    keys = set(data["/**"]["ros__parameters"])
+    assert keys == _spec_names("CENTROID_PARAMETERS") | _spec_names("OUTPUT_PARAMETERS")
