@@ -12,18 +12,20 @@ did, or ``exact`` analytic area; the binary threshold at half coverage (a pixel 
 to the blob when its output is >= 128).
 
 The estimators are those of :mod:`vps_centroid.extract`, applied through
-:func:`vps_centroid.extract.estimate_windows` to a stack of all offsets at once.
+:func:`vps_centroid.extract.estimate_windows` to a stack of all offsets at once, by
+:func:`vps_centroid.quantization.quantization_errors` (the same function gives the pose
+covariance its quantization floor).
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from vps_centroid.errors import ParameterError
-from vps_centroid.extract import ESTIMATORS, estimate_windows
-from vps_centroid.sim.render import RENDER_MODES, disc_coverage_stack
+from vps_centroid.extract import ESTIMATORS
+from vps_centroid.quantization import quantization_errors, subpixel_offsets
+from vps_centroid.sim.render import RENDER_MODES
 
 __all__ = ["QuantizationResult", "quantization_study", "PAPER_STD_R20", "CONVENTIONS", "loglog_slope"]
 
@@ -73,12 +75,7 @@ class QuantizationResult:
 
 
 def _offsets(step: float) -> np.ndarray:
-    if not (0 < step <= 0.5):
-        raise ParameterError(f"step must be in (0, 0.5] px, got {step!r}")
-    n = int(round(1.0 / step))
-    if not math.isclose(n * step, 1.0, rel_tol=1e-9, abs_tol=1e-9):
-        raise ParameterError(f"step must divide 1 px evenly (e.g. 0.05), got {step!r}")
-    return np.linspace(-0.5, 0.5, n + 1)
+    return subpixel_offsets(step)
 
 
 def quantization_study(radii_px, *, step: float = 0.05, estimators=ESTIMATORS,
@@ -111,23 +108,13 @@ def quantization_study(radii_px, *, step: float = 0.05, estimators=ESTIMATORS,
         if m not in RENDER_MODES:
             raise ParameterError(f"render mode must be one of {RENDER_MODES}, got {m!r}")
     off = _offsets(step)
-    dx, dy = np.meshgrid(off, off)
-    dx, dy = dx.ravel(), dy.ravel()
     std_x = {e: np.empty(radii.size) for e in estimators}
     std_y = {e: np.empty(radii.size) for e in estimators}
     mx = {e: np.empty(radii.size) for e in estimators}
     for n, r in enumerate(radii):
-        size = 2 * int(math.ceil(r)) + 5
-        c0 = (size - 1) / 2.0
-        centres = np.stack([c0 + dx, c0 + dy], axis=1)
-        cache = {}
+        errs = quantization_errors(r, tuple(estimators), step=step, render=modes)
         for e in estimators:
-            mode = modes[e]
-            if mode not in cache:
-                cache[mode] = disc_coverage_stack(centres, r, (size, size), mode=mode) * 255.0
-            xy, _ = estimate_windows(cache[mode], estimator=e, threshold=BINARY_THRESHOLD, background=0.0,
-                                     foreground=255.0)
-            err = xy - centres
+            err = errs[e]
             std_x[e][n] = np.std(err[:, 0])
             std_y[e][n] = np.std(err[:, 1])
             mx[e][n] = np.nanmax(np.abs(err))

@@ -74,6 +74,9 @@ class AveragedPose:
     n_effective: np.ndarray
     stamp_s: float = float("nan")
     reprojection_rms_px: float = float("nan")
+    #: (6, 6) part of ``covariance`` that averaging does not remove (quantization floor of
+    #: eq. 3 and the target's tolerance), added by :class:`vps_centroid.pose.PoseTracker`
+    floor_covariance: np.ndarray | None = None
 
     @property
     def position_m(self) -> np.ndarray:

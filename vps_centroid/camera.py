@@ -90,7 +90,16 @@ class CameraModel:
         if d.size and distortion_model not in ("plumb_bob", "rational_polynomial", ""):
             raise ParameterError(f"unsupported distortion model {distortion_model!r} (plumb_bob expected)")
         if not np.all(np.isfinite(d)):
-            raise ParameterError(f"degenerate CameraInfo: D = {d.tolist()}")
+            raise ParameterError(f"degenerate CameraInfo: D = {d[:12].tolist()}")
+        if distortion_model in ("plumb_bob", "") and d.size not in (0, 5):
+            raise ParameterError(f"plumb_bob D must hold 5 values (k1, k2, p1, p2, k3), got {d.size}: refused "
+                                 "rather than cut")
+        if distortion_model == "rational_polynomial":
+            if d.size != 8:
+                raise ParameterError(f"rational_polynomial D must hold 8 values, got {d.size}")
+            if np.any(d[5:] != 0):
+                raise ParameterError(f"rational_polynomial k4..k6 = {d[5:].tolist()} are not supported (the "
+                                     "tilt and distortion corrections use plumb_bob): refused rather than dropped")
         d5 = tuple(d[:5]) + (0.0,) * max(0, 5 - d.size)
         return cls(int(width), int(height), k[0], k[4], k[2], k[5], d5, False)
 

@@ -83,6 +83,13 @@ class ExtractOptions:
         A blob's most extreme gray level must lie beyond the threshold by at least this
         fraction of the threshold-to-circle-level distance: rejects shallow dips (shadows,
         smudges) that barely cross the threshold.
+    max_transitions : int
+        Bound on the work of one image (0: none): more threshold crossings along the rows
+        than this and the image is refused as "too busy" (noise, texture) before contours
+        are traced, which is the one step whose time grows with the clutter (OpenCV cannot
+        be interrupted; a 1080p noise image has 1e6 crossings and 1.4e5 contours).
+    max_blobs : int
+        Bound on the contours examined (0: none); more, and the image is refused.
     background : {"auto", "level", "plane"}
         The ``weighted`` estimator's background under each blob. ``level``: the mean of the
         window's outer ring (least noise: right for an evenly lit plate). ``plane``: a plane
@@ -107,6 +114,8 @@ class ExtractOptions:
     min_contrast: float = 20.0
     min_peak_fraction: float = 0.5
     background: str = "auto"
+    max_transitions: int = 0
+    max_blobs: int = 0
 
     def __post_init__(self):
         if self.estimator not in ESTIMATORS:
@@ -133,6 +142,10 @@ class ExtractOptions:
             raise ParameterError(f"background must be 'auto', 'level' or 'plane', got {self.background!r}")
         if not (0 <= self.min_peak_fraction <= 1):
             raise ParameterError(f"min_peak_fraction must be in [0, 1], got {self.min_peak_fraction!r}")
+        for name in ("max_transitions", "max_blobs"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 0:
+                raise ParameterError(f"{name} must be a whole number >= 0 (0: no bound), got {v!r}")
         if not (self.min_contrast >= 0):
             raise ParameterError(f"min_contrast must be >= 0, got {self.min_contrast!r}")
 
@@ -476,6 +489,12 @@ def _extract_one(gray: np.ndarray, opts: ExtractOptions, polarity: str, levels: 
         binary = cv2.threshold(gray, math.floor(t), 255, cv2.THRESH_BINARY_INV)[1]
     if binary.dtype != np.uint8:
         binary = (binary > 0).view(np.uint8)
+    if opts.max_transitions:
+        crossings = int(np.count_nonzero(binary[:, 1:] != binary[:, :-1]))
+        if crossings > opts.max_transitions:
+            return Features.empty(opts.estimator, polarity,
+                                  f"image too busy: {crossings} threshold crossings along the rows, more than "
+                                  f"max_transitions {opts.max_transitions} (noise or texture, not a target)", levels)
     # outer boundaries of every component, also those inside another component's hole (dark
     # circles on a white card lying on a dark floor: the card is a hole of the floor's blob,
     # which RETR_EXTERNAL would drop with everything in it)
@@ -483,6 +502,9 @@ def _extract_one(gray: np.ndarray, opts: ExtractOptions, polarity: str, levels: 
     if contours:
         contours = [c for c, h in zip(contours, hier[0]) if h[3] < 0]
     rejected = {"area": 0, "border": 0, "shape": 0}
+    if opts.max_blobs and len(contours) > opts.max_blobs:
+        return Features.empty(opts.estimator, polarity, f"image too busy: {len(contours)} blobs above threshold, "
+                              f"more than max_blobs {opts.max_blobs}", levels, rejected)
     if not contours:
         return Features.empty(opts.estimator, polarity, "no blobs above threshold", levels, rejected)
     rects = np.array(list(map(cv2.boundingRect, contours)), dtype=np.int64).reshape(-1, 4)

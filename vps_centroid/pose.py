@@ -37,6 +37,7 @@ REP 103 / geometry_msgs/PoseWithCovariance (covariance order).
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 
@@ -77,6 +78,16 @@ class PoseOptions:
         (sync wobble, vibration: DESIGN.md effect catalogue). Residuals cannot see it, since
         it moves every centroid alike and looks like a pose change; give it to have it in
         the per-frame covariance. 0 by default (then only per-circle noise is in it).
+    quantization_floor : bool
+        Include the estimator's quantization error sigma_q (seed paper eq. 3; see
+        :mod:`vps_centroid.quantization`) as a floor: the per-frame sigma is at least
+        sigma_q, and the block average keeps ``sigma_q^2 (A^T W A)^-1`` however many
+        frames are averaged. Needs ``sigma_q_px`` passed to :func:`estimate_pose`
+        (:class:`PoseTracker` computes it from the features).
+    target_tolerance_m : float
+        Std (m, per in-plane axis) of each circle centre's position on the real target
+        (manufacturing tolerance; the paper's target: +-0.006 in). Propagated through the
+        pose Jacobian into both covariances; averaging does not remove it. 0 by default.
     """
 
     sigma_px: float | None = None
@@ -87,8 +98,12 @@ class PoseOptions:
     tolerance_rad: float = 1e-7
     min_features: int = 4
     common_shift_sigma_px: float = 0.0
+    quantization_floor: bool = True
+    target_tolerance_m: float = 0.0
 
     def __post_init__(self):
+        if not (math.isfinite(self.target_tolerance_m) and self.target_tolerance_m >= 0):
+            raise ParameterError(f"target_tolerance_m must be >= 0 m, got {self.target_tolerance_m!r}")
         if self.sigma_px is not None and not (math.isfinite(self.sigma_px) and self.sigma_px > 0):
             raise ParameterError(f"sigma_px must be > 0 px or None, got {self.sigma_px!r}")
         if not (isinstance(self.max_iterations, int) and 1 <= self.max_iterations <= 100):
@@ -140,6 +155,10 @@ class PoseEstimate:
     reason: str | None = None
     tilt_bias_px: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
     distortion_bias_px: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
+    #: (6, 6) the part of ``covariance`` that averaging frames does not remove: the
+    #: quantization floor ``sigma_q^2 (A^T W A)^-1`` plus the target tolerance term
+    floor_covariance: np.ndarray = field(default_factory=lambda: np.zeros((6, 6)))
+    sigma_q_px: float = 0.0
 
     def __bool__(self) -> bool:
         return self.pose is not None
@@ -250,7 +269,7 @@ def _initial_pose(obj, img, K):
 
 
 def estimate_pose(identification, target: Target, camera: CameraModel | None,
-                  options: PoseOptions | None = None, *, image_xy=None) -> PoseEstimate:
+                  options: PoseOptions | None = None, *, image_xy=None, quantization=None) -> PoseEstimate:
     """Pose of the target from one frame's identified centroids.
 
     Parameters
@@ -262,6 +281,11 @@ def estimate_pose(identification, target: Target, camera: CameraModel | None,
         None gives a failed estimate ("no camera info").
     options : PoseOptions, optional
     image_xy : (K, 2) float64, (x, y) raw px, optional
+    quantization : (estimator, radius_px, contrast_levels or None), optional
+        Whose quantization error makes the covariance floor of eq. (3) (when
+        ``options.quantization_floor``): the circles' errors with their correlations
+        over the grid (:func:`vps_centroid.quantization.quantization_covariance`),
+        propagated through the weighted least squares of the pose.
 
     Returns
     -------
@@ -355,14 +379,33 @@ def estimate_pose(identification, target: Target, camera: CameraModel | None,
         ninv = np.linalg.inv(normal)
     except np.linalg.LinAlgError:
         return PoseEstimate.failed("pose is unobservable from these features (singular normal matrix)", ids)
-    cov = sigma ** 2 * ninv
+    floor = np.zeros((6, 6))
+    sq = 0.0
+    if opts.quantization_floor and quantization is not None:
+        from .quantization import quantization_covariance
+
+        q_est, q_r, q_c = quantization
+        qcov = quantization_covariance(q_est, q_r, raw, q_c)                     # (2N, 2N) raw px^2
+        sq = float(np.sqrt(np.mean(np.diag(qcov))))
+        h = np.einsum("nai,nab,nbc->inc", jac, wk, ju).reshape(6, 2 * n)      # d(normal eq.)/d(raw)
+        floor = ninv @ h @ qcov @ h.T @ ninv
+    if opts.target_tolerance_m > 0:
+        # circle k off by dX (in the target plane) moves its ideal point by J_X dX, J_X = d/dt R[:, :2];
+        # the weighted least squares maps that through G = N^-1 A^T W
+        jx = jac[:, :, :3] @ pose.rotation[:, :2]                     # (N, 2, 2) px per m
+        b = np.einsum("nai,nab,nbc,ndc,nde,nej->ij", jac, wk, jx, jx, wk, jac)
+        floor = floor + opts.target_tolerance_m ** 2 * (ninv @ b @ ninv)
+    # per frame: the residuals' sigma (which sees the independent part of quantization) plus
+    # the floor (which holds it too, and the part shared by neighbouring circles the residuals
+    # cannot see): conservative by at most sigma_q^2 (A^T W A)^-1
+    cov = sigma ** 2 * ninv + floor
     if opts.common_shift_sigma_px > 0:
         # a shift s of the whole raw image moves ideal point k by J_k s; the pose moves by G J s
         g = ninv @ np.einsum("nai,nab,nbc->ic", jac, wk, ju)          # (6, 2)
         cov = cov + opts.common_shift_sigma_px ** 2 * (g @ g.T)
     cov = 0.5 * (cov + cov.T)
     return PoseEstimate(pose, cov, rms, sigma, source, ids, corrected, res, it, bool(converged), None,
-                        b_t, b_d)
+                        b_t, b_d, 0.5 * (floor + floor.T), sq)
 
 
 @dataclass(frozen=True)
@@ -402,7 +445,7 @@ class PoseTracker:
     def __init__(self, target: Target, camera: CameraModel | None = None, options: PoseOptions | None = None,
                  *, block_size: int = 32, move_threshold_m: float = 2e-4,
                  move_threshold_rad: float = math.radians(0.05), history_blocks: int = 8,
-                 consistency=None):
+                 consistency=None, max_candidates: int | None = None):
         from .averaging import BlockAverager
         from .consistency import ConsistencyOptions
 
@@ -417,11 +460,33 @@ class PoseTracker:
         self.previous: Identification | None = None
         self._block_first: Pose | None = None
         self.consistency = consistency or ConsistencyOptions()
+        #: more candidate circles than this and identification is not tried (its cost
+        #: grows with them; a target image shows at most its own circles and some clutter)
+        self.max_candidates = int(max_candidates) if max_candidates is not None else 4 * target.count + 200
+        self._floors: list = []
 
     def reset(self) -> None:
         self.previous = None
         self._block_first = None
         self.averager.reset()
+        self._floors = []
+
+    @staticmethod
+    def _quantization(features, ident):
+        """(estimator, median measured radius px, contrast levels) of this frame's circles,
+        for the quantization floor; None when unknown."""
+        est = getattr(features, "estimator", None)
+        area = getattr(features, "area", None)
+        levels = getattr(features, "levels", None)
+        if est is None or area is None or not len(ident.feature_index):
+            return None
+        a = np.asarray(area, np.float64)[np.asarray(ident.feature_index)]
+        a = a[np.isfinite(a) & (a > 0)]
+        if not len(a):
+            return None
+        r = math.sqrt(float(np.median(a)) / math.pi)
+        contrast = abs(levels.foreground - levels.background) if levels is not None else None
+        return est, min(max(r, 0.5), 500.0), contrast
 
     def process(self, features, *, stamp_s: float = float("nan")) -> TrackStep:
         """One frame's features (``extract`` output) -> identification, pose, maybe an average."""
@@ -429,6 +494,12 @@ class PoseTracker:
         from .identify import identify
 
         size = (self.camera.width, self.camera.height) if self.camera is not None else None
+        n_cand = len(getattr(features, "xy", features))
+        if n_cand > self.max_candidates:
+            ident = Identification.failed(f"{n_cand} candidate circles, more than the {self.max_candidates} "
+                                          f"looked at for a {self.target.rows} x {self.target.cols} target",
+                                          unmatched=n_cand)
+            return TrackStep(ident, PoseEstimate.failed(f"no identification: {ident.reason}"))
         try:
             ident = identify(features, self.target, image_size=size, previous=self.previous,
                              min_features=self.options.min_features)
@@ -437,8 +508,9 @@ class PoseTracker:
                                           f"{str(exc)[:80]}", unmatched=len(getattr(features, "xy", features)))
         if ident:
             self.previous = ident
+        quant = self._quantization(features, ident) if ident and self.options.quantization_floor else None
         try:
-            est = estimate_pose(ident, self.target, self.camera, self.options)
+            est = estimate_pose(ident, self.target, self.camera, self.options, quantization=quant)
         except (ParameterError, PoseError, cv2.error) as exc:     # a stream must not stop on one frame
             est = PoseEstimate.failed(f"pose failed: {exc}", ident.ids)
         if est:
@@ -455,9 +527,17 @@ class PoseTracker:
                      or est.pose.angle_to(self._block_first) > self.move_threshold_rad)
             if moved:
                 self.averager.reset()
+                self._floors = []
                 self._block_first = None
                 restarted = True
         if self._block_first is None:
             self._block_first = est.pose
+        self._floors.append(est.floor_covariance)
         avg = self.averager.add(est.position_m, est.quaternion, stamp_s=stamp_s, rms_px=est.reprojection_rms_px)
+        if avg is not None:
+            # eq. (3): the block's scatter is the jitter averaged down; quantization and the
+            # target's tolerance stay whatever the number of frames
+            floor = np.mean(self._floors[-avg.n_frames:], axis=0)
+            self._floors = []
+            avg = dataclasses.replace(avg, covariance=avg.covariance + floor, floor_covariance=floor)
         return TrackStep(ident, est, avg, restarted)

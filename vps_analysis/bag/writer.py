@@ -20,6 +20,7 @@ a process killed with SIGKILL leaves a file readable up to its last chunk
 """
 from __future__ import annotations
 
+import os
 import time
 from dataclasses import dataclass
 from importlib.metadata import PackageNotFoundError, version
@@ -146,9 +147,13 @@ class BagWriter:
         self.path = Path(path)
         if self.path.exists() and not overwrite:
             raise RecordingError(f"{self.path} already exists")
+        if not self.path.parent.is_dir():
+            raise RecordingError(f"cannot write {self.path}: directory {str(self.path.parent)!r} does not exist")
+        self._lock = self._take_lock()
         try:
             self._stream = open(self.path, "wb")
         except OSError as err:
+            self._release_lock()
             raise RecordingError(f"cannot write {self.path}: {err.strerror}") from None
         self.compression = "" if comp[compression] == CompressionType.NONE else str(compression)
         self.chunk_size = int(chunk_size)
@@ -166,6 +171,37 @@ class BagWriter:
         self._t_min: int | None = None
         self._t_max = 0
         self._closed = False
+
+    # ---- one writer per file --------------------------------------------------------
+    def _take_lock(self):
+        """An exclusive ``flock`` on ``FILE.mcap.lock`` (released by the OS when the process
+        dies, so a SIGKILL leaves no stale lock): a second writer of the same file refuses
+        before it truncates the first one's recording."""
+        import fcntl
+
+        lock = self.path.with_name(self.path.name + ".lock")
+        try:
+            fd = os.open(lock, os.O_RDWR | os.O_CREAT | getattr(os, "O_CLOEXEC", 0), 0o644)
+        except OSError as err:
+            raise RecordingError(f"cannot write {self.path}: {err.strerror} (lock file {lock.name})") from None
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            os.close(fd)
+            raise RecordingError(f"{self.path} is being written by another process (lock {lock.name} held): "
+                                 "refused, so that neither recording is destroyed") from None
+        return fd, lock
+
+    def _release_lock(self) -> None:
+        if getattr(self, "_lock", None) is None:
+            return
+        fd, lock = self._lock
+        self._lock = None
+        try:
+            lock.unlink()
+        except OSError:
+            pass
+        os.close(fd)
 
     # ---- topics -------------------------------------------------------------------
     @property
@@ -286,6 +322,7 @@ class BagWriter:
         finally:
             self._stream.close()
             self._closed = True
+            self._release_lock()
 
     def _check_open(self) -> None:
         if self._closed:

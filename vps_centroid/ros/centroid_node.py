@@ -70,14 +70,19 @@ class StampGapCounter:
 
     The frame period is the median of the last ``window`` positive stamp differences; a
     difference of k periods (k >= 1.5 rounded) means k - 1 frames never arrived. Stamps that
-    repeat or go backwards are counted separately and do not count as gaps.
+    repeat or go backwards are counted separately and do not count as gaps; a stamp that
+    goes backwards, or forwards by more than ``max_gap_periods`` periods (a clock reset, a
+    wrapped or garbage stamp), is a *jump*: counted in ``jumps``, not as missing frames, and
+    the count restarts from it.
     """
 
-    def __init__(self, window: int = 31):
+    def __init__(self, window: int = 31, max_gap_periods: int = 1000):
         self._deltas = collections.deque(maxlen=window)
         self.last_ns: int | None = None
         self.missing = 0
         self.out_of_order = 0
+        self.jumps = 0
+        self.max_gap_periods = int(max_gap_periods)
 
     @property
     def period_s(self) -> float:
@@ -90,10 +95,17 @@ class StampGapCounter:
             d = stamp_ns - self.last_ns
             if d <= 0:
                 self.out_of_order += 1
+                if self._deltas and -d > self.max_gap_periods * float(np.median(self._deltas)):
+                    self.jumps += 1            # far back: a clock reset; count on from here
+                    self.last_ns = stamp_ns
                 return 0
             if len(self._deltas) >= 3:
                 period = float(np.median(self._deltas))
                 k = int(round(d / period))
+                if k > self.max_gap_periods:
+                    self.jumps += 1            # far forward: a wrapped or garbage stamp, not lost frames
+                    self.last_ns = stamp_ns
+                    return 0
                 if d > 1.5 * period and k >= 2:
                     missing = k - 1
                 else:
@@ -188,6 +200,8 @@ class _Stats:
         self.last_image_error = ""
         self.rejected_info = 0
         self.last_info_error = ""
+        self.over_budget = 0
+        self.worst_processing_ms = 0.0
         self.poses = 0
         self.no_pose = 0
         self.no_pose_reasons: collections.Counter = collections.Counter()
@@ -316,11 +330,23 @@ class CentroidNode(Node):
             self._tracker_config = cfg
         return self._tracker
 
+    def _reject(self, why: str, *, over_budget: bool = False) -> None:
+        with self.stats.lock:
+            self.stats.rejected_images += 1
+            self.stats.over_budget += over_budget
+            self.stats.last_image_error = why
+            self.stats.last_ok = False
+
     def _process(self, msg) -> None:
         t0 = time.perf_counter()
         cfg = self._config
         stamp = convert.stamp_ns(msg)
         frame_id = msg.header.frame_id
+        pixels = int(msg.width) * int(msg.height)
+        if pixels > cfg.max_image_pixels:
+            self._reject(f"image rejected: {msg.width}x{msg.height} = {pixels} px, more than max_image_pixels "
+                         f"{cfg.max_image_pixels}")
+            return
         try:
             gray = convert.gray_from_image_msg(msg)
         except (VpsError, ValueError) as exc:
@@ -338,6 +364,11 @@ class CentroidNode(Node):
             camera = None
         tracker.camera = camera
         features = extract(gray, cfg.extract)
+        spent = time.perf_counter() - t0
+        if spent > cfg.frame_budget_s:         # checked between stages: OpenCV calls cannot be interrupted
+            self._reject(f"frame abandoned after extraction: {spent:.3g} s, over frame_budget_s "
+                         f"{cfg.frame_budget_s:g}", over_budget=True)
+            return
         if self._base_ns is None:
             self._base_ns = stamp
         step = tracker.process(features, stamp_s=(stamp - self._base_ns) * 1e-9)
@@ -391,6 +422,7 @@ class CentroidNode(Node):
             s.block_restarts += bool(step.block_restarted)
             s.latency_ms.append((done_ns - stamp) * 1e-6)
             s.processing_ms.append((time.perf_counter() - t0) * 1e3)
+            s.worst_processing_ms = max(s.worst_processing_ms, s.processing_ms[-1])
             s.done_times.append(time.monotonic())
 
     # ---- diagnostics ----------------------------------------------------------------------
@@ -416,6 +448,9 @@ class CentroidNode(Node):
                 ("frames_dropped_node", str(s.superseded)),
                 ("frames_missing_stamps", str(s.gaps.missing)),
                 ("stamps_out_of_order", str(s.gaps.out_of_order)),
+                ("stamp_jumps", str(s.gaps.jumps)),
+                ("frames_over_budget", str(s.over_budget)),
+                ("processing_ms_max", f"{s.worst_processing_ms:.2f}"),
                 ("camera_period_s", f"{s.gaps.period_s:.6f}"),
                 ("features_found", str(s.last_features)),
                 ("features_identified", str(s.last_identified)),

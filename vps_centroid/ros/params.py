@@ -100,6 +100,17 @@ CENTROID_PARAMETERS = (
          read_only=True, choices=RELIABILITIES),
     Spec("image_depth", 1, "QoS depth (KEEP_LAST) of the image subscription", range=(1, 100), read_only=True),
     Spec("diagnostics_period_s", 1.0, "period of /diagnostics (s)", range=(0.01, 60.0), read_only=True),
+    # bounds (issue 19): a frame outside them is refused with the reason and counted
+    Spec("max_image_pixels", 5_242_880, "largest image accepted, width x height (px; default 5 Mpx, 2560 x 2048)",
+         range=(1, 1_000_000_000)),
+    Spec("frame_budget_s", 1.0, "time one frame may take; past it (checked between stages) the frame is abandoned "
+         "and counted, and the next one is served (s)", range=(0.001, 600.0)),
+    Spec("max_transitions", 200_000, "threshold crossings along the rows above which an image is refused as too "
+         "busy before contours are traced (0: no bound)", range=(0, 1_000_000_000)),
+    Spec("max_blobs", 5000, "contours above which an image is refused as too busy (0: no bound)",
+         range=(0, 1_000_000_000)),
+    Spec("target_tolerance_m", 0.0, "std of each circle centre's position on the real target (m), added to the "
+         "pose covariances (manufacturing tolerance; averaging does not remove it)", range=(0.0, 0.01)),
 )
 
 
@@ -115,6 +126,8 @@ class CentroidConfig:
     move_threshold_m: float
     move_threshold_rad: float
     move_threshold_px: float
+    max_image_pixels: int = 5_242_880
+    frame_budget_s: float = 1.0
 
 
 def centroid_config_from_values(values: dict, *, previous: CentroidConfig | None = None) -> CentroidConfig:
@@ -138,12 +151,16 @@ def centroid_config_from_values(values: dict, *, previous: CentroidConfig | None
     if not min_a < max_a:
         raise ParameterError(f"min_area_px ({min_a!r}) must be smaller than max_area_px ({max_a!r})")
     extract = ExtractOptions(estimator=values["estimator"], threshold="auto" if thr < 0 else thr, polarity=pol,
-                             min_area_px=min_a, max_area_px=max_a)
+                             min_area_px=min_a, max_area_px=max_a,
+                             max_transitions=int(values.get("max_transitions", 200_000)),
+                             max_blobs=int(values.get("max_blobs", 5000)))
     sigma = float(values["sigma_px"])
     comp = bool(values["compensate_tilt"])
-    pose = PoseOptions(sigma_px=sigma if sigma > 0 else None, compensate_tilt=comp, compensate_distortion=comp)
+    pose = PoseOptions(sigma_px=sigma if sigma > 0 else None, compensate_tilt=comp, compensate_distortion=comp,
+                       target_tolerance_m=float(values.get("target_tolerance_m", 0.0)))
     block = int(values["block_size"])
     if block < 3:
         raise ParameterError(f"block_size must be >= 3, got {block!r}")
     return CentroidConfig(extract, pose, target, tfile, block, float(values["move_threshold_mm"]) * 1e-3,
-                          math.radians(float(values["move_threshold_deg"])), float(values["move_threshold_px"]))
+                          math.radians(float(values["move_threshold_deg"])), float(values["move_threshold_px"]),
+                          int(values.get("max_image_pixels", 5_242_880)), float(values.get("frame_budget_s", 1.0)))

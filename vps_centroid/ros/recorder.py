@@ -95,7 +95,10 @@ class Recorder(Node):
         p = self.get_parameter
         comp = p("compression").value
         flush_s = float(p("flush_interval_s").value)
-        self.output = Path(p("output").value).expanduser()
+        out = p("output").value
+        if not isinstance(out, str) or not out.strip():
+            raise RecordingError(f"output must name a .mcap file, got {out!r}")
+        self.output = Path(out).expanduser()
         if self.output.suffix != ".mcap":
             raise RecordingError(f"output {str(self.output)!r} must end in .mcap")
         self._types: dict[str, str] = {}
@@ -195,7 +198,11 @@ def main(args=None) -> int:
     """``recorder`` executable: record until SIGINT/SIGTERM, then finish the file."""
     from rclpy.signals import SignalHandlerOptions
 
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    try:
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    except Exception as err:  # noqa: BLE001 - rcl's argument parser (e.g. '-p output:=' with no value)
+        print(f"ERROR: recorder arguments: {' '.join(str(err).split())[:300]}", flush=True)
+        return 2
     stop = threading.Event()
 
     def on_signal(signum, _frame):
@@ -208,6 +215,18 @@ def main(args=None) -> int:
             node = Recorder()
         except RecordingError as err:
             print(f"ERROR: {err}", flush=True)
+            return 2
+        except Exception as err:  # noqa: BLE001 - rclpy's parameter errors (a wrong type, an empty value)
+            from rclpy.exceptions import ParameterException
+
+            try:
+                from rclpy._rclpy_pybind11 import RCLError
+            except ImportError:  # pragma: no cover
+                RCLError = ParameterException  # noqa: N806
+            if not isinstance(err, (ParameterException, RCLError, TypeError, ValueError)):
+                raise
+            text = " ".join(str(err).split())
+            print(f"ERROR: recorder parameters: {text[:300]}", flush=True)
             return 2
         executor = rclpy.executors.SingleThreadedExecutor()
         executor.add_node(node)

@@ -1,0 +1,148 @@
+"""The estimators' spatial quantization error (seed paper section 3.1, Fig. 2), in the core.
+
+One function computes a circle's centroid error over a grid of sub-pixel placements
+(:func:`quantization_errors`); the Fig. 2 study of :mod:`vps_analysis.quantization` and
+the covariance floor of :mod:`vps_centroid.pose` both use it. :func:`sigma_q_px` is the
+std of that error at one radius for one estimator and image contrast, cached: it is the
+``sigma_q`` of the paper's error budget, eq. (3), ``sigma_t^2 = sigma_j^2 + sigma_q^2``,
+the part of the error that averaging frames of a still target does not remove.
+
+With ``contrast_levels`` the rendered windows are rounded to whole gray levels as a
+camera delivers them (background 0, circle ``contrast_levels``): for ``weighted`` and
+``ellipse`` that rounding, not the pixel grid, is most of the error at 8 bits.
+"""
+from __future__ import annotations
+
+import math
+from functools import lru_cache
+
+import numpy as np
+
+from .errors import ParameterError
+from .extract import ESTIMATORS, estimate_windows
+from .sim.render import RENDER_MODES, disc_coverage_stack
+
+__all__ = ["quantization_errors", "sigma_q_px", "subpixel_offsets", "quantization_covariance"]
+
+
+def subpixel_offsets(step: float) -> np.ndarray:
+    """Offsets -0.5..0.5 px in ``step`` (which must divide 1 px evenly)."""
+    if not (0 < step <= 0.5):
+        raise ParameterError(f"step must be in (0, 0.5] px, got {step!r}")
+    n = int(round(1.0 / step))
+    if not math.isclose(n * step, 1.0, rel_tol=1e-9, abs_tol=1e-9):
+        raise ParameterError(f"step must divide 1 px evenly (e.g. 0.05), got {step!r}")
+    return np.linspace(-0.5, 0.5, n + 1)
+
+
+def quantization_errors(radius_px: float, estimators=ESTIMATORS, *, step: float = 0.05, render="pathre16",
+                        contrast_levels: float | None = None) -> dict:
+    """{estimator: (P, 2) centroid error (px)} of a circle of ``radius_px`` moved over the
+    (P = n x n) sub-pixel grid of ``step``.
+
+    ``render``: a mode of :data:`vps_centroid.sim.render.RENDER_MODES`, or a dict
+    estimator -> mode. ``contrast_levels``: None for the paper's convention (circle 255
+    on 0, no rounding, binary threshold at half coverage 127.5), else the image's circle
+    minus plate levels, with rounding to whole levels and the threshold midway.
+
+    References
+    ----------
+    Seed paper section 3.1, Fig. 2.
+    """
+    r = float(radius_px)
+    if not (math.isfinite(r) and r >= 0.5):
+        raise ParameterError(f"radius must be >= 0.5 px, got {radius_px!r}")
+    modes = {e: (render if isinstance(render, str) else render.get(e, "pathre16")) for e in estimators}
+    for e, m in modes.items():
+        if e not in ESTIMATORS:
+            raise ParameterError(f"estimator must be one of {ESTIMATORS}, got {e!r}")
+        if m not in RENDER_MODES:
+            raise ParameterError(f"render mode must be one of {RENDER_MODES}, got {m!r}")
+    off = subpixel_offsets(step)
+    dx, dy = np.meshgrid(off, off)
+    size = 2 * int(math.ceil(r)) + 5
+    c0 = (size - 1) / 2.0
+    centres = np.stack([c0 + dx.ravel(), c0 + dy.ravel()], axis=1)
+    fg = 255.0 if contrast_levels is None else float(contrast_levels)
+    cache, out = {}, {}
+    for e in estimators:
+        mode = modes[e]
+        if mode not in cache:
+            stack = disc_coverage_stack(centres, r, (size, size), mode=mode) * fg
+            cache[mode] = stack if contrast_levels is None else np.rint(stack)
+        thr = 127.5 if contrast_levels is None else 0.5 * fg
+        xy, _ = estimate_windows(cache[mode], estimator=e, threshold=thr, background=0.0, foreground=fg)
+        out[e] = xy - centres
+    return out
+
+
+@lru_cache(maxsize=512)
+def _sigma_q(estimator: str, radius_q: float, contrast_q: int | None) -> float:
+    err = quantization_errors(radius_q, (estimator,), render="exact", contrast_levels=contrast_q)[estimator]
+    return float(np.sqrt(0.5 * (np.nanvar(err[:, 0]) + np.nanvar(err[:, 1]))))
+
+
+def sigma_q_px(estimator: str, radius_px: float, contrast_levels: float | None = None) -> float:
+    """Std (px, per axis) of ``estimator``'s quantization error for a circle of
+    ``radius_px`` at random sub-pixel placement, area-sampled (``exact``), with gray
+    levels rounded at ``contrast_levels`` (None: unrounded, 255 on 0).
+
+    Cached on the radius rounded to 0.25 px and the contrast to a whole level.
+    """
+    if estimator not in ESTIMATORS:
+        raise ParameterError(f"estimator must be one of {ESTIMATORS}, got {estimator!r}")
+    r = float(radius_px)
+    if not (math.isfinite(r) and 0.5 <= r <= 500):
+        raise ParameterError(f"radius must be in [0.5, 500] px, got {radius_px!r}")
+    c = None if contrast_levels is None else max(1, int(round(abs(float(contrast_levels)))))
+    return _sigma_q(estimator, round(r * 4) / 4, c)
+
+
+@lru_cache(maxsize=256)
+def _error_maps(estimator: str, radius_q: float, contrast_q: int | None) -> np.ndarray:
+    """(2, n, n) x and y error over one period of sub-pixel placement (step 0.05 px)."""
+    err = quantization_errors(radius_q, (estimator,), render="exact", contrast_levels=contrast_q)[estimator]
+    n = int(round(math.sqrt(len(err))))
+    maps = err.reshape(n, n, 2)[:-1, :-1]               # drop the duplicated +0.5 row/column
+    maps = np.nan_to_num(maps - np.nanmean(maps, axis=(0, 1)))
+    return np.moveaxis(maps, 2, 0)                      # [axis, row (y offset), col (x offset)]
+
+
+@lru_cache(maxsize=256)
+def _autocorrelation(estimator: str, radius_q: float, contrast_q: int | None) -> np.ndarray:
+    """(2, 2, n, n) R_ab[dy, dx] = mean over placements of e_a(p) e_b(p + d)."""
+    m = _error_maps(estimator, radius_q, contrast_q)
+    f = np.fft.fft2(m)
+    n = m.shape[1] * m.shape[2]
+    return np.real(np.fft.ifft2(np.conj(f)[:, None] * f[None, :])) / n
+
+
+def quantization_covariance(estimator: str, radius_px: float, xy_px, contrast_levels: float | None = None
+                            ) -> np.ndarray:
+    """(2K, 2K) covariance (px^2; order x0, y0, x1, y1, ...) of the quantization errors of
+    K circles at image positions ``xy_px`` (K, 2), over an unknown placement of the whole
+    pattern: circle k's error is e(p + u_k) with e the estimator's error over sub-pixel
+    placement and u_k its position, so two circles whose positions differ by nearly whole
+    pixels err alike (a grid whose pitch is close to a whole number of pixels behaves
+    almost as one circle). ``R_ab(u_l - u_k)``, the periodic autocorrelation of e at the
+    circles' relative sub-pixel offsets (0.05 px resolution). Its diagonal is sigma_q^2.
+    """
+    if estimator not in ESTIMATORS:
+        raise ParameterError(f"estimator must be one of {ESTIMATORS}, got {estimator!r}")
+    r = float(radius_px)
+    if not (math.isfinite(r) and 0.5 <= r <= 500):
+        raise ParameterError(f"radius must be in [0.5, 500] px, got {radius_px!r}")
+    c = None if contrast_levels is None else max(1, int(round(abs(float(contrast_levels)))))
+    rq = round(r * 4) / 4
+    ac = _autocorrelation(estimator, rq, c)
+    n = ac.shape[-1]
+    xy = np.asarray(xy_px, np.float64).reshape(-1, 2)
+    d = xy[None, :, :] - xy[:, None, :]                  # (K, K, 2): u_l - u_k
+    ix = np.rint(d[..., 0] * n).astype(np.int64) % n
+    iy = np.rint(d[..., 1] * n).astype(np.int64) % n
+    k = len(xy)
+    out = np.empty((k, 2, k, 2))
+    for a in range(2):
+        for b in range(2):
+            out[:, a, :, b] = ac[a, b][iy, ix]
+    return out.reshape(2 * k, 2 * k)
