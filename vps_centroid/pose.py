@@ -501,8 +501,9 @@ class PoseTracker:
                                           unmatched=n_cand)
             return TrackStep(ident, PoseEstimate.failed(f"no identification: {ident.reason}"))
         try:
-            ident = identify(features, self.target, image_size=size, previous=self.previous,
-                             min_features=self.options.min_features)
+            with np.errstate(invalid="ignore", divide="ignore", over="ignore"):   # degenerate fits give NaN
+                ident = identify(features, self.target, image_size=size, previous=self.previous,
+                                 min_features=self.options.min_features)
         except (np.linalg.LinAlgError, cv2.error, FloatingPointError) as exc:   # degenerate blobs
             ident = Identification.failed(f"identification failed on degenerate blobs: {type(exc).__name__}: "
                                           f"{str(exc)[:80]}", unmatched=len(getattr(features, "xy", features)))

@@ -214,7 +214,10 @@ def safe_yaml_load(text: str, what: str, error: type[VpsError], *, max_nodes: in
     if deepest > MAX_YAML_DEPTH or indent > MAX_YAML_INDENT:
         raise error(f"{what} is nested too deeply to be a YAML document we read "
                     f"(more than {MAX_YAML_DEPTH} levels or {MAX_YAML_INDENT} spaces of indentation)")
-    loader = yaml.SafeLoader(text)
+    try:
+        loader = yaml.SafeLoader(text)         # its reader refuses control characters here
+    except yaml.YAMLError as exc:
+        raise error(f"{what} is not valid YAML: {_yaml_problem(exc)}") from None
     try:
         try:
             node = loader.get_single_node()
