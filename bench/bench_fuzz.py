@@ -422,7 +422,7 @@ def node_campaign(n: int, seed: int, every_valid: int = 10, log=print) -> dict:
             if c is None or ref is None or not (np.array_equal(c.ids, ref.ids)
                                                 and np.max(np.abs(c.xy - ref.xy)) <= 1e-9):
                 diffs += 1
-        if (k + 1) % 1000 == 0:
+        if (k + 1) % 250 == 0:
             log(f"node: {k + 1}/{n} {dict(counts)} worst {worst_ms:.0f} ms ({worst_kind}), RSS {rss_mb():.0f} MB")
     rss1 = rss_mb()
     diag = dict(node.diagnostic_status().values)

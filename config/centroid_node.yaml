@@ -19,3 +19,9 @@
     image_reliability: best_effort   # best_effort (matches every publisher) | reliable
     image_depth: 1               # KEEP_LAST depth; the node itself keeps only the latest frame
     diagnostics_period_s: 1.0
+    # bounds (a frame outside them is refused with the reason and counted in /diagnostics)
+    max_image_pixels: 5242880    # width x height (5 Mpx, 2560 x 2048)
+    frame_budget_s: 1.0          # past it (checked between stages) a frame is abandoned and counted
+    max_transitions: 50000       # threshold crossings along the rows: more = noise/texture, refused first
+    max_blobs: 5000              # contours: more = refused as too busy
+    target_tolerance_m: 0.0      # circle position tolerance of the real target, in the covariances (m)

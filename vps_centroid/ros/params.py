@@ -105,7 +105,7 @@ CENTROID_PARAMETERS = (
          range=(1, 1_000_000_000)),
     Spec("frame_budget_s", 1.0, "time one frame may take; past it (checked between stages) the frame is abandoned "
          "and counted, and the next one is served (s)", range=(0.001, 600.0)),
-    Spec("max_transitions", 200_000, "threshold crossings along the rows above which an image is refused as too "
+    Spec("max_transitions", 50_000, "threshold crossings along the rows above which an image is refused as too "
          "busy before contours are traced (0: no bound)", range=(0, 1_000_000_000)),
     Spec("max_blobs", 5000, "contours above which an image is refused as too busy (0: no bound)",
          range=(0, 1_000_000_000)),
@@ -152,7 +152,7 @@ def centroid_config_from_values(values: dict, *, previous: CentroidConfig | None
         raise ParameterError(f"min_area_px ({min_a!r}) must be smaller than max_area_px ({max_a!r})")
     extract = ExtractOptions(estimator=values["estimator"], threshold="auto" if thr < 0 else thr, polarity=pol,
                              min_area_px=min_a, max_area_px=max_a,
-                             max_transitions=int(values.get("max_transitions", 200_000)),
+                             max_transitions=int(values.get("max_transitions", 50_000)),
                              max_blobs=int(values.get("max_blobs", 5000)))
     sigma = float(values["sigma_px"])
     comp = bool(values["compensate_tilt"])
