@@ -100,6 +100,13 @@ class ExtractOptions:
         ``auto``, a blob's own contrast (circle minus background level) must be at least this
         fraction of the median blob's; with a numeric threshold, its most extreme gray level
         must lie beyond the threshold by this fraction of the threshold-to-circle distance.
+    max_transitions : int
+        Bound on the work of one image (0: none): more threshold crossings along the rows
+        than this and the image is refused as "too busy" (noise, texture) before contours
+        are traced, which is the one step whose time grows with the clutter (OpenCV cannot
+        be interrupted; a 1080p noise image has 1e6 crossings and 1.4e5 contours).
+    max_blobs : int
+        Bound on the contours examined (0: none); more, and the image is refused.
     background : {"auto", "level", "plane"}
         The ``weighted`` estimator's background under each blob. ``level``: the mean of the
         window's outer ring (least noise: right for an evenly lit plate). ``plane``: a plane
@@ -124,6 +131,8 @@ class ExtractOptions:
     min_contrast: float = 20.0
     min_peak_fraction: float = 0.5
     background: str = "auto"
+    max_transitions: int = 0
+    max_blobs: int = 0
 
     def __post_init__(self):
         if self.estimator not in ESTIMATORS:
@@ -150,6 +159,10 @@ class ExtractOptions:
             raise ParameterError(f"background must be 'auto', 'level' or 'plane', got {self.background!r}")
         if not (0 <= self.min_peak_fraction <= 1):
             raise ParameterError(f"min_peak_fraction must be in [0, 1], got {self.min_peak_fraction!r}")
+        for name in ("max_transitions", "max_blobs"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 0:
+                raise ParameterError(f"{name} must be a whole number >= 0 (0: no bound), got {v!r}")
         if not (self.min_contrast >= 0):
             raise ParameterError(f"min_contrast must be >= 0, got {self.min_contrast!r}")
 
@@ -635,6 +648,22 @@ def _recut(gray: np.ndarray, binary: np.ndarray, contours, keep, rects, bright: 
     return out, tpix, bgpix, fgpix
 
 
+def _too_busy(binary: np.ndarray, opts: ExtractOptions) -> str:
+    """The reason an image is refused before its contours are traced ("" when it is not)."""
+    if opts.max_transitions:
+        crossings = int(np.count_nonzero(binary[:, 1:] != binary[:, :-1]))
+        if crossings > opts.max_transitions:
+            return (f"image too busy: {crossings} threshold crossings along the rows, more than "
+                    f"max_transitions {opts.max_transitions} (noise or texture, not a target)")
+    return ""
+
+
+def _too_many_blobs(contours, opts: ExtractOptions) -> str:
+    if opts.max_blobs and len(contours) > opts.max_blobs:
+        return f"image too busy: {len(contours)} blobs above threshold, more than max_blobs {opts.max_blobs}"
+    return ""
+
+
 def _extract_one(gray: np.ndarray, opts: ExtractOptions, polarity: str, levels: GrayLevels) -> Features:
     h_img, w_img = gray.shape
     scale = 1.0 if gray.dtype == np.uint8 else 257.0
@@ -648,13 +677,25 @@ def _extract_one(gray: np.ndarray, opts: ExtractOptions, polarity: str, levels: 
     if local:
         tmap = _tile_threshold(gray, polarity, levels, opts.min_contrast * scale)
         binary = _cut(gray, tmap, bright)
+        busy = _too_busy(binary, opts)
+        if busy:
+            return Features.empty(opts.estimator, polarity, busy, levels, rejected)
         contours, _ = _outer_contours(binary)
+        busy = _too_many_blobs(contours, opts)
+        if busy:
+            return Features.empty(opts.estimator, polarity, busy, levels, rejected)
         if contours:
             keep0, rects0, _ = _candidates(contours, w_img, h_img, opts, None)
             binary, tpix, bgpix, fgpix = _recut(gray, binary, contours, keep0, rects0, bright, tmap, levels)
     else:
         binary = _cut(gray, float(opts.threshold), bright)
+        busy = _too_busy(binary, opts)
+        if busy:
+            return Features.empty(opts.estimator, polarity, busy, levels, rejected)
     contours, hole_area = _outer_contours(binary)
+    busy = _too_many_blobs(contours, opts)
+    if busy:
+        return Features.empty(opts.estimator, polarity, busy, levels, rejected)
     if not contours:
         return Features.empty(opts.estimator, polarity, "no blobs above threshold", levels, rejected)
     keep, rects, roundish = _candidates(contours, w_img, h_img, opts, rejected)

@@ -17,14 +17,19 @@ class StampGapCounter:
 
     The frame period is the median of the last ``window`` positive stamp differences; a
     difference of k periods (k >= 1.5 rounded) means k - 1 frames never arrived. Stamps that
-    repeat or go backwards are counted separately and do not count as gaps.
+    repeat or go backwards are counted separately and do not count as gaps; a stamp that
+    goes backwards, or forwards by more than ``max_gap_periods`` periods (a clock reset, a
+    wrapped or garbage stamp), is a *jump*: counted in ``jumps``, not as missing frames, and
+    the count restarts from it.
     """
 
-    def __init__(self, window: int = 31):
+    def __init__(self, window: int = 31, max_gap_periods: int = 1000):
         self._deltas = collections.deque(maxlen=window)
         self.last_ns: int | None = None
         self.missing = 0
         self.out_of_order = 0
+        self.jumps = 0
+        self.max_gap_periods = int(max_gap_periods)
 
     @property
     def period_s(self) -> float:
@@ -37,10 +42,17 @@ class StampGapCounter:
             d = stamp_ns - self.last_ns
             if d <= 0:
                 self.out_of_order += 1
+                if self._deltas and -d > self.max_gap_periods * float(np.median(self._deltas)):
+                    self.jumps += 1            # far back: a clock reset; count on from here
+                    self.last_ns = stamp_ns
                 return 0
             if len(self._deltas) >= 3:
                 period = float(np.median(self._deltas))
                 k = int(round(d / period))
+                if k > self.max_gap_periods:
+                    self.jumps += 1            # far forward: a wrapped or garbage stamp, not lost frames
+                    self.last_ns = stamp_ns
+                    return 0
                 if d > 1.5 * period and k >= 2:
                     missing = k - 1
                 else:

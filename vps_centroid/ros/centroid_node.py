@@ -78,6 +78,8 @@ class _Stats:
         self.last_image_error = ""
         self.rejected_info = 0
         self.last_info_error = ""
+        self.over_budget = 0
+        self.worst_processing_ms = 0.0
         self.poses = 0
         self.no_pose = 0
         self.no_pose_reasons: collections.Counter = collections.Counter()
@@ -208,11 +210,23 @@ class CentroidNode(Node):
             self._tracker_config = cfg
         return self._tracker
 
+    def _reject(self, why: str, *, over_budget: bool = False) -> None:
+        with self.stats.lock:
+            self.stats.rejected_images += 1
+            self.stats.over_budget += over_budget
+            self.stats.last_image_error = why
+            self.stats.last_ok = False
+
     def _process(self, msg) -> None:
         t0 = time.perf_counter()
         cfg = self._config
         stamp = convert.stamp_ns(msg)
         frame_id = msg.header.frame_id
+        pixels = int(msg.width) * int(msg.height)
+        if pixels > cfg.max_image_pixels:
+            self._reject(f"image rejected: {msg.width}x{msg.height} = {pixels} px, more than max_image_pixels "
+                         f"{cfg.max_image_pixels}")
+            return
         try:
             gray = convert.gray_from_image_msg(msg)
         except (VpsError, ValueError) as exc:
@@ -230,6 +244,11 @@ class CentroidNode(Node):
             camera = None
         tracker.camera = camera
         features = extract(gray, cfg.extract)
+        spent = time.perf_counter() - t0
+        if spent > cfg.frame_budget_s:         # checked between stages: OpenCV calls cannot be interrupted
+            self._reject(f"frame abandoned after extraction: {spent:.3g} s, over frame_budget_s "
+                         f"{cfg.frame_budget_s:g}", over_budget=True)
+            return
         if self._base_ns is None:
             self._base_ns = stamp
         step = tracker.process(features, stamp_s=(stamp - self._base_ns) * 1e-9)
@@ -285,6 +304,7 @@ class CentroidNode(Node):
             s.block_restarts += bool(step.block_restarted)
             s.latency_ms.append((done_ns - stamp) * 1e-6)
             s.processing_ms.append((time.perf_counter() - t0) * 1e3)
+            s.worst_processing_ms = max(s.worst_processing_ms, s.processing_ms[-1])
             s.done_times.append(time.monotonic())
 
     # ---- diagnostics ----------------------------------------------------------------------
@@ -310,6 +330,9 @@ class CentroidNode(Node):
                 ("frames_dropped_node", str(s.superseded)),
                 ("frames_missing_stamps", str(s.gaps.missing)),
                 ("stamps_out_of_order", str(s.gaps.out_of_order)),
+                ("stamp_jumps", str(s.gaps.jumps)),
+                ("frames_over_budget", str(s.over_budget)),
+                ("processing_ms_max", f"{s.worst_processing_ms:.2f}"),
                 ("camera_period_s", f"{s.gaps.period_s:.6f}"),
                 ("features_found", str(s.last_features)),
                 ("features_identified", str(s.last_identified)),

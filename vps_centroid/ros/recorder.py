@@ -102,7 +102,10 @@ class Recorder(Node):
         p = self.get_parameter
         comp = p("compression").value
         flush_s = float(p("flush_interval_s").value)
-        self.output = Path(p("output").value).expanduser()
+        out = p("output").value
+        if not isinstance(out, str) or not out.strip():
+            raise RecordingError(f"output must name a .mcap file, got {out!r}")
+        self.output = Path(out).expanduser()
         if self.output.suffix != ".mcap":
             raise RecordingError(f"output {str(self.output)!r} must end in .mcap")
         self._types: dict[str, str] = {}
@@ -230,8 +233,8 @@ def main(args=None) -> int:
         return code
     try:
         rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    except _rclpy.RCLError as err:
-        print(f"ERROR: cannot start: {str(err).splitlines()[0]}", flush=True)
+    except Exception as err:  # noqa: BLE001 - rcl's argument parser (e.g. '-p output:=' with no value)
+        print(f"ERROR: recorder arguments: {' '.join(str(err).split())[:300]}", flush=True)
         return 2
     stop = threading.Event()
 
@@ -245,6 +248,12 @@ def main(args=None) -> int:
             node = Recorder()
         except (RecordingError, ParameterException) as err:
             print(f"ERROR: {err}".splitlines()[0], flush=True)
+            return 2
+        except Exception as err:  # noqa: BLE001 - rclpy's parameter errors (a wrong type, an empty value)
+            if not isinstance(err, (_rclpy.RCLError, TypeError, ValueError)):
+                raise
+            text = " ".join(str(err).split())
+            print(f"ERROR: recorder parameters: {text[:300]}", flush=True)
             return 2
         for w in warnings:
             node.get_logger().warning(w)
