@@ -104,3 +104,25 @@ def test_importing_the_commands_imports_nothing_heavy_beyond_the_cli():
 
     base = heavy_after("import vps_analysis.cli")
     assert heavy_after("import vps_analysis.cli, vps_analysis.commands.handeye, vps_analysis.commands.verify") == base
+
+
+def test_robot_poses_read_from_tf_equal_the_posestamped_ones(tmp_path):
+    from vps_analysis.bag import open_bag
+    from vps_analysis.robot_recording import read_robot_poses
+
+    arm = ur5()
+    wp, labels = verification_program(arm, X, Y, n_positions=2, returns=1, steps_m=(), rng=1)
+    mot = robot_motion_to(arm, RobotErrors(), X, Y, wp, q0=Q0, labels=labels)
+    path = tmp_path / "tf.mcap"
+    write_robot_recording(path, mot, CAM, load_target(), frames_per_station=2, supersample=2, tf=True)
+    bag = open_bag(path)
+    st_ps, ps = read_robot_poses(bag, "/robot/tool_pose")
+    st_tf, tf = read_robot_poses(bag, "/tf", tf_frames=("base", "tool0"))
+    assert np.array_equal(st_ps, st_tf) and len(tf) == len(ps) == 2 * 2 * len(mot.commanded)
+    for a, b in zip(ps, tf):
+        dp, dr = pose_error(a, b)
+        assert np.linalg.norm(dp) < 1e-12 and np.linalg.norm(dr) < 1e-12
+    with pytest.raises(Exception, match="tf-frames"):
+        read_robot_poses(bag, "/tf")
+    with pytest.raises(Exception, match="no TF chain"):
+        read_robot_poses(bag, "/tf", tf_frames=("base", "camera"))

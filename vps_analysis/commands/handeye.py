@@ -50,7 +50,9 @@ def add_arguments(p) -> None:
     p.add_argument("--reject-factor", type=float, default=4.0,
                    help="reject an image whose chain RMS exceeds this x the median (and --reject-floor-px)")
     p.add_argument("--reject-floor-px", type=float, default=1.0)
-    p.add_argument("--robot-topic", default="/robot/tool_pose", help="recording: robot base_T_wrist PoseStamped")
+    p.add_argument("--robot-topic", default="/robot/tool_pose",
+                   help="recording: robot base_T_wrist, PoseStamped, or TF (/tf with --tf-frames)")
+    p.add_argument("--tf-frames", metavar="BASE,WRIST", help="recording: with a TF --robot-topic, the chain's frames")
     p.add_argument("--image-topic", help="recording: image topic (default: found by type)")
     p.add_argument("--every", type=int, default=1, help="recording: use every N-th image")
     p.add_argument("--moving-mm", type=float, default=0.001,
@@ -152,7 +154,7 @@ def _recording_views(args, popts, ex):
         camera = bag.camera_info()
     from ..robot_recording import read_robot_poses
     topic = args.robot_topic
-    stamps, poses = read_robot_poses(bag, topic)
+    stamps, poses = read_robot_poses(bag, topic, tf_frames=_tf_frames(args.tf_frames))
     if not poses:
         raise CliError(f"{args.data}: no robot poses on {topic}")
     if args.camera:
@@ -182,6 +184,15 @@ def _recording_views(args, popts, ex):
     if not views:
         raise CliError(f"{args.data}: no image frames")
     return views, target, camera, "CameraInfo" if not args.camera else args.camera
+
+
+def _tf_frames(text):
+    if text is None:
+        return None
+    parts = [p.strip() for p in text.split(",")]
+    if len(parts) != 2 or not all(parts):
+        raise CliError(f"--tf-frames must be BASE,WRIST, got {text!r}")
+    return tuple(parts)
 
 
 def _progress(it, desc):

@@ -41,7 +41,9 @@ def add_arguments(p) -> None:
                         "(residual-scaled), auto (clustered when the calibration had 13 or more images)")
     p.add_argument("--target", metavar="T.yaml", help="target file (default: the packaged 6 x 6)")
     p.add_argument("--estimator", choices=ESTIMATOR_CHOICES, default="weighted")
-    p.add_argument("--robot-topic", default="/robot/tool_pose")
+    p.add_argument("--robot-topic", default="/robot/tool_pose",
+                   help="robot base_T_wrist: PoseStamped, or TF (/tf with --tf-frames)")
+    p.add_argument("--tf-frames", metavar="BASE,WRIST", help="with a TF --robot-topic, the chain's frames")
     p.add_argument("--joint-topic", default="/robot/joint_states")
     p.add_argument("--arm", choices=("none", "ur5"), default="none", help="nominal arm for the joint-offset fit")
     p.add_argument("--image-topic")
@@ -62,6 +64,11 @@ def _load_handeye(path):
     return h.mount, h.x, h.y, h.covariance, h.covariance_clustered
 
 
+def _tf_frames(text):
+    from .handeye import _tf_frames as parse
+    return parse(text)
+
+
 def _same(a, b, tol_m=1e-7, tol_rad=1e-7) -> bool:
     import numpy as np
 
@@ -72,7 +79,7 @@ def _same(a, b, tol_m=1e-7, tol_rad=1e-7) -> bool:
 
 
 def stations_from_recording(bag, target, camera, *, robot_topic, joint_topic, image_topic=None, estimator="weighted",
-                            min_frames=4, progress=False):
+                            min_frames=4, progress=False, tf_frames=None):
     """(stations, notes): frames grouped by the reported pose, each block averaged."""
     import numpy as np
 
@@ -85,7 +92,7 @@ def stations_from_recording(bag, target, camera, *, robot_topic, joint_topic, im
 
     from ..robot_recording import read_joint_states, read_robot_poses
 
-    stamps, poses = read_robot_poses(bag, robot_topic)
+    stamps, poses = read_robot_poses(bag, robot_topic, tf_frames=tf_frames)
     if not poses:
         raise CliError(f"no robot poses on {robot_topic}")
     joints = read_joint_states(bag, joint_topic)
@@ -182,7 +189,7 @@ def run(args) -> int:
         stations, notes = stations_from_recording(bag, target, camera, robot_topic=args.robot_topic,
                                                   joint_topic=args.joint_topic, image_topic=args.image_topic,
                                                   estimator=args.estimator, min_frames=args.min_frames,
-                                                  progress=True)
+                                                  progress=True, tf_frames=_tf_frames(args.tf_frames))
     except RecordingError as exc:
         raise CliError(f"{args.recording}: {exc}") from None
     if not stations:
