@@ -460,7 +460,8 @@ class LiveVerifier:
         self._pending = deque(maxlen=int(max_pending))
         self.rejected: dict[str, int] = {}
 
-    def _reject(self, reason: str) -> str:
+    def reject(self, reason: str) -> str:
+        """Count a rejection (its reason up to the first parenthesis) and return the reason."""
         key = reason.split(" (")[0]
         self.rejected[key] = self.rejected.get(key, 0) + 1
         return reason
@@ -470,7 +471,7 @@ class LiveVerifier:
         stamp_ns = int(stamp_ns)
         if self._robot and stamp_ns <= self._robot[-1][0]:
             if stamp_ns < self._robot[-1][0]:
-                self._reject("robot pose older than the previous one")
+                self.reject("robot pose older than the previous one")
             return []
         self._robot.append((stamp_ns, pose))
         out = []
@@ -487,7 +488,7 @@ class LiveVerifier:
         stamp_ns = int(stamp_ns)
         if self._robot and stamp_ns > self._robot[-1][0]:
             if len(self._pending) == self._pending.maxlen:
-                self._reject("camera pose waited too long for a robot pose")
+                self.reject("camera pose waited too long for a robot pose")
             self._pending.append((stamp_ns, camera_pose))
             return None
         return self._evaluate(stamp_ns, camera_pose)
@@ -496,11 +497,11 @@ class LiveVerifier:
         from .handeye import interpolate_pose
 
         if not self._robot:
-            return self._reject("no robot pose received yet")
+            return self.reject("no robot pose received yet")
         st = [s for s, _ in self._robot]
         rp = interpolate_pose(st, [p for _, p in self._robot], stamp_ns, max_gap_ns=self.max_gap_ns)
         if isinstance(rp, str):
-            return self._reject(rp)
+            return self.reject(rp)
         meas = implied_robot_poses(self.x, self.y, [camera_pose], self.mount)[0]
         dp, dr = pose_error(rp, meas)
         return LiveDeviation(stamp_ns, meas, rp, dp, dr)

@@ -120,3 +120,31 @@ def test_verify_node_publishes_the_deviation_at_the_image_stamp(tmp_path):
 def convert_qos():
     from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
     return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=50, reliability=ReliabilityPolicy.RELIABLE)
+
+
+def test_bad_poses_are_refused_with_a_reason():
+    from vps_centroid.errors import ParameterError
+    msg = PoseStamped()
+    msg.pose.orientation.w = 0.5                       # |q| = 0.5: not a rotation
+    with pytest.raises(ParameterError, match="quaternion"):
+        pose_from_msg(msg)
+    msg.pose.orientation.w = 1.0
+    msg.pose.position.x = float("nan")
+    with pytest.raises(ParameterError, match="finite"):
+        pose_from_msg(msg)
+
+
+def test_live_verifier_waits_interpolates_and_counts_rejections():
+    from vps_centroid.verify import LiveVerifier
+
+    v = LiveVerifier(X_TRUE, Y_TRUE, max_gap_ns=3 * STEP_NS)
+    cam = inverse(X_TRUE).compose(inverse(actual(0.5))).compose(Y_TRUE)
+    assert v.add_camera(T0 + STEP_NS // 2, cam) == "no robot pose received yet"
+    v.add_robot(T0, reported(0))
+    assert v.add_camera(T0 + STEP_NS // 2, cam) is None              # waits for a robot pose after it
+    (d,) = v.add_robot(T0 + STEP_NS, reported(1))                      # released, interpolated
+    assert np.allclose(d.position_error_m, OFFSET_M, atol=1e-9) and d.stamp_ns == T0 + STEP_NS // 2
+    assert isinstance(v.add_camera(T0 - STEP_NS, cam), str)            # before the first robot pose
+    v.add_robot(T0 + 10 * STEP_NS, reported(10))
+    assert "apart" in v.add_camera(T0 + 5 * STEP_NS, cam)              # robot poses too far apart
+    assert v.rejected and sum(v.rejected.values()) == 3

@@ -110,7 +110,7 @@ class VerifyNode(Node):
 
     def _bad(self, reason: str) -> None:
         self.counts["bad_messages"] += 1
-        self.verifier._reject(reason)
+        self.verifier.reject(reason)
 
     def _publish(self, d) -> None:
         self.pub_measured.publish(convert.pose_stamped_msg(d.measured, d.stamp_ns, self.base_frame))
