@@ -60,6 +60,7 @@ def _norms(e):
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, default=20)
+    ap.add_argument("--first-seed", type=int, default=0, help="seeds first..first+seeds-1 (to split a run)")
     ap.add_argument("--poses", type=int, default=20)
     ap.add_argument("--supersample", type=int, default=16)
     ap.add_argument("--mount", choices=("wrist", "static"), default="wrist")
@@ -67,14 +68,14 @@ def main(argv=None) -> int:
     a = ap.parse_args(argv)
     errs, covs, forms_all, rows = [], [], {m: [] for m in CLOSED_FORMS}, []
     t0 = time.perf_counter()
-    for s in range(a.seeds):
+    for s in range(a.first_seed, a.first_seed + a.seeds):
         res, e, forms = one_seed(s, n_poses=a.poses, supersample=a.supersample, mount=a.mount)
         errs.append(e)
         covs.append(res.covariance)
         for m, fe in forms.items():
             forms_all[m].append(fe)
         xt, xr, yt, yr = _norms(e)
-        rows.append({"seed": s, "used": res.used, "rms_px": res.rms_px, "x_mm": xt, "x_deg": xr, "y_mm": yt,
+        rows.append({"seed": s, "errors": e.tolist(), "variances": np.diag(res.covariance).tolist(), "used": res.used, "rms_px": res.rms_px, "x_mm": xt, "x_deg": xr, "y_mm": yt,
                      "y_deg": yr, "closed_forms_rms_px": {c.method: c.rms_px for c in res.closed_forms}})
         print(f"seed {s:2d}: {res.used} images, RMS {res.rms_px:.4f} px; X {xt:.4f} mm {xr:.5f} deg; "
               f"Y {yt:.4f} mm {yr:.5f} deg  ({time.perf_counter() - t0:.0f} s)", file=sys.stderr, flush=True)
