@@ -75,7 +75,8 @@ def main(argv=None) -> int:
         for m, fe in forms.items():
             forms_all[m].append(fe)
         xt, xr, yt, yr = _norms(e)
-        rows.append({"seed": s, "errors": e.tolist(), "variances": np.diag(res.covariance).tolist(), "used": res.used, "rms_px": res.rms_px, "x_mm": xt, "x_deg": xr, "y_mm": yt,
+        rows.append({"seed": s, "errors": e.tolist(), "variances": np.diag(res.covariance).tolist(),
+                     "used": res.used, "rms_px": res.rms_px, "x_mm": xt, "x_deg": xr, "y_mm": yt,
                      "y_deg": yr, "closed_forms_rms_px": {c.method: c.rms_px for c in res.closed_forms}})
         print(f"seed {s:2d}: {res.used} images, RMS {res.rms_px:.4f} px; X {xt:.4f} mm {xr:.5f} deg; "
               f"Y {yt:.4f} mm {yr:.5f} deg  ({time.perf_counter() - t0:.0f} s)", file=sys.stderr, flush=True)
