@@ -2,10 +2,10 @@
 a rendered robot recording with a PoseStamped robot topic, and bad input."""
 import json
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import REPO
 
 from vps_analysis.cli import main
 from vps_analysis.robot_recording import write_robot_recording
@@ -16,6 +16,7 @@ from vps_centroid.sim.effects import GrayNoise
 from vps_centroid.sim.robot import RobotErrors, robot_motion_to, ur5, verification_program
 from vps_centroid.target import load_target
 
+REPO = Path(__file__).resolve().parents[2]
 SET = REPO / "data" / "robot_cal_tools" / "test_set_10x10"
 CAM = CameraModel(640, 480, 800.0, 800.0, 319.5, 239.5)
 X = Pose(np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]]), [0.0, 0.05, 0.03])

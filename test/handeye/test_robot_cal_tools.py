@@ -9,16 +9,17 @@ Two detection sources:
   auto levels fail on the black carpet around the card and the test says so with xfail).
 """
 import math
+from pathlib import Path
 
 import cv2
 import numpy as np
 import pytest
-from conftest import REPO
 
 from vps_analysis.handeye_data import detect, load_cal_data, load_intrinsics
 from vps_centroid.handeye import calibrate_hand_eye, view_from_points
 from vps_centroid.target import load_target
 
+REPO = Path(__file__).resolve().parents[2]
 SET = REPO / "data" / "robot_cal_tools" / "test_set_10x10"
 TARGET = load_target(REPO / "config" / "target_rct_10x10.yaml")
 
