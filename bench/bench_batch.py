@@ -45,6 +45,7 @@ def main(argv=None) -> int:
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--gap-options", default="--replicas 4")
     ap.add_argument("--report-options", default="")
+    ap.add_argument("--no-report-pages", action="store_true", help="report: statistics only, no page/figures")
     ap.add_argument("--keep", metavar="DIR", help="work here and keep it (default: a temporary directory)")
     ap.add_argument("--json", metavar="F")
     args = ap.parse_args(argv)
@@ -59,7 +60,8 @@ def main(argv=None) -> int:
     for d in ("serial", "batch"):
         shutil.rmtree(root / d, ignore_errors=True)
     opts = {"report": args.report_options, "gap": args.gap_options}
-    common = dict(analyses=("report", "gap"), options=opts, progress=False, dashboard=False)
+    common = dict(analyses=("report", "gap"), options=opts, progress=False, dashboard=False,
+                  report_pages=not args.no_report_pages)
     load0 = _load()
     t0 = time.perf_counter()
     s = run_batch([str(recs)], root / "serial", scheduler="synchronous", **common)
@@ -89,7 +91,8 @@ def main(argv=None) -> int:
            "task_cpu_s_serial": sum(cpu_serial), "task_cpu_s_batch": sum(cpu_batch.values()),
            "idle_machine_ratio_from_cpu": idle_ratio,
            "load_before_serial": load0, "load_before_batch": load1, "load_after": load2, "cpus": os.cpu_count()}
-    print(f"{args.recordings} recordings x report + gap ({args.frames} frames 160x120, gap {args.gap_options!r})")
+    print(f"{args.recordings} recordings x report{'' if args.no_report_pages else ' (with pages)'} + gap "
+          f"({args.frames} frames 160x120, gap {args.gap_options!r})")
     print(f"serial {t_serial:.1f} s   batch ({args.workers} workers) {t_batch:.1f} s   "
           f"speedup {t_serial / t_batch:.2f}x (target >= 1.7)   tables equal: {same}")
     print("serial cost per recording: " + ", ".join(f"{a} {v:.1f} s" for a, v in per.items()))

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pyarrow.parquet as pq
+import pytest
 
 sys.path.insert(0, str(Path(__file__).parent))
 from recordings import BAD, REPORT_OPTS, batch  # noqa: E402
@@ -111,3 +112,26 @@ def test_cli_bad_inputs_are_one_line_errors(tmp_path, capsys):
     assert main(["batch", str(tmp_path), "--out", str(tmp_path / "o"), "--gap-options", "--replicas x"]) == 2
     assert "options of gap" in capsys.readouterr().err
     assert main(["batch", str(tmp_path), "--out", str(tmp_path / "o"), "--scheduler", "mpi"]) == 2
+
+
+def test_gap_and_pose_tasks_are_the_commands_functions(recordings, tmp_path):
+    """One recording, gap (small: 3 replicas, 60 frames) and pose through the batch, against
+    the library functions the gap and pose commands call, with the same options."""
+    from vps_analysis.batch.results import compact_gap, compact_pose
+    from vps_analysis.batch.tasks import analysis_namespace
+    from vps_analysis.commands.gap import diagnose_recording
+    from vps_analysis.commands.pose import poses_of_recording
+
+    p = recordings[1][0]
+    opts = {"gap": "--replicas 3 --max-frames 60", "pose": "--max-frames 60"}
+    s = run_batch([p], tmp_path, analyses=("gap", "pose"), options=opts, scheduler="synchronous",
+                  progress=False, log=lambda s: None, page=False)
+    assert (s.done, s.failed) == (2, 0)
+    (row,) = read_table(tmp_path / "fleet.parquet")
+    out, _, _ = diagnose_recording(analysis_namespace("gap", opts["gap"], recording=p), progress=False)
+    g = compact_gap(out)
+    assert row["gap_verdict"] == g["verdict"] and row["gap"] == g["gap"] and row["gap_params"] == g["params"]
+    assert row["gap_effects"] == g["effects"]
+    pz = compact_pose(poses_of_recording(analysis_namespace("pose", opts["pose"], recording=p), progress=False))
+    assert row["pose_with_pose"] == pz["pose_with_pose"] == 60
+    assert row["pose_std_x_mm"] == pz["pose_std_x_mm"] and row["pose_mean_z_m"] == pytest.approx(0.5, rel=1e-3)

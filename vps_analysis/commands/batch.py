@@ -5,7 +5,8 @@ gap verdict changes).
 
 One task per recording and analysis, through the same library functions as the ``report``,
 ``gap`` and ``pose`` commands; ``--report-options``, ``--gap-options`` and ``--pose-options``
-take those commands' own options (``--gap-options "--replicas 4 --max-frames 600"``).
+take those commands' own options (``--gap-options "--replicas 4 --max-frames 600"``; a single
+flag needs the ``=`` form, ``--report-options=--exact``).
 Each result is written when it completes (``DIR/results/``); a rerun skips every recording
 whose content (SHA-256) and options match a finished result. A recording that fails is
 listed with its one-line error and the batch goes on (exit code 1 when any failed).
