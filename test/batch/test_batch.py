@@ -135,3 +135,20 @@ def test_gap_and_pose_tasks_are_the_commands_functions(recordings, tmp_path):
     pz = compact_pose(poses_of_recording(analysis_namespace("pose", opts["pose"], recording=p), progress=False))
     assert row["pose_with_pose"] == pz["pose_with_pose"] == 60
     assert row["pose_std_x_mm"] == pz["pose_std_x_mm"] and row["pose_mean_z_m"] == pytest.approx(0.5, rel=1e-3)
+
+
+def test_fsspec_url_is_copied_to_a_local_file_and_gives_the_same_result(recordings, serial, tmp_path):
+    """A non-local URL (fsspec's in-memory filesystem, standing in for s3://): hashed by streaming,
+    copied to a worker-local temporary file, analysed; the same numbers as from the path."""
+    import fsspec
+
+    p = recordings[1][0]
+    fs = fsspec.filesystem("memory")
+    fs.pipe("/fleet/cam0/" + Path(p).name, Path(p).read_bytes())
+    s = batch(["memory://fleet/"], tmp_path, "synchronous")
+    assert (s.recordings, s.done, s.failed) == (1, 1, 0)
+    (row,) = read_table(tmp_path / "fleet.parquet")
+    assert row["path"] in ("memory:///fleet/cam0/" + Path(p).name, "memory://fleet/cam0/" + Path(p).name)
+    ref = [r for r in read_table(serial[0] / "fleet.parquet") if r["path"] == p][0]
+    assert row["sha256"] == ref["sha256"] and row["std_x_px"] == ref["std_x_px"]
+    fs.rm("/fleet", recursive=True)
