@@ -251,8 +251,8 @@ def _nan_spans(t: np.ndarray, v: np.ndarray) -> list[tuple[float, float]]:
 def fig_drift(ra: RecordingAnalysis, path: Path, x=None, y=None) -> Path:
     """Fig. 10: block-averaged common-mode position vs time over the per-frame series (so a
     wave shorter than a few blocks still reads as a wave), with dropouts (red bands), lasting
-    shifts (purple lines), warm-up and stretches without data (gray) marked, and a note when
-    none was found."""
+    shifts (purple lines), warm-up and stretches without data (gray) marked; the caption
+    (:func:`vps_analysis.report.text.figure_text`) says what was marked, or that nothing was."""
     from ..stats import common_mode
 
     fig, axes = plt.subplots(2, 1, figsize=(8, 5.5), dpi=110, sharex=True)
@@ -280,25 +280,19 @@ def fig_drift(ra: RecordingAnalysis, path: Path, x=None, y=None) -> Path:
                            label="not in the blocks (dropped frames, or the other axis's dropout)" if k == 0 else None)
         ax.plot(d.block_t_s, d.block_mean_px, "o-", ms=2.5, lw=0.9, color="k",
                 label=f"mean of {d.block_size} frames")
-        marked = []
         for k, ev in enumerate(a.dropouts):
             ax.axvspan(ev.start_s, ev.start_s + ev.duration_s, color="red", alpha=0.2, lw=0,
                        label="dropout" if k == 0 else None)
             ax.annotate(f"dropout {ev.offset_px:+.2f} px, {ev.duration_s:.0f} s", (ev.start_s, 0.02),
                         xycoords=("data", "axes fraction"), fontsize=7, color="red", va="bottom")
-            marked.append("dropout")
         for k, sh in enumerate(a.shifts):
             ax.axvline(sh.time_s, color="purple", lw=0.8, label="lasting shift" if k == 0 else None)
             ax.annotate(f"shift {sh.offset_px:+.3f} px", (sh.time_s, 0.9), xycoords=("data", "axes fraction"),
                         fontsize=7, color="purple")
-            marked.append("shift")
         if a.warmup is not None and a.warmup.detected:
             ax.axvline(a.warmup.settling_s, color="gray", ls="--", lw=0.8)
             ax.annotate(f"settled after {a.warmup.settling_s / 60:.1f} min", (a.warmup.settling_s, 0.8),
                         xycoords=("data", "axes fraction"), fontsize=7, color="gray")
-        if not marked:
-            ax.annotate("no dropout or lasting shift detected", (0.99, 0.03), xycoords="axes fraction",
-                        fontsize=7, color="0.35", ha="right")
         ax.set_ylabel(f"{name} − mean (px)")
         ax.set_title(f"{name}: blocks of {d.block_size} frames, peak-to-peak {d.peak_to_peak_px:.4f} px, "
                      f"trend {d.slope_px_per_min:+.5f} px/min", fontsize=9)

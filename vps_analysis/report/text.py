@@ -325,8 +325,9 @@ def figure_text(ra: RecordingAnalysis, key: str) -> str:
                      "the change-point test.")
         else:
             text += " The change-point test found no dropout or lasting shift to mark."
-        text += (" Gray bands: stretches left out of the block means (dropped frames, or a dropout of the "
-                 "other axis, which the analysis leaves out of both).")
+        if any(not np.all(np.isfinite(v)) for v in ra.common.values()):
+            text += (" Gray bands: stretches left out of the block means (dropped frames, or a dropout of the "
+                     "other axis, which the analysis leaves out of both).")
     if key == "timeseries" and ra.timebase.t_s[-1] < 120.0:
         text += " (No separate first-30-s panels: the recording is short enough to show whole.)"
     return text
