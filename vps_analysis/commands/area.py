@@ -105,7 +105,7 @@ def run(args) -> int:
         if len(args.recordings) < 2:
             raise CliError("give at least 2 recordings of different radius, or --simulate")
         for path in args.recordings:
-            fs = series_from_recording(path, estimator=args.estimator, progress=False)
+            fs = series_from_recording(path, estimator=args.estimator, progress=sys.stderr.isatty())
             rep = repeatability(fs.x, fs.y, fs.area)
             rows.append({"source": str(path), "radius_px": float(np.sqrt(np.nanmean(fs.area) / np.pi)),
                          "std_x": rep.std_x, "std_y": rep.std_y, "std_area": rep.std_area})

@@ -44,8 +44,10 @@ def add_arguments(p) -> None:
 
 
 def _series(path, estimator):
+    import sys
+
     from ..series import series_from_recording
-    return series_from_recording(path, estimator=estimator, progress=False)
+    return series_from_recording(path, estimator=estimator, progress=sys.stderr.isatty())
 
 
 def run(args) -> int:
