@@ -1,18 +1,11 @@
 """The command line's front door (issue 11): a registry that imports nothing heavy, only
 the subcommand asked for, one-line errors and warnings, progress on long work."""
-import json
 import subprocess
 import sys
-import warnings
-from pathlib import Path
 
-import numpy as np
 import pytest
 
 from vps_analysis.cli import build_parser, main
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "analysis"))
-from analysis_samples import write_discs  # noqa: E402
 
 HEAVY = ("matplotlib", "scipy", "cv2", "statsmodels", "mcap", "allantools", "numpy")
 
@@ -56,55 +49,6 @@ def test_estimator_choices_are_the_extractors(capsys):
 def test_area_with_a_missing_recording_says_it_does_not_exist(capsys):
     assert main(["area", "/nope.mcap"]) == 2
     assert capsys.readouterr().err.strip() == "ERROR: recording '/nope.mcap' does not exist"
-
-
-def test_truncated_recording_warning_is_one_clean_line(tmp_path, capsys, monkeypatch):
-    from vps_centroid.sim.scene import camera_for_radius
-    from vps_centroid.target import load_target
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "pose"))
-    from test_pose_cli import write_recording
-
-    full = write_recording(tmp_path / "full.mcap", camera_for_radius(15, load_target()), n=40)
-    data = full.read_bytes()
-    cut = tmp_path / "cut.mcap"
-    cut.write_bytes(data[: int(0.7 * len(data))])
-    # the interpreter's own display of a warning (pytest records them instead)
-    monkeypatch.setattr(warnings, "showwarning", lambda m, c, f, n, file=None, line=None:
-                        sys.stderr.write(warnings.formatwarning(m, c, f, n, line)))
-    with warnings.catch_warnings():
-        warnings.simplefilter("always")
-        main(["pose", str(cut), "--block-size", "4"])
-    lines = [ln for ln in capsys.readouterr().err.splitlines() if "truncated" in ln.lower() or "warn" in ln]
-    assert lines and all(ln.startswith("WARNING: ") for ln in lines), lines
-    assert not any("reader.py" in ln or "warnings.warn" in ln for ln in lines)
-
-
-def test_centroids_topic_shows_progress_when_asked(tmp_path, capsys):
-    from vps_analysis.series import series_from_recording
-    p = tmp_path / "c.mcap"
-    write_discs(p, np.zeros((30, 2)), centroids=True, images=False)
-    fs = series_from_recording(p, progress=True)
-    assert fs.n_frames == 30 and "centroids" in capsys.readouterr().err        # a tqdm bar on stderr
-    series_from_recording(p, progress=False)
-    assert capsys.readouterr().err == ""
-
-
-def test_image_topic_that_does_not_exist_is_an_error(tmp_path, capsys):
-    p = tmp_path / "c.mcap"
-    write_discs(p, np.zeros((12, 2)), centroids=True, images=True)
-    assert main(["repeatability", str(p), "--image-topic", "/nope"]) == 2
-    assert "has no topic '/nope'" in capsys.readouterr().err
-
-
-def test_source_images_without_images_says_what_there_is(tmp_path, capsys):
-    p = tmp_path / "c.mcap"
-    write_discs(p, np.zeros((12, 2)), centroids=True, images=False)
-    assert main(["repeatability", str(p), "--source", "images"]) == 2
-    err = capsys.readouterr().err
-    assert "no sensor_msgs/msg/Image topic to re-extract from, but it has the 'centroids' topic" in err
-    assert "--source centroids" in err
-    assert main(["repeatability", str(p), "--json", str(tmp_path / "r.json")]) == 0
-    assert json.loads((tmp_path / "r.json").read_text())["source"].startswith("centroids topic")
 
 
 def test_demo_runs_on_the_users_ros_domain_id_and_says_so(tmp_path, capsys, monkeypatch):

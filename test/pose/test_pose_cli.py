@@ -180,3 +180,24 @@ def test_pose_warns_that_binary_per_frame_std_is_a_fixed_error(recording, capsys
 def test_pose_bad_path_is_does_not_exist(capsys):
     assert main(["pose", "/nope.mcap"]) == 2
     assert capsys.readouterr().err.strip() == "ERROR: recording '/nope.mcap' does not exist"
+
+
+def test_truncated_recording_warning_is_one_clean_line(tmp_path, capsys, monkeypatch):
+    import sys
+    import warnings
+
+    from vps_centroid.sim.scene import camera_for_radius
+
+    full = write_recording(tmp_path / "full.mcap", camera_for_radius(15, T), n=40)
+    data = full.read_bytes()
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(data[: int(0.7 * len(data))])
+    # the interpreter's own display of a warning (pytest records them instead)
+    monkeypatch.setattr(warnings, "showwarning", lambda m, c, f, n, file=None, line=None:
+                        sys.stderr.write(warnings.formatwarning(m, c, f, n, line)))
+    with warnings.catch_warnings():
+        warnings.simplefilter("always")
+        main(["pose", str(cut), "--block-size", "4"])
+    lines = [ln for ln in capsys.readouterr().err.splitlines() if "truncated" in ln.lower() or "warn" in ln]
+    assert lines and all(ln.startswith("WARNING: ") for ln in lines), lines
+    assert not any("reader.py" in ln or "warnings.warn" in ln for ln in lines)
