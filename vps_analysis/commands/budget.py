@@ -132,8 +132,9 @@ def run(args) -> int:
                  f"{mb.move_std_fixed_phase_p10_px:.4f}-{mb.move_std_fixed_phase_p90_px:.4f} px (10-90 % over "
                  f"phases), as Table 1's stds range {t1_min:.4f}-{t1_max:.4f} px")
     lines.append(f"  Table 1's mean {pb.measured_px:.4f} px is {zt:+.1f} standard errors from the move prediction: "
-                 "the real edges were smoother than the ideal pathre16 rendering (defocus acts like a "
-                 "weighted estimator), jitter per line dithers more than whole-frame jitter, or the "
+                 "the real edges were smoother than the ideal pathre16 rendering (the paper's: edge pixels "
+                 "sampled on a 16 x 16 sub-pixel grid; defocus acts like a weighted estimator), "
+                 "jitter per line dithers more than whole-frame jitter, or the "
                  "9 features' phases happened to be favourable")
     if args.stage:
         fs = series["stage"]

@@ -38,7 +38,7 @@ GLOSSARY = {
     "runs test": "counts runs above and below the median; too few or too many runs means not random",
     "common mode": "the mean over all circles of each one's deviation from its own mean: the motion the "
                    "whole image shares (sync, vibration)",
-    "pathre16": "the paper's rendering of a circle: each pixel's coverage computed on a 16 × 16 sub-pixel "
+    "pathre16": "the paper's rendering of a circle: edge pixels' coverage sampled on a 16 × 16 sub-pixel "
                 "grid",
     "Allan deviation": "the scatter of successive averages over τ frames; its slope says which kind of "
                        "noise dominates at that averaging time",
