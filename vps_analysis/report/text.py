@@ -38,7 +38,7 @@ GLOSSARY = {
     "runs test": "counts runs above and below the median; too few or too many runs means not random",
     "common mode": "the mean over all circles of each one's deviation from its own mean: the motion the "
                    "whole image shares (sync, vibration)",
-    "pathre16": "the paper's rendering of a circle: each pixel's coverage computed on a 16 × 16 sub-pixel "
+    "pathre16": "the paper's rendering of a circle: edge pixels' coverage sampled on a 16 × 16 sub-pixel "
                 "grid",
     "Allan deviation": "the scatter of successive averages over τ frames; its slope says which kind of "
                        "noise dominates at that averaging time",
@@ -325,8 +325,9 @@ def figure_text(ra: RecordingAnalysis, key: str) -> str:
                      "the change-point test.")
         else:
             text += " The change-point test found no dropout or lasting shift to mark."
-        text += (" Gray bands: stretches left out of the block means (dropped frames, or a dropout of the "
-                 "other axis, which the analysis leaves out of both).")
+        if any(not np.all(np.isfinite(v)) for v in ra.common.values()):
+            text += (" Gray bands: stretches left out of the block means (dropped frames, or a dropout of the "
+                     "other axis, which the analysis leaves out of both).")
     if key == "timeseries" and ra.timebase.t_s[-1] < 120.0:
         text += " (No separate first-30-s panels: the recording is short enough to show whole.)"
     return text
