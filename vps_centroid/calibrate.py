@@ -162,8 +162,11 @@ class ImageCalibration:
     residual_px: np.ndarray | None = None
 
     def to_dict(self) -> dict:
-        return {"path": self.name, "used": self.used, "reason": self.reason, "features": self.features,
-                "rms_px": self.rms_px, "resolved_by": self.resolved_by}
+        out = {"path": self.name, "used": self.used, "reason": self.reason, "features": self.features,
+               "rms_px": self.rms_px}
+        if self.used:
+            out["resolved_by"] = self.resolved_by
+        return out
 
 
 @dataclass(frozen=True)
