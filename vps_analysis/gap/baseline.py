@@ -10,8 +10,9 @@ simulator forms again, so the baseline's level and noise are the latent ones tha
 measured mean and variance after the camera's own rounding and clipping
 (:func:`latent_noise`): a faint noise (std below half a level) is not the measured
 variance minus 1/12, and a circle at full scale has no noise at all. Saturation is kept as
-the camera had it: a region at full scale with no variance is rendered at full scale with
-no noise (the slope of the noise with intensity takes it to zero there).
+the camera had it: circles at full scale with no variance keep the plate's noise and are put
+5 sigma above full scale (a gain on the signal, the plate's level divided by it), so every
+interior pixel clips as in the recording.
 
 Nothing else: no effect of the catalogue, no ground truth.
 
@@ -182,6 +183,7 @@ def make_baseline(obs: Observations, camera: CameraModel, target: Target, *, eff
     # the simulator takes levels and noise on the 8-bit scale and renders mono16 at 257 units
     # per level: image units / k, with the rounding noise (1/12 unit^2) taken out first
     k = float(obs.gray_scale)
+    gain = 1.0
     if nm is None:
         plate, circle = (v / k for v in obs.levels)
         g = GrayNoise(sigma_gray=0.0)
@@ -194,6 +196,14 @@ def make_baseline(obs: Observations, camera: CameraModel, target: Target, *, eff
             plate, circle = nm.plate_level / k, nm.circle_level / k
             sp = math.sqrt(max(nm.sigma_plate ** 2 - 1.0 / 12.0, 0.0)) / k
             sc = math.sqrt(max(nm.sigma_circle ** 2 - 1.0 / 12.0, 0.0)) / k
+        saturated = math.isfinite(nm.var_plate) and circle >= 255.0 - 0.5 / k and sc < 0.25 * sp
+        if saturated:
+            # circles clipped at full scale: their zero variance is the clipping's, not a noise
+            # falling to zero; the noise stays the plate's, and the circles sit above full
+            # scale (by 5 sigma: every interior pixel clips, as in the recording), reached by a
+            # gain on the signal with the plate's level divided by it
+            sc = sp
+            gain = (255.0 + 5.0 * sp) / 255.0
         slope = (sc - sp) / (circle - plate) if abs(circle - plate) > 1 else 0.0
         g = GrayNoise(sigma_gray=sp, slope_per_gray=slope, reference_gray=float(np.clip(plate, 0, 255)))
     effects = tuple(effects)
@@ -201,6 +211,10 @@ def make_baseline(obs: Observations, camera: CameraModel, target: Target, *, eff
     if own:
         g = own[0]
     effects = tuple(e for e in effects if e.name != "gray_noise")
+    if gain > 1.0:
+        from vps_centroid.sim.effects import Gain
+        plate, circle = plate / gain, 255.0
+        effects = (Gain(amplitude_vpp=1.5 * gain, nominal_vpp=1.5),) + effects
     plate = plate if plate_level is None else float(plate_level)
     circle = circle if circle_level is None else float(circle_level)
     scene = Scene(camera, target, (pose,), fps=obs.fps if math.isfinite(obs.fps) else 15.0,
