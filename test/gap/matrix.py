@@ -380,8 +380,7 @@ def summary(rows: list[dict]) -> dict:
                                                       if r["spec"]["res"] == "VGA" and r["spec"]["frames"] == 1500]
                                                      or [float("nan")])),
             "runtime_s_and_cpu_s_and_load": [(r["spec"]["id"], r["spec"]["frames"], r["spec"]["res"],
-                                              round(r["runtime_s"]), round(r.get("cpu_s", float("nan"))),
-                                              r.get("load_1min")) for r in rows]}
+                                              r["runtime_s"], r.get("cpu_s"), r.get("load_1min")) for r in rows]}
 
 
 #: the magnitude of each effect a power curve is drawn against (the parameter varied)
