@@ -13,7 +13,8 @@ ROSDEP = {"numpy": "python3-numpy", "cv2": "python3-opencv", "scipy": "python3-s
           "tqdm": "python3-tqdm"}
 #: no rosdep key: pip, named in README.md
 PIP_ONLY = {"mcap": "mcap", "mcap_ros2": "mcap-ros2-support", "rosbags": "rosbags", "allantools": "allantools",
-            "pyarrow": "pyarrow"}
+            "pyarrow": "pyarrow", "dask": "'dask[distributed]'", "distributed": "'dask[distributed]'",
+            "fsspec": "fsspec", "psutil": "psutil"}
 OWN = {"vps_centroid", "vps_analysis"}
 
 
@@ -32,7 +33,7 @@ def _imports():
 def test_every_runtime_import_is_an_exec_depend_or_a_documented_pip_package():
     deps = {e.text for e in ET.parse(ROOT / "package.xml").getroot().iter("exec_depend")}
     readme = (ROOT / "README.md").read_text()
-    pip_line = re.search(r"`pip install (mcap [^`]+)`", readme).group(1).split()
+    pip_line = " ".join(re.findall(r"`pip install ([^`]+)`", readme)).split()
     missing = []
     for name in sorted(_imports()):
         if name in ROSDEP:

@@ -48,6 +48,10 @@ def gray_noise_section(args, out: Path):
     return res, noise.result_dict(res), fig, ""
 
 
+#: fewer frames than this give no figure worth drawing (a spectrum, an ACF, block means need a few)
+MIN_REPORT_FRAMES = 10
+
+
 def build_report(args, *, pages: bool = True):
     """Write the report of ``args.recording`` into ``args.out``; (RecordingAnalysis, FeatureSeries,
     GrayNoiseSection, page path, summary.json dict). ``pages=False``: summary.json only (no
@@ -78,13 +82,11 @@ def build_report(args, *, pages: bool = True):
     data["source"] = fs.source
     data["truncated"] = fs.truncated
     check_enough(ra, fs, str(out / "summary.json"), data)
-    need = max(3, int(round(ra.timebase.rate_hz)) + 1)
-    if ra.timebase.n_frames < need:
+    if ra.timebase.n_frames < MIN_REPORT_FRAMES:
         from ..cli import CliError
 
         raise CliError(f"{args.recording}: {ra.timebase.n_frames} frame(s); the report's figures need at least "
-                       f"{need} (more than 1 s at {ra.timebase.rate_hz:.3g} frames/s): use `repeatability` "
-                       "for shorter recordings (summary.json is written)")
+                       f"{MIN_REPORT_FRAMES}: use `repeatability` for shorter recordings (summary.json is written)")
     stage("gray-level noise of the images")
     nres, data["noise"], nfig, nnote = gray_noise_section(args, out)
     if nnote:

@@ -28,10 +28,10 @@ from geometry_msgs.msg import PoseStamped
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from vps_analysis.bag.messages import DiagnosticStatusSpec
 from vps_centroid.errors import ParameterError
 from vps_centroid.geometry import Pose
 from vps_centroid.handeye import exp_rotation, load_handeye
+from vps_centroid.interfaces import DiagnosticStatusSpec
 from vps_centroid.verify import LiveVerifier
 
 from . import convert
