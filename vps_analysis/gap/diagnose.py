@@ -602,8 +602,14 @@ def _fit_effect(name, ctx: _Ctx, fixed, rec: Observations, fps, progress):
                                      options={"maxiter": 20}) if abs(x0[0]) > 0 else None
         v = np.array([r.x]) if r is not None and r.fun < obj(x0) else x0
     else:
-        r = optimize.minimize(obj, x0, method="Nelder-Mead",
-                              options={"maxfev": 30 * len(x0) + 20, "xatol": 0.02, "fatol": 0.01})
+        opts = {"maxfev": 30 * len(x0) + 20, "xatol": 0.02, "fatol": 0.01}
+        if name == "vibration":
+            # scipy's default first simplex moves a zero start by 0.00025: the white-fraction
+            # logit (started at 0) would never leave 0.5; steps of 0.3 in log sigma / tau, 1.5
+            # in the logit
+            st = np.array([0.3, 0.3, 0.5, 1.5])
+            opts["initial_simplex"] = np.vstack([x0] + [x0 + np.eye(len(x0))[i] * st[i] for i in range(len(x0))])
+        r = optimize.minimize(obj, x0, method="Nelder-Mead", options=opts)
         v = r.x
     params = unpack(v)
     return params, note
