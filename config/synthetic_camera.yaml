@@ -25,3 +25,7 @@
     frame_id: camera
     reliability: reliable        # publishers' QoS (reliable matches every subscriber)
     depth: 2
+    # a simulated robot carrying the camera (README: "The robot")
+    robot_program: ""            # '' (off) | verification | calibration
+    robot_frames_per_station: 30
+    robot_joint_offset_deg: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]

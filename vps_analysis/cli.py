@@ -182,12 +182,19 @@ def _one_line_warning(message, category, filename, lineno, line=None) -> str:
     return f"WARNING: {text}\n" if own else f"WARNING: {category.__name__}: {text}\n"
 
 
+def _show_one_line(message, category, filename, lineno, file=None, line=None) -> None:
+    print(_one_line_warning(message, category, filename, lineno), end="", file=file or sys.stderr)
+
+
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     parser = build_parser(argv)
     args = parser.parse_args(argv)
-    saved = warnings.formatwarning
+    saved = warnings.formatwarning, warnings.showwarning
     warnings.formatwarning = _one_line_warning
+    # shown on stderr as the command runs, also where a caller (pytest, a batch worker) has
+    # installed its own recorder of warnings: the user of the command is the one to tell
+    warnings.showwarning = _show_one_line
     try:
         return int(args._run(args) or 0)
     except (VpsError, FileNotFoundError) as exc:
@@ -197,7 +204,7 @@ def main(argv: list[str] | None = None) -> int:
         print("ERROR: interrupted", file=sys.stderr)
         return 130
     finally:
-        warnings.formatwarning = saved
+        warnings.formatwarning, warnings.showwarning = saved
 
 
 def console_main() -> None:

@@ -17,6 +17,10 @@ with warnings.catch_warnings():
 os.environ.setdefault("AMENT_PREFIX_PATH", os.path.join(os.path.dirname(os.path.dirname(os.path.dirname(
     os.path.abspath(__file__)))), ".venv"))
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+# Fast DDS reads its profile once per process, at the first participant: set the package's
+# (shared memory, UDP on 127.0.0.1 only) before any test makes one, whichever test runs first
+os.environ.setdefault("FASTRTPS_DEFAULT_PROFILES_FILE", os.path.join(os.path.dirname(os.path.dirname(
+    os.path.dirname(os.path.abspath(__file__)))), "config", "fastdds_shm.xml"))
 
 
 @pytest.fixture

@@ -181,6 +181,7 @@ def test_the_params_file_in_config_loads_and_states_the_defaults(node_cls, name,
 
     import yaml
 
+    from vps_centroid.ros.outputs import OUTPUT_PARAMETERS
     from vps_centroid.ros.params import CENTROID_PARAMETERS
     from vps_centroid.ros.synthetic_camera import CAMERA_PARAMETERS
 
@@ -191,7 +192,7 @@ def test_the_params_file_in_config_loads_and_states_the_defaults(node_cls, name,
                args=["--ros-args", "--params-file", str(path), "-p", f"{override[0]}:={override[1]}"])
     try:
         node = node_cls(context=ctx)
-        specs = CENTROID_PARAMETERS if node_cls is CentroidNode else CAMERA_PARAMETERS
+        specs = CENTROID_PARAMETERS + OUTPUT_PARAMETERS if node_cls is CentroidNode else CAMERA_PARAMETERS
         listed = yaml.safe_load(path.read_text())["/**"]["ros__parameters"]
         assert set(listed) == {s.name for s in specs}
         for s in specs:
