@@ -79,6 +79,22 @@ def _env(domain_id: int, profile: Path | None) -> dict:
     return env
 
 
+def stop_processes(named, failed: list) -> None:
+    """SIGINT each ``(name, Popen)`` in order (wait up to 20 s, then kill) and add a line to
+    ``failed`` for each that had to be killed or exited non-zero."""
+    for name, p in named:
+        if p.poll() is None:
+            p.send_signal(signal.SIGINT)
+            try:
+                p.wait(timeout=20)
+            except subprocess.TimeoutExpired:
+                p.kill()
+                p.wait()
+                failed.append(f"{name} did not stop on SIGINT (killed)")
+        if p.returncode not in (0, None) and not any(f.startswith(name) for f in failed):
+            failed.append(f"{name} exited {p.returncode}")
+
+
 def run_pipeline(out: Path, *, seconds: float = 30.0, preset: str = "camera_sync", block_size: int = 25,
                  estimator: str = "binary",
                  domain_id: int | None = None, profile: Path | None = PROFILE, startup_timeout_s: float = 60.0,
@@ -130,18 +146,8 @@ def run_pipeline(out: Path, *, seconds: float = 30.0, preset: str = "camera_sync
                 break
             time.sleep(0.2)
     finally:
-        for name in reversed(list(procs)):          # camera first, recorder last: it records the tail
-            p = procs[name]
-            if p.poll() is None:
-                p.send_signal(signal.SIGINT)
-                try:
-                    p.wait(timeout=20)
-                except subprocess.TimeoutExpired:
-                    p.kill()
-                    p.wait()
-                    failed.append(f"{name} did not stop on SIGINT (killed)")
-            if p.returncode not in (0, None) and not any(f.startswith(name) for f in failed):
-                failed.append(f"{name} exited {p.returncode}")
+        # camera first, recorder last: it records the tail
+        stop_processes([(n, procs[n]) for n in reversed(list(procs))], failed)
         for f in logs.values():
             f.close()
     return {"recording": rec, "failed": failed, "logs": {n: out / f"{n}.log" for n in logs}, "domain_id": domain_id}

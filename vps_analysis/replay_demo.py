@@ -20,7 +20,6 @@ from __future__ import annotations
 import argparse
 import os
 import random
-import signal
 import subprocess
 import sys
 import time
@@ -106,20 +105,9 @@ def run_replay(out: Path, bag: Path, *, rate: float = 1.0, estimator: str = "bin
         failed.extend(f"{n} ended early (exit {procs[n].returncode})" for n in early)
         time.sleep(settle_s)                        # the last frame through the node and into the file
     finally:
-        for name in ("player", "centroid_node", "recorder"):
-            p = procs.get(name)
-            if p is None:
-                continue
-            if p.poll() is None:
-                p.send_signal(signal.SIGINT)
-                try:
-                    p.wait(timeout=20)
-                except subprocess.TimeoutExpired:
-                    p.kill()
-                    p.wait()
-                    failed.append(f"{name} did not stop on SIGINT (killed)")
-            if p.returncode not in (0, None) and not any(f.startswith(name) for f in failed):
-                failed.append(f"{name} exited {p.returncode}")
+        from .live_demo import stop_processes
+
+        stop_processes([(n, procs[n]) for n in ("player", "centroid_node", "recorder") if n in procs], failed)
         for f in logs.values():
             f.close()
     return result()

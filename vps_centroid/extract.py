@@ -677,23 +677,18 @@ def _extract_one(gray: np.ndarray, opts: ExtractOptions, polarity: str, levels: 
     if local:
         tmap = _tile_threshold(gray, polarity, levels, opts.min_contrast * scale)
         binary = _cut(gray, tmap, bright)
-        busy = _too_busy(binary, opts)
-        if busy:
-            return Features.empty(opts.estimator, polarity, busy, levels, rejected)
-        contours, _ = _outer_contours(binary)
-        busy = _too_many_blobs(contours, opts)
-        if busy:
-            return Features.empty(opts.estimator, polarity, busy, levels, rejected)
-        if contours:
-            keep0, rects0, _ = _candidates(contours, w_img, h_img, opts, None)
-            binary, tpix, bgpix, fgpix = _recut(gray, binary, contours, keep0, rects0, bright, tmap, levels)
     else:
         binary = _cut(gray, float(opts.threshold), bright)
-        busy = _too_busy(binary, opts)
-        if busy:
-            return Features.empty(opts.estimator, polarity, busy, levels, rejected)
-    contours, hole_area = _outer_contours(binary)
-    busy = _too_many_blobs(contours, opts)
+    busy = _too_busy(binary, opts)
+    if local and not busy:
+        contours, _ = _outer_contours(binary)
+        busy = _too_many_blobs(contours, opts)
+        if contours and not busy:
+            keep0, rects0, _ = _candidates(contours, w_img, h_img, opts, None)
+            binary, tpix, bgpix, fgpix = _recut(gray, binary, contours, keep0, rects0, bright, tmap, levels)
+    if not busy:
+        contours, hole_area = _outer_contours(binary)
+        busy = _too_many_blobs(contours, opts)
     if busy:
         return Features.empty(opts.estimator, polarity, busy, levels, rejected)
     if not contours:
