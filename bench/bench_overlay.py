@@ -18,7 +18,6 @@ from __future__ import annotations
 import argparse
 import os
 import random
-import signal
 import subprocess
 import sys
 import tempfile
@@ -41,7 +40,7 @@ def overlay_bench(seconds: float, rate: float) -> None:
     from rclpy.executors import SingleThreadedExecutor
     from sensor_msgs.msg import Image
 
-    from vps_analysis.live_demo import PROFILE, _env
+    from vps_analysis.live_demo import PROFILE, _env, stop_processes
 
     domain = int(os.environ.get("ROS_DOMAIN_ID", random.SystemRandom().randint(60, 99)))
     env = _env(domain, PROFILE)
@@ -94,12 +93,7 @@ def overlay_bench(seconds: float, rate: float) -> None:
         print(f"  overlays received {len(got)}; the overlay costs {with_sub - without:.1f} ms CPU per frame "
               f"({with_sub / without:.2f}x the unsubscribed node), saved while nobody subscribes")
     finally:
-        for p in (player, node):
-            p.send_signal(signal.SIGINT)
-            try:
-                p.wait(timeout=20)
-            except subprocess.TimeoutExpired:
-                p.kill()
+        stop_processes([("player", player), ("centroid_node", node)], [])
         ex.shutdown()
         probe.destroy_node()
         ctx.try_shutdown()

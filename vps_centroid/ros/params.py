@@ -203,7 +203,8 @@ def help_text(name: str, specs, description: str = "") -> str:
     return "\n".join(lines)
 
 
-def _params_files(argv) -> list:
+def _ros_arg_values(argv, flags) -> list:
+    """The values following any of ``flags`` inside ``--ros-args ... [--]`` sections of ``argv``."""
     out, ros = [], False
     it = iter(argv)
     for a in it:
@@ -211,22 +212,17 @@ def _params_files(argv) -> list:
             ros = True
         elif a == "--":
             ros = False
-        elif ros and a == "--params-file":
+        elif ros and a in flags:
             out.append(next(it, ""))
     return out
 
 
+def _params_files(argv) -> list:
+    return _ros_arg_values(argv, ("--params-file",))
+
+
 def _overrides(argv) -> list:
-    out, ros = [], False
-    it = iter(argv)
-    for a in it:
-        if a == "--ros-args":
-            ros = True
-        elif a == "--":
-            ros = False
-        elif ros and a in ("-p", "--param"):
-            out.append(next(it, "").partition(":=")[0])
-    return out
+    return [v.partition(":=")[0] for v in _ros_arg_values(argv, ("-p", "--param"))]
 
 
 def _applies(key: str, name: str) -> bool:
