@@ -47,3 +47,22 @@ def mcontext():
     rclpy.init(context=ctx, domain_id=random.SystemRandom().randint(60, 99))
     yield ctx
     ctx.try_shutdown()
+
+
+@pytest.fixture(scope="session")
+def install_prefix(tmp_path_factory):
+    """``setup.py install`` into a prefix the way colcon's ament_python build does it
+    (setup.cfg puts the console scripts in lib/vps_centroid), once for the session."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    repo = Path(__file__).resolve().parents[2]
+    base = tmp_path_factory.mktemp("colcon")
+    (base / "egg").mkdir()
+    cmd = [sys.executable, "setup.py", "-q", "egg_info", "--egg-base", str(base / "egg"), "build", "--build-base",
+           str(base / "build"), "install", "--prefix", str(base / "install"), "--record", str(base / "record.txt"),
+           "--single-version-externally-managed"]
+    proc = subprocess.run(cmd, cwd=repo, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    return base / "install"

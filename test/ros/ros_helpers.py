@@ -18,3 +18,17 @@ def use_package_profile():
     from pathlib import Path
     os.environ.setdefault("FASTRTPS_DEFAULT_PROFILES_FILE",
                           str(Path(__file__).resolve().parents[2] / "config" / "fastdds_shm.xml"))
+
+
+def install_env(prefix, domain_id: int) -> dict:
+    """The environment of a process started from the install ``prefix`` (its site-packages
+    and ament index first), on ``domain_id``, LOCALHOST discovery, the default Fast DDS profile."""
+    import os
+    import sysconfig
+
+    site = sysconfig.get_path("purelib", vars={"base": str(prefix), "platbase": str(prefix)})
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
+               PYTHONUNBUFFERED="1", PYTHONPATH=os.pathsep.join([site, os.environ.get("PYTHONPATH", "")]),
+               AMENT_PREFIX_PATH=os.pathsep.join([str(prefix), os.environ.get("AMENT_PREFIX_PATH", "")]))
+    env.pop("FASTRTPS_DEFAULT_PROFILES_FILE", None)
+    return env

@@ -5,8 +5,6 @@ import os
 import random
 import signal
 import subprocess
-import sys
-import sysconfig
 import time
 from pathlib import Path
 
@@ -20,7 +18,7 @@ from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped, TransformS
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
 from rclpy.parameter_client import AsyncParameterClient  # noqa: E402
-from ros_helpers import spin_until  # noqa: E402
+from ros_helpers import install_env, spin_until  # noqa: E402
 from sensor_msgs.msg import Image  # noqa: E402
 from visualization_msgs.msg import MarkerArray  # noqa: E402
 
@@ -29,20 +27,6 @@ from vps_centroid.geometry import Pose  # noqa: E402
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 REPO = Path(__file__).resolve().parents[2]
-
-
-@pytest.fixture(scope="module")
-def install_prefix(tmp_path_factory):
-    """``setup.py install`` into a prefix the way colcon's ament_python build does it
-    (setup.cfg puts the console scripts in lib/vps_centroid)."""
-    base = tmp_path_factory.mktemp("colcon")
-    (base / "egg").mkdir()
-    cmd = [sys.executable, "setup.py", "-q", "egg_info", "--egg-base", str(base / "egg"), "build", "--build-base",
-           str(base / "build"), "install", "--prefix", str(base / "install"), "--record", str(base / "record.txt"),
-           "--single-version-externally-managed"]
-    proc = subprocess.run(cmd, cwd=REPO, capture_output=True, text=True, timeout=300)
-    assert proc.returncode == 0, proc.stderr[-2000:]
-    return base / "install"
 
 
 RECORDED = ("/camera/image_raw", "/camera/camera_info", "/centroids", "/pose", "/pose_averaged",
@@ -57,15 +41,6 @@ def recorder_subscribed(node, topics) -> bool:
     return all(any(i.node_name == "recorder" for i in node.get_subscriptions_info_by_topic(t)) for t in topics)
 
 
-def _env(prefix: Path, domain_id: int) -> dict:
-    site = sysconfig.get_path("purelib", vars={"base": str(prefix), "platbase": str(prefix)})
-    env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
-               PYTHONUNBUFFERED="1", PYTHONPATH=os.pathsep.join([site, os.environ.get("PYTHONPATH", "")]),
-               AMENT_PREFIX_PATH=os.pathsep.join([str(prefix), os.environ.get("AMENT_PREFIX_PATH", "")]))
-    env.pop("FASTRTPS_DEFAULT_PROFILES_FILE", None)
-    return env
-
-
 def test_install_has_the_executables_where_ros2_run_looks(install_prefix):
     for name in ("centroid_node", "synthetic_camera", "recorder", "player", "vps_analysis"):
         exe = install_prefix / "lib" / "vps_centroid" / name
@@ -77,7 +52,7 @@ def test_install_has_the_executables_where_ros2_run_looks(install_prefix):
 
 def test_camera_node_and_recorder_as_processes(install_prefix, tmp_path):
     domain_id = random.SystemRandom().randint(60, 99)
-    env = _env(install_prefix, domain_id)
+    env = install_env(install_prefix, domain_id)
     lib = install_prefix / "lib" / "vps_centroid"
     out = tmp_path / "run.mcap"
     share = install_prefix / "share" / "vps_centroid" / "config"
