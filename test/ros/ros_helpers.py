@@ -32,3 +32,25 @@ def install_env(prefix, domain_id: int) -> dict:
                AMENT_PREFIX_PATH=os.pathsep.join([str(prefix), os.environ.get("AMENT_PREFIX_PATH", "")]))
     env.pop("FASTRTPS_DEFAULT_PROFILES_FILE", None)
     return env
+
+
+def stop_in_order(running: dict, order=("synthetic_camera", "centroid_node", "recorder")) -> dict:
+    """SIGINT the processes ``running`` (name -> Popen with stdout piped) in ``order``, as
+    launch does on Ctrl-C: producers first, a second after the node so the recorder takes what is
+    already in flight, the recorder last. Returns each process's output (killed after 20 s)."""
+    import signal
+    import subprocess
+
+    for k in order:
+        if k in running and running[k].poll() is None:
+            running[k].send_signal(signal.SIGINT)
+            if k == "centroid_node":
+                time.sleep(1.0)
+    outputs = {}
+    for k, p in running.items():
+        try:
+            outputs[k] = p.communicate(timeout=20)[0]
+        except subprocess.TimeoutExpired:
+            p.kill()
+            outputs[k] = p.communicate()[0]
+    return outputs

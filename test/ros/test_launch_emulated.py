@@ -2,9 +2,7 @@
 vps_centroid vps.launch.py`` does, through test/ros/launch_shim.py where the ``launch`` wheels
 are missing (test/ros/test_launch.py runs the real ``launch`` where it is installed)."""
 import random
-import signal
 import subprocess
-import time
 
 import numpy as np
 import pytest
@@ -15,7 +13,7 @@ from geometry_msgs.msg import PoseStamped  # noqa: E402
 from launch_shim import plan_with_shim  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.parameter_client import AsyncParameterClient  # noqa: E402
-from ros_helpers import install_env, spin_until  # noqa: E402
+from ros_helpers import install_env, spin_until, stop_in_order  # noqa: E402
 
 from vps_analysis.bag import open_bag  # noqa: E402
 from vps_centroid.geometry import Pose  # noqa: E402
@@ -70,7 +68,7 @@ def test_launched_camera_node_and_recorder_record_poses(install_prefix, tmp_path
     node.create_subscription(PoseStamped, "pose", poses.append, 50)
     ex = SingleThreadedExecutor(context=ctx)
     ex.add_node(node)
-    outputs, estimator = {}, None
+    estimator = None
     try:
         recording = lambda: all(any(i.node_name == "recorder" for i in node.get_subscriptions_info_by_topic(t))  # noqa: E731
                                 for t in ("/camera/image_raw", "/centroids", "/pose"))
@@ -84,17 +82,7 @@ def test_launched_camera_node_and_recorder_record_poses(install_prefix, tmp_path
         estimator = fut.result().values[0].string_value
         spin_until(ex, lambda: False, 1.5)           # > the recorder's flush interval
     finally:
-        for k in ("synthetic_camera", "centroid_node", "recorder"):   # what launch does on Ctrl-C
-            if running[k].poll() is None:
-                running[k].send_signal(signal.SIGINT)
-                if k == "centroid_node":
-                    time.sleep(1.0)
-        for k, p in running.items():
-            try:
-                outputs[k] = p.communicate(timeout=20)[0]
-            except subprocess.TimeoutExpired:
-                p.kill()
-                outputs[k] = p.communicate()[0]
+        outputs = stop_in_order(running)
         ex.shutdown()
         node.destroy_node()
         ctx.try_shutdown()

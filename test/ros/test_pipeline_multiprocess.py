@@ -3,9 +3,7 @@ them) as separate processes over DDS, LOCALHOST discovery, a domain id of their 
 synthetic_camera -> centroid_node -> recorder, checked by a subscriber in this process."""
 import os
 import random
-import signal
 import subprocess
-import time
 from pathlib import Path
 
 import numpy as np
@@ -18,7 +16,7 @@ from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped, TransformS
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
 from rclpy.parameter_client import AsyncParameterClient  # noqa: E402
-from ros_helpers import install_env, spin_until  # noqa: E402
+from ros_helpers import install_env, spin_until, stop_in_order  # noqa: E402
 from sensor_msgs.msg import Image  # noqa: E402
 from visualization_msgs.msg import MarkerArray  # noqa: E402
 
@@ -78,7 +76,6 @@ def test_camera_node_and_recorder_as_processes(install_prefix, tmp_path):
     node.create_subscription(Image, "/centroid_node/overlay", overlays.append, 5)
     ex = SingleThreadedExecutor(context=ctx)
     ex.add_node(node)
-    outputs = {}
     refused, kept = [], []
     try:
         ok = spin_until(ex, lambda: len(averaged) >= 2 and len(diags) >= 1 and diags[-1].status[0].level == b"\x00"
@@ -100,17 +97,7 @@ def test_camera_node_and_recorder_as_processes(install_prefix, tmp_path):
     finally:
         # producers first, the recorder last (after it has taken what is already in flight:
         # under load it may lag the probe by a few messages)
-        for k in ("synthetic_camera", "centroid_node", "recorder"):
-            if running[k].poll() is None:
-                running[k].send_signal(signal.SIGINT)
-                if k == "centroid_node":
-                    time.sleep(1.0)
-        for k, p in running.items():
-            try:
-                outputs[k] = p.communicate(timeout=20)[0]
-            except subprocess.TimeoutExpired:
-                p.kill()
-                outputs[k] = p.communicate()[0]
+        outputs = stop_in_order(running)
         ex.shutdown()
         node.destroy_node()
         ctx.try_shutdown()
