@@ -24,7 +24,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "test" / "batch"))
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--frames", type=int, default=1500, help="frames per recording (default 1500: 100 s at 15 fps)")
-X
+    ap.add_argument("--replicas", type=int, default=4, help="gap --replicas (default 4; gap itself defaults to 6)")
     ap.add_argument("--keep", help="keep the recording at this path (and reuse it if it exists)")
     ap.add_argument("--json", help="write the figures to this JSON file")
     a = ap.parse_args(argv)
