@@ -2,13 +2,12 @@
 estimator) or read from a ``centroids`` topic, stamped from the message headers.
 
 Streaming: one frame in memory at a time; the series are float64 arrays (T, F) grown in
-blocks. Re-extraction is *tracked*: the first frame (an *anchor*) goes through the full
-:func:`vps_centroid.extract.extract`; later frames are measured by the same estimator
-arithmetic (:func:`vps_centroid.extract.estimate_windows`) on fixed windows around each
-feature, with each frame's gray levels and threshold found as ``extract`` finds them (or
-the fixed ``threshold`` of the options). A frame whose windows do not hold
-their blob (moved, lost, area changed) becomes a new anchor, and so does every
-``anchor_every``-th frame. ``exact=True`` runs the full extraction on every frame.
+blocks. Re-extraction is *tracked* by the core's :class:`vps_centroid.track.FeatureTracker`
+(the one the live node uses): a full :func:`vps_centroid.extract.extract` on the first
+frame (an *anchor*), when a circle is lost or moves beyond its window, and every
+``anchor_every``-th frame; between them each circle is measured in a window around its
+predicted position with ``extract``'s own code, so every frame's centroids are the full
+extraction's. ``exact=True`` runs the full extraction on every frame.
 
 Features are matched across frames by nearest neighbour to their last known positions
 (within 0.4 of the smallest spacing); ids are the target's row-major ids when
@@ -29,7 +28,8 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from vps_centroid.errors import ParameterError, RecordingError
-from vps_centroid.extract import ESTIMATORS, ExtractOptions, estimate_windows, extract, gray_levels
+from vps_centroid.extract import ESTIMATORS, ExtractOptions
+from vps_centroid.track import FeatureTracker, TrackOptions
 
 from .stats.timebase import TimeBase, regularize, timebase_from_stamps
 
@@ -175,110 +175,6 @@ def _ids_for(first_xy, first_area, target, image_size) -> tuple[np.ndarray, np.n
     return order, np.arange(len(order)), ""
 
 
-class _Tracker:
-    """Tracked re-extraction (see module doc)."""
-
-    def __init__(self, opts: ExtractOptions, slack_px: int = 3):
-        self.opts = opts
-        self.slack = int(slack_px)
-        self.win = None
-
-    def anchor(self, gray: np.ndarray, feats) -> None:
-        h_img, w_img = gray.shape
-        m = (0 if self.opts.estimator == "binary" else int(self.opts.margin_px)) + self.slack
-        bb = np.asarray(feats.bbox, np.int64)
-        hh = int(bb[:, 3].max()) + 2 * m
-        ww = int(bb[:, 2].max()) + 2 * m
-        cx = feats.xy[:, 0]
-        cy = feats.xy[:, 1]
-        x0 = np.rint(cx - (ww - 1) / 2).astype(np.int64)
-        y0 = np.rint(cy - (hh - 1) / 2).astype(np.int64)
-        inside = (x0 >= 0) & (y0 >= 0) & (x0 + ww <= w_img) & (y0 + hh <= h_img)
-        # windows must not reach into another blob's bounding box
-        ox = (x0[:, None] < bb[None, :, 0] + bb[None, :, 2]) & (x0[:, None] + ww > bb[None, :, 0])
-        oy = (y0[:, None] < bb[None, :, 1] + bb[None, :, 3]) & (y0[:, None] + hh > bb[None, :, 1])
-        hit = ox & oy
-        np.fill_diagonal(hit, False)
-        if not inside.all() or hit.any():
-            self.win = None
-            return
-        if np.any(getattr(feats, "local_levels", False)):
-            # extract cut some blob at its own levels (dark floor, uneven light): the tracked
-            # windows use the image's, so every frame gets the full extraction instead
-            self.win = None
-            return
-        self.win = (x0, y0, hh, ww)
-        self.levels = feats.levels
-        self.polarity = feats.polarity
-        self.ref_area = np.asarray(feats.area, float).copy()
-        ii = np.arange(hh)[None, :, None]
-        jj = np.arange(ww)[None, None, :]
-        # flat pixel indices of every window: one gather per frame
-        self.flat = ((y0[:, None, None] + ii) * w_img + (x0[:, None, None] + jj)).astype(np.intp)
-        self.shape = gray.shape
-        t = self.opts.threshold
-        self.t = float(t) if t != "auto" else feats.levels.threshold
-        edge = np.zeros((hh, ww), bool)
-        edge[0, :] = edge[-1, :] = edge[:, 0] = edge[:, -1] = True
-        self.edge = edge
-
-    def measure(self, gray: np.ndarray):
-        """(xy (K,2), area (K,)) in anchor feature order, or None when a window lost its blob."""
-        if self.win is None:
-            return None
-        x0, y0, hh, ww = self.win
-        if gray.shape != self.shape or not gray.flags.c_contiguous:
-            return None
-        stack = gray.ravel().take(self.flat)
-        if self.opts.threshold == "auto":
-            # extract's per-frame levels (histogram modes either side of Otsu): same threshold
-            lv = gray_levels(gray, polarity=self.polarity)
-            if lv is None:
-                return None
-            self.t = lv.threshold
-        else:
-            lv = self.levels
-        if self.opts.estimator == "binary":
-            bg = np.full(len(x0), lv.background)
-            ring = stack[:, self.edge]
-            if ((ring >= self.t) if self.polarity == "bright" else (ring <= self.t)).any():
-                return None  # the blob reaches the window edge: re-anchor
-            valid = None
-        else:
-            # extract's own window: the thresholded blob's bounding box plus the margin,
-            # with the background from that window's outer ring (so the result is extract's)
-            on = (stack >= self.t) if self.polarity == "bright" else (stack <= self.t)
-            if on[:, self.edge].any():
-                return None
-            rows, cols = on.any(axis=2), on.any(axis=1)
-            if not (rows.any(axis=1).all() and cols.any(axis=1).all()):
-                return None
-            m = int(self.opts.margin_px)
-            r0 = rows.argmax(axis=1) - m
-            r1 = hh - rows[:, ::-1].argmax(axis=1) + m
-            c0 = cols.argmax(axis=1) - m
-            c1 = ww - cols[:, ::-1].argmax(axis=1) + m
-            if (r0 < 0).any() or (c0 < 0).any() or (r1 > hh).any() or (c1 > ww).any():
-                return None
-            ii = np.arange(hh)[None, :, None]
-            jj = np.arange(ww)[None, None, :]
-            R0, R1 = r0[:, None, None], r1[:, None, None]
-            C0, C1 = c0[:, None, None], c1[:, None, None]
-            valid = (ii >= R0) & (ii < R1) & (jj >= C0) & (jj < C1)
-            ring = valid & ((ii == R0) | (ii == R1 - 1) | (jj == C0) | (jj == C1 - 1))
-            bg = (stack * ring).sum(axis=(1, 2), dtype=np.float64) / ring.sum(axis=(1, 2))
-        xy, area = estimate_windows(stack, estimator=self.opts.estimator, threshold=self.t,
-                                    background=bg, foreground=lv.foreground, polarity=self.polarity,
-                                    valid_mask=valid)
-        if not np.isfinite(xy).all() or np.any(np.abs(area / self.ref_area - 1) > 0.25):
-            return None
-        xy = xy + np.stack([x0, y0], axis=1)
-        ctr = np.stack([x0 + (ww - 1) / 2, y0 + (hh - 1) / 2], axis=1)
-        if np.any(np.abs(xy - ctr) > self.slack - 0.5):
-            return None  # moved towards the window's edge: re-anchor
-        return xy, area
-
-
 def series_from_images(frames, *, estimator: str = "binary", polarity: str = "bright",
                        options: ExtractOptions | None = None, target=None, exact: bool = False,
                        anchor_every: int = 500, progress: bool = False, total: int | None = None,
@@ -300,14 +196,13 @@ def series_from_images(frames, *, estimator: str = "binary", polarity: str = "br
         raise ParameterError(f"estimator must be one of {ESTIMATORS}, got {estimator!r}")
     opts = options or ExtractOptions()
     opts = ExtractOptions(**{**opts.__dict__, "estimator": estimator, "polarity": polarity})
-    tracker = _Tracker(opts)
+    ftrack = FeatureTracker(opts, TrackOptions(full_every=1 if exact else max(1, int(anchor_every))))
     stamps, X, Y, A = [], None, None, None
     matcher = None
     ids = None
     perm = None
     warn = []
-    empty = anchors = 0
-    since = 0
+    empty = 0
     bar = None
     if progress:
         from tqdm import tqdm
@@ -316,47 +211,30 @@ def series_from_images(frames, *, estimator: str = "binary", polarity: str = "br
     try:
         for fr in frames:
             img = fr.image
-            res = None
-            if matcher is not None and not exact and since < anchor_every:
-                res = tracker.measure(img)
-            if res is not None:
-                xy, area = res
-                since += 1
-                rowx, rowy, rowa = xy[:, 0], xy[:, 1], area
-                matcher.last[:] = xy
+            f = ftrack.update(img)           # extract's result, tracked between full searches
+            if len(f) == 0:
+                empty += 1
+                if matcher is None:
+                    stamps.append(int(fr.stamp_ns))
+                    if bar is not None:
+                        bar.update(1)
+                    continue
+                rowx = rowy = rowa = np.full(nfeat, np.nan)
             else:
-                f = extract(img, opts)
-                anchors += 1
-                since = 0
-                if len(f) == 0:
-                    empty += 1
-                    if matcher is None:
-                        stamps.append(int(fr.stamp_ns))
-                        if bar is not None:
-                            bar.update(1)
-                        continue
-                    rowx = rowy = rowa = np.full(nfeat, np.nan)
-                else:
-                    if matcher is None:
-                        perm, ids, w = _ids_for(f.xy, f.area, target, img.shape[::-1])
-                        if w:
-                            warn.append(w)
-                        nfeat = len(perm)
-                        matcher = _Matcher(f.xy[perm])
-                        X, Y, A = _Grow(nfeat), _Grow(nfeat), _Grow(nfeat)
-                        for _ in stamps:  # frames before the first with features
-                            X.add(np.nan), Y.add(np.nan), A.add(np.nan)
-                    j = matcher.match(f.xy)
-                    ok = j >= 0
-                    rowx = np.where(ok, f.xy[np.maximum(j, 0), 0], np.nan)
-                    rowy = np.where(ok, f.xy[np.maximum(j, 0), 1], np.nan)
-                    rowa = np.where(ok, f.area[np.maximum(j, 0)], np.nan)
-                    if not exact and ok.all():
-                        sub = type(f)(f.xy[j], f.area[j], f.bbox[j], f.mean_intensity[j], f.estimator,
-                                      f.polarity, f.levels)
-                        tracker.anchor(img, sub)
-                    else:
-                        tracker.win = None
+                if matcher is None:
+                    perm, ids, w = _ids_for(f.xy, f.area, target, img.shape[::-1])
+                    if w:
+                        warn.append(w)
+                    nfeat = len(perm)
+                    matcher = _Matcher(f.xy[perm])
+                    X, Y, A = _Grow(nfeat), _Grow(nfeat), _Grow(nfeat)
+                    for _ in stamps:  # frames before the first with features
+                        X.add(np.nan), Y.add(np.nan), A.add(np.nan)
+                j = matcher.match(f.xy)
+                ok = j >= 0
+                rowx = np.where(ok, f.xy[np.maximum(j, 0), 0], np.nan)
+                rowy = np.where(ok, f.xy[np.maximum(j, 0), 1], np.nan)
+                rowa = np.where(ok, f.area[np.maximum(j, 0)], np.nan)
             stamps.append(int(fr.stamp_ns))
             X.add(rowx), Y.add(rowy), A.add(rowa)
             if bar is not None:
@@ -364,6 +242,7 @@ def series_from_images(frames, *, estimator: str = "binary", polarity: str = "br
     finally:
         if bar is not None:
             bar.close()
+    anchors = ftrack.full_searches
     if matcher is None:
         raise RecordingError(f"no circles found in any of {len(stamps)} frame(s) "
                              f"(estimator {estimator}, polarity {polarity})")

@@ -532,28 +532,68 @@ def _outer_contours(binary: np.ndarray):
     return [contours[n] for n in outer], holes[outer]
 
 
-def _tile_threshold(gray: np.ndarray, polarity: str, levels: GrayLevels, min_contrast: float):
+def _levels_batch(hists: np.ndarray, width: float, polarity: str):
+    """:func:`_levels_from_histogram` on each row of ``hists`` (T, B) at once: (background,
+    foreground, threshold) arrays, NaN where a row has fewer than two levels."""
+    hists = np.asarray(hists, np.float64)
+    t, nb = hists.shape
+    total = hists.sum(axis=1, keepdims=True)
+    two = np.count_nonzero(hists, axis=1) >= 2
+    p = hists / np.maximum(total, 1e-300)
+    w0 = np.cumsum(p, axis=1)[:, :-1]
+    mu = np.cumsum(p * np.arange(nb), axis=1)
+    denom = w0 * (1.0 - w0)
+    between = np.zeros_like(w0)
+    np.divide((mu[:, -1:] * w0 - mu[:, :-1]) ** 2, denom, out=between, where=denom > 0)
+    split = np.argmax(between, axis=1)                       # class 0: bins <= split
+    idx = np.arange(nb)[None, :]
+    low_h = np.where(idx <= split[:, None], hists, -1.0)
+    high_h = np.where(idx > split[:, None], hists, -1.0)
+    low = np.argmax(low_h, axis=1).astype(np.float64)
+    high = np.argmax(high_h, axis=1).astype(np.float64)
+    if width != 1:
+        low, high = (low + 0.5) * width - 0.5, (high + 0.5) * width - 0.5
+    bg, fg = (low, high) if polarity == "bright" else (high, low)
+    thr = 0.5 * (low + high)
+    bad = ~two
+    for a in (bg, fg, thr):
+        a[bad] = np.nan
+    return bg, fg, thr
+
+
+def _tile_levels(gray: np.ndarray, polarity: str):
+    """Per tile of about 1/8 of the image: (tile edges ys, xs, background, foreground,
+    threshold as (ny, nx) arrays, NaN for tiles with one level); None for images under 4 tiles."""
+    h, w = gray.shape
+    tile = int(max(32, round(min(h, w) / 8)))
+    ny, nx = max(1, round(h / tile)), max(1, round(w / tile))
+    if ny * nx < 4:
+        return None
+    ys = np.linspace(0, h, ny + 1).astype(int)
+    xs = np.linspace(0, w, nx + 1).astype(int)
+    bins = [256] if gray.dtype == np.uint8 else [4096]
+    rng = [0, 256] if gray.dtype == np.uint8 else [0, 65536]
+    width = 1.0 if gray.dtype == np.uint8 else 16.0
+    hists = np.empty((ny * nx, bins[0]), np.float32)
+    for i in range(ny):
+        for j in range(nx):
+            sub = gray[ys[i]:ys[i + 1], xs[j]:xs[j + 1]]
+            hists[i * nx + j] = cv2.calcHist([sub], [0], None, bins, rng).ravel()
+    bg, fg, thr = _levels_batch(hists, width, polarity)
+    return ys, xs, bg.reshape(ny, nx), fg.reshape(ny, nx), thr.reshape(ny, nx)
+
+
+def _tile_threshold(gray: np.ndarray, polarity: str, levels: GrayLevels, min_contrast: float, tiles=None):
     """Threshold map: the midway rule (section 3.2.1) on each tile of about 1/8 of the image
     (the modes either side of Otsu's split of the tile's histogram), bilinear between tile
     centres; tiles without two levels (plate only, or a uniform floor) take their nearest
     tile's. A plain gray level when no tile, or every tile alike, says otherwise."""
     h, w = gray.shape
-    tile = int(max(32, round(min(h, w) / 8)))
-    ny, nx = max(1, round(h / tile)), max(1, round(w / tile))
-    if ny * nx < 4:
+    tiles = _tile_levels(gray, polarity) if tiles is None else tiles
+    if tiles is None:
         return levels.threshold
-    ys = np.linspace(0, h, ny + 1).astype(int)
-    xs = np.linspace(0, w, nx + 1).astype(int)
-    tmap = np.full((ny, nx), np.nan)
-    bins = [256] if gray.dtype == np.uint8 else [4096]
-    rng = [0, 256] if gray.dtype == np.uint8 else [0, 65536]
-    width = 1.0 if gray.dtype == np.uint8 else 16.0
-    for i in range(ny):
-        for j in range(nx):
-            sub = np.ascontiguousarray(gray[ys[i]:ys[i + 1], xs[j]:xs[j + 1]])
-            lv = _levels_from_histogram(cv2.calcHist([sub], [0], None, bins, rng).ravel(), width, polarity)
-            if lv is not None and abs(lv.foreground - lv.background) >= min_contrast:
-                tmap[i, j] = lv.threshold
+    _, _, bg, fg, tmap = tiles
+    tmap = np.where(np.abs(fg - bg) >= min_contrast, tmap, np.nan)
     good = np.isfinite(tmap)
     if not good.any():
         return levels.threshold
@@ -566,6 +606,21 @@ def _tile_threshold(gray: np.ndarray, polarity: str, levels: GrayLevels, min_con
     if np.all(tmap == tmap.flat[0]):
         return float(tmap.flat[0])
     return cv2.resize(tmap.astype(np.float32), (w, h), interpolation=cv2.INTER_LINEAR)
+
+
+def _image_levels_fit(tiles, levels: GrayLevels, min_contrast: float) -> bool:
+    """True when every tile with two levels has its background and circle levels within
+    10 % of the contrast of the image's own (the rule by which :func:`_recut` keeps the
+    image's levels for a blob): then the image's threshold is every blob's, and the tile
+    map and the per-blob re-cut are skipped (the fast path: same result, a fraction of
+    the time)."""
+    if tiles is None:
+        return True
+    _, _, bg, fg, _ = tiles
+    two = np.isfinite(bg) & (np.abs(fg - bg) >= min_contrast)
+    same = 0.1 * abs(levels.foreground - levels.background)
+    return bool(np.all(np.abs(bg[two] - levels.background) <= same)
+                and np.all(np.abs(fg[two] - levels.foreground) <= same))
 
 
 def _candidates(contours, w_img: int, h_img: int, opts: ExtractOptions, rejected: dict | None):
@@ -675,8 +730,13 @@ def _extract_one(gray: np.ndarray, opts: ExtractOptions, polarity: str, levels: 
     local = opts.threshold == "auto"
     rejected = {"area": 0, "border": 0, "shape": 0}
     if local:
-        tmap = _tile_threshold(gray, polarity, levels, opts.min_contrast * scale)
-        binary = _cut(gray, tmap, bright)
+        tiles = _tile_levels(gray, polarity)
+        if _image_levels_fit(tiles, levels, opts.min_contrast * scale):
+            local = False                     # fast path: the image's levels are every blob's
+            binary = _cut(gray, levels.threshold, bright)
+        else:
+            tmap = _tile_threshold(gray, polarity, levels, opts.min_contrast * scale, tiles)
+            binary = _cut(gray, tmap, bright)
     else:
         binary = _cut(gray, float(opts.threshold), bright)
     busy = _too_busy(binary, opts)
@@ -697,6 +757,23 @@ def _extract_one(gray: np.ndarray, opts: ExtractOptions, polarity: str, levels: 
     if not keep:
         return Features.empty(opts.estimator, polarity, "no blob passed the area/shape/border filters",
                               levels, rejected)
+    return _measure(gray, binary, contours, hole_area, keep, rects, roundish, opts, polarity, levels,
+                    (tpix, bgpix, fgpix) if local else None, rejected)
+
+
+def _measure(gray: np.ndarray, binary, contours, hole_area, keep, rects, roundish, opts: ExtractOptions,
+             polarity: str, levels: GrayLevels, local_maps, rejected: dict) -> Features:
+    """The candidates' windows, masks, levels and the estimator: the part of :func:`extract`
+    after the contours, shared with :mod:`vps_centroid.track` (which finds the same contours
+    in windows only). ``binary`` is the thresholded image, or a callable
+    ``(y0, y1, x0, x1) -> window of it``; ``local_maps`` (threshold, background, circle
+    level per pixel) when blobs were cut at their own levels, else None."""
+    h_img, w_img = gray.shape
+    scale = 1.0 if gray.dtype == np.uint8 else 257.0
+    bright = polarity == "bright"
+    local = local_maps is not None
+    if local:
+        tpix, bgpix, fgpix = local_maps
     keep = np.array(keep)
     rk = rects[keep]
     k = len(keep)
@@ -710,7 +787,7 @@ def _extract_one(gray: np.ndarray, opts: ExtractOptions, polarity: str, levels: 
         fg_k = np.where(known, fg_k, levels.foreground)
         bg_k = np.where(known, bg_k, levels.background)
     else:
-        t_k = np.full(k, float(opts.threshold))
+        t_k = np.full(k, float(opts.threshold) if opts.threshold != "auto" else levels.threshold)
         fg_k, bg_k, known = np.full(k, levels.foreground), np.full(k, levels.background), np.zeros(k, bool)
     t = t_k[:, None, None]
     hollow = hole_area[keep] > np.maximum(2.0, 0.05 * np.array([cv2.contourArea(contours[n]) for n in keep]))
@@ -753,7 +830,7 @@ def _extract_one(gray: np.ndarray, opts: ExtractOptions, polarity: str, levels: 
         cv2.drawContours(own, [contours[keep[n]]], -1, 1, thickness=-1, offset=off)
         # the other blobs are the window's pixels past the threshold outside this blob (their
         # holes stay: a card lying in a dark blob's hole keeps its plate pixels)
-        other = (binary[y0[n]:y1[n], x0[n]:x1[n]] > 0) & (own == 0)
+        other = (_window_of(binary, y0[n], y1[n], x0[n], x1[n]) > 0) & (own == 0)
         other = cv2.dilate(other.view(np.uint8), np.ones((3, 3), np.uint8))
         valid[n, : shape[0], : shape[1]] &= ~((other > 0) & (own == 0))
     # pixels past the threshold in a window belong to its blob: other blobs' pixels are
@@ -826,6 +903,10 @@ def _extract_one(gray: np.ndarray, opts: ExtractOptions, polarity: str, levels: 
     o = order[ok[order]]
     return Features(xy[o], area[o], rk[o], mean_int[o], opts.estimator, polarity, levels, None, rejected,
                     hollow[o], known[o])
+
+
+def _window_of(binary, y0, y1, x0, x1) -> np.ndarray:
+    return binary(y0, y1, x0, x1) if callable(binary) else binary[y0:y1, x0:x1]
 
 
 def extract(image, options: ExtractOptions | None = None, **overrides) -> Features:

@@ -73,7 +73,7 @@ from scipy.spatial import cKDTree
 from .errors import ParameterError
 from .target import Target
 
-__all__ = ["Identification", "identify"]
+__all__ = ["Identification", "identify", "reidentify"]
 
 _ROT = (np.array([[1, 0], [0, 1]]), np.array([[0, -1], [1, 0]]),
         np.array([[-1, 0], [0, -1]]), np.array([[0, 1], [-1, 0]]))
@@ -686,3 +686,44 @@ def identify(features, target: Target, *, areas=None, image_size=None, previous:
     o = np.argsort(ids)
     fi = keep_idx[bl[o]]
     return Identification(ids[o], pts[fi], fi, None, resolved, spacing, n_in - len(ids), (), n_markers)
+
+
+def reidentify(features, previous: Identification, *, tolerance: float = 0.25) -> Identification | None:
+    """The previous frame's labelling carried over to this frame, or None when it cannot be.
+
+    The fast path of tracking: each previously identified circle is matched to the nearest
+    blob of this frame; the labelling is kept when every one is matched to its own blob within
+    ``tolerance`` x the previous spacing, none of those blobs is hollow, and the number of blobs
+    left over is the previous frame's (so no circle came into view or left it). Where it returns
+    an identification, :func:`identify` with ``previous`` gives the same ids for the same blobs
+    (the lattice is the same, and ``previous`` resolves any symmetry the same way); where the
+    view changed it returns None and the caller runs :func:`identify`.
+    """
+    if previous is None or not previous or not len(previous):
+        return None
+    if hasattr(features, "xy"):
+        pts = np.asarray(features.xy, dtype=np.float64).reshape(-1, 2)
+        hollow = getattr(features, "hollow", None)
+    else:
+        pts = np.asarray(features, dtype=np.float64).reshape(-1, 2)
+        hollow = None
+    n_in = len(pts)
+    k = len(previous)
+    if n_in - k != previous.unmatched or n_in < k or not np.isfinite(previous.spacing_px):
+        return None
+    finite = np.all(np.isfinite(pts), axis=1)
+    if not finite.all():
+        return None
+    tree = cKDTree(pts)
+    d, j = tree.query(previous.image_xy, k=1)
+    if not np.all(d <= tolerance * previous.spacing_px) or len(np.unique(j)) != k:
+        return None
+    if hollow is not None and len(hollow) == n_in and np.any(np.asarray(hollow, bool)[j]):
+        return None
+    keep = np.ones(n_in, bool)
+    if hollow is not None and len(hollow) == n_in:
+        keep &= ~np.asarray(hollow, bool)
+    p = pts[keep]
+    spacing = float(np.median(cKDTree(p).query(p, k=2)[0][:, 1])) if len(p) > 1 else previous.spacing_px
+    return Identification(previous.ids, pts[j], j, None, previous.resolved_by, spacing, n_in - k, (),
+                          previous.markers)

@@ -436,6 +436,10 @@ class PoseTracker:
         straddle a move.
     image_size : (width, height), optional
         For identification of partial views (defaults to the camera's size).
+    reidentify_every : int
+        Frames between full identifications (1: every frame); between them the previous
+        frame's labelling is carried over where it holds (same blobs, each within a quarter
+        pitch of where it was: :func:`vps_centroid.identify.reidentify`).
     consistency : ConsistencyOptions, optional
         The test every pose passes before it is reported (:mod:`vps_centroid.consistency`:
         enough features spread over the target, the target's circle size at that pose,
@@ -445,7 +449,7 @@ class PoseTracker:
     def __init__(self, target: Target, camera: CameraModel | None = None, options: PoseOptions | None = None,
                  *, block_size: int = 32, move_threshold_m: float = 2e-4,
                  move_threshold_rad: float = math.radians(0.05), history_blocks: int = 8,
-                 consistency=None, max_candidates: int | None = None):
+                 consistency=None, max_candidates: int | None = None, reidentify_every: int = 30):
         from .averaging import BlockAverager
         from .consistency import ConsistencyOptions
 
@@ -464,6 +468,14 @@ class PoseTracker:
         #: grows with them; a target image shows at most its own circles and some clutter)
         self.max_candidates = int(max_candidates) if max_candidates is not None else 4 * target.count + 200
         self._floors: list = []
+        #: frames between full identifications; between them the previous frame's labelling is
+        #: carried over where it holds (:func:`vps_centroid.identify.reidentify`); 1: every frame
+        self.reidentify_every = int(reidentify_every)
+        self._since_identify = 0
+        if self.options.quantization_floor:
+            from . import quantization
+
+            quantization.warm_up()          # its imports (scipy) off the first frame's path
 
     def reset(self) -> None:
         self.previous = None
@@ -486,12 +498,16 @@ class PoseTracker:
             return None
         r = math.sqrt(float(np.median(a)) / math.pi)
         contrast = abs(levels.foreground - levels.background) if levels is not None else None
-        return est, min(max(r, 0.5), 500.0), contrast
+        r = min(max(r, 0.5), 500.0)
+        from .quantization import prefetch
+
+        prefetch(est, r, contrast)          # the neighbouring keys, off this thread
+        return est, r, contrast
 
     def process(self, features, *, stamp_s: float = float("nan")) -> TrackStep:
         """One frame's features (``extract`` output) -> identification, pose, maybe an average."""
         from .consistency import check_pose
-        from .identify import identify
+        from .identify import identify, reidentify
 
         size = (self.camera.width, self.camera.height) if self.camera is not None else None
         n_cand = len(getattr(features, "xy", features))
@@ -500,10 +516,15 @@ class PoseTracker:
                                           f"looked at for a {self.target.rows} x {self.target.cols} target",
                                           unmatched=n_cand)
             return TrackStep(ident, PoseEstimate.failed(f"no identification: {ident.reason}"))
+        ident = None
+        if self.reidentify_every > 1 and self._since_identify < self.reidentify_every:
+            ident = reidentify(features, self.previous)          # the previous labelling, when it holds
+        self._since_identify = 1 if ident is None else self._since_identify + 1
         try:
             with np.errstate(invalid="ignore", divide="ignore", over="ignore"):   # degenerate fits give NaN
-                ident = identify(features, self.target, image_size=size, previous=self.previous,
-                                 min_features=self.options.min_features)
+                if ident is None:
+                    ident = identify(features, self.target, image_size=size, previous=self.previous,
+                                     min_features=self.options.min_features)
         except (np.linalg.LinAlgError, cv2.error, FloatingPointError) as exc:   # degenerate blobs
             ident = Identification.failed(f"identification failed on degenerate blobs: {type(exc).__name__}: "
                                           f"{str(exc)[:80]}", unmatched=len(getattr(features, "xy", features)))

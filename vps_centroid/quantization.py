@@ -14,6 +14,8 @@ camera delivers them (background 0, circle ``contrast_levels``): for ``weighted`
 from __future__ import annotations
 
 import math
+import queue
+import threading
 from functools import lru_cache
 
 import numpy as np
@@ -22,7 +24,8 @@ from .errors import ParameterError
 from .extract import ESTIMATORS, estimate_windows
 from .sim.render import RENDER_MODES, disc_coverage_stack
 
-__all__ = ["quantization_errors", "sigma_q_px", "subpixel_offsets", "quantization_covariance"]
+__all__ = ["quantization_errors", "sigma_q_px", "subpixel_offsets", "quantization_covariance", "prefetch",
+           "warm_up"]
 
 
 def subpixel_offsets(step: float) -> np.ndarray:
@@ -114,7 +117,9 @@ def _autocorrelation(estimator: str, radius_q: float, contrast_q: int | None) ->
     m = _error_maps(estimator, radius_q, contrast_q)
     f = np.fft.fft2(m)
     n = m.shape[1] * m.shape[2]
-    return np.real(np.fft.ifft2(np.conj(f)[:, None] * f[None, :])) / n
+    out = np.real(np.fft.ifft2(np.conj(f)[:, None] * f[None, :])) / n
+    _done.add((estimator, radius_q, contrast_q))
+    return out
 
 
 def quantization_covariance(estimator: str, radius_px: float, xy_px, contrast_levels: float | None = None
@@ -146,3 +151,58 @@ def quantization_covariance(estimator: str, radius_px: float, xy_px, contrast_le
         for b in range(2):
             out[:, a, :, b] = ac[a, b][iy, ix]
     return out.reshape(2 * k, 2 * k)
+
+
+# ---- off the hot path -------------------------------------------------------------------
+# A live node meets a new (radius, contrast) key whenever the target moves or the light
+# changes by a gray level; each costs 30-70 ms of rendering. prefetch() computes the keys
+# next to the one in use on a background thread, so that the frame which needs one finds it
+# cached: the numbers are the same (the same function, the same key), only the time moves.
+_queue: queue.Queue = queue.Queue()
+_queued: set = set()
+_lock = threading.Lock()
+_worker: threading.Thread | None = None
+
+
+def _work() -> None:
+    while True:
+        key = _queue.get()
+        try:
+            _autocorrelation(*key)
+        except Exception:  # noqa: BLE001 - a background guess must never hurt; the caller computes it itself
+            pass
+        finally:
+            with _lock:
+                _queued.discard(key)
+
+
+_done: set = set()      # keys whose table is cached
+
+
+def _key(estimator: str, radius_px: float, contrast_levels) -> tuple:
+    c = None if contrast_levels is None else max(1, int(round(abs(float(contrast_levels)))))
+    return estimator, round(float(radius_px) * 4) / 4, c
+
+
+def prefetch(estimator: str, radius_px: float, contrast_levels: float | None = None) -> None:
+    """Compute, on a background thread, the covariance tables of the keys next to this one
+    (radius +-0.25 px, contrast +-1 and +-2 levels), so that :func:`quantization_covariance`
+    finds them cached when the circles' size or the light changes a little."""
+    global _worker
+    if estimator not in ESTIMATORS or not (math.isfinite(radius_px) and 0.5 <= radius_px <= 500):
+        return
+    e, r, c = _key(estimator, radius_px, contrast_levels)
+    keys = [(e, r + dr, None if c is None else c + dc) for dr in (0.0, 0.25, -0.25) for dc in (0, 1, -1, 2, -2)]
+    with _lock:
+        if _worker is None:
+            _worker = threading.Thread(target=_work, name="vps_quantization_prefetch", daemon=True)
+            _worker.start()
+        for key in keys:
+            if key[1] >= 0.5 and (key[2] is None or key[2] >= 1) and key not in _done and key not in _queued:
+                _queued.add(key)
+                _queue.put(key)
+
+
+def warm_up() -> None:
+    """Nothing to compute before the first circle is seen (its radius is not known): this
+    module's import (the renderer, with scipy) is the start-up cost, paid by importing it."""

@@ -24,7 +24,8 @@ counted from gaps in the header stamps (``frames_missing_stamps``). Bad input (a
 package cannot read, a degenerate CameraInfo, an image without circles) is rejected with its
 reason, counted and reported; the node keeps running.
 
-The processing is the core's (one implementation, live and offline): ``extract`` ->
+The processing is the core's (one implementation, live and offline): ``extract`` (tracked between
+full searches: :class:`vps_centroid.track.FeatureTracker`, ``full_search_every``) ->
 :class:`vps_centroid.pose.PoseTracker` (identify, pose with tilt/distortion compensation,
 block averaging). Parameters: :data:`vps_centroid.ros.params.CENTROID_PARAMETERS`.
 """
@@ -41,10 +42,10 @@ from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import CameraInfo, Image
 
 from vps_centroid.errors import VpsError
-from vps_centroid.extract import extract
 from vps_centroid.interfaces import DiagnosticStatusSpec
 from vps_centroid.pose import PoseTracker
 from vps_centroid.streams import AveragedCentroids, CentroidAverager, StampGapCounter
+from vps_centroid.track import FeatureTracker, TrackOptions
 
 from . import convert
 from .outputs import OUTPUT_PARAMETERS, NodeOutputs
@@ -133,6 +134,7 @@ class CentroidNode(Node):
         self._diag_period_s = float(p("diagnostics_period_s").value)
         self._diag_last = (time.monotonic(), 0)
         self.create_timer(self._diag_period_s, self._publish_diagnostics)
+        self._tracker_for(self._config)       # built now: its imports and tables off the first frame
         self._worker = threading.Thread(target=self._work, name="centroid_node_worker", daemon=True)
         self._worker.start()
         self.get_logger().info(
@@ -205,7 +207,9 @@ class CentroidNode(Node):
         if self._tracker is None or self._tracker_config is not cfg:
             self._tracker = PoseTracker(cfg.target, None, cfg.pose, block_size=cfg.block_size,
                                         move_threshold_m=cfg.move_threshold_m,
-                                        move_threshold_rad=cfg.move_threshold_rad)
+                                        move_threshold_rad=cfg.move_threshold_rad,
+                                        reidentify_every=cfg.full_search_every)
+            self._features = FeatureTracker(cfg.extract, TrackOptions(full_every=cfg.full_search_every))
             self._averager = CentroidAverager(cfg.block_size, cfg.move_threshold_px)
             self._tracker_config = cfg
         return self._tracker
@@ -243,7 +247,7 @@ class CentroidNode(Node):
                          f"{camera.width}x{camera.height}")
             camera = None
         tracker.camera = camera
-        features = extract(gray, cfg.extract)
+        features = self._features.update(gray)     # extract's result: tracked, or a full search
         spent = time.perf_counter() - t0
         if spent > cfg.frame_budget_s:         # checked between stages: OpenCV calls cannot be interrupted
             self._reject(f"frame abandoned after extraction: {spent:.3g} s, over frame_budget_s "
@@ -253,6 +257,8 @@ class CentroidNode(Node):
             self._base_ns = stamp
         step = tracker.process(features, stamp_s=(stamp - self._base_ns) * 1e-9)
         ident, est = step.identification, step.estimate
+        if not est and camera is not None:
+            self._features.reset("no pose on the last frame")   # search the next frame in full
         ids = np.asarray(ident.ids, np.int64)
         xy = np.asarray(ident.image_xy, np.float64).reshape(-1, 2)
         area = np.asarray(features.area, np.float64)[ident.feature_index] if len(ids) else np.zeros(0)
@@ -332,6 +338,8 @@ class CentroidNode(Node):
                 ("stamps_out_of_order", str(s.gaps.out_of_order)),
                 ("stamp_jumps", str(s.gaps.jumps)),
                 ("frames_over_budget", str(s.over_budget)),
+                ("full_searches", str(self._features.full_searches)),
+                ("tracked_frames", str(self._features.tracked_frames)),
                 ("processing_ms_max", f"{s.worst_processing_ms:.2f}"),
                 ("camera_period_s", f"{s.gaps.period_s:.6f}"),
                 ("features_found", str(s.last_features)),

@@ -109,6 +109,9 @@ CENTROID_PARAMETERS = (
          "busy before contours are traced (0: no bound)", range=(0, 1_000_000_000)),
     Spec("max_blobs", 5000, "contours above which an image is refused as too busy (0: no bound)",
          range=(0, 1_000_000_000)),
+    Spec("full_search_every", 30, "frames between full searches of the image; between them each circle is "
+         "measured in a window around where the last frames put it, with the same result (1: search every frame)",
+         range=(1, 100000)),
     Spec("target_tolerance_m", 0.0, "std of each circle centre's position on the real target (m), added to the "
          "pose covariances (manufacturing tolerance; averaging does not remove it)", range=(0.0, 0.01)),
 )
@@ -128,6 +131,7 @@ class CentroidConfig:
     move_threshold_px: float
     max_image_pixels: int = 5_242_880
     frame_budget_s: float = 1.0
+    full_search_every: int = 30
 
 
 def centroid_config_from_values(values: dict, *, previous: CentroidConfig | None = None) -> CentroidConfig:
@@ -163,7 +167,8 @@ def centroid_config_from_values(values: dict, *, previous: CentroidConfig | None
         raise ParameterError(f"block_size must be >= 3, got {block!r}")
     return CentroidConfig(extract, pose, target, tfile, block, float(values["move_threshold_mm"]) * 1e-3,
                           math.radians(float(values["move_threshold_deg"])), float(values["move_threshold_px"]),
-                          int(values.get("max_image_pixels", 5_242_880)), float(values.get("frame_budget_s", 1.0)))
+                          int(values.get("max_image_pixels", 5_242_880)), float(values.get("frame_budget_s", 1.0)),
+                          int(values.get("full_search_every", 30)))
 
 
 # ---- start-up: --help, params files --------------------------------------------------
