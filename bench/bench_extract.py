@@ -4,7 +4,17 @@ SimpleBlobDetector measured in the same run on the same renders.
 Prints: sweep time (49 radii x 441 offsets x 3 estimators; target <= 10 s), the
 SimpleBlobDetector's centroid error at R = 20 on the sweep's renders, and the time per
 VGA frame with 36 circles for our weighted extractor and the detector (ratio >= 5).
+
+``--track`` (or ``--only-track``): the live node's work in one process, no DDS: tracked
+extraction (:class:`vps_centroid.track.FeatureTracker`) + identification + pose
+(:class:`vps_centroid.pose.PoseTracker`) on simulated camera_sync frames (gray noise, line
+jitter, sync wobble, vibration) of the 6 x 6 target, weighted estimator, at VGA and 1080p:
+frames/s by wall clock and CPU ms per frame, beside the same work with a full search on every
+frame (``full_search_every`` 1) in the same run. Targets: 1,000 VGA and 300 1080p frames/s.
+
+    .venv/bin/python bench/bench_extract.py --only-track [--frames 600]
 """
+import argparse
 import sys
 import time
 
@@ -43,7 +53,54 @@ def best_of(fn, repeat):
     return min(times), float(np.median(times))
 
 
+def track_bench(n_frames: int) -> None:
+    """In-process extract + track + pose, frames/s (see the module docstring)."""
+    from vps_centroid.pose import PoseTracker
+    from vps_centroid.sim import Scene, Simulator
+    from vps_centroid.sim.presets import preset_effects
+    from vps_centroid.track import FeatureTracker, TrackOptions
+
+    for name, (h, w) in (("VGA", (480, 640)), ("1080p", (1080, 1920))):
+        scene = Scene.stationary(radius_px=15.0 * h / 480, width=w, height=h)
+        frames = [f.image for f in Simulator(scene, preset_effects("camera_sync"), seed=1).run(60)]
+        res = {}
+        for every in (30, 1):
+            ft = FeatureTracker(ExtractOptions(estimator="weighted"), TrackOptions(full_every=every))
+            pt = PoseTracker(scene.target, scene.camera, block_size=25, reidentify_every=every)
+            for img in frames[:5]:                          # warm-up: tables, caches
+                pt.process(ft.update(img))
+            n = n_frames if every > 1 else max(60, n_frames // 10)
+            poses = 0
+            c0, w0 = time.process_time(), time.perf_counter()
+            for i in range(n):
+                f = ft.update(frames[i % len(frames)])
+                step = pt.process(f)
+                poses += bool(step.estimate)
+                if not step.estimate:
+                    ft.reset()
+            wall, cpu = time.perf_counter() - w0, time.process_time() - c0
+            res[every] = (n / wall, cpu / n * 1e3, poses, n, ft.full_searches, len(f))
+        (fps, cpu, poses, n, full, nf), (fps1, cpu1, *_rest) = res[30], res[1]
+        target = 1000 if name == "VGA" else 300
+        print(f"{name} {w}x{h}, 36 circles, weighted: tracked {fps:.0f} frames/s wall, {cpu:.2f} ms CPU/frame "
+              f"(target >= {target}/s; {poses}/{n} poses, {full} full searches, {nf} features); full search "
+              f"every frame {fps1:.0f} frames/s, {cpu1:.2f} ms CPU/frame: tracking {cpu1 / cpu:.1f}x less CPU",
+              flush=True)
+
+
 def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--track", action="store_true", help="also the in-process extract + track + pose bench")
+    ap.add_argument("--only-track", action="store_true", help="only that bench")
+    ap.add_argument("--frames", type=int, default=600, help="frames per tracked measurement (default 600)")
+    args = ap.parse_args()
+    if args.frames < 10:
+        print("ERROR: --frames must be >= 10", file=sys.stderr)
+        return 2
+    if args.track or args.only_track:
+        track_bench(args.frames)
+        if args.only_track:
+            return 0
     t = time.perf_counter()
     q = quantization_study(np.arange(2, 51))
     sweep_s = time.perf_counter() - t

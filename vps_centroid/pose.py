@@ -269,7 +269,8 @@ def _initial_pose(obj, img, K):
 
 
 def estimate_pose(identification, target: Target, camera: CameraModel | None,
-                  options: PoseOptions | None = None, *, image_xy=None, quantization=None) -> PoseEstimate:
+                  options: PoseOptions | None = None, *, image_xy=None, quantization=None,
+                  initial: Pose | None = None) -> PoseEstimate:
     """Pose of the target from one frame's identified centroids.
 
     Parameters
@@ -286,6 +287,11 @@ def estimate_pose(identification, target: Target, camera: CameraModel | None,
         ``options.quantization_floor``): the circles' errors with their correlations
         over the grid (:func:`vps_centroid.quantization.quantization_covariance`),
         propagated through the weighted least squares of the pose.
+    initial : Pose, optional
+        A start for the solver (the last frame's pose, when tracking): the Levenberg-Marquardt
+        refinement starts there instead of at IPPE's solutions, and falls back to them when it
+        ends more than 1 px RMS from the points. Same minimum, same stopping rule, so the same
+        pose to the solver's precision.
 
     Returns
     -------
@@ -326,10 +332,23 @@ def estimate_pose(identification, target: Target, camera: CameraModel | None,
     if spread[-1] < 1e-6 * max(spread[0], 1e-12):
         return PoseEstimate.failed(f"the {len(ids)} identified features are collinear", ids)
     obj = obj_all.reshape(-1, 1, 3)
-    start = _initial_pose(obj, ideal.reshape(-1, 1, 2), K)
-    if isinstance(start, str):
-        return PoseEstimate.failed(start, ids)
-    rvec, tvec = _refine(obj, ideal.reshape(-1, 1, 2), K, *start)
+    rvec = None
+    if initial is not None:
+        # warm start (tracking): refine from the last pose; kept when it lands on the points
+        rvec, tvec = _refine(obj, ideal.reshape(-1, 1, 2), K, initial.rvec.reshape(3, 1),
+                             np.asarray(initial.translation_m, np.float64).reshape(3, 1))
+        ok_start = np.all(np.isfinite(rvec)) and np.all(np.isfinite(tvec))
+        if ok_start:
+            p0 = Pose.from_rvec_tvec(rvec, tvec)
+            ok_start = p0.translation_m[2] > 0 and float(np.sqrt(np.mean(np.sum(
+                (ideal - _project_ideal(camera, p0, obj_all)) ** 2, axis=1)))) <= 1.0
+        if not ok_start:
+            rvec = None
+    if rvec is None:
+        start = _initial_pose(obj, ideal.reshape(-1, 1, 2), K)
+        if isinstance(start, str):
+            return PoseEstimate.failed(start, ids)
+        rvec, tvec = _refine(obj, ideal.reshape(-1, 1, 2), K, *start)
     if not (np.all(np.isfinite(rvec)) and np.all(np.isfinite(tvec))):
         return PoseEstimate.failed("PnP refinement diverged", ids)
     b_t = np.zeros((len(ids), 2))
@@ -472,6 +491,7 @@ class PoseTracker:
         #: carried over where it holds (:func:`vps_centroid.identify.reidentify`); 1: every frame
         self.reidentify_every = int(reidentify_every)
         self._since_identify = 0
+        self._last_pose = None
         if self.options.quantization_floor:
             from . import quantization
 
@@ -479,6 +499,7 @@ class PoseTracker:
 
     def reset(self) -> None:
         self.previous = None
+        self._last_pose = None
         self._block_first = None
         self.averager.reset()
         self._floors = []
@@ -519,6 +540,7 @@ class PoseTracker:
         ident = None
         if self.reidentify_every > 1 and self._since_identify < self.reidentify_every:
             ident = reidentify(features, self.previous)          # the previous labelling, when it holds
+        carried = ident is not None
         self._since_identify = 1 if ident is None else self._since_identify + 1
         try:
             with np.errstate(invalid="ignore", divide="ignore", over="ignore"):   # degenerate fits give NaN
@@ -532,7 +554,8 @@ class PoseTracker:
             self.previous = ident
         quant = self._quantization(features, ident) if ident and self.options.quantization_floor else None
         try:
-            est = estimate_pose(ident, self.target, self.camera, self.options, quantization=quant)
+            warm = self._last_pose if carried else None           # PnP warm start while tracking
+            est = estimate_pose(ident, self.target, self.camera, self.options, quantization=quant, initial=warm)
         except (ParameterError, PoseError, cv2.error) as exc:     # a stream must not stop on one frame
             est = PoseEstimate.failed(f"pose failed: {exc}", ident.ids)
         if est:
@@ -541,6 +564,7 @@ class PoseTracker:
             if why is not None:
                 self.previous = None           # an inconsistent labelling must not steer the next frame
                 est = PoseEstimate.failed(f"inconsistent pose: {why}", est.ids)
+        self._last_pose = est.pose if est else None
         if not est:
             return TrackStep(ident, est)
         restarted = False
