@@ -7,11 +7,15 @@ arrival. Latency = arrival - image stamp (one clock: same machine). The node und
 is a bare rclpy echo node (``--node echo``: the transport limit) and, when it exists,
 ``centroid_node`` (``--node centroid``), measured in the same run.
 
-Prints, per resolution x rate x Fast DDS profile: frames sent, answers received,
-throughput (answers/s), p50 and p99 latency (ms). No pass/fail: numbers to compare
-with each other (e.g. centroid_node p50 / echo p50 at the same setting).
+Prints, per stream (resolution x rate) x Fast DDS profile, for each node in the same run:
+frames sent, answers received (and the fraction answered), throughput (answers/s), p50, p99
+and max latency (ms), and the node process's CPU time per answered frame (ms, from
+/proc/PID/stat over the measured run), then the ratio of centroid_node's p99 to echo's.
+No pass/fail: numbers to compare with each other.
 
-    .venv/bin/python bench/bench_latency.py [--seconds 3] [--node echo --node centroid]
+    .venv/bin/python bench/bench_latency.py                  # short: VGA 60/200, 1080p 60, SHM, both nodes
+    .venv/bin/python bench/bench_latency.py --all            # every size x 15/30/60/200 fps x both profiles
+    .venv/bin/python bench/bench_latency.py --streams 1080p@60 --profiles shm --seconds 10
     .venv/bin/python bench/bench_latency.py --overload [--seconds 20]
 
 The source publishes a rendered 6 x 6 target (radius 15 px at VGA, 30 px at 1080p) and its
@@ -39,7 +43,8 @@ import numpy as np
 REPO = Path(__file__).resolve().parents[1]
 PROFILE = REPO / "config" / "fastdds_shm.xml"
 SIZES = {"VGA": (480, 640), "1080p": (1080, 1920)}
-RATES = (15, 30, 60)
+RATES = (15, 30, 60, 200)
+SHORT_STREAMS = ("VGA@60", "VGA@200", "1080p@60")
 
 
 def run_echo() -> int:
@@ -97,9 +102,21 @@ def measure(kind: str, size: str, rate_hz: float, seconds: float, shm: bool, *, 
     if raw:
         return res
     lat_ms = np.array(res["lat"])
-    return {"sent": int(res["sent"]), "received": len(lat_ms), "rate": len(lat_ms) / seconds,
-            "p50": float(np.percentile(lat_ms, 50)) if len(lat_ms) else float("nan"),
-            "p99": float(np.percentile(lat_ms, 99)) if len(lat_ms) else float("nan")}
+    n = len(lat_ms)
+    return {"sent": int(res["sent"]), "received": n, "rate": n / seconds,
+            "p50": float(np.percentile(lat_ms, 50)) if n else float("nan"),
+            "p99": float(np.percentile(lat_ms, 99)) if n else float("nan"),
+            "max": float(lat_ms.max()) if n else float("nan"),
+            "cpu_ms": res.get("cpu_s", float("nan")) / n * 1e3 if n else float("nan")}
+
+
+def _cpu_s(pid: int) -> float:
+    """User + system CPU time (s) of a process so far (its threads included)."""
+    try:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+        return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+    except (OSError, IndexError, ValueError):
+        return float("nan")
 
 
 def _rss_kb(pid: int) -> int:
@@ -179,6 +196,7 @@ def run_source(size: str, rate_hz: float, seconds: float, node_pid: int = 0) -> 
             sent = 0
             t_run[0] = time.monotonic()
             diag_start = dict(diag)
+            cpu0 = _cpu_s(node_pid) if node_pid else float("nan")
         t_next = time.monotonic()
         t_end = t_next + duration
         while time.monotonic() < t_end:
@@ -197,7 +215,8 @@ def run_source(size: str, rate_hz: float, seconds: float, node_pid: int = 0) -> 
     t_end = time.monotonic() + 1.2          # the last answers and one more /diagnostics
     while time.monotonic() < t_end:
         ex.spin_once(timeout_sec=0.05)
-    print(json.dumps({"sent": sent, "lat": [round(v, 3) for v in lat], "arrival": [round(v, 4) for v in arrival],
+    cpu = (_cpu_s(node_pid) - cpu0) if node_pid else float("nan")
+    print(json.dumps({"sent": sent, "cpu_s": cpu, "lat": [round(v, 3) for v in lat], "arrival": [round(v, 4) for v in arrival],
                       "rss_kb": rss, "diag": diag, "diag_start": diag_start}))
     rclpy.try_shutdown()
     return 0
@@ -213,24 +232,56 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seconds", type=float, default=3.0, help="measured time per setting (s)")
     parser.add_argument("--node", action="append", choices=("echo", "centroid"), help="node(s) under test")
-    parser.add_argument("--sizes", nargs="+", default=list(SIZES), choices=list(SIZES))
-    parser.add_argument("--rates", nargs="+", type=float, default=list(RATES))
+    parser.add_argument("--streams", nargs="+", metavar="SIZE@FPS",
+                        help=f"streams to measure (default {' '.join(SHORT_STREAMS)}; sizes {', '.join(SIZES)})")
+    parser.add_argument("--profiles", nargs="+", choices=("default", "shm"), default=None,
+                        help="Fast DDS profiles (default: shm; with --all both)")
+    parser.add_argument("--all", action="store_true", help="every size x 15/30/60/200 fps x both profiles")
     parser.add_argument("--overload", action="store_true",
                         help="centroid_node at 1080p at twice its capacity (latency, memory, drops)")
+    parser.add_argument("--json", metavar="FILE", help="write every measurement to FILE")
     args = parser.parse_args(argv)
-    nodes = args.node or ["echo"]
+    nodes = args.node or ["echo", "centroid"]
     os.environ.setdefault("AMENT_PREFIX_PATH", str(REPO / ".venv"))
+    if args.seconds <= 0:
+        print("ERROR: --seconds must be > 0", file=sys.stderr)
+        return 2
     if args.overload:
         return overload(args.seconds)
-    print(f"{'node':9s} {'profile':8s} {'size':6s} {'fps':>5s} {'sent':>6s} {'recv':>6s} {'out/s':>7s} "
-          f"{'p50 ms':>8s} {'p99 ms':>8s}")
-    for size in args.sizes:
-        for rate in args.rates:
-            for shm in (False, True):
-                for kind in nodes:
-                    r = measure(kind, size, rate, args.seconds, shm)
-                    print(f"{kind:9s} {'shm' if shm else 'default':8s} {size:6s} {rate:5.0f} {r['sent']:6d} "
-                          f"{r['received']:6d} {r['rate']:7.1f} {r['p50']:8.2f} {r['p99']:8.2f}", flush=True)
+    streams = [f"{s}@{r:g}" for s in SIZES for r in RATES] if args.all else (args.streams or list(SHORT_STREAMS))
+    parsed = []
+    for st in streams:
+        size, _, rate = st.partition("@")
+        try:
+            fps = float(rate)
+        except ValueError:
+            fps = -1.0
+        if size not in SIZES or not 0 < fps <= 2000:
+            print(f"ERROR: stream {st!r} is not SIZE@FPS with SIZE one of {', '.join(SIZES)} and 0 < FPS <= 2000",
+                  file=sys.stderr)
+            return 2
+        parsed.append((size, fps))
+    profiles = args.profiles or (["default", "shm"] if args.all else ["shm"])
+    print(f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores; {args.seconds:g} s per setting", flush=True)
+    print(f"{'node':9s} {'profile':8s} {'size':6s} {'fps':>5s} {'sent':>6s} {'recv':>6s} {'answd':>6s} {'out/s':>7s} "
+          f"{'p50 ms':>8s} {'p99 ms':>8s} {'max ms':>8s} {'cpu ms/fr':>9s}")
+    rows = []
+    for size, rate in parsed:
+        for prof in profiles:
+            res = {}
+            for kind in nodes:
+                r = measure(kind, size, rate, args.seconds, prof == "shm")
+                res[kind] = r
+                rows.append({"node": kind, "profile": prof, "size": size, "fps": rate, **r})
+                frac = r["received"] / max(r["sent"], 1)
+                print(f"{kind:9s} {prof:8s} {size:6s} {rate:5.0f} {r['sent']:6d} {r['received']:6d} {frac:6.1%} "
+                      f"{r['rate']:7.1f} {r['p50']:8.2f} {r['p99']:8.2f} {r['max']:8.2f} {r['cpu_ms']:9.2f}",
+                      flush=True)
+            if "echo" in res and "centroid" in res:
+                print(f"  {size}@{rate:g} {prof}: centroid_node p99 / echo p99 = "
+                      f"{res['centroid']['p99'] / res['echo']['p99']:.2f}x", flush=True)
+    if args.json:
+        Path(args.json).write_text(json.dumps(rows, indent=1))
     return 0
 
 

@@ -17,6 +17,7 @@
     move_threshold_deg: 0.25       # ~10 sigma of single-frame out-of-plane rotation noise
     move_threshold_px: 0.5       # median centroid move that restarts the centroid block
     image_reliability: best_effort   # best_effort (matches every publisher) | reliable
+    image_transport: raw         # raw (camera/image_raw) | compressed (camera/image_raw/compressed, jpeg/png)
     image_depth: 1               # KEEP_LAST depth; the node itself keeps only the latest frame
     diagnostics_period_s: 1.0
     # outputs for people and TF (README topic table)

@@ -33,6 +33,9 @@ from vps_centroid.track import FeatureTracker, TrackOptions
 
 from .stats.timebase import TimeBase, regularize, timebase_from_stamps
 
+#: image messages re-extracted from (CompressedImage: jpeg/png, decoded by OpenCV)
+_IMAGE_TYPES = ("sensor_msgs/msg/Image", "sensor_msgs/msg/CompressedImage")
+
 __all__ = ["FeatureSeries", "series_from_arrays", "series_from_recording", "series_from_images",
            "series_from_centroids", "series_from_simulation"]
 
@@ -330,9 +333,9 @@ def series_from_recording(path, *, source: str = "auto", estimator: str | None =
     if image_topic is not None:
         # a topic asked for by name must exist and hold images: never fall back silently
         name = bag._resolve(image_topic)
-        if topics[name] != "sensor_msgs/msg/Image":
+        if topics[name] not in _IMAGE_TYPES:
             raise RecordingError(f"{bag.path.name}: topic {name!r} holds {topics[name]}, not sensor_msgs/msg/Image")
-    has_i = any(ty == "sensor_msgs/msg/Image" for ty in topics.values())
+    has_i = any(ty in _IMAGE_TYPES for ty in topics.values())
     if source == "auto":
         source = "images" if (estimator is not None or image_topic is not None or not has_c) else "centroids"
     if source == "centroids" and not has_c:
@@ -352,7 +355,9 @@ def series_from_recording(path, *, source: str = "auto", estimator: str | None =
         if bag.message_count is not None:
             total = _topic_count(bag, "/" + centroids_topic.lstrip("/")) or _topic_count(bag, centroids_topic)
     else:
-        name = bag.topic_of_type("sensor_msgs/msg/Image", image_topic)
+        has_raw = any(ty == "sensor_msgs/msg/Image" for ty in topics.values())
+        name = bag.topic_of_type("sensor_msgs/msg/Image" if has_raw or image_topic else
+                                 "sensor_msgs/msg/CompressedImage", image_topic)
         it = _prefetch(bag.images(name))
         if bag.message_count is not None:
             total = _topic_count(bag, name)

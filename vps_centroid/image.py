@@ -220,3 +220,52 @@ def read_image_file(path, *, max_pixels: int = MAX_IMAGE_PIXELS) -> np.ndarray:
     if img.ndim == 3 and img.shape[2] == 4:
         img = img[..., :3]
     return img
+
+
+# ---- compressed images (sensor_msgs/CompressedImage) --------------------------------------
+#: the formats of sensor_msgs/CompressedImage the package decodes (image_transport's
+#: ``compressed`` plugin writes e.g. ``mono8; jpeg compressed mono8``; plain ``jpeg``/``png``
+#: are what most drivers write)
+COMPRESSED_FORMATS = ("jpeg", "png")
+
+
+def image_from_compressed(data, fmt: str = "", *, max_pixels: int = MAX_IMAGE_PIXELS) -> np.ndarray:
+    """A ``sensor_msgs/CompressedImage`` payload (JPEG or PNG) -> 2-D gray uint8/uint16,
+    decoded by OpenCV (``cv2.imdecode``, unchanged depth; colour to luma as for bgr8).
+
+    The size the header claims is checked before decoding (as for image files).
+
+    Raises
+    ------
+    InvalidImageError
+        Empty data, a format other than JPEG/PNG, a damaged stream, or too many pixels.
+    """
+    import cv2
+
+    buf = np.frombuffer(memoryview(data).cast("B") if not isinstance(data, np.ndarray) else data, np.uint8)
+    if buf.size == 0:
+        raise InvalidImageError("empty compressed image (no data)")
+    f = str(fmt).lower()
+    head = bytes(buf[:8])
+    kind = "png" if head == b"\x89PNG\r\n\x1a\n" else "jpeg" if head[:2] == b"\xff\xd8" else ""
+    if not kind:
+        raise InvalidImageError(f"compressed image of format {str(fmt)[:60]!r} is neither JPEG nor PNG "
+                                f"(its first bytes {head[:4].hex()})")
+    if f and "jpeg" not in f and "jpg" not in f and "png" not in f:
+        raise InvalidImageError(f"compressed image format {str(fmt)[:60]!r}: the package decodes {COMPRESSED_FORMATS}")
+    info = image_header_size(bytes(buf[:65536]))
+    if info is not None and info[0] is not None and info[1] is not None and info[0] * info[1] > max_pixels:
+        raise InvalidImageError(f"compressed image claims {info[0]} x {info[1]} pixels, more than {max_pixels:.3g}")
+    try:
+        img = cv2.imdecode(buf, cv2.IMREAD_UNCHANGED)
+    except cv2.error as exc:
+        lines = [ln for ln in str(exc).strip().splitlines() if ln.strip()]
+        raise InvalidImageError(f"cannot decode the {kind} image: OpenCV refused it ({lines[-1][:120] if lines else exc})"
+                                ) from None
+    if img is None or img.size == 0:
+        raise InvalidImageError(f"cannot decode the {kind} image: damaged or truncated")
+    if img.ndim == 3:
+        img = img[..., :3] if img.shape[2] >= 3 else img[..., 0]
+    if img.ndim == 3 and img.dtype != np.uint8:
+        raise InvalidImageError(f"a {img.dtype} colour {kind} image: the package reads 16-bit images as mono only")
+    return to_gray(img, encoding="bgr8" if img.ndim == 3 else None)

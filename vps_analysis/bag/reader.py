@@ -39,10 +39,11 @@ from vps_centroid.errors import RecordingError
 from .messages import unpack_centroids
 
 __all__ = ["open_bag", "BagReader", "Record", "Frame", "TruncatedRecordingWarning", "IntegrityWarning",
-           "DamagedChunkError", "IMAGE_TYPE", "CAMERA_INFO_TYPE", "POINTCLOUD2_TYPE", "MAX_CHUNK_BYTES"]
+           "DamagedChunkError", "IMAGE_TYPE", "COMPRESSED_IMAGE_TYPE", "CAMERA_INFO_TYPE", "POINTCLOUD2_TYPE", "MAX_CHUNK_BYTES"]
 
 MAGIC = b"\x89MCAP0\r\n"
 IMAGE_TYPE = "sensor_msgs/msg/Image"
+COMPRESSED_IMAGE_TYPE = "sensor_msgs/msg/CompressedImage"
 CAMERA_INFO_TYPE = "sensor_msgs/msg/CameraInfo"
 POINTCLOUD2_TYPE = "sensor_msgs/msg/PointCloud2"
 _OP_CHUNK, _OP_FOOTER, _OP_DATA_END = 0x06, 0x02, 0x0F
@@ -586,21 +587,29 @@ class BagReader:
                 yield Record(ch.topic, int(msg.log_time), decoded, ch.msgtype)
 
     def images(self, topic: str | None = None):
-        """Yield :class:`Frame` of the image topic (found by type unless given).
+        """Yield :class:`Frame` of the image topic (found by type unless given; a recording with
+        only ``sensor_msgs/CompressedImage`` (jpeg, png) is read from that, decoded by OpenCV).
 
         Frames whose encoding, size or step the package refuses raise
         :class:`~vps_centroid.errors.InvalidImageError` naming the fault.
         """
         from vps_centroid.errors import InvalidImageError
-        from vps_centroid.image import image_from_buffer
+        from vps_centroid.image import image_from_buffer, image_from_compressed
         from vps_centroid.safeio import short_repr
 
-        name = self.topic_of_type(IMAGE_TYPE, topic)
+        if topic is None and IMAGE_TYPE not in self.topics.values() and COMPRESSED_IMAGE_TYPE in self.topics.values():
+            name = self.topic_of_type(COMPRESSED_IMAGE_TYPE)       # only compressed images recorded
+        else:
+            name = self.topic_of_type(IMAGE_TYPE, topic)
+        compressed = self.topics.get(name) == COMPRESSED_IMAGE_TYPE
         for rec in self.messages([name]):
             m = rec.msg
             try:
-                img = image_from_buffer(m.data, width=int(m.width), height=int(m.height), encoding=m.encoding,
-                                        step=int(m.step), is_bigendian=bool(m.is_bigendian))
+                if compressed:
+                    img = image_from_compressed(m.data, str(m.format))
+                else:
+                    img = image_from_buffer(m.data, width=int(m.width), height=int(m.height), encoding=m.encoding,
+                                            step=int(m.step), is_bigendian=bool(m.is_bigendian))
             except InvalidImageError as exc:
                 raise InvalidImageError(
                     f"{self.path.name}: the message on {name} at log time {rec.log_time_ns} ns is not an image "

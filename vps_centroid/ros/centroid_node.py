@@ -3,7 +3,9 @@
 ``ros2 run vps_centroid centroid_node --ros-args -r camera/image_raw:=/my_cam/image_raw
 -p block_size:=50 --params-file config/centroid_node.yaml``
 
-Subscribes ``camera/image_raw`` (sensor_msgs/Image: mono8, mono16, rgb8, bgr8) and
+Subscribes ``camera/image_raw`` (sensor_msgs/Image: mono8, mono16, rgb8, bgr8), or with
+``image_transport:=compressed`` ``camera/image_raw/compressed`` (sensor_msgs/CompressedImage,
+jpeg or png, decoded by OpenCV), and
 ``camera/camera_info`` (the latest valid one is used; no exact sync). Publishes, with
 reliable depth-10 QoS (DESIGN.md):
 
@@ -42,6 +44,7 @@ from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import CameraInfo, Image
 
 from vps_centroid.errors import VpsError
+from vps_centroid.image import image_from_compressed
 from vps_centroid.interfaces import DiagnosticStatusSpec
 from vps_centroid.pose import PoseTracker
 from vps_centroid.streams import AveragedCentroids, CentroidAverager, StampGapCounter
@@ -129,7 +132,13 @@ class CentroidNode(Node):
         self.outputs = NodeOutputs(self)     # ~/overlay, markers, target_transform (+ TF)
         self.create_subscription(CameraInfo, "camera/camera_info", self._on_camera_info,
                                  image_qos(p("image_reliability").value, 1))
-        self.create_subscription(Image, "camera/image_raw", self._on_image, qos)
+        self._compressed = p("image_transport").value == "compressed"
+        if self._compressed:
+            from sensor_msgs.msg import CompressedImage
+
+            self.create_subscription(CompressedImage, "camera/image_raw/compressed", self._on_image, qos)
+        else:
+            self.create_subscription(Image, "camera/image_raw", self._on_image, qos)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self._diag_period_s = float(p("diagnostics_period_s").value)
         self._diag_last = (time.monotonic(), 0)
@@ -226,13 +235,17 @@ class CentroidNode(Node):
         cfg = self._config
         stamp = convert.stamp_ns(msg)
         frame_id = msg.header.frame_id
-        pixels = int(msg.width) * int(msg.height)
-        if pixels > cfg.max_image_pixels:
-            self._reject(f"image rejected: {msg.width}x{msg.height} = {pixels} px, more than max_image_pixels "
-                         f"{cfg.max_image_pixels}")
-            return
+        if not self._compressed:
+            pixels = int(msg.width) * int(msg.height)
+            if pixels > cfg.max_image_pixels:
+                self._reject(f"image rejected: {msg.width}x{msg.height} = {pixels} px, more than max_image_pixels "
+                             f"{cfg.max_image_pixels}")
+                return
         try:
-            gray = convert.gray_from_image_msg(msg)
+            if self._compressed:
+                gray = image_from_compressed(msg.data, str(msg.format), max_pixels=cfg.max_image_pixels)
+            else:
+                gray = convert.gray_from_image_msg(msg)
         except (VpsError, ValueError) as exc:
             with self.stats.lock:
                 self.stats.rejected_images += 1

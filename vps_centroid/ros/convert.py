@@ -16,6 +16,7 @@ from vps_centroid.image import image_from_buffer
 from vps_centroid.interfaces import ERROR, OK, STALE, WARN, PointFieldSpec, pack_centroids, unpack_centroids
 
 __all__ = ["stamp_ns", "time_msg", "header_msg", "gray_from_image_msg", "image_msg_from_gray",
+           "compressed_msg_from_gray",
            "camera_model_from_info", "camera_info_msg", "pointcloud2_msg", "centroids_from_pointcloud2",
            "pose_stamped_msg", "pose_with_covariance_msg", "diagnostic_array_msg", "TypeHashText",
            "type_hash_text", "qos_profile_yaml_of", "OK", "WARN", "ERROR", "STALE", "image_msg_from_bgr",
@@ -56,6 +57,26 @@ def gray_from_image_msg(msg) -> np.ndarray:
         raise InvalidImageError(f"empty image ({msg.width}x{msg.height} {msg.encoding!r}, no data)")
     return image_from_buffer(data, width=int(msg.width), height=int(msg.height), encoding=str(msg.encoding),
                              step=int(msg.step), is_bigendian=bool(msg.is_bigendian))
+
+
+def compressed_msg_from_gray(gray, stamp_ns_: int, frame_id: str = "camera", fmt: str = "png",
+                             jpeg_quality: int = 95):
+    """2-D uint8/uint16 array -> sensor_msgs/CompressedImage (``png`` lossless, or ``jpeg``)."""
+    import cv2
+    from sensor_msgs.msg import CompressedImage
+
+    arr = np.ascontiguousarray(gray)
+    if fmt not in ("png", "jpeg"):
+        raise InvalidImageError(f"format must be png or jpeg, got {fmt!r}")
+    ext, params = (".png", []) if fmt == "png" else (".jpg", [cv2.IMWRITE_JPEG_QUALITY, int(jpeg_quality)])
+    ok, buf = cv2.imencode(ext, arr, params)
+    if not ok:
+        raise InvalidImageError(f"OpenCV could not encode a {arr.shape} {arr.dtype} image as {fmt}")
+    msg = CompressedImage()
+    msg.header = header_msg(stamp_ns_, frame_id)
+    msg.format = fmt
+    msg.data = buf.tobytes()
+    return msg
 
 
 def image_msg_from_gray(gray, stamp_ns_: int, frame_id: str = "camera"):

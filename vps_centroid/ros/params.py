@@ -98,6 +98,9 @@ CENTROID_PARAMETERS = (
          "the centroid block", range=(1e-6, 1e6)),
     Spec("image_reliability", "best_effort", "QoS reliability of the image and camera_info subscriptions",
          read_only=True, choices=RELIABILITIES),
+    Spec("image_transport", "raw", "image input: 'raw' (sensor_msgs/Image on camera/image_raw) or 'compressed' "
+         "(sensor_msgs/CompressedImage, jpeg or png, on camera/image_raw/compressed)", read_only=True,
+         choices=("raw", "compressed")),
     Spec("image_depth", 1, "QoS depth (KEEP_LAST) of the image subscription", range=(1, 100), read_only=True),
     Spec("diagnostics_period_s", 1.0, "period of /diagnostics (s)", range=(0.01, 60.0), read_only=True),
     # bounds (issue 19): a frame outside them is refused with the reason and counted
