@@ -14,6 +14,7 @@ camera delivers them (background 0, circle ``contrast_levels``): for ``weighted`
 from __future__ import annotations
 
 import math
+import os
 import queue
 import threading
 from functools import lru_cache
@@ -165,6 +166,10 @@ _worker: threading.Thread | None = None
 
 
 def _work() -> None:
+    try:   # Linux: a thread id is a process id to setpriority; the guesses yield to the frames
+        os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), 19)
+    except (AttributeError, OSError):
+        pass
     while True:
         key = _queue.get()
         try:
@@ -185,14 +190,15 @@ def _key(estimator: str, radius_px: float, contrast_levels) -> tuple:
 
 
 def prefetch(estimator: str, radius_px: float, contrast_levels: float | None = None) -> None:
-    """Compute, on a background thread, the covariance tables of the keys next to this one
-    (radius +-0.25 px, contrast +-1 and +-2 levels), so that :func:`quantization_covariance`
+    """Compute, on a background thread at the lowest priority, the covariance tables of the
+    keys next to this one (radius +-0.25 px, contrast +-1 and +-2 levels), so that :func:`quantization_covariance`
     finds them cached when the circles' size or the light changes a little."""
     global _worker
     if estimator not in ESTIMATORS or not (math.isfinite(radius_px) and 0.5 <= radius_px <= 500):
         return
     e, r, c = _key(estimator, radius_px, contrast_levels)
-    keys = [(e, r + dr, None if c is None else c + dc) for dr in (0.0, 0.25, -0.25) for dc in (0, 1, -1, 2, -2)]
+    keys = [(e, r + dr, None if c is None else c + dc) for dr, dc in
+            ((0.0, 1), (0.0, -1), (0.25, 0), (-0.25, 0), (0.0, 2), (0.0, -2))]
     with _lock:
         if _worker is None:
             _worker = threading.Thread(target=_work, name="vps_quantization_prefetch", daemon=True)
