@@ -141,14 +141,6 @@ class FeatureTracker:
         half = self._half + self.track.motion_px
         return np.concatenate([np.floor(pred - half), np.ceil(pred + half) + 1], axis=1).astype(np.int64)
 
-    @staticmethod
-    def _own_mask(core, x0, y0, hh, ww) -> np.ndarray:
-        jj = np.arange(ww)[None, None, :]
-        ii = np.arange(hh)[None, :, None]
-        cx0, cx1 = (core[:, 0] - x0)[:, None, None], (core[:, 2] - x0)[:, None, None]
-        cy0, cy1 = (core[:, 1] - y0)[:, None, None], (core[:, 3] - y0)[:, None, None]
-        return (jj >= cx0) & (jj < cx1) & (ii >= cy0) & (ii < cy1)
-
     def _tracked(self, gray: np.ndarray):
         """(Features, "") from the windows, or (None, why a full search is needed)."""
         centre, vel, hh, ww, shape, polarity, m = self._state
@@ -172,15 +164,6 @@ class FeatureTracker:
         b1 = np.minimum(core[None, :, 3] - y0[:, None], hh)
         meets = (a1 > a0) & (b1 > b0)
         np.fill_diagonal(meets, False)
-        blank = None
-        if meets.any():
-            jj = np.arange(ww)[None, None, :]
-            ii = np.arange(hh)[None, None, :]
-            colm = ((jj >= a0[..., None]) & (jj < a1[..., None]) & meets[..., None]).astype(np.float32)
-            rowm = ((ii >= b0[..., None]) & (ii < b1[..., None]) & meets[..., None]).astype(np.float32)
-            blank = np.matmul(np.transpose(rowm, (0, 2, 1)), colm) > 0           # (k, hh, ww)
-            own = self._own_mask(core, x0, y0, hh, ww)
-            blank &= ~own
         # the frame's levels exactly as extract finds them
         levels = _levels_from_histogram(*_histogram(gray), polarity)
         if levels is None:
@@ -198,8 +181,18 @@ class FeatureTracker:
         tall = gray.ravel().take(self._base[1][None] + (y0 * w_img + x0)[:, None, None])
         binary = _cut(tall.reshape(k * step, ww), t, bright)
         binary[hh::step] = 0
-        if blank is not None:
-            binary.reshape(k, step, ww)[:, :hh][blank] = 0
+        if meets.any():
+            b3 = binary.reshape(k, step, ww)
+            ox0 = np.clip(core[:, 0] - x0, 0, ww)
+            ox1 = np.clip(core[:, 2] - x0, 0, ww)
+            oy0 = np.clip(core[:, 1] - y0, 0, hh)
+            oy1 = np.clip(core[:, 3] - y0, 0, hh)
+            rows_k = np.nonzero(meets.any(axis=1))[0].tolist()
+            saved = [b3[i, oy0[i]:oy1[i], ox0[i]:ox1[i]].copy() for i in rows_k]
+            for i, j in zip(*(v.tolist() for v in np.nonzero(meets))):
+                b3[i, b0[i, j]:b1[i, j], a0[i, j]:a1[i, j]] = 0
+            for i, sv in zip(rows_k, saved):
+                b3[i, oy0[i]:oy1[i], ox0[i]:ox1[i]] = sv
         contours, hier = cv2.findContours(binary, cv2.RETR_CCOMP, cv2.CHAIN_APPROX_NONE)
         if not contours:
             return None, "lost: no blob in the windows"
