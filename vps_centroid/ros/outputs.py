@@ -97,7 +97,7 @@ class NodeOutputs:
             self.pub_transform.publish(t)
             if self.tf is not None and v["publish_tf"]:
                 self.tf.sendTransform(t)
-            if v["markers"]:
+            if v["markers"] and self.pub_markers.get_subscription_count() > 0:   # built only for a listener
                 self.pub_markers.publish(convert.marker_array_msg(target, pose, stamp_ns, cam_frame))
         if self.wants_overlay():
             t0 = time.process_time()
