@@ -109,23 +109,49 @@ def bench_asym(out: dict) -> None:
     out["asymmetric"] = {"rows": [dict(zip(("method", "views", "rms_px", "fx", "k1"), r)) for r in rows]}
 
 
-def bench_time(images, out: dict) -> None:
-    target = load_target(REPO / "config" / "target_robot_cal_tools_10x10.yaml")
-    ours, cv = [], []
-    for _ in range(2):
+def _time_set(name, images, target, pattern, flags, out: dict) -> None:
+    """extract + identify against findCirclesGrid on the same photos: CPU time (process time,
+    less disturbed by a loaded machine than wall time) and wall time, median over the set
+    twice, and the features each finds."""
+    ours, cv, ours_w, cv_w, n_ours, n_cv = [], [], [], [], [], []
+    for rep in range(2):
         for im in images:
-            t0 = time.perf_counter()
-            identify(extract(im, polarity="dark"), target, image_size=(640, 480))
-            t1 = time.perf_counter()
-            cv2.findCirclesGrid(im, (10, 10), flags=cv2.CALIB_CB_SYMMETRIC_GRID)
-            t2 = time.perf_counter()
-            ours.append(t1 - t0)
-            cv.append(t2 - t1)
-    load = os.getloadavg()[0]
+            h, w = im.shape[:2]
+            c0, t0 = time.process_time(), time.perf_counter()
+            ident = identify(extract(im, polarity="dark"), target, image_size=(w, h))
+            c1, t1 = time.process_time(), time.perf_counter()
+            ok, centres = cv2.findCirclesGrid(im, pattern, flags=flags)
+            c2, t2 = time.process_time(), time.perf_counter()
+            ours.append(c1 - c0)
+            cv.append(c2 - c1)
+            ours_w.append(t1 - t0)
+            cv_w.append(t2 - t1)
+            if rep == 0:
+                n_ours.append(len(ident))
+                n_cv.append(len(centres) if ok and centres is not None else 0)
     a, b = float(np.median(ours)), float(np.median(cv))
-    print(f"\n3. time per 640x480 photo (median of 30, load average {load:.1f} on {os.cpu_count()} cores)")
-    print(f"   extract + identify {1000 * a:.1f} ms, findCirclesGrid {1000 * b:.1f} ms: ours / OpenCV = {a / b:.2f}")
-    out["time"] = {"ours_s": a, "opencv_s": b, "ratio": a / b, "load": load}
+    aw, bw = float(np.median(ours_w)), float(np.median(cv_w))
+    print(f"   {name}: extract + identify {1000 * a:.1f} ms CPU ({1000 * aw:.1f} wall), findCirclesGrid "
+          f"{1000 * b:.1f} ms CPU ({1000 * bw:.1f} wall): ours / OpenCV = {a / b:.2f} (CPU), {aw / bw:.2f} (wall); "
+          f"features found: ours {sum(n_ours)}, OpenCV {sum(n_cv)} over {len(images)} photos")
+    out.setdefault("time", {})[name] = {"ours_cpu_s": a, "opencv_cpu_s": b, "ratio_cpu": a / b, "ours_wall_s": aw,
+                                        "opencv_wall_s": bw, "ratio_wall": aw / bw, "features_ours": n_ours,
+                                        "features_opencv": n_cv}
+
+
+def bench_time(images, out: dict) -> None:
+    load = os.getloadavg()[0]
+    print(f"\n3. time per photo (median of each set twice, load average {load:.1f} on {os.cpu_count()} cores)")
+    _time_set("robot_cal_tools 640x480", images, load_target(REPO / "config" / "target_robot_cal_tools_10x10.yaml"),
+              (10, 10), cv2.CALIB_CB_SYMMETRIC_GRID, out)
+    hexa = [cv2.imread(str(p), cv2.IMREAD_GRAYSCALE)
+            for p in sorted((REPO / "data" / "boofcv" / "circle_hexagonal_calib").glob("*.jpg"))]
+    if hexa:
+        # BoofCV's 24 x 28 hexagonal grid is OpenCV's asymmetric grid of 14 x 24 (every other row shifted)
+        _time_set(f"BoofCV hexagonal {hexa[0].shape[1]}x{hexa[0].shape[0]}", hexa,
+                  load_target(REPO / "config" / "target_boofcv_hexagonal.yaml"), (14, 24),
+                  cv2.CALIB_CB_ASYMMETRIC_GRID, out)
+    out["time"]["load"] = load
 
 
 def bench_movie(out: dict) -> None:
