@@ -151,3 +151,18 @@ def test_tracking_gives_the_poses_of_a_full_search_every_frame():
         assert np.linalg.norm(a.pose.translation_m - b.pose.translation_m) <= 2 * po.tolerance_m
         assert a.pose.angle_to(b.pose) <= 2 * po.tolerance_rad
     assert ft.tracked_frames == 19
+
+
+@pytest.mark.parametrize("estimator", ESTIMATORS)
+def test_mono16_frames_tracked_equal_full_extraction(estimator):
+    rng = np.random.default_rng(4)
+    opts = ExtractOptions(estimator=estimator)
+    tr = FeatureTracker(opts, TrackOptions(full_every=100))
+    for i in range(8):
+        img = render_discs(SHAPE, GRID + [0.5 * i, 0.3 * i], RADIUS, foreground=50000, background=8000,
+                           dtype=np.float64)
+        img = np.clip(np.rint(img + rng.normal(0, 300, img.shape)), 0, 65535).astype(np.uint16)
+        got, full = tr.update(img), extract(img, opts)
+        assert len(full) == 36
+        _same(got, full)
+    assert tr.tracked_frames == 7
