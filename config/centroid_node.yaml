@@ -17,6 +17,7 @@
     move_threshold_deg: 0.25       # ~10 sigma of single-frame out-of-plane rotation noise
     move_threshold_px: 0.5       # median centroid move that restarts the centroid block
     image_reliability: best_effort   # best_effort (matches every publisher) | reliable
+    image_transport: raw         # raw (camera/image_raw) | compressed (camera/image_raw/compressed, jpeg/png)
     image_depth: 1               # KEEP_LAST depth; the node itself keeps only the latest frame
     diagnostics_period_s: 1.0
     # outputs for people and TF (README topic table)
@@ -32,4 +33,5 @@
     frame_budget_s: 1.0          # past it (checked between stages) a frame is abandoned and counted
     max_transitions: 50000       # threshold crossings along the rows: more = noise/texture, refused first
     max_blobs: 5000              # contours: more = refused as too busy
+    full_search_every: 30        # frames between full image searches; tracked in windows between (1: always search)
     target_tolerance_m: 0.0      # circle position tolerance of the real target, in the covariances (m)
