@@ -94,8 +94,12 @@ def load_intrinsics(path, *, width: int, height: int) -> CameraModel:
 
 
 def marker_corner(target) -> tuple[int, int]:
-    """(row, col) of robot_cal_tools' double-size dot in our labelling: the last row's first
-    column (bottom left when the card is seen front-on with row 0 at the top)."""
+    """(row, col) of robot_cal_tools' double-size dot in our labelling: the target file's
+    first marker (``config/target_robot_cal_tools_10x10.yaml``: row 9, col 0); for a target
+    without markers the last row's first column (bottom left when the card is seen front-on
+    with row 0 at the top)."""
+    if target.markers:
+        return (int(target.markers[0].row), int(target.markers[0].col))
     return (target.rows - 1, 0)
 
 

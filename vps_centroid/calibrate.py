@@ -14,7 +14,8 @@ spurious blobs, where OpenCV's ``findCirclesGrid`` needs the whole grid). Then:
 3. a view whose residual RMS is far above the others (5 x the median and > 1 px) is
    dropped, with that reason, and the calibration redone;
 4. a partial view whose labelling is ambiguous on its own is judged by this calibration
-   (each placement's pose fitted with its intrinsics; see :func:`calibrate`) and the
+   (each placement's pose fitted with its intrinsics: its residual, and the circles it
+   predicts inside the image but were not found; see :func:`calibrate`) and the
    calibration redone with it;
 5. a sanity check: refused (falsy result, ``reason`` in words) when the RMS is above
    ``max_rms_px`` (1 px), fx / fy is outside [0.8, 1.25] or the principal point lies
@@ -56,7 +57,8 @@ from .target import Target
 from .tilt import distort_ideal_px, distortion_bias_px, tilt_bias_px
 
 __all__ = ["CalibrationOptions", "ImageCalibration", "CalibrationResult", "calibrate", "camera_yaml",
-           "write_camera_yaml", "read_camera_yaml", "centroid_offsets_px", "coverage_fraction", "MODELS"]
+           "write_camera_yaml", "read_camera_yaml", "centroid_offsets_px", "coverage_fraction", "border_violations",
+           "MODELS"]
 
 _PARAM_NAMES = ("fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2", "k3")
 
@@ -143,7 +145,10 @@ class ImageCalibration:
     resolved_by : str
         How its labelling was chosen (:class:`~vps_centroid.identify.Identification`), or
         for an ambiguous partial view ``calibration`` (placed by the other views'
-        calibration) or ``any placement`` (the placements are symmetric: same residual,
+        calibration: the others leave a far larger residual), ``calibrated border`` (the
+        placements are symmetric, and all but one predict, through the other views'
+        calibration, circles inside the image that were not found: see
+        :func:`border_violations`) or ``any placement`` (the placements are symmetric: same residual,
         same intrinsics; the pose is known up to the symmetry).
     image_xy : (K, 2) float64, px, or None
         The measured centroids used (raw image pixels; after compensation).
@@ -293,6 +298,73 @@ def _view_rms(obj: np.ndarray, xy: np.ndarray, k: np.ndarray, d: np.ndarray) -> 
     return float(np.sqrt(np.mean(np.sum((proj - xy) ** 2, axis=1))))
 
 
+def _view_pose(obj: np.ndarray, xy: np.ndarray, k: np.ndarray, d: np.ndarray):
+    """(rvec, tvec, residual RMS px) of one view's best pose under fixed intrinsics, or None."""
+    obj = obj.astype(np.float64)
+    xy = xy.astype(np.float64).reshape(-1, 1, 2)
+    try:
+        ok, rv, tv = cv2.solvePnP(obj, xy, k, d, flags=cv2.SOLVEPNP_IPPE)
+        if ok:
+            ok, rv, tv = cv2.solvePnP(obj, xy, k, d, rv, tv, True, cv2.SOLVEPNP_ITERATIVE)
+        else:
+            ok, rv, tv = cv2.solvePnP(obj, xy, k, d, flags=cv2.SOLVEPNP_ITERATIVE)
+    except cv2.error:
+        return None
+    if not ok:
+        return None
+    proj = cv2.projectPoints(obj, rv, tv, k, d)[0].reshape(-1, 2)
+    return rv, tv, float(np.sqrt(np.mean(np.sum((proj - xy.reshape(-1, 2)) ** 2, axis=1))))
+
+
+#: a missing circle counts against a placement when its whole projected disc lies this many
+#: px (plus half its radius) inside the image: there, ``extract`` (which drops only blobs
+#: touching the border) would have found it
+BORDER_MARGIN_PX = 2.0
+
+
+def border_violations(target: Target, ids, xy, k, d, size, *, margin_px: float = BORDER_MARGIN_PX):
+    """Circles of ``target`` that a placement does not see but predicts fully inside the image.
+
+    The placement (``ids`` of the seen circles at image positions ``xy``) is posed with the
+    calibrated intrinsics ``k``, ``d``; every feature circle not in ``ids`` is projected,
+    with four points of its rim, through the lens. One whose disc lies more than
+    ``margin_px`` + half its projected radius inside the ``size`` = (width, height) image,
+    in front of the camera, should have been found: the image border cannot hide it. This
+    is :func:`vps_centroid.identify.identify`'s border rule (its step 3) with the
+    calibrated projection in place of the seen circles' homography, so the prediction is
+    exact to the calibration's residual, and the margin can shrink from one grid spacing
+    to the circle itself.
+
+    Returns
+    -------
+    (count, rms) : (int, float)
+        ``count`` violations (``inf`` and ``inf`` when no pose fits), ``rms`` the
+        placement's residual (px).
+    """
+    ids = np.asarray(ids, np.int64)
+    pts = target.points()
+    fit = _view_pose(pts[ids], np.asarray(xy, np.float64), k, d)
+    if fit is None:
+        return float("inf"), float("inf")
+    rv, tv, rms = fit
+    miss = np.setdiff1d(target.feature_ids, ids)
+    if not len(miss):
+        return 0, rms
+    rad = target.radii_m()[miss, 0]
+    centre = pts[miss].astype(np.float64)
+    rim = [centre + np.c_[dx * rad, dy * rad, np.zeros(len(miss))] for dx, dy in ((1, 0), (-1, 0), (0, 1), (0, -1))]
+    rot, _ = cv2.Rodrigues(rv)
+    z = (centre @ rot.T + tv.reshape(1, 3))[:, 2]
+    c_px = cv2.projectPoints(centre, rv, tv, k, d)[0].reshape(-1, 2)
+    r_px = np.max([np.linalg.norm(cv2.projectPoints(r, rv, tv, k, d)[0].reshape(-1, 2) - c_px, axis=1)
+                   for r in rim], axis=0)
+    m = r_px * 1.5 + margin_px
+    w, h = size
+    inside = ((z > 0) & (c_px[:, 0] - m > 0) & (c_px[:, 0] + m < w - 1)
+              & (c_px[:, 1] - m > 0) & (c_px[:, 1] + m < h - 1))
+    return int(inside.sum()), rms
+
+
 def coverage_fraction(points_xy, size, cells=(16, 12)) -> float:
     """Fraction of the image's cells (``cells`` = (across, down)) holding at least one point."""
     w, h = size
@@ -390,9 +462,16 @@ def calibrate(images, target: Target, options: CalibrationOptions | None = None,
     of the next best's (and under 3 x the median view's, at least 1 px) is used
     (``resolved_by = "calibration"``). Placements that differ by a symmetry of the grid (a
     shift by whole rows, a half turn) are a rigid motion of the target in its own plane:
-    they leave exactly the same residual and the same intrinsics, so the view is used with
-    the first (``resolved_by = "any placement"``; its pose is then known only up to that
-    motion).
+    they leave exactly the same residual and the same intrinsics. Among them the image
+    border decides: each placement is posed with the calibration and the target's circles
+    it does not see are projected through the lens; a placement that predicts one fully
+    inside the image (where ``extract`` would have found it) is contradicted
+    (:func:`border_violations`). One placement left uncontradicted is used
+    (``resolved_by = "calibrated border"``). This is identify's own border rule with an
+    exact projection: identify extrapolates the seen circles' homography and so keeps one
+    grid spacing of margin. If none or several are contradicted alike, the view is used
+    with the first (``resolved_by = "any placement"``; its pose is then known only up to
+    that motion: nothing in the image tells the placements apart).
 
     References
     ----------
@@ -474,9 +553,20 @@ def calibrate(images, target: Target, options: CalibrationOptions | None = None,
                 how = "calibration"
             elif second[0] <= best[0] * 1.01 + 1e-9:
                 # placements that differ by a symmetry of the grid are a rigid motion of the
-                # target in its own plane: the same residual, the same intrinsics; the view
-                # counts fully, its pose is known up to that motion
-                how = "any placement"
+                # target in its own plane: the same residual, the same intrinsics. The image
+                # border tells them apart when one predicts circles inside the image that were
+                # not found (projected with the calibration: exact, so the margin is the circle)
+                tied = [k for e, k in scores if e <= best[0] * 1.01 + 1e-9]
+                viol = {k: border_violations(target, r[4][k][0], r[4][k][1], fit["k"], fit["d"], size)[0]
+                        for k in tied}
+                vmin = min(viol.values())
+                fewest = [k for k in tied if viol[k] == vmin]
+                if len(fewest) == 1:
+                    how, best = "calibrated border", (best[0], fewest[0])
+                else:
+                    # no placement is contradicted: the view counts fully for the
+                    # intrinsics, its pose is known up to that motion
+                    how = "any placement"
             else:
                 continue
             ids, xy = r[4][best[1]]

@@ -91,6 +91,28 @@ def test_ambiguous_partial_view_is_placed_by_the_other_views():
 
 
 @pytest.mark.slow
+def test_ambiguous_partial_view_is_placed_by_the_border_through_the_other_views_calibration():
+    grid = Target(4, 6, 0.03, 0.008, "dark")
+    full = [v for v in VIEWS if v[4] == 0 and v[5] == 0 or abs(v[4]) < 0.05][:8]
+    # front-on at 0.18 m (spacing 100 px, radius 27 px): column 0 cut by the left border,
+    # columns 1-5 seen, column 5 at x = 467. The wrong placement ("columns 0-4") predicts a
+    # column at x = 567: inside the image, but within identify's one-spacing margin (its
+    # homography extrapolation), so identify cannot tell; projected with the calibration,
+    # its discs lie 1.5 radii + 2 px inside the image where no circle was found
+    truth_x = -0.0307
+    views = render(grid, full + [(0.18, 0, (1, 0, 0), 0, truth_x, 0.0)])
+    alone = identify(extract(views[-1], polarity="dark"), grid, image_size=(640, 480))
+    assert not alone and "ambiguous" in alone.reason and len(alone.alternatives) == 2
+    res = calibrate(views, grid)
+    assert res.images_used == len(views)
+    last = res.images[-1]
+    assert last.used and last.resolved_by == "calibrated border" and last.features == 20
+    # the right placement: the pose puts the target where it was rendered (the wrong one is
+    # a whole column, 30 mm, off); measured -0.03071 m
+    assert abs(last.pose.translation_m[0] - truth_x) < 1e-3
+
+
+@pytest.mark.slow
 def test_front_on_views_warn_that_f_is_not_pinned_down():
     grid = Target(6, 6, 0.03, 0.008, "dark")
     # within 8 deg of front-on: OpenCV converges, but f is poorly determined

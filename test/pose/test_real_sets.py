@@ -10,7 +10,7 @@ import pytest
 import yaml
 
 from vps_analysis.cli import main
-from vps_centroid.calibrate import calibrate
+from vps_centroid.calibrate import border_violations, calibrate
 from vps_centroid.extract import extract
 from vps_centroid.identify import identify
 from vps_centroid.target import load_target
@@ -51,6 +51,37 @@ def test_robot_cal_tools_calibration_matches_the_sets_own(rct_images):
     own = yaml.safe_load((RCT / "camera_intr_calibrated.yaml").read_text())["intrinsics"]
     assert abs(res.camera.fx / own["fx"] - 1) < 0.005              # measured -0.15 %
     assert abs(res.camera.fy / own["fy"] - 1) < 0.005              # measured -0.09 %
+
+
+@pytest.mark.slow
+def test_cropped_photo_is_placed_by_the_other_photos_calibration(rct_images):
+    """Photo 0 cropped to x 350-515, y 100-330: columns 0-1 and the origin marker cut off by
+    the left border, column 9 (x 483) 1.8 spacings (32 px) from the right border. Alone, the
+    labelling is ambiguous: "columns 2-9" (the truth, from the whole photo) or "columns
+    1-8", whose missing column 9 would sit 14 px inside the right border, within identify's
+    one-spacing margin. The other 14 photos' calibration poses each placement and projects
+    the circles it does not see: the wrong one predicts 10 circles fully inside the crop
+    where none was found."""
+    target = load_target(RCT_TARGET)
+    whole = identify(extract(rct_images[0], polarity="dark"), target, image_size=(640, 480))
+    cam = calibrate(rct_images[1:], target).camera
+    x0, x1, y0, y1 = 350, 515, 100, 330
+    crop = np.ascontiguousarray(rct_images[0][y0:y1, x0:x1])
+    feats = extract(crop, polarity="dark")
+    alone = identify(feats, target, image_size=(x1 - x0, y1 - y0))
+    assert not alone and "ambiguous" in alone.reason and len(alone.alternatives) == 2
+    k = cam.K.copy()
+    k[0, 2] -= x0
+    k[1, 2] -= y0
+    got = {}
+    for ids, fi in alone.alternatives:
+        viol, rms = border_violations(target, ids, feats.xy[fi], k, cam.D, (x1 - x0, y1 - y0))
+        right = np.max(np.abs(whole.xy_of(ids) - [x0, y0] - feats.xy[fi])) < 0.5   # same circles as the whole photo's
+        got[bool(right)] = (viol, rms)
+    assert set(got) == {True, False}
+    assert got[True][0] == 0 and got[False][0] == 10                # measured: 0 and 10
+    # a rigid shift in the target plane: the residual cannot tell them apart (0.153 px each)
+    assert abs(got[True][1] - got[False][1]) < 0.01 * got[True][1] + 1e-6
 
 
 @pytest.mark.slow

@@ -74,7 +74,7 @@ def _threshold(text):
 
 
 def _folder_target(folder: Path, arg):
-    from vps_centroid.target import Target, load_target
+    from vps_centroid.target import Marker, Target, load_target
 
     if arg:
         return load_target(arg)
@@ -85,8 +85,11 @@ def _folder_target(folder: Path, arg):
             tf = yaml.safe_load(f.read_text())["target_finder"]
             spacing = float(tf["spacing"])
             colour = tf.get("circle_detector_params", {}).get("circleColor", 0)
+            # robot_cal_tools' modified circle grid: the double-size origin dot is a marker
+            # (as in config/target_robot_cal_tools_10x10.yaml), never a feature
             return Target(int(tf["rows"]), int(tf["cols"]), spacing, spacing / 4,
-                          "dark" if int(colour) == 0 else "bright")
+                          "dark" if int(colour) == 0 else "bright",
+                          markers=(Marker(int(tf["rows"]) - 1, 0, spacing / 2),))
         except (KeyError, TypeError, ValueError, yaml.YAMLError) as exc:
             raise CliError(f"{f}: not a robot_cal_tools target file ({exc}); give --target") from None
     return load_target(None)
