@@ -5,15 +5,14 @@ reprojection RMS against OpenCV's five closed forms on the same detections.
 Two detection sources:
 - OpenCV's ``findCirclesGrid`` (the issue's 6.9 px Tsai figure was measured on those): runs
   today;
-- our extraction with its default (``auto``) threshold: DEPENDS ON ISSUE 12 (until it lands,
-  auto levels fail on the black carpet around the card and the test says so with xfail).
+- our extraction with its default (``auto``) threshold (issue 12's local levels find all 99
+  dots of every photo on the black carpet), and at an explicit threshold.
 """
 import math
 from pathlib import Path
 
 import cv2
 import numpy as np
-import pytest
 
 from vps_analysis.handeye_data import detect, load_cal_data, load_intrinsics
 from vps_centroid.handeye import calibrate_hand_eye, view_from_points
@@ -21,7 +20,7 @@ from vps_centroid.target import load_target
 
 REPO = Path(__file__).resolve().parents[2]
 SET = REPO / "data" / "robot_cal_tools" / "test_set_10x10"
-TARGET = load_target(REPO / "config" / "target_rct_10x10.yaml")
+TARGET = load_target(REPO / "config" / "target_robot_cal_tools_10x10.yaml")
 
 
 def _views(detector, threshold="auto"):
@@ -63,12 +62,13 @@ def test_robot_cal_tools_with_opencv_detections():
 
 
 def test_robot_cal_tools_with_our_extraction():
+    # issue 12's local levels: the default (auto) threshold on the black carpet, no option
     views, missing, cam = _views("ours")
-    if missing or any(len(v.ids) < 99 for v in views):
-        short = {v.name: len(v.ids) for v in views if len(v.ids) < 99}
-        pytest.xfail(f"issue 12 (extraction on the black carpet) not in yet: no detection in {missing}, "
-                     f"fewer than 99 dots in {short}")
-    _check(views, cam)
+    assert not missing, missing
+    assert all(len(v.ids) == 99 for v in views), {v.name: len(v.ids) for v in views}
+    res = _check(views, cam)
+    # measured 1.91 px against Andreff's 5.51 and Tsai's 6.91 (1485 dots: 15 x 99)
+    assert res.rms_px < 2.5
 
 
 def test_robot_cal_tools_with_our_extraction_at_an_explicit_threshold():
