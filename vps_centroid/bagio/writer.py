@@ -14,14 +14,22 @@ A single ``FILE.mcap`` is a complete recording: ``rosbags.rosbag2.Reader`` and
 as do ``mcap`` + ``mcap-ros2-support``, ``ros2 bag info/play FILE.mcap`` and Foxglove.
 
 Chunks are written (and the file flushed) as soon as they reach ``chunk_size`` bytes or,
-with ``flush_interval_s``, when that much time has passed since the last flush, so that
-a process killed with SIGKILL leaves a file readable up to its last chunk
-(:func:`vps_analysis.bag.open_bag` recovers it). Moved here from ``vps_analysis.bag.writer``
+with ``flush_interval_s``, when that much time has passed since the last flush. Each flush
+writes, in one ``os.pwrite``, the new records followed by a *trailer*: a DataEnd record
+(data CRC 0: not computed), a Footer without a summary (``summary_start`` 0) and the closing
+magic; the next flush overwrites the trailer with its records and a new trailer, and
+:meth:`BagWriter.close` with the real DataEnd, summary and footer (the closed file is
+byte for byte what it was without trailers). So between flushes the file on disk is always
+a complete, summary-less MCAP holding every flushed message: a process killed with SIGKILL
+leaves a file that ``rosbags`` (which needs the footer and magic), ``mcap``'s seeking
+reader (which then reads the records in order) and :func:`vps_analysis.bag.open_bag` all
+open. Only a kill inside the ``pwrite`` itself (a few ms per chunk) can cut it. Moved here from ``vps_analysis.bag.writer``
 (which re-exports it) so that the recorder node stands on the core alone.
 """
 from __future__ import annotations
 
 import os
+import struct
 import time
 from dataclasses import dataclass
 from importlib.metadata import PackageNotFoundError, version
@@ -104,6 +112,52 @@ class _Topic:
     count: int = 0
 
 
+#: DataEnd (crc 0), Footer (no summary: summary_start 0, summary_offset_start 0, crc 0), magic
+_TRAILER = (struct.pack("<BQI", 0x0F, 4, 0) + struct.pack("<BQQQI", 0x02, 20, 0, 0, 0)
+            + b"\x89MCAP0\r\n")
+
+
+class _TrailedFile:
+    """The stream under ``mcap``'s Writer: bytes are kept until :meth:`flush`, which writes
+    them with one ``os.pwrite`` at the end of what is committed, followed by
+    :data:`_TRAILER` (not counted in :meth:`tell`: the next flush overwrites it).
+    :meth:`finish` flushes without the trailer and cuts the file to its committed length."""
+
+    def __init__(self, path: Path):
+        self._fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC | getattr(os, "O_CLOEXEC", 0), 0o644)
+        self._base = 0
+        self._buf = bytearray()
+        self.closed = False
+
+    def write(self, data) -> int:
+        self._buf += data
+        return len(data)
+
+    def tell(self) -> int:
+        return self._base + len(self._buf)
+
+    def _commit(self, tail: bytes) -> None:
+        data = memoryview(bytes(self._buf) + tail)
+        pos, done = self._base, 0
+        while done < len(data):
+            done += os.pwrite(self._fd, data[done:], pos + done)
+        self._base += len(self._buf)
+        self._buf.clear()
+
+    def flush(self) -> None:
+        if not self.closed:
+            self._commit(_TRAILER)
+
+    def finish(self) -> None:
+        self._commit(b"")
+        os.ftruncate(self._fd, self._base)
+
+    def close(self) -> None:
+        if not self.closed:
+            self.closed = True
+            os.close(self._fd)
+
+
 class BagWriter:
     """Write one rosbag2-compatible ``.mcap`` file.
 
@@ -152,7 +206,7 @@ class BagWriter:
             raise RecordingError(f"cannot write {self.path}: directory {str(self.path.parent)!r} does not exist")
         self._lock = self._take_lock()
         try:
-            self._stream = open(self.path, "wb")
+            self._stream = _TrailedFile(self.path)
         except OSError as err:
             self._release_lock()
             raise RecordingError(f"cannot write {self.path}: {err.strerror}") from None
@@ -165,6 +219,7 @@ class BagWriter:
         self._writer = Writer(self._stream, chunk_size=1 << 62, compression=comp[compression],
                               enable_crcs=True, enable_data_crcs=bool(data_crc))
         self._writer.start(profile="ros2", library=_library())
+        self._stream.flush()            # from here on the file is a complete (empty) MCAP
         self._schemas: dict[str, int] = {}
         self._topics: dict[str, _Topic] = {}
         self._pending = 0
@@ -319,7 +374,7 @@ class BagWriter:
             self._writer.add_metadata("rosbag2", {"serialized_metadata": self._metadata_yaml(),
                                                   "ros_distro": "jazzy"})
             self._writer.finish()
-            self._stream.flush()
+            self._stream.finish()
         finally:
             self._stream.close()
             self._closed = True
