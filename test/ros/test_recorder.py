@@ -1,5 +1,5 @@
 """recorder: raw subscriptions into a rosbag2-compatible MCAP; SIGINT finishes the file,
-kill -9 leaves it readable up to the last flushed chunk."""
+kill -9 leaves a complete file up to the last flushed chunk, read by ours, rosbags and mcap."""
 import os
 import signal
 import subprocess
@@ -18,7 +18,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
 from ros_helpers import spin_until  # noqa: E402
 from std_msgs.msg import String  # noqa: E402
 
-from vps_analysis.bag import TruncatedRecordingWarning, open_bag  # noqa: E402
+from vps_analysis.bag import open_bag  # noqa: E402
 from vps_centroid.ros import convert  # noqa: E402
 from vps_centroid.ros.recorder import Recorder  # noqa: E402
 
@@ -138,8 +138,21 @@ def test_kill_9_leaves_a_file_readable_up_to_its_last_flushed_chunk(context, dom
         warnings.simplefilter("always")
         reader = open_bag(out)
         got = [int(r.msg.data) for r in reader.messages()]
-    assert reader.truncated and [w.category for w in caught] == [TruncatedRecordingWarning]
+    # BagWriter ends every flush with a summary-less footer: the killed file is a complete
+    # MCAP (nothing flushed is missing, so nothing is said), and rosbags and mcap's seeking
+    # reader open it too (before: "File end magic is invalid", RecordLengthLimitExceeded)
+    assert not reader.truncated and not caught
     assert got == list(range(40))
+    from mcap.reader import make_reader
+    from rosbags.highlevel import AnyReader
+    from rosbags.typesys import Stores, get_typestore
+
+    store = get_typestore(Stores.ROS2_JAZZY)
+    with AnyReader([out], default_typestore=store) as rb:
+        assert [int(rb.deserialize(raw, c.msgtype).data) for c, _, raw in rb.messages()] == list(range(40))
+    with open(out, "rb") as f:
+        assert [int(store.deserialize_cdr(m.data, "std_msgs/msg/String").data)
+                for _, _, m in make_reader(f).iter_messages()] == list(range(40))
     fastdds = os.path.join(os.path.dirname(sys.executable), "fastdds")
     if os.path.exists(fastdds):  # the killed participant's shared-memory files stay otherwise
         subprocess.run([fastdds, "shm", "clean"], capture_output=True, timeout=30, check=False)
