@@ -79,6 +79,8 @@ def _said(data) -> bool:
 
 def _classify_cli(rc, err, same: bool | None, data=None) -> str:
     err = err.replace("\r", "\n")        # tqdm redraws with \r: its bar and an ERROR share a line
+    for tag in ("ERROR:", "WARNING:", "NOTE:"):   # ... or a bar left without its final \r
+        err = err.replace(tag, "\n" + tag)
     lines = [ln for ln in err.splitlines() if ln.strip() and not ln.startswith(("gap:", "measure", "pose:"))
              and "frame/s" not in ln and "it/s" not in ln]
     if rc in ("hang", "traceback"):

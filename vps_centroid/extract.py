@@ -867,8 +867,14 @@ def extract(image, options: ExtractOptions | None = None, **overrides) -> Featur
     for pol in polarities:
         levels = _levels_from_histogram(hist, width, pol)
         if levels is None:
-            v = int(gray.flat[0])
-            return Features.empty(opts.estimator, pol, f"image is uniform (every pixel {v})")
+            v, (lo, hi) = int(gray.flat[0]), cv2.minMaxLoc(gray)[:2]
+            if lo == hi:
+                return Features.empty(opts.estimator, pol, f"image is uniform (every pixel {v})")
+            step = 4 if gray.size > 160_000 else 2         # _histogram's sample
+            return Features.empty(opts.estimator, pol, (
+                f"no two gray levels: the levels' sample (every {step}th pixel of every {step}th row) reads "
+                f"only {v}, but the image spans {lo:g}-{hi:g}: it varies only at a finer scale (a 1-px "
+                f"pattern such as a checkerboard, or features under {step} px), which holds no circles"))
         res = _extract_one(gray, opts, pol, levels)
         if best is None or len(res) > len(best):
             best = res
