@@ -8,6 +8,14 @@ offset of +-3 px), the RMS of (block mean - truth) per component is compared wit
 reported covariance's std, and the mean Mahalanobis distance^2 / 6 with 1.
 
     .venv/bin/python bench/bench_covariance_floor.py [--estimator binary] [--phases 10] [--seeds 20]
+        [--map-step 0.01]
+
+``--map-step``: the sub-pixel step of the error map the floor is built from, for this run
+only (the package's is 0.05 px). The 0.05 px grid holds the symmetric placements (offset 0
+or 1/2 px, where the error of one axis vanishes by symmetry) at 10 % of its points and
+misses the error's finer structure: for ``weighted`` at r = 15 px, 190 levels, it gives
+sigma_q 0.000335 px where random placements give 0.000376 (0.01 px grid: 0.000374), which
+is why the floor was 1.21x short for weighted. Measured with this option: see the README.
 """
 from __future__ import annotations
 
@@ -51,12 +59,32 @@ def floor_check(estimator: str = "binary", phases: int = 10, seeds: int = 20, bl
             "mahalanobis_sqrt": float(np.sqrt(maha)), "min_diag": float(np.min(np.diagonal(c, axis1=1, axis2=2)))}
 
 
+def use_map_step(step: float) -> None:
+    """Build the quantization floor's error maps on a ``step`` px grid (this process only)."""
+    import math
+
+    from vps_centroid import quantization as q
+
+    def maps(estimator, radius_q, contrast_q):
+        err = q.quantization_errors(radius_q, (estimator,), step=step, render="exact",
+                                    contrast_levels=contrast_q)[estimator]
+        n = int(round(math.sqrt(len(err))))
+        m = err.reshape(n, n, 2)[:-1, :-1]
+        m = np.nan_to_num(m - np.nanmean(m, axis=(0, 1)))
+        return np.moveaxis(m, 2, 0)
+    q._error_maps = maps
+    q._autocorrelation.cache_clear()
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--estimator", action="append", choices=("binary", "weighted", "ellipse"))
     p.add_argument("--phases", type=int, default=10)
     p.add_argument("--seeds", type=int, default=20)
+    p.add_argument("--map-step", type=float, default=None, help="error-map step (px) for this run (package: 0.05)")
     args = p.parse_args(argv)
+    if args.map_step:
+        use_map_step(args.map_step)
     for est in args.estimator or ["binary", "weighted", "ellipse"]:
         r = floor_check(est, args.phases, args.seeds)
         print(f"{est:8s} n={r['n']}: empirical rms / reported std " +

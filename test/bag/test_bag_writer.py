@@ -95,8 +95,9 @@ def test_chunks_reach_the_disk_before_close(tmp_path):
     bag.add_topic("/camera/image_raw", "sensor_msgs/msg/Image")
     for i in range(10):
         bag.write("/camera/image_raw", T0_NS + i, image_msg(frame(i), T0_NS + i))  # 3072 bytes each
-    with pytest.warns(UserWarning, match="truncated"):
-        reader = open_bag(path)
+    # each flush ends the file with a summary-less footer: a complete file, nothing to warn of
+    reader = open_bag(path)
+    assert not reader.truncated
     got = [f.image[0, 0] for f in reader.images()]
     assert got == list(range(10))  # 5 chunks of 2 frames, all flushed
     bag.close()
