@@ -379,18 +379,25 @@ def node_campaign(n: int, seed: int, every_valid: int = 10, log=print) -> dict:
     captured = []
     node.pub_centroids.publish = lambda m: captured.append(m)
 
+    abandoned = [0]
+
     def valid(stamp):
         msg = convert.image_msg_from_gray(frame.image, stamp, "camera")
         captured.clear()
+        over = node.stats.over_budget
         node._process(msg)
+        if node.stats.over_budget > over:
+            abandoned[0] += 1                     # past frame_budget_s (machine load): no centroids
+            return "abandoned"
         c = convert.centroids_from_pointcloud2(captured[-1]) if captured else None
         return c
 
     rng = np.random.default_rng(seed)
     stamp = 10 ** 9
-    ref = valid(stamp)
+    ref = next((r for r in (valid(stamp) for _ in range(5)) if not isinstance(r, str)), None)
     for _ in range(20):
         valid(stamp)                              # warm up, then the steady state
+    abandoned[0] = 0
     rss0 = rss_mb()
     counts, worst_ms, worst_kind, diffs, exc_examples = Counter(), 0.0, "", 0, {}
     for k in range(n):
@@ -422,8 +429,10 @@ def node_campaign(n: int, seed: int, every_valid: int = 10, log=print) -> dict:
             worst_ms, worst_kind = ms, kind
         if k % every_valid == 0:
             c = valid(stamp + 1)
-            if c is None or ref is None or not (np.array_equal(c.ids, ref.ids)
-                                                and np.max(np.abs(c.xy - ref.xy)) <= 1e-9):
+            if isinstance(c, str):
+                pass                              # abandoned over the budget: counted apart
+            elif c is None or ref is None or not (np.array_equal(c.ids, ref.ids)
+                                                  and np.max(np.abs(c.xy - ref.xy)) <= 1e-9):
                 diffs += 1
         if (k + 1) % 250 == 0:
             log(f"node: {k + 1}/{n} {dict(counts)} worst {worst_ms:.0f} ms ({worst_kind}), RSS {rss_mb():.0f} MB")
@@ -432,7 +441,8 @@ def node_campaign(n: int, seed: int, every_valid: int = 10, log=print) -> dict:
     budget = float(node.get_parameter("frame_budget_s").value)
     node.destroy_node()
     ctx.try_shutdown()
-    return {"counts": dict(counts), "valid_frames_different": diffs, "rss_before_mb": rss0, "rss_after_mb": rss1,
+    return {"counts": dict(counts), "valid_frames_different": diffs, "valid_frames_checked": n // every_valid + 1,
+            "valid_frames_abandoned_over_budget": abandoned[0], "rss_before_mb": rss0, "rss_after_mb": rss1,
             "rss_change": rss1 / rss0 - 1, "worst_frame_ms": worst_ms, "worst_kind": worst_kind,
             "budget_s": budget, "frames_missing_stamps": diag.get("frames_missing_stamps"),
             "stamp_jumps": diag.get("stamp_jumps"), "frames_over_budget": diag.get("frames_over_budget"),
