@@ -101,11 +101,19 @@ def _stats(frames_res, camera):
             "radial_coef": coef, "persistence": float(np.mean(pers)) if pers else float("nan")}
 
 
+#: sub-pixels per pixel side of the baseline's rendering. Its edge sampling leaves a fixed error at
+#: each pose, which the baseline would predict as residual: at 4 that was 0.0051 px a frame, more
+#: than a clean robot recording's whole residual (0.0035 px, rendered at 8), and "unexplained" on a
+#: clean simulation. At 8 (the robot recording writer's default) a clean recording gives "no gap"
+#: (0.114, floor 0.353); at 16 on a 16-rendered one too (0.376, floor 0.401), at 4.4x the CPU.
+BASELINE_SUPERSAMPLE = 8
+
+
 def _simulate(rec, camera, target, levels, noise, seed, estimator, polarity, k1=0.0):
     poses = tuple(Pose.from_rvec_tvec(f["rvec"], f["tvec"]) for f in rec)
     plate, circle = levels
     sc = Scene(camera, target, poses, fps=25.0, plate_level=float(np.clip(plate, 0, 255)),
-               circle_level=float(np.clip(circle, 0, 255)), supersample=4)
+               circle_level=float(np.clip(circle, 0, 255)), supersample=BASELINE_SUPERSAMPLE)
     fx = [GrayNoise(sigma_gray=max(noise, 0.0))] + ([LensDistortion(k1=k1)] if k1 else [])
     sim = Simulator(sc, fx, seed=seed)
     frames = ((f.stamp_s, f.image) for f in sim.run(len(poses)))
