@@ -10,12 +10,12 @@ reported covariance's std, and the mean Mahalanobis distance^2 / 6 with 1.
     .venv/bin/python bench/bench_covariance_floor.py [--estimator binary] [--phases 10] [--seeds 20]
         [--map-step 0.01]
 
-``--map-step``: the sub-pixel step of the error map the floor is built from, for this run
-only (the package's is 0.05 px). The 0.05 px grid holds the symmetric placements (offset 0
-or 1/2 px, where the error of one axis vanishes by symmetry) at 10 % of its points and
-misses the error's finer structure: for ``weighted`` at r = 15 px, 190 levels, it gives
-sigma_q 0.000335 px where random placements give 0.000376 (0.01 px grid: 0.000374), which
-is why the floor was 1.21x short for weighted. Measured with this option: see the README.
+``--map-step``: build the floor's error maps on an unshifted ``step`` px grid, for this run
+only (the package uses a 0.05 px grid shifted by half a step, ``quantization.FLOOR_GRID``).
+The unshifted 0.05 px grid holds the symmetric placements (offset 0 or 1/2 px, where the
+error of one axis vanishes by symmetry) at 10 % of its points: for ``weighted`` at r = 15 px,
+190 levels, it gives sigma_q 0.000339 px where a 0.01 px grid gives 0.000374, which is why the
+floor was 1.21x short for weighted before the shift. Measured: see the README.
 """
 from __future__ import annotations
 

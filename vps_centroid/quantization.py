@@ -40,9 +40,13 @@ def subpixel_offsets(step: float) -> np.ndarray:
 
 
 def quantization_errors(radius_px: float, estimators=ESTIMATORS, *, step: float = 0.05, render="pathre16",
-                        contrast_levels: float | None = None) -> dict:
+                        contrast_levels: float | None = None, half_offset: bool = False) -> dict:
     """{estimator: (P, 2) centroid error (px)} of a circle of ``radius_px`` moved over the
     (P = n x n) sub-pixel grid of ``step``.
+
+    ``half_offset``: the grid shifted by half a step, -0.5 + step/2 .. 0.5 - step/2 (one period,
+    no duplicated edge): it misses the symmetric placements (offset 0 or 1/2 px, where one axis's
+    error vanishes), which a regular grid holds at 2 of every 1/step rows and columns.
 
     ``render``: a mode of :data:`vps_centroid.sim.render.RENDER_MODES`, or a dict
     estimator -> mode. ``contrast_levels``: None for the paper's convention (circle 255
@@ -63,6 +67,8 @@ def quantization_errors(radius_px: float, estimators=ESTIMATORS, *, step: float 
         if m not in RENDER_MODES:
             raise ParameterError(f"render mode must be one of {RENDER_MODES}, got {m!r}")
     off = subpixel_offsets(step)
+    if half_offset:
+        off = off[:-1] + 0.5 * step
     dx, dy = np.meshgrid(off, off)
     size = 2 * int(math.ceil(r)) + 5
     c0 = (size - 1) / 2.0
@@ -80,9 +86,18 @@ def quantization_errors(radius_px: float, estimators=ESTIMATORS, *, step: float 
     return out
 
 
+#: the floor's placements: the 0.05 px grid shifted by half a step. On the unshifted grid 10 % of
+#: the points are symmetric placements with one axis's error exactly 0: for ``weighted`` at
+#: r = 15 px, 190 levels, sigma_q came out 0.000339 px where a 0.01 px grid (and random
+#: placements) give 0.000374-0.000376, and the averaged pose's floor 1.21x short. Shifted: 0.000396
+#: (5 % over, the safe side), binary and ellipse within 0.3 % of the 0.01 px grid, same cost.
+FLOOR_GRID = {"step": 0.05, "half_offset": True}
+
+
 @lru_cache(maxsize=512)
 def _sigma_q(estimator: str, radius_q: float, contrast_q: int | None) -> float:
-    err = quantization_errors(radius_q, (estimator,), render="exact", contrast_levels=contrast_q)[estimator]
+    err = quantization_errors(radius_q, (estimator,), render="exact", contrast_levels=contrast_q,
+                              **FLOOR_GRID)[estimator]
     return float(np.sqrt(0.5 * (np.nanvar(err[:, 0]) + np.nanvar(err[:, 1]))))
 
 
@@ -104,10 +119,11 @@ def sigma_q_px(estimator: str, radius_px: float, contrast_levels: float | None =
 
 @lru_cache(maxsize=256)
 def _error_maps(estimator: str, radius_q: float, contrast_q: int | None) -> np.ndarray:
-    """(2, n, n) x and y error over one period of sub-pixel placement (step 0.05 px)."""
-    err = quantization_errors(radius_q, (estimator,), render="exact", contrast_levels=contrast_q)[estimator]
+    """(2, n, n) x and y error over one period of sub-pixel placement (:data:`FLOOR_GRID`)."""
+    err = quantization_errors(radius_q, (estimator,), render="exact", contrast_levels=contrast_q,
+                              **FLOOR_GRID)[estimator]
     n = int(round(math.sqrt(len(err))))
-    maps = err.reshape(n, n, 2)[:-1, :-1]               # drop the duplicated +0.5 row/column
+    maps = err.reshape(n, n, 2)                         # one period: no duplicated edge
     maps = np.nan_to_num(maps - np.nanmean(maps, axis=(0, 1)))
     return np.moveaxis(maps, 2, 0)                      # [axis, row (y offset), col (x offset)]
 

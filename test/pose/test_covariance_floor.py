@@ -30,7 +30,9 @@ def test_binary_floor_matches_the_scatter_of_block_means():
 def test_weighted_floor_is_not_zero_and_not_far_off():
     r = bench.floor_check("weighted", phases=2, seeds=20)
     assert r["min_diag"] > 0
-    assert 0.8 < r["mahalanobis_sqrt"] < 1.4, r             # measured 1.21 at n = 200 (see the README)
+    # n = 40: the root of a mean of 40 chi^2_6 / 6 has a relative std of sqrt(2 / 240) / 2 = 4.6 %,
+    # so 15 % is three of those; measured 0.99 at n = 200 (1.21 before the half-step grid)
+    assert abs(r["mahalanobis_sqrt"] - 1) < 0.15, r
 
 
 def test_quantization_covariance_diagonal_is_sigma_q_and_whole_pixels_correlate():
