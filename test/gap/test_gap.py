@@ -23,9 +23,9 @@ PY = sys.executable
 OUTPUTS = {}
 
 
-def _gap(path, out, *extra):
+def _gap(path, out, *extra, replicas=3):
     rep = Path(out).with_suffix("")
-    r = subprocess.run([PY, "-m", "vps_analysis", "gap", str(path), "--replicas", "4", "--json", str(out),
+    r = subprocess.run([PY, "-m", "vps_analysis", "gap", str(path), "--replicas", str(replicas), "--json", str(out),
                         "--report", str(rep), *extra], capture_output=True, text=True, cwd=ROOT, timeout=900)
     assert r.returncode == 0, r.stderr[-2000:]
     d = json.loads(Path(out).read_text())
@@ -41,16 +41,18 @@ def _consistent(path):
 @pytest.fixture(scope="module")
 def pair(tmp_path_factory):
     d = tmp_path_factory.mktemp("gap")
+    # 320 x 240, circles of 8 px (CI time): a 2 s wobble keeps 3.3 cycles in each of the two
+    # 6.7 s time blocks of 200 frames, as the 3 s wobble had in 300 frames
     truth = {"line_jitter": {"sigma_px": 0.05, "correlation_lines": 0.0},
-             "sync_wobble": {"amplitude_x_px": 0.012, "amplitude_y_px": 0.01, "period_s": 3.0}}
-    generate(Spec(effects=truth, frames=300, seed=11), d / "pair.mcap")
+             "sync_wobble": {"amplitude_x_px": 0.012, "amplitude_y_px": 0.01, "period_s": 2.0}}
+    generate(Spec(effects=truth, frames=200, seed=11, width=320, height=240, radius_px=8.0), d / "pair.mcap")
     return truth, _gap(d / "pair.mcap", d / "pair.json")
 
 
 @pytest.fixture(scope="module")
 def clean(tmp_path_factory):
     d = tmp_path_factory.mktemp("gapc")
-    generate(Spec(effects={}, frames=240, seed=12), d / "clean.mcap")
+    generate(Spec(effects={}, frames=150, seed=12, width=320, height=240, radius_px=8.0), d / "clean.mcap")
     return _gap(d / "clean.mcap", d / "clean.json")
 
 
@@ -60,7 +62,8 @@ def signal_pair(tmp_path_factory):
     # the generator's variants: a 2nd-order Butterworth cable, trapezoidal pulses at 23 kHz
     truth = {"lowpass": {"cutoff_hz": 2.5e6, "order": 2},
              "coherent_noise": {"amplitude_mv": 20.0, "frequency_hz": 23011.0, "duty": 0.1, "rise_s": 0.2e-6}}
-    generate(Spec(effects=truth, frames=200, seed=13), d / "sig.mcap")
+    # VGA: the cable's cut-off is set against the RS-170 pixel rate of 640 px per line
+    generate(Spec(effects=truth, frames=100, seed=13), d / "sig.mcap")
     return truth, _gap(d / "sig.mcap", d / "sig.json")
 
 
@@ -103,7 +106,7 @@ def test_pair_line_jitter_and_sync_wobble_both_named(pair):
     assert set(d["diagnosis"]) == {"line_jitter", "sync_wobble"}
     fits = {e["name"]: e["params"] for e in d["effects"] if e["selected"]}
     w = fits["sync_wobble"]
-    assert abs(w["period_s"] / 3.0 - 1) < 0.05
+    assert abs(w["period_s"] / 2.0 - 1) < 0.05
     # the second generator's wobble has a 30 % harmonic; the fundamental is what is fitted
     assert abs(w["amplitude_x_px"] / 0.012 - 1) < 0.25
     assert abs(fits["line_jitter"]["white_equivalent_sigma_px"] / 0.05 - 1) < 0.25

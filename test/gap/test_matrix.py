@@ -11,7 +11,7 @@ import matrix  # noqa: E402
 
 def _spec(**kw):
     s = {"id": 9000, "kind": "clean", "what": None, "gen": "sim", "target": "6x6", "res": "320x240",
-         "encoding": "mono8", "levels": "normal", "tilt_deg": 0.0, "camera_info": "no_distortion", "frames": 200,
+         "encoding": "mono8", "levels": "normal", "tilt_deg": 0.0, "camera_info": "no_distortion", "frames": 150,
          "radius_px": 8.0, "seed": 3, "effects": {}, "magnitude": []}
     s.update(kw)
     return s
@@ -25,8 +25,7 @@ CASES = {
     "sim_clean_dark_10x8": _spec(id=9001, levels="dark_on_bright", target="10x8", radius_px=6.0, seed=4),
     # the second generator, line jitter at 10x its magnitude range's first step
     "gen2_line_jitter": _spec(id=9002, gen="gen2", kind="single", what=("line_jitter", 2),
-                              effects={"line_jitter": {"sigma_px": 0.12}}, magnitude=[2], res="VGA", radius_px=12.0,
-                              seed=5),
+                              effects={"line_jitter": {"sigma_px": 0.12}}, magnitude=[2], radius_px=8.0, seed=5),
 }
 
 
