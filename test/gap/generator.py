@@ -19,6 +19,14 @@ tested on what it was not built around:
   a line whose sync the pulse hits is shifted by ``-v / slew`` in time;
 - gray noise: Gaussian with std falling linearly with intensity.
 
+and motions no catalogue effect has (for the residual mode decomposition), each a sinusoid
+of ``period_s`` with a random phase:
+
+- ``rotation_wobble``: the image turns by ``amplitude_rad`` about ``center_px`` (x, y);
+- ``scale_breathing``: the image scales by ``1 + amplitude`` about ``center_px``;
+- ``row_shear``: each row moves in x by ``amplitude_px_per_row * (y - height / 2)`` (a
+  row-dependent shift, as a rolling shutter makes of a horizontal motion).
+
 Ground truth (what was put in) is returned to the test and written to a JSON sidecar,
 never into the recording's topics the tool reads.
 """
@@ -96,6 +104,31 @@ def _effect_series(spec: Spec, rng):
     return sh
 
 
+def _mode_series(spec: Spec, rng, cx, cy):
+    """(F, N, 2) per-disc displacement of the non-catalogue motions (rotation, scale, shear)."""
+    t = np.arange(spec.frames) / spec.fps
+    d = np.zeros((spec.frames, len(cx), 2))
+    e = spec.effects
+    for name in ("rotation_wobble", "scale_breathing", "row_shear"):
+        if name not in e:
+            continue
+        p = e[name]
+        a = np.sin(2 * math.pi * t / p["period_s"] + rng.uniform(0, 2 * math.pi))[:, None]
+        if name == "row_shear":
+            d[:, :, 0] += p["amplitude_px_per_row"] * a * (cy - spec.height / 2)[None]
+            continue
+        px, py = p.get("center_px", ((spec.width - 1) / 2, (spec.height - 1) / 2))
+        if name == "rotation_wobble":
+            th = p["amplitude_rad"] * a
+            d[:, :, 0] += np.cos(th) * (cx - px) - np.sin(th) * (cy - py) - (cx - px)
+            d[:, :, 1] += np.sin(th) * (cx - px) + np.cos(th) * (cy - py) - (cy - py)
+        else:
+            sc = p["amplitude"] * a
+            d[:, :, 0] += sc * (cx - px)
+            d[:, :, 1] += sc * (cy - py)
+    return d
+
+
 #: RS-170 line timing (the standard, written out here independently of vps_centroid.sim)
 LINE_S = 63.5556e-6
 ACTIVE_S = 52.6556e-6
@@ -140,6 +173,7 @@ def generate(spec: Spec, path) -> dict:
     cx, cy = f * xn + cam.cx, f * yn + cam.cy
     r = spec.radius_px
     shifts = _effect_series(spec, rng)
+    per_disc = _mode_series(spec, rng, cx, cy)
     L = int(math.ceil(r + 4))
     H, W = spec.height, spec.width
     lj = spec.effects.get("line_jitter")
@@ -176,7 +210,8 @@ def generate(spec: Spec, path) -> dict:
             dx, dy = shifts[n]
             for j in range(len(cx)):
                 x0, y0 = int(round(cx[j])) - L, int(round(cy[j])) - L
-                cov = _disc_coverage(cx[j] + dx, cy[j] + dy, r, x0, y0, 2 * L + 1, 2 * L + 1,
+                ddx, ddy = per_disc[n, j]
+                cov = _disc_coverage(cx[j] + dx + ddx, cy[j] + dy + ddy, r, x0, y0, 2 * L + 1, 2 * L + 1,
                                      line[y0:y0 + 2 * L + 1])
                 img[y0:y0 + 2 * L + 1, x0:x0 + 2 * L + 1] += cov * (spec.circle - spec.plate)
             if cn:

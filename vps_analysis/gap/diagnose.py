@@ -22,7 +22,8 @@ value times 2) is the level below which a recording counts as explained.
 Which effect
 ------------
 Each centroid-moving catalogue effect whose statistics stand out of the baseline
-(``EFFECT_STATS``, |z| > 3; the others are reported as showing no sign) is fitted (direct
+(its module's
+``GAP.stats``, |z| > 3; the others are reported as showing no sign) is fitted (direct
 estimate from the recording's common mode, then Nelder-Mead on the gap of its fit selection
 through the proxies of :mod:`vps_analysis.gap.proxy`, common random numbers) and ranked by
 how much it lowers the gap. Greedy forward selection adds the best effect while the gap is
@@ -88,39 +89,48 @@ import numpy as np
 from scipy import optimize
 
 from vps_centroid.camera import CameraModel
+from vps_centroid.sim.effects import REGISTRY, gap_model
 from vps_centroid.target import Target
 
 from .baseline import Baseline, simulate
 from .measure import Observations
-from .proxy import CENTROID_EFFECTS, Proxy
-from .signal import SIGNAL_EFFECTS, WAVE_RANGE_HZ, SignalModel, estimate_wave, lowpass_minus3db_hz
+from .modes import decompose, mode_sentence
+from .proxy import Proxy
+from .signal import WAVE_RANGE_HZ, SignalModel, estimate_wave
 from .signature import Selection, band_periods_s, blocks_of, signature, stat_info
 from .verdict import decide, sentence
 
-__all__ = ["GapSpace", "Diagnosis", "diagnose", "SPLITS"]
+__all__ = ["GapSpace", "Diagnosis", "diagnose", "SPLITS", "FitContext"]
 
-SPLITS = {"line_jitter": "time", "sync_wobble": "time", "slow_drift": "features", "vibration": "time",
-          "dropout": "features", "lens_distortion": "features", "lowpass": "features", "coherent_noise": "time"}
+
+def _gm(name: str):
+    g = gap_model(name)
+    if g is None or g.fit is None:
+        raise ValueError(f"effect {name!r} has no gap fit")
+    return g
+
+
+def _split(name: str) -> str:
+    """The held-out split of a fitted effect (its module's ``GAP.split``)."""
+    return _gm(name).split
+
+
+def _kind(name: str) -> str:
+    g = gap_model(name)
+    return g.kind if g is not None else "none"
+
+
+#: effect -> held-out split of every effect the gap fits (as registered at import; the
+#: diagnosis reads the registry itself)
+SPLITS = {n: g.split for n, g in REGISTRY.items() if g is not None and g.fit is not None}
 SPLIT_TEXT = {"time": "alternating time blocks (even fit, odd held out)",
               "features": "interleaved features (checkerboard: one colour fit, the other held out)",
               "time+features": "odd time blocks x held-out features"}
-#: the split in words where an effect's own is more specific than its selection's
-EFFECT_SPLIT_TEXT = {
-    "lowpass": "interleaved features (checkerboard: the edge widths of one colour's circles fit, the other's "
-               "held out; the cut-off is a constant of the chain, so circles at other sub-pixel phases test it)",
-    "coherent_noise": "alternating time blocks (even fit, odd held out; the wave's frequency, duty and amplitude "
-                      "from the even blocks only, each frame's phase read from its own plate rows)",
-}
-#: effects whose displacement differs between features in the block means (the others move
-#: every feature alike or average out over a block: a pose fit absorbs them)
-STATIC_EFFECTS = ("lens_distortion",)
-#: the two periodic common-mode models; both search the same periods (no cut between them)
-PERIODIC = ("sync_wobble", "slow_drift")
 N_BOOT = 16
+#: a residual mode is named in the verdict when it carries at least this share of the excess
+MODE_SHARE_MIN = 0.5
 #: explained when the gap is below this factor times the largest leave-one-out floor value
 FLOOR_HI_FACTOR = 2.0
-#: a step is a dropout only when its offset stands this many standard errors out of the noise
-STEP_SIGNIFICANCE = 6.0
 #: static residuals below this (px) are not resolved: the replicas' quantization-phase spread
 #: and the recording's averaged noise live there, and no lens error that matters is smaller
 SPATIAL_TOL_PX = 0.002
@@ -197,12 +207,11 @@ class GapSpace:
     def model_vec(self, effects: list[tuple[str, dict]]) -> np.ndarray:
         if not effects:
             return self.base_vec
-        sig = [(n, p) for n, p in effects if n in SIGNAL_EFFECTS]
-        mot = [(n, p) for n, p in effects if n not in SIGNAL_EFFECTS]
+        sig = [(n, p) for n, p in effects if _kind(n) == "signal"]
+        mot = [(n, p) for n, p in effects if _kind(n) != "signal"]
         # signal-stage effects: pixel statistics through short renders of the simulator
         pdelta = self.signal.pixel_delta(sig, self.sel) if sig and self.signal is not None else {}
-        coh = next((p for n, p in sig if n == "coherent_noise"), None)
-        cd = self.signal.centroid(coh) if coh is not None and self.signal is not None else None
+        cd = self.signal.centroid_of(sig) if sig and self.signal is not None else None
         vals = []
         for rep, px, base in zip(self.reps, self.proxies, self.rep_base):
             if mot or cd is not None:
@@ -220,7 +229,7 @@ class GapSpace:
                 # do not depend on xy: the replica's own (computed once) are exact
                 # the spatial statistics move only with a static, per-feature displacement
                 s = signature(rep, self.sel, self.camera, self.target, xy=xy, pixel=False, area=ar is not None,
-                              area_arr=ar, spatial=any(n in STATIC_EFFECTS for n, _ in mot))
+                              area_arr=ar, spatial=any(_gm(n).static for n, _ in mot))
             else:
                 s = {}
             vals.append([s.get(k, base.get(k, np.nan)) + pdelta.get(k, 0.0) for k in self.names])
@@ -334,8 +343,9 @@ class EffectFit:
     def to_dict(self) -> dict:
         return {"name": self.name, "params": self.params, "gap_before": self.gap_before,
                 "gap_after": self.gap_after, "heldout_gap_before": self.heldout_gap_before,
-                "heldout_gap_after": self.heldout_gap_after, "split": EFFECT_SPLIT_TEXT.get(self.name,
-                                                                                             SPLIT_TEXT[self.split]),
+                "heldout_gap_after": self.heldout_gap_after,
+                "split": (gap_model(self.name).split_text if gap_model(self.name) is not None else "")
+                or SPLIT_TEXT[self.split],
                 "selected": self.selected, "note": self.note}
 
 
@@ -357,6 +367,7 @@ class Diagnosis:
     verdict: str = ""
     verdict_text: str = ""
     cannot_tell: list = field(default_factory=list)
+    residual_modes: dict = field(default_factory=dict)
 
     def to_dict(self) -> dict:
         return {"verdict": self.verdict, "verdict_text": self.verdict_text, "cannot_tell": self.cannot_tell,
@@ -364,7 +375,7 @@ class Diagnosis:
                 "diagnosis": self.diagnosis, "unexplained": self.unexplained, "floor": self.floor,
                 "gap": self.gap, "gap_after": self.gap_after, "heldout": self.heldout,
                 "not_identifiable": self.not_identifiable, "confounders": self.confounders,
-                "remaining": self.remaining, "baseline": self.baseline}
+                "remaining": self.remaining, "baseline": self.baseline, "residual_modes": self.residual_modes}
 
 
 def _where(space: GapSpace, model_vec, fps, n_block, zmin=3.0):
@@ -447,7 +458,7 @@ class _Ctx:
             if progress:
                 progress(f"signature {k}")
             self.spaces[k] = GapSpace(rec, reps, proxies, s, camera, target, rng, signal)
-        self.rec, self.blocks, self.A = rec, blocks, A
+        self.rec, self.blocks, self.A, self.progress = rec, blocks, A, progress
 
 
 def _cm(obs: Observations, sel: Selection, xy=None):
@@ -465,154 +476,133 @@ def _cm(obs: Observations, sel: Selection, xy=None):
     return np.concatenate(cms), np.concatenate(ts), np.eye(bid.max() + 1)[bid]
 
 
-def _fit_effect(name, ctx: _Ctx, fixed, rec: Observations, fps, progress):
-    """Fit one effect on its split's fit selection given the ``fixed`` effects."""
-    split = SPLITS[name]
-    sp_fit = ctx.spaces[f"{split}_fit"]
-    T = rec.t_s[-1] + 1.0 / fps
-    # residual common mode of the recording minus the mean model (for direct estimates)
-    cm_rec, t, blk = _cm(rec, sp_fit.sel)
-    cm_rec_all, t_all, _ = _cm(rec, ctx.sel["all"])
-    note = ""
-    x0, unpack = None, None
+class FitContext:
+    """What an effect module's ``GAP.fit``, ``GAP.screen`` and ``GAP.cannot_tell`` see of the
+    diagnosis (:class:`vps_centroid.sim.effects.GapModel`).
 
-    def no_alias(periods):
+    Attributes
+    ----------
+    fps, duration_s, n_frames, t_s, width : the recording's rate, length (s), frames, frame
+        times (s) and image width (px)
+    cm, t, blk : the recording's residual common mode (F_sel, 2) px of the effect's fit
+        selection (block means removed), its times and block indicator columns
+    cm_all, t_all : the same over the whole recording
+    wave : the coherent wave found along the lines (or None)
+    line_gain : mean over features of the sum of squared scan-line weights (a white line
+        jitter of sigma moves a weighted centroid by sigma * sqrt(line_gain))
+    block_s, n_blocks : time-block length (s) and number
+    cycles_per_block, tau_per_block : the cannot-tell rules' constants
+    wobble_periods_s : periods of the fitted periodic effects in the role of a wobble
+    wave_range_hz : frequencies searched for a coherent wave
+
+    Methods: ``sine_fit(t, v, periods, blk)``, ``amp_at(t, v, period, blk)``,
+    ``interval(t, v, step)`` (direct estimators), ``no_alias(periods)`` (a coherent wave's
+    frame aliases removed), ``rec_stat(k)`` / ``base_stat(k)`` (statistic ``k`` of the
+    recording / mean baseline on the fit selection, in the signature's units; ``base_stat_all``
+    over everything), ``zt(k)`` (``"k z = ..."`` for texts), ``find_wave()``.
+    """
+
+    cycles_per_block = None   # set below (module constants defined later)
+    tau_per_block = None
+    wave_range_hz = WAVE_RANGE_HZ
+
+    def __init__(self, ctx, rec: Observations, fps: float, split: str | None = None, zs=None, n_blocks=None,
+                 fits=()):
+        self._ctx, self.rec, self.fps = ctx, rec, fps
+        self.duration_s = rec.t_s[-1] + 1.0 / fps
+        self.n_frames, self.t_s = rec.n_frames, rec.t_s
+        self.width = getattr(rec, "image_size", (0, 0))[0]
+        self.zs = zs or {}
+        self.n_blocks = n_blocks
+        self.block_s = ctx.sel["all"].block_len / fps
+        self.wobble_periods_s = [float(f.params["period_s"]) for f in fits if _role(f.name) == "wobble"]
+        if split is not None:
+            self._fit = ctx.spaces[f"{split}_fit"]
+            # residual common mode of the recording minus the mean model (for direct estimates)
+            self.cm, self.t, self.blk = _cm(rec, self._fit.sel)
+            self.cm_all, self.t_all, _ = _cm(rec, ctx.sel["all"])
+        self.cycles_per_block, self.tau_per_block = CYCLES_PER_BLOCK, TAU_PER_BLOCK
+
+    sine_fit = staticmethod(lambda t, v, periods, blocks=None: _sine_fit(t, v, periods, blocks))
+    amp_at = staticmethod(lambda t, v, T, blocks=None: _amp_at(t, v, T, blocks))
+    interval = staticmethod(lambda t, v, step: _interval(t, v, step))
+
+    @property
+    def wave(self):
+        return getattr(self._ctx, "wave", None)
+
+    @property
+    def line_gain(self) -> float:
+        W = self._ctx.spaces["all"].proxies[0].W
+        return float(np.mean(np.sum(W * W, 0)))
+
+    def rec_stat(self, k):
+        return self._fit.rec_vec[self._fit.names.index(k)]
+
+    def base_stat(self, k):
+        return self._fit.base_vec[self._fit.names.index(k)]
+
+    def base_stat_all(self, k):
+        s_all = self._ctx.spaces["all"]
+        return s_all.base_vec[s_all.names.index(k)]
+
+    def no_alias(self, periods):
         # a coherent wave's frame aliases are its own pattern: not searched by the periodic models
-        w = getattr(ctx, "wave", None)
+        w = self.wave
         if w is None:
             return periods
-        keep = np.array([not _wave_alias(float(p), w.frequency_hz, fps) for p in periods])
+        keep = np.array([not _wave_alias(float(p), w.frequency_hz, self.fps) for p in periods])
         return periods[keep] if keep.sum() >= 10 else periods
-    if name == "sync_wobble":
-        periods = no_alias(np.geomspace(2.5 / fps, max(T / 2, 5.0 / fps), 400))
-        Px, ax, _ = _sine_fit(t, cm_rec[:, 0], periods, blk)
-        Py, ay, _ = _sine_fit(t, cm_rec[:, 1], periods, blk)
-        P = Px if ax >= ay else Py
-        ax, ay = _amp_at(t, cm_rec[:, 0], P, blk), _amp_at(t, cm_rec[:, 1], P, blk)
-        x0 = np.log([max(ax, 1e-4), max(ay, 1e-4)])
 
-        def unpack(v):
-            return {"amplitude_x_px": float(math.exp(v[0])), "amplitude_y_px": float(math.exp(v[1])),
-                    "period_s": float(P), "amplitude_kind": "peak"}
-    elif name == "slow_drift":
-        periods = no_alias(np.geomspace(2.5 / fps, 4 * T, 500))
-        P, a, _ = _sine_fit(t, cm_rec[:, 0], periods, blk)
-        x0 = np.log([max(a, 1e-4)])
-        if P > T:
-            note = (f"fitted period {P:.3g} s is longer than the recording ({T:.3g} s): a trend, not a "
-                    f"visible periodic drift (warm-up drift or a longer period)")
+    def zt(self, k):
+        return f"{k} z = {self.zs[k]:.1f}" if k in self.zs else f"{k} not measured"
 
-        def unpack(v):
-            return {"amplitude_px": float(math.exp(v[0])), "period_s": float(P), "amplitude_kind": "peak"}
-    elif name == "dropout":
-        step = max(2, int(round(0.5 * fps)))
-        i0, j0, off = _interval(t_all, cm_rec_all[:, 1], step)
-        start, dur = float(rec.t_s[i0]), float((j0 - i0) / fps)
-        x0 = np.array([off])
-        # the x common mode over the same interval: a dropout moves only y
-        i0x, j0x, offx = _interval(t_all, cm_rec_all[:, 0], step)
-        if abs(offx) > 0.5 * abs(off) and abs(i0x - i0) < 3 * step:
-            note = "the step is in x as well as y: a camera sag or bump (confounder), not a TBC dropout"
-        sig_cm = math.exp(ctx.spaces["all"].base_vec[ctx.spaces["all"].names.index("cm_std_y")])
-        k_in = j0 - i0
-        zstep = abs(off) * math.sqrt(k_in * (rec.n_frames - k_in) / rec.n_frames) / max(sig_cm, 1e-9)
-        if zstep < STEP_SIGNIFICANCE:
-            note = f"no significant step (offset {off:.3g} px is {zstep:.1f} standard errors)"
-        elif j0 >= rec.n_frames - step or i0 <= step:
-            note = ("the step does not come back within the recording: a shift (camera sag, bumped target) "
-                    "rather than a dropout")
+    def find_wave(self):
+        """Search the plate rows for a coherent wave (frequency and waveform from the fit blocks
+        of the time split only); sets it for the diagnosis; None when none is found."""
+        rec = self.rec
+        if rec.plate_rows is None:
+            return None
+        if self._ctx.progress:
+            self._ctx.progress("coherent wave search")
+        self._ctx.wave = estimate_wave(rec, fit_blocks=blocks_of(rec.n_frames, self.n_blocks)[0::2])
+        return self._ctx.wave
 
-        def unpack(v):
-            return {"offset_y_px": float(v[0]), "start_s": start, "duration_s": max(dur, 1.0 / fps)}
-    elif name == "vibration":
-        base_cm = np.exp(np.array([sp_fit.base_vec[sp_fit.names.index(k)] for k in ("cm_std_x", "cm_std_y")]))
-        rec_cm = np.exp(np.array([sp_fit.rec_vec[sp_fit.names.index(k)] for k in ("cm_std_x", "cm_std_y")]))
-        ex = np.sqrt(np.maximum(rec_cm ** 2 - base_cm ** 2, 1e-8))
-        x0 = np.array([math.log(ex[0]), math.log(ex[1]), math.log(0.3), 0.0])
 
-        def unpack(v):
-            # two components (a chain can have both, as board_sync does): a white part and an
-            # Ornstein-Uhlenbeck part of correlation time tau; white_fraction is the white
-            # part's share of the variance (the same on both axes)
-            wf = float(1.0 / (1.0 + math.exp(-v[3])))
-            return {"sigma_x_px": float(math.exp(v[0])), "sigma_y_px": float(math.exp(v[1])),
-                    "correlation_time_s": float(math.exp(v[2])), "white_fraction": wf}
-    elif name == "line_jitter":
-        i = sp_fit.names.index("dif_std_x")
-        ex2 = math.exp(2 * sp_fit.rec_vec[i]) - math.exp(2 * sp_fit.base_vec[i])
-        W = ctx.spaces["all"].proxies[0].W
-        g = float(np.mean(np.sum(W * W, 0)))
-        s0 = math.sqrt(max(ex2, 1e-8) / g)
-        x0 = np.array([math.log(s0), -3.0])
+def _role(name: str) -> str:
+    g = gap_model(name)
+    return g.periodic if g is not None else ""
 
-        def unpack(v):
-            s_, rho = float(math.exp(v[0])), float(0.98 / (1 + math.exp(-v[1])))
-            # sigma and rho trade along a ridge at short correlation lengths; what a centroid
-            # sees is the white-line equivalent sigma * sqrt((1 + rho) / (1 - rho))
-            return {"sigma_px": s_, "line_correlation": rho,
-                    "white_equivalent_sigma_px": s_ * math.sqrt((1 + rho) / (1 - rho))}
-    elif name == "lens_distortion":
-        def unpack(v):
-            return {"k1": float(v[0])}
-        x0 = np.array([0.0])
-    elif name == "lowpass":
-        def unpack(v):
-            c = float(math.exp(v[0]))
-            # cutoff_hz is the catalogue's parameter (cable_length_m its 5e8 / L rule); the
-            # filter it gives at this pixel rate has its -3 dB point at minus3db_hz
-            return {"cutoff_hz": c, "cable_length_m": 5.0e8 / c,
-                    "minus3db_hz": lowpass_minus3db_hz(c, rec.image_size[0])}
-        x0 = np.array([math.log(5e6)])
-        note = ""
-    elif name == "coherent_noise":
-        w = ctx.wave
-        f_w, d_w = float(w.frequency_hz), float(w.duty)
-        x0 = np.array([math.log(max(w.amplitude_mv, 0.05))])
-        note = (f"a wave along the lines: {f_w:.6g} Hz, duty {d_w:.3g}, pulse {w.amplitude_mv:.3g} mV read from the "
-                f"plate (periodogram {w.snr:.0f}x its noise); fitted as the catalogue's square wave")
-        if w.ramp_corr > 0.8:
-            note += " (the folded pulse rises like a ramp: a sawtooth would fit it better)"
 
-        def unpack(v):
-            return {"amplitude_mv": float(math.exp(v[0])), "waveform": "square", "frequency_hz": f_w,
-                    "duty": d_w}
-    else:
-        raise ValueError(name)
+def _fit_effect(name, ctx: _Ctx, fixed, rec: Observations, fps, progress):
+    """Fit one effect on its split's fit selection given the ``fixed`` effects: the effect
+    module's ``GAP.fit`` gives the initial guess, bounds and free parameters."""
+    gm = _gm(name)
+    sp_fit = ctx.spaces[f"{gm.split}_fit"]
+    plan = gm.fit(FitContext(ctx, rec, fps, gm.split))
+    x0, unpack = np.asarray(plan.x0, dtype=np.float64), plan.unpack
 
     def obj(v):
         return sp_fit.gap(fixed + [(name, unpack(v))])
 
     if progress:
         progress(f"fit {name}")
-    if name == "lens_distortion":
-        r = optimize.minimize_scalar(lambda k: obj([k]), bounds=(-0.6, 0.6), method="bounded",
-                                     options={"xatol": 1e-3, "maxiter": 40})
+    if plan.method == "bounded":
+        r = optimize.minimize_scalar(lambda k: obj([k]), bounds=plan.bounds, method="bounded", options=plan.options)
         v = np.array([r.x])
-    elif name == "lowpass":
-        # -3 dB between 0.2 MHz (far below any video bandwidth) and 60 MHz (no visible effect)
-        r = optimize.minimize_scalar(lambda c: obj([c]), bounds=(math.log(2e5), math.log(6e7)), method="bounded",
-                                     options={"xatol": 0.02, "maxiter": 22})
-        v = np.array([r.x])
-    elif name == "coherent_noise":
-        r = optimize.minimize_scalar(lambda a: obj([a]), bounds=(x0[0] - math.log(4.0), x0[0] + math.log(4.0)),
-                                     method="bounded", options={"xatol": 0.005, "maxiter": 25})
-        v = np.array([r.x])
-    elif name == "dropout":
-        r = optimize.minimize_scalar(lambda o: obj([o]), bracket=(x0[0] * 0.8, x0[0] * 1.2) if x0[0] else None,
-                                     options={"maxiter": 20}) if abs(x0[0]) > 0 else None
-        v = np.array([r.x]) if r is not None and r.fun < obj(x0) else x0
-    else:
+    elif plan.method == "bracket":
+        r = optimize.minimize_scalar(lambda o: obj([o]), bracket=plan.bracket, options=plan.options)
+        v = np.array([r.x]) if r.fun < obj(x0) else x0
+    elif plan.method == "none":
+        v = x0
+    elif plan.method == "nelder-mead":
         opts = {"maxfev": 30 * len(x0) + 20, "xatol": 0.02, "fatol": 0.01}
-        if name == "vibration":
-            # scipy's default first simplex moves a zero start by 0.00025: the white-fraction
-            # logit (started at 0) would never leave 0.5; steps of 0.3 in log sigma / tau, 1.5
-            # in the logit
-            st = np.array([0.3, 0.3, 0.5, 1.5])
-            opts["initial_simplex"] = np.vstack([x0] + [x0 + np.eye(len(x0))[i] * st[i] for i in range(len(x0))])
+        opts.update(plan.options)
         r = optimize.minimize(obj, x0, method="Nelder-Mead", options=opts)
         v = r.x
-    params = unpack(v)
-    return params, note
+    else:
+        raise ValueError(f"effect {name}: unknown fit method {plan.method!r}")
+    return unpack(v), plan.note
 
 
 #: a periodic common mode this close (relative) to a wave's frame alias is the wave's own
@@ -635,7 +625,7 @@ def _wave_alias(period_s: float, f_wave: float, fps: float) -> str:
 
 def _reduction(e: EffectFit, ctx: _Ctx) -> float:
     """Fraction of the held-out excess over the floor that effect fit ``e`` removes."""
-    fl = ctx.spaces[f"{SPLITS[e.name]}_held"].floor
+    fl = ctx.spaces[f"{_split(e.name)}_held"].floor
     return (e.heldout_gap_before - e.heldout_gap_after) / max(e.heldout_gap_before - fl, 1e-12)
 
 
@@ -681,10 +671,10 @@ def _periodic_choice(best: EffectFit, usable: list, ctx: _Ctx) -> EffectFit:
     Between the two period limits with neither sign, the period decides against the geometric
     midpoint of the two limits.
     """
-    other = next((e for e in usable if e.name in PERIODIC and e.name != best.name), None)
+    other = next((e for e in usable if _role(e.name) and _role(e.name) != _role(best.name)), None)
     if other is None:
         return best
-    w, d = (best, other) if best.name == "sync_wobble" else (other, best)
+    w, d = (best, other) if _role(best.name) == "wobble" else (other, best)
     P = float(best.params["period_s"])
     if P < DRIFT_MIN_S:
         return w
@@ -698,16 +688,8 @@ def _periodic_choice(best: EffectFit, usable: list, ctx: _Ctx) -> EffectFit:
     return w if P < math.sqrt(DRIFT_MIN_S * WOBBLE_MAX_S) else d
 
 
-#: the statistics (name prefixes) each centroid-moving effect moves: it is fitted only when
-#: one of them stands out of the baseline by more than SCREEN_Z
-EFFECT_STATS = {
-    "line_jitter": ("dif_std_x", "corr_shared_x", "corr_apart_x", "std_x", "std_area"),
-    "sync_wobble": ("cm_std", "adev", "acf", "psd", "std_x", "std_y"),
-    "slow_drift": ("cm_std_x", "adev_x", "acf_x", "psd_x", "std_x", "step_x"),
-    "dropout": ("step_y", "cm_std_y", "adev_y", "psd_y", "std_y"),
-    "vibration": ("cm_std", "adev", "acf", "psd", "std_x", "std_y"),
-    "lens_distortion": ("spatial_rms", "radial_coef"),
-}
+#: an effect is fitted only when one of the statistics it moves (its ``GAP.stats``) stands out
+#: of the baseline by more than SCREEN_Z
 SCREEN_Z = 3.0
 #: cycles of a period each time block must hold for a periodic model to be told from slow
 #: random motion (a block whose mean is removed keeps less than a cycle of a longer period)
@@ -722,44 +704,35 @@ def _cannot_tell(chosen, effects, ctx, fps, n_blocks, zs, candidates, above_floo
 
     Each item: ``effects`` (the candidates it cannot tell apart), ``reason`` (words),
     ``frames_needed`` / ``seconds_needed`` (the length that would do, NaN when no length
-    would: features). Rules (physics of the catalogue's models, not the fit's ranking): a
-    periodic common mode needs ``CYCLES_PER_BLOCK`` cycles in each time block to be a period
-    rather than slow random motion; a random motion's correlation time must be well inside
-    a block; a static residual pattern needs enough features for the spatial split.
+    would: features). The rules are the effect modules' ``GAP.cannot_tell`` (physics of the
+    catalogue's models, not the fit's ranking: a periodic common mode needs
+    ``CYCLES_PER_BLOCK`` cycles in each time block to be a period rather than slow random
+    motion; a random motion's correlation time must be well inside a block), and a pattern
+    between features needs enough features for the spatial split (``min_features_per_split``).
     """
     out = []
-    blk_s = ctx.sel["all"].block_len / fps
     T = ctx.rec.n_frames / fps
+    fc = FitContext(ctx, ctx.rec, fps, None, zs, n_blocks, effects)
 
     def need(seconds):
         s_ = float(max(seconds, T))
         return {"frames_needed": int(math.ceil(s_ * fps)), "seconds_needed": s_}
     for e in chosen:
-        if e.name == "sync_wobble":
-            P = float(e.params["period_s"])
-            if P * CYCLES_PER_BLOCK > blk_s:
-                out.append({"effects": ["sync_wobble", "vibration", "slow_drift"],
-                            "reason": f"a whole-frame motion at periods near {P:.3g} s, longer than half of this "
-                                      f"recording's {blk_s:.3g} s time blocks: a sync wobble, slow random "
-                                      f"vibration and a drift look alike here",
-                            **need(n_blocks * CYCLES_PER_BLOCK * P * 1.1)})
-        elif e.name == "vibration":
-            tau = float(e.params["correlation_time_s"])
-            if tau > TAU_PER_BLOCK * blk_s and 1.0 - float(e.params.get("white_fraction", 0.0)) > 0.2:
-                out.append({"effects": ["vibration", "sync_wobble", "slow_drift"],
-                            "reason": f"a slow whole-frame motion (correlation time {tau:.3g} s against "
-                                      f"{blk_s:.3g} s time blocks): random vibration, a sync wobble of a "
-                                      f"period this long and a drift look alike here",
-                            # blocks long enough for tau, and for CYCLES_PER_BLOCK cycles of the
-                            # period that looks alike (2 pi tau) or of a wobble fitted beside it
-                            **need(n_blocks * 1.1 * max(tau / TAU_PER_BLOCK, CYCLES_PER_BLOCK * 2 * math.pi * tau,
-                                                        *[CYCLES_PER_BLOCK * float(f.params["period_s"])
-                                                          for f in effects if f.name == "sync_wobble"]))})
-    few = len(ctx.A) < 6 or len(ctx.rec.ids) - len(ctx.A) < 6
-    if above_floor and few and max(zs.get("spatial_rms", 0.0), abs(zs.get("radial_coef", 0.0))) > 3.0:
-        out.append({"effects": ["lens_distortion"], "reason": "a static pattern in the mean positions, but too "
-                    "few features for a held-out spatial split (>= 12 needed)", "frames_needed": float("nan"),
-                    "seconds_needed": float("nan")})
+        rule = _gm(e.name).cannot_tell
+        item = rule(e.params, fc) if rule is not None else None
+        if item:
+            item = dict(item)
+            sec = item.pop("seconds")
+            out.append({**item, **need(sec)})
+    for name, g in REGISTRY.items():
+        n = g.min_features_per_split if g is not None else 0
+        if not n or g.fit is None:
+            continue
+        few = len(ctx.A) < n or len(ctx.rec.ids) - len(ctx.A) < n
+        if above_floor and few and max((abs(zs.get(k, 0.0)) for k in g.stats), default=0.0) > 3.0:
+            what = "a static pattern in the mean positions" if g.static else "a pattern between features"
+            out.append({"effects": [name], "reason": f"{what}, but too few features for a held-out spatial split "
+                        f"(>= {2 * n} needed)", "frames_needed": float("nan"), "seconds_needed": float("nan")})
     return out
 
 
@@ -798,53 +771,41 @@ def diagnose(rec: Observations, baseline: Baseline, camera: CameraModel, target:
     ctx = _Ctx(rec, reps, proxies, camera, target, n_blocks, rng, progress, signal)
     fps = rec.fps
     s_all = ctx.spaces["all"]
-    not_ident = {
-        "gray_noise": "measured from the images (section 3.2.1) and part of the baseline, not fitted",
-        "gain": "not identifiable: the baseline uses the measured plate and circle levels, and a gain only "
-                "rescales them; it would need the camera's nominal levels",
-    }
     zs = dict(zip(s_all.names, s_all.z(s_all.base_vec)))
+    # effects the gap does not fit: measured into the baseline or not identifiable
+    not_ident = {n: g.not_fitted for n, g in REGISTRY.items() if g is not None and g.fit is None and g.not_fitted}
     # screening: an effect is fitted only when a statistic it moves stands out of the
-    # baseline (|z| > SCREEN_Z); the others are reported as showing no sign
+    # baseline (|z| > SCREEN_Z; signal effects: z > 3 or their own rule); the others are
+    # reported as showing no sign. Centroid-moving effects first, then the signal stage.
     candidates = []
-    for name in CENTROID_EFFECTS:
-        zmax = max((abs(v) for k, v in zs.items() if k.startswith(EFFECT_STATS[name])), default=0.0)
-        if zmax > SCREEN_Z:
-            candidates.append(name)
-        else:
-            not_ident[name] = (f"not fitted: no sign in this recording (the statistics it moves are as predicted, "
-                               f"largest |z| = {zmax:.1f})")
-
-    def zt(k):
-        return f"{k} z = {zs[k]:.1f}" if k in zs else f"{k} not measured"
-    # signal-stage effects: fitted when a pixel statistic they move stands out (z > 3)
-    if zs.get("edge_ratio", 0.0) > 3.0:
-        candidates.append("lowpass")
-    else:
-        not_ident["lowpass"] = (f"not fitted: no sign in this recording (edges along lines as wide as predicted, "
-                                f"{zt('edge_ratio')}); a cable low-pass shows only in the edge width along x (its "
-                                f"constant x delay is absorbed by the pose fit)")
-    coh_z = max(zs.get("line_coherence", 0.0), zs.get("hcorr", 0.0))
-    wave = None
-    if coh_z > 3.0 and rec.plate_rows is not None:
-        if progress:
-            progress("coherent wave search")
-        # frequency and waveform from the fit blocks of the time split only
-        wave = estimate_wave(rec, fit_blocks=blocks_of(rec.n_frames, n_blocks)[0::2])
-    signal.wave = ctx.wave = wave
-    if wave is not None and coh_z > 3.0:
-        candidates.append("coherent_noise")
-    elif coh_z > 3.0:
-        not_ident["coherent_noise"] = (f"interference along the lines ({zt('line_coherence')}, {zt('hcorr')}) but no "
-                                       f"single frequency in {WAVE_RANGE_HZ[0]:.0f}-{WAVE_RANGE_HZ[1]:.0f} Hz: a swept "
-                                       f"(sawtooth_sweep) or broadband interference, not fitted by this version")
-    else:
-        not_ident["coherent_noise"] = (f"not fitted: no sign in this recording (noise along the lines as "
-                                       f"predicted: {zt('line_coherence')}, {zt('hcorr')})")
-    if len(ctx.A) < 6 or len(rec.ids) - len(ctx.A) < 6:
-        if "lens_distortion" in candidates:
-            candidates.remove("lens_distortion")
-        not_ident["lens_distortion"] = "not identifiable: too few features for a spatial split"
+    fc = FitContext(ctx, rec, fps, None, zs, n_blocks)
+    ctx.wave = None
+    for kind in ("centroid", "signal"):
+        for name, g in REGISTRY.items():
+            if g is None or g.fit is None or g.kind != kind:
+                continue
+            if g.screen is not None:
+                ok, why = g.screen(zs, fc)
+            elif kind == "signal":
+                zmax = max((v for k, v in zs.items() if k.startswith(g.stats)), default=0.0)
+                ok, why = zmax > 3.0, f"not fitted: no sign in this recording (largest z = {zmax:.1f})"
+            else:
+                zmax = max((abs(v) for k, v in zs.items() if k.startswith(g.stats)), default=0.0)
+                ok = zmax > SCREEN_Z
+                why = (f"not fitted: no sign in this recording (the statistics it moves are as predicted, "
+                       f"largest |z| = {zmax:.1f})")
+            if ok:
+                candidates.append(name)
+            else:
+                not_ident[name] = why
+    wave = ctx.wave
+    signal.wave = wave
+    for name, g in REGISTRY.items():
+        n = g.min_features_per_split if g is not None and g.fit is not None else 0
+        if n and (len(ctx.A) < n or len(rec.ids) - len(ctx.A) < n):
+            if name in candidates:
+                candidates.remove(name)
+            not_ident[name] = "not identifiable: too few features for a spatial split"
     gap0 = s_all.gap([])
     floor, floor_hi = s_all.floor, s_all.floor_hi
     selected: list[tuple[str, dict]] = []
@@ -859,13 +820,13 @@ def diagnose(rec: Observations, baseline: Baseline, camera: CameraModel, target:
 
     def fit_eval(name, fixed, before):
         params, note = _fit_effect(name, ctx, fixed, rec, fps, progress)
-        if name in PERIODIC and wave is not None:
+        if _role(name) and wave is not None:
             al = _wave_alias(params["period_s"], wave.frequency_hz, fps)
             if al:
                 note = al
-        held = ctx.spaces[f"{SPLITS[name]}_held"]
+        held = ctx.spaces[f"{_split(name)}_held"]
         return EffectFit(name, params, before, s_all.gap(fixed + [(name, params)]), held.gap(fixed),
-                         held.gap(fixed + [(name, params)]), SPLITS[name], note=note)
+                         held.gap(fixed + [(name, params)]), _split(name), note=note)
 
     for rnd in range(max_effects):
         if cur <= floor_hi:
@@ -888,7 +849,7 @@ def diagnose(rec: Observations, baseline: Baseline, camera: CameraModel, target:
         if not usable:
             break
         best = usable[0]
-        if best.name in PERIODIC:
+        if _role(best.name):
             best = _periodic_choice(best, usable, ctx)
         ok = (cur - best.gap_after >= 0.3 * (cur - floor) and best.heldout_gap_after < best.heldout_gap_before)
         if not ok and selected:
@@ -900,7 +861,7 @@ def diagnose(rec: Observations, baseline: Baseline, camera: CameraModel, target:
                         for n, _ in selected]
                 combo = [(e.name, e.params) for e in kept] + [(cand.name, cand.params)]
                 g = s_all.gap(combo)
-                held_c = ctx.spaces[f"{SPLITS[cand.name]}_held"]
+                held_c = ctx.spaces[f"{_split(cand.name)}_held"]
                 if cur - g >= 0.3 * (cur - floor) and held_c.gap(combo) < held_c.gap(selected):
                     for e_old, e_new in zip(chosen, kept):
                         e_old.selected = False
@@ -952,7 +913,7 @@ def diagnose(rec: Observations, baseline: Baseline, camera: CameraModel, target:
                         fits[e.name] = e
                     break
     effects = chosen + sorted([e for n, e in fits.items() if not e.selected], key=lambda e: e.gap_after)
-    splits = {SPLITS[n] for n, _ in selected}
+    splits = {_split(n) for n, _ in selected}
     if splits == {"time", "features"}:
         key, split_name = "both_held", "time+features"
     elif splits:
@@ -974,14 +935,22 @@ def diagnose(rec: Observations, baseline: Baseline, camera: CameraModel, target:
     cannot = _cannot_tell(chosen, effects, ctx, fps, n_blocks, zs, candidates, gap0 > floor_hi)
     verdict = decide(selected, hb, ha, held.floor_hi, cannot, heldout_floor=held.floor, remaining=remaining_z)
     unexplained = verdict in ("unexplained", "partly explained")
-    text = sentence(verdict, [n for n, _ in selected], where=where, remaining=remaining, cannot=cannot)
+    modes, mode_text = {}, ""
+    if unexplained:
+        # where an unexplained residual lies, in physical modes (none of them a catalogue effect)
+        modes = decompose(rec.xy, [r.xy for r in reps], rec.t_s, ctx.sel["all"].blocks, np.nanmean(rec.xy, 0),
+                          float(np.nanmedian(reps[0].radius_px)), _sine_fit)
+        if modes["excess_energy"] > 0 and modes["shares"][modes["top"]] >= MODE_SHARE_MIN:
+            mode_text = mode_sentence(modes)
+    text = sentence(verdict, [n for n, _ in selected], where=where, remaining=remaining, cannot=cannot,
+                    modes=mode_text)
     return Diagnosis(verdict=verdict, verdict_text=text, cannot_tell=cannot,
                      where=where, effects=effects, diagnosis=[n for n, _ in selected], unexplained=unexplained,
                      floor=floor, gap=gap0, gap_after=cur,
                      heldout={"split": SPLIT_TEXT[split_name], "gap_before": hb, "gap_after": ha,
                               "floor": held.floor, "floor_hi": held.floor_hi},
                      not_identifiable=not_ident, confounders=confounders, remaining=remaining,
-                     baseline=baseline.describe(),
+                     baseline=baseline.describe(), residual_modes=modes,
                      stats={"names": s_all.names, "recording": s_all.rec_vec.tolist(),
                             "baseline": s_all.base_vec.tolist(), "u": s_all.u.tolist(),
                             "after": s_all.model_vec(selected).tolist(), "floor_hi": floor_hi,

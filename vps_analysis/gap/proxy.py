@@ -8,7 +8,9 @@ catalogue's); ``line_jitter`` moves a feature by the mean of its scan lines' shi
 by each line's share of the circle's area (what the weighted centroid does to an
 area-sampled disc: each line's first moment moves with the line); ``lens_distortion``
 moves each feature by the difference of its projections through the lens with and without
-the extra coefficients. ``test/gap/test_proxy.py`` checks each against full simulation.
+the extra coefficients. Each proxy is its effect module's ``GAP.proxy``
+(:mod:`vps_centroid.sim.effects`); an effect without one moves every feature by its own
+``frame_shifts``. ``test/gap/test_proxy.py`` checks each against full simulation.
 
 Randomness: the standard draws of each (replica, effect) come from a generator seeded by
 (replica seed, effect name) and are reused for every parameter value: common random
@@ -22,18 +24,28 @@ from __future__ import annotations
 
 import math
 import zlib
+from dataclasses import fields
 
 import numpy as np
-from scipy.signal import lfilter
 
 from vps_centroid.camera import CameraModel
 from vps_centroid.geometry import Pose
-from vps_centroid.sim.effects import LensDistortion, make_effect
+from vps_centroid.sim.effects import EFFECTS, REGISTRY, gap_model
 from vps_centroid.target import Target
 
-__all__ = ["CENTROID_EFFECTS", "line_weights", "Proxy"]
+__all__ = ["CENTROID_EFFECTS", "centroid_effects", "line_weights", "Proxy"]
 
-CENTROID_EFFECTS = ("line_jitter", "sync_wobble", "slow_drift", "dropout", "vibration", "lens_distortion")
+
+
+def centroid_effects() -> tuple:
+    """The catalogue's centroid-moving effects the gap fits (``GAP.kind == "centroid"``), in
+    catalogue order (read from the registry each time: a user's effect registered later
+    counts)."""
+    return tuple(n for n, g in REGISTRY.items() if g is not None and g.kind == "centroid")
+
+
+#: the built-in ones, as of import (kept for callers of the older name)
+CENTROID_EFFECTS = centroid_effects()
 
 
 def line_weights(ref_xy: np.ndarray, radius_px: np.ndarray, height: int, sub: int = 8) -> np.ndarray:
@@ -88,15 +100,36 @@ class Proxy:
         self._ec = None
         self._memo: dict = {}
 
-    def _jitter_clipped(self):
+    # -- helpers for the effect modules' proxies (vps_centroid.sim.effects.*.GAP.proxy) -----
+    def line_normals(self, key: str = "line_jitter") -> np.ndarray:
+        """(F, H) standard normals of the replica, one per frame and image row (cached)."""
+        if self._e is None:
+            self._e = _rng(self.seed, key).standard_normal((self.t.size, self.height))
+        return self._e
+
+    def line_normals_clipped(self) -> np.ndarray:
+        """:meth:`line_normals` clipped at 6 (as the catalogue clips at 6 sigma)."""
         if self._ec is None:
-            self._ec = np.clip(self._jitter_normals(), -6, 6)
+            self._ec = np.clip(self.line_normals(), -6, 6)
         return self._ec
 
-    def _jitter_normals(self):
-        if self._e is None:
-            self._e = _rng(self.seed, "line_jitter").standard_normal((self.t.size, self.height))
-        return self._e
+    def rng(self, name: str, stream: int = 0) -> np.random.Generator:
+        """A fresh generator of (replica seed, effect name, stream): the same draws for every
+        parameter value (common random numbers)."""
+        return _rng(self.seed, name, stream)
+
+    @staticmethod
+    def fields_of(cls, params: dict) -> dict:
+        """The entries of ``params`` that are fields of effect class ``cls`` (a fit's derived
+        quantities, e.g. ``white_fraction``, are not)."""
+        known = {f.name for f in fields(cls)}
+        return {k: v for k, v in params.items() if k in known}
+
+    def frame_shift_displacement(self, effect, name: str) -> np.ndarray:
+        """(F, N, 2): every feature moved by the effect's own whole-frame ``frame_shifts``."""
+        F, N = self.t.size, self.W.shape[1]
+        sh = effect.frame_shifts(self.t, _rng(self.seed, name))
+        return np.broadcast_to(sh[:, None, :], (F, N, 2)).copy()
 
     def displacement(self, name: str, params: dict) -> np.ndarray:
         """(F, N, 2) px displacement of effect ``name`` with ``params`` (read-only array).
@@ -115,38 +148,8 @@ class Proxy:
         return d
 
     def _displacement(self, name: str, params: dict) -> np.ndarray:
-        F, N = self.t.size, self.W.shape[1]
-        if name == "line_jitter":
-            sigma = float(params.get("sigma_px", 0.0))
-            # (white_equivalent_sigma_px is derived, for reports)
-            rho = float(params.get("line_correlation", 0.0))
-            if rho > 0:
-                e = self._jitter_normals()
-                c = math.sqrt(1.0 - rho * rho)
-                e = e.copy()
-                e[:, 0] /= c
-                e = np.clip(lfilter([c], [1.0, -rho], e, axis=1), -6, 6)
-            else:
-                e = self._jitter_clipped()
-            d = np.zeros((F, N, 2))
-            d[:, :, 0] = sigma * (e @ self.W)
-            return d
-        if name == "lens_distortion":
-            ld = LensDistortion(**{k: float(v) for k, v in params.items()})
-            pts = self.pose.apply(self.target.points()[self.ids])
-            d0 = self.camera.project(pts)
-            d1 = ld.distort(self.camera).project(pts)
-            return np.broadcast_to((d1 - d0)[None], (F, N, 2)).copy()
-        if name == "vibration" and float(params.get("white_fraction", 0.0)) > 0.0:
-            # a white and a correlated component: each the catalogue's Vibration, own draws
-            wf = float(params["white_fraction"])
-            sx, sy = float(params["sigma_x_px"]), float(params["sigma_y_px"])
-            cor = make_effect(name, sigma_x_px=sx * math.sqrt(1 - wf), sigma_y_px=sy * math.sqrt(1 - wf),
-                              correlation_time_s=float(params["correlation_time_s"]))
-            wh = make_effect(name, sigma_x_px=sx * math.sqrt(wf), sigma_y_px=sy * math.sqrt(wf),
-                             correlation_time_s=0.0)
-            sh = cor.frame_shifts(self.t, _rng(self.seed, name)) + wh.frame_shifts(self.t, _rng(self.seed, name, 1))
-            return np.broadcast_to(sh[:, None, :], (F, N, 2)).copy()
-        eff = make_effect(name, **{k: v for k, v in params.items() if not k.startswith("white_")})
-        sh = eff.frame_shifts(self.t, _rng(self.seed, name))
-        return np.broadcast_to(sh[:, None, :], (F, N, 2)).copy()
+        gm = gap_model(name)
+        if gm is not None and gm.proxy is not None:
+            return gm.proxy(self, params)
+        cls = EFFECTS[name]
+        return self.frame_shift_displacement(cls(**self.fields_of(cls, params)), name)

@@ -19,40 +19,21 @@ from pathlib import Path
 
 import numpy as np
 
+from vps_centroid.sim.effects import REGISTRY
+
 from .signature import stat_label
 
-__all__ = ["write_report", "write_moving_report", "effect_words", "EFFECT_WORDS"]
+__all__ = ["write_report", "write_moving_report", "effect_words"]
 
 
 def _f(v, nd=3):
     return f"{float(v):.{nd}g}"
 
 
-#: each fitted effect's parameters in words (one entry per catalogue effect the gap fits)
-EFFECT_WORDS = {
-    "line_jitter": lambda p: (f"scan-line jitter: each video line shifted at random by {_f(p['sigma_px'])} px "
-                              f"(correlation between lines {_f(p.get('line_correlation', 0.0), 2)}; as white jitter "
-                              f"{_f(p.get('white_equivalent_sigma_px', p['sigma_px']))} px)"),
-    "sync_wobble": lambda p: (f"a sync wobble: the whole frame swings with a period of {_f(p['period_s'])} s, "
-                              f"{_f(p['amplitude_x_px'])} px in x and {_f(p['amplitude_y_px'])} px in y (peak)"),
-    "slow_drift": lambda p: (f"a slow horizontal drift with a period of {_f(p['period_s'])} s, "
-                             f"{_f(p['amplitude_px'])} px peak"),
-    "dropout": lambda p: (f"a dropout: the image moves {_f(p['offset_y_px'])} px in y from {_f(p['start_s'])} s "
-                          f"for {_f(p['duration_s'])} s"),
-    "vibration": lambda p: (f"random whole-frame vibration, std {_f(p['sigma_x_px'])} px in x and "
-                            f"{_f(p['sigma_y_px'])} px in y; {100 * p.get('white_fraction', 0.0):.0f} % of its "
-                            f"variance white (frame to frame), the rest with a correlation time of "
-                            f"{_f(p['correlation_time_s'])} s"),
-    "lens_distortion": lambda p: f"lens distortion the CameraInfo lacks: radial k1 = {p['k1']:+.4f}",
-    "lowpass": lambda p: (f"a low-pass video cable: -3 dB at {p['minus3db_hz'] / 1e6:.3g} MHz (about "
-                          f"{p['cable_length_m']:.0f} m of cable)"),
-    "coherent_noise": lambda p: (f"interference along the video lines: a {_f(p['amplitude_mv'])} mV square wave at "
-                                 f"{p['frequency_hz']:.6g} Hz, duty {_f(p['duty'], 2)}"),
-}
-
-
 def effect_words(name: str, params: dict) -> str:
-    fn = EFFECT_WORDS.get(name)
+    """A fitted effect's parameters in words: its module's ``GAP.words`` (from the registry)."""
+    g = REGISTRY.get(name)
+    fn = g.words if g is not None else None
     try:
         return fn(params) if fn else f"{name} {params}"
     except (KeyError, TypeError, ValueError):

@@ -49,7 +49,8 @@ from scipy import optimize
 
 from vps_centroid.extract import ExtractOptions, extract, gray_levels
 from vps_centroid.identify import identify
-from vps_centroid.sim.effects import CoherentNoise, Gain, GrayNoise, Lowpass, VideoTiming, volts_to_gray
+from vps_centroid.sim.effects import REGISTRY, CoherentNoise, Gain, GrayNoise, Lowpass, VideoTiming, volts_to_gray
+from vps_centroid.sim.effects.lowpass import minus3db_hz
 from vps_centroid.sim.scene import Scene
 from vps_centroid.sim.simulator import Simulator
 
@@ -59,7 +60,14 @@ from .signature import flog, stat_info
 __all__ = ["SIGNAL_EFFECTS", "PhasedCoherentNoise", "WaveEstimate", "estimate_wave", "SignalModel",
            "lowpass_minus3db_hz"]
 
-SIGNAL_EFFECTS = ("lowpass", "coherent_noise")
+
+
+def signal_effects() -> tuple:
+    """The signal-stage effects the gap fits (``GAP.kind == "signal"``), from the registry."""
+    return tuple(n for n, g in REGISTRY.items() if g is not None and g.kind == "signal")
+
+
+SIGNAL_EFFECTS = signal_effects()
 #: frequency range searched for a coherent wave (Hz) and grid step
 WAVE_RANGE_HZ = (2.0e3, 1.0e6)
 WAVE_STEP_HZ = 10.0
@@ -293,18 +301,8 @@ def estimate_wave(obs: Observations, timing: VideoTiming | None = None,
 
 def lowpass_minus3db_hz(cutoff_hz: float, width: int, timing: VideoTiming | None = None) -> float:
     """The -3 dB frequency (Hz) of the catalogue's ``Lowpass(cutoff_hz)`` as the simulator
-    applies it: a first-order recursive filter at the pixel rate, ``alpha = 1 - exp(-2 pi
-    f_c / f_pixel)``, whose response ``alpha / |1 - (1 - alpha) e^{-i w}|`` reaches 1/sqrt 2
-    above ``f_c`` when ``f_c`` is a sizeable fraction of the pixel rate (Nyquist when never)."""
-    fp = (timing or VideoTiming()).pixel_rate_hz(width)
-    a = 1.0 - math.exp(-2.0 * math.pi * cutoff_hz / fp)
-    b = 1.0 - a
-    if b <= 0:
-        return fp / 2
-    c = (1.0 + b * b - 2.0 * a * a) / (2.0 * b)
-    if c <= -1.0:
-        return fp / 2
-    return math.acos(min(c, 1.0)) / (2.0 * math.pi) * fp
+    applies it (:func:`vps_centroid.sim.effects.lowpass.minus3db_hz`, the effect module's own)."""
+    return minus3db_hz(cutoff_hz, width, timing)
 
 
 def _make_probe(img, target, polarity, estimator):
@@ -491,6 +489,13 @@ class SignalModel:
         dA = np.nan_to_num(dA)
         self._table[key] = (D[inv], dA[inv])
         return self._table[key]
+
+    def centroid_of(self, sig):
+        """The centroid and area motion of the signal effects ``sig`` ([(name, params)]) as
+        :meth:`centroid` gives it, or None when none of them moves centroids (only the
+        coherent wave's sync and picture parts do; a cable's delay is absorbed by the pose)."""
+        coh = next((p for n, p in sig if n == CoherentNoise.name), None)
+        return self.centroid(coh) if coh is not None else None
 
     def centroid(self, params: dict):
         """(disp (F, N, 2) px, area change (F, N) px^2, noise scale) of ``coherent_noise``."""

@@ -56,8 +56,11 @@ def _words(where, n=2) -> str:
     return "; ".join(w) if w else "a small excess spread over many statistics, none beyond 3 standard errors"
 
 
-def sentence(verdict: str, diagnosis, *, where=(), remaining=(), cannot=()) -> str:
-    """One line: the verdict first, then what it rests on."""
+def sentence(verdict: str, diagnosis, *, where=(), remaining=(), cannot=(), modes: str = "") -> str:
+    """One line: the verdict first, then what it rests on (``modes``: the residual's mode
+    decomposition in words, :func:`vps_analysis.gap.modes.mode_sentence`, for the two
+    verdicts that leave a residual)."""
+    mt = f"; {modes}" if modes else ""
     if verdict not in VERDICTS:
         raise ValueError(verdict)
     names = ", ".join(diagnosis)
@@ -66,9 +69,9 @@ def sentence(verdict: str, diagnosis, *, where=(), remaining=(), cannot=()) -> s
     if verdict == "explained":
         return f"explained by {names}"
     if verdict == "partly explained":
-        return f"partly explained by {names}; what remains: {_words(remaining)}"
+        return f"partly explained by {names}; what remains: {_words(remaining)}{mt}"
     if verdict == "unexplained":
-        return f"unexplained: no catalogue effect fits; the recording differs in {_words(where)}"
+        return f"unexplained: no catalogue effect fits{mt}; the recording differs in {_words(where)}"
     c = cannot[0]
     more = f" (and {len(cannot) - 1} more)" if len(cannot) > 1 else ""
     need = c.get("frames_needed")
