@@ -20,8 +20,11 @@ def _scene(**kw):
 
 
 def test_catalogue_names_are_the_design_names():
-    assert set(EFFECTS) == {"gray_noise", "line_jitter", "sync_wobble", "slow_drift", "dropout", "vibration",
-                            "lowpass", "gain", "coherent_noise", "lens_distortion"}
+    # the paper's ten (DESIGN.md), then the cameras of today (issue 13: these names exactly)
+    assert list(EFFECTS)[:10] == ["gray_noise", "line_jitter", "sync_wobble", "slow_drift", "dropout", "vibration",
+                                  "lowpass", "gain", "coherent_noise", "lens_distortion"]
+    assert set(list(EFFECTS)[10:]) <= {"rolling_shutter", "illumination_flicker", "compression", "scale_drift",
+                                       "defocus"}
 
 
 @pytest.mark.parametrize("name, params, field", [

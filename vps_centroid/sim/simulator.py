@@ -168,6 +168,7 @@ class Simulator:
         line_fx = [(e, r) for e, r in self._by_stage("motion") if hasattr(e, "line_shifts")]
         signal_fx = self._by_stage("signal")
         noise_fx = self._by_stage("digitizer")
+        image_fx = self._by_stage("image")          # after quantization (a compressed transport)
         ctx = LineContext(self.timing, 0.0, self.timing.pixel_times(H, W)) if signal_fx else None
         pool, offsets = (None, None) if signal_fx else self._plate_pool(noise_fx, H * W)
         base = quantize(np.full((H, W), plate), s.dtype, s.bit_depth)
@@ -225,6 +226,8 @@ class Simulator:
                 for e, r in noise_fx:
                     gray = e.apply_gray(gray, r)
                 img = quantize(gray, s.dtype, s.bit_depth)
+            for e, r in image_fx:
+                img = e.apply_image(img, r)
             yield Frame(img, form.centres_px.copy(), form.visible.copy(), form.area_centroids_px.copy(),
                         pose, shifts[n].copy(), n, n / s.fps, form.areas_px2.copy())
 

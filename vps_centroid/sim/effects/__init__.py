@@ -16,6 +16,8 @@ in one of five stages of the video chain, applied in this order by
    cable).
 4. ``digitizer`` - ``gray_noise`` added in gray levels.
 5. quantization to the output type (always on; section 3.1 is image formation itself).
+6. ``image``   - the quantized frame as delivered: ``compression`` (JPEG through a
+   compressed image transport).
 
 Volts-to-gray mapping
 ---------------------
@@ -67,9 +69,12 @@ from pathlib import Path
 from ...errors import ParameterError
 from ._base import VOLTS_FULL_SCALE, Effect, FitPlan, GapModel, LineContext, VideoTiming, check, gray_to_volts, volts_to_gray
 from .coherent_noise import WAVEFORMS, CoherentNoise
+from .compression import Compression
+from .defocus import Defocus
 from .dropout import Dropout
 from .gain import Gain
 from .gray_noise import GrayNoise
+from .illumination_flicker import IlluminationFlicker
 from .lens_distortion import LensDistortion
 from .line_jitter import LineJitter
 from .lowpass import Lowpass
@@ -80,13 +85,14 @@ from .vibration import Vibration
 __all__ = [
     "EFFECTS", "REGISTRY", "Effect", "GapModel", "FitPlan", "VideoTiming", "VOLTS_FULL_SCALE", "gray_to_volts",
     "volts_to_gray", "GrayNoise", "LineJitter", "SyncWobble", "SlowDrift", "Dropout", "Vibration", "Lowpass",
-    "Gain", "CoherentNoise", "LensDistortion", "WAVEFORMS", "LineContext", "make_effect", "parse_effect",
+    "Gain", "CoherentNoise", "LensDistortion", "IlluminationFlicker", "Defocus", "Compression",
+    "WAVEFORMS", "LineContext", "make_effect", "parse_effect",
     "register", "unregister", "load_effect_file", "gap_model", "check",
 ]
 
 #: the built-in effect modules, in catalogue order (names fixed by DESIGN.md)
 BUILTIN_MODULES = ("gray_noise", "line_jitter", "sync_wobble", "slow_drift", "dropout", "vibration", "lowpass",
-                   "gain", "coherent_noise", "lens_distortion")
+                   "gain", "coherent_noise", "lens_distortion", "illumination_flicker", "defocus", "compression")
 
 #: catalogue name -> class
 EFFECTS: dict[str, type] = {}
