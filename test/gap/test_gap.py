@@ -60,10 +60,11 @@ def clean(tmp_path_factory):
 def signal_pair(tmp_path_factory):
     d = tmp_path_factory.mktemp("gaps")
     # the generator's variants: a 2nd-order Butterworth cable, trapezoidal pulses at 23 kHz
-    truth = {"lowpass": {"cutoff_hz": 2.5e6, "order": 2},
+    # 320 x 240 (CI time): the generator's cable runs at the RS-170 pixel rate of 320 px per
+    # line, half VGA's, so a 1.25 MHz cut-off blurs the edges by as many pixels as 2.5 MHz at VGA
+    truth = {"lowpass": {"cutoff_hz": 1.25e6, "order": 2},
              "coherent_noise": {"amplitude_mv": 20.0, "frequency_hz": 23011.0, "duty": 0.1, "rise_s": 0.2e-6}}
-    # VGA: the cable's cut-off is set against the RS-170 pixel rate of 640 px per line
-    generate(Spec(effects=truth, frames=100, seed=13), d / "sig.mcap")
+    generate(Spec(effects=truth, frames=100, seed=13, width=320, height=240, radius_px=12.0), d / "sig.mcap")
     return truth, _gap(d / "sig.mcap", d / "sig.json")
 
 
@@ -76,7 +77,7 @@ def test_lowpass_and_coherent_noise_named_and_fitted(signal_pair):
     assert abs(c["frequency_hz"] / 23011.0 - 1) < 0.001
     assert abs(c["duty"] / 0.1 - 1) < 0.1
     lp = fits["lowpass"]["params"]
-    assert abs(lp["minus3db_hz"] / 2.5e6 - 1) < 0.25
+    assert abs(lp["minus3db_hz"] / 1.25e6 - 1) < 0.25
     assert math.isclose(lp["cable_length_m"], 5e8 / lp["cutoff_hz"])
     assert fits["lowpass"]["split"].startswith("interleaved features")
     assert fits["coherent_noise"]["split"].startswith("alternating time blocks")
