@@ -11,7 +11,7 @@ import matrix  # noqa: E402
 
 def _spec(**kw):
     s = {"id": 9000, "kind": "clean", "what": None, "gen": "sim", "target": "6x6", "res": "320x240",
-         "encoding": "mono8", "levels": "normal", "tilt_deg": 0.0, "camera_info": "no_distortion", "frames": 150,
+         "encoding": "mono8", "levels": "normal", "tilt_deg": 0.0, "camera_info": "no_distortion", "frames": 120,
          "radius_px": 8.0, "seed": 3, "effects": {}, "magnitude": []}
     s.update(kw)
     return s
