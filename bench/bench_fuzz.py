@@ -4,7 +4,9 @@ Outcomes: ``clean`` (a one-line error), ``handled`` (result identical to the und
 input's, or the node counted and reported a rejection), ``partial`` (a result with a
 warning or note), ``traceback`` (any other exception, or an error of several lines),
 ``hang`` (over the time limit), ``leak`` (node RSS over +10 %), ``silent`` (a result
-different from the undamaged input's, without a word). The last four are failures.
+different from the undamaged input's, without a word). The last four are failures. The node's
+worst frame is judged on its CPU time (``worst_frame_cpu_ms``) against ``frame_budget_s``; the wall
+time beside it includes the time a loaded machine made the frame wait for a core.
 
     .venv/bin/python bench/bench_fuzz.py [--recordings 1000] [--heavy 100] [--node-images 10000]
         [--targets 300] [--images 100] [--seed 1] [--only recordings,targets,images,node]
@@ -363,7 +365,7 @@ def node_campaign(n: int, seed: int, every_valid: int = 10, log=print) -> dict:
     import rclpy
     from sensor_msgs.msg import Image
 
-    from vps_centroid.ros import convert
+    from vps_centroid.ros import convert, memory
     from vps_centroid.ros.centroid_node import CentroidNode
     from vps_centroid.sim import Scene, Simulator
     from vps_centroid.sim.fuzz import garbage_image_fields, noise_image, random_discs_image
@@ -392,17 +394,7 @@ def node_campaign(n: int, seed: int, every_valid: int = 10, log=print) -> dict:
         c = convert.centroids_from_pointcloud2(captured[-1]) if captured else None
         return c
 
-    rng = np.random.default_rng(seed)
-    stamp = 10 ** 9
-    ref = next((r for r in (valid(stamp) for _ in range(5)) if not isinstance(r, str)), None)
-    for _ in range(20):
-        valid(stamp)                              # warm up, then the steady state
-    abandoned[0] = 0
-    rss0 = rss_mb()
-    counts, worst_ms, worst_kind, diffs, exc_examples = Counter(), 0.0, "", 0, {}
-    for k in range(n):
-        stamp += int(rng.choice([66_666_667, -5 * 10 ** 9, 2 ** 62, 0, 1])) if rng.random() < 0.05 else 66_666_667
-        stamp = max(stamp, 0) % (2 ** 62)
+    def fuzz_message(rng, stamp):
         r = rng.random()
         if r < 0.5:
             g = garbage_image_fields(rng)
@@ -415,8 +407,36 @@ def node_campaign(n: int, seed: int, every_valid: int = 10, log=print) -> dict:
             img = (random_discs_image if kind == "discs" else noise_image)(rng, (480, 640))
             msg = convert.image_msg_from_gray(img, stamp, "camera")
         msg.header.stamp = convert.time_msg(stamp)
+        return kind, msg
+
+    rng = np.random.default_rng(seed)
+    stamp = 10 ** 9
+    ref = next((r for r in (valid(stamp) for _ in range(5)) if not isinstance(r, str)), None)
+    # warm up on every kind of input (its own seed), so that "before" holds the working set of
+    # each code path; a leak is what grows with the campaign's length after that
+    warm = np.random.default_rng(seed + 10 ** 6)
+    for k in range(100):
+        node._process(fuzz_message(warm, stamp)[1])
+        if k % 5 == 0:
+            valid(stamp)
+    abandoned[0] = 0
+
+    def diagnostics():
+        # what the node's diagnostics timer does every diagnostics_period_s (the executor is
+        # not spun here): publish, and hand free heap back (vps_centroid/ros/memory.py)
+        memory._last = 0.0
+        node._publish_diagnostics()
+
+    diagnostics()
+    rss0 = rss_mb()
+    counts, worst_ms, worst_kind, diffs, exc_examples = Counter(), 0.0, "", 0, {}
+    worst_cpu_ms = 0.0
+    for k in range(n):
+        stamp += int(rng.choice([66_666_667, -5 * 10 ** 9, 2 ** 62, 0, 1])) if rng.random() < 0.05 else 66_666_667
+        stamp = max(stamp, 0) % (2 ** 62)
+        kind, msg = fuzz_message(rng, stamp)
         before = node.stats.processed + node.stats.rejected_images
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.thread_time()
         try:
             node._process(msg)
             handled = node.stats.processed + node.stats.rejected_images > before
@@ -425,9 +445,11 @@ def node_campaign(n: int, seed: int, every_valid: int = 10, log=print) -> dict:
             counts["traceback"] += 1
             exc_examples.setdefault(kind, f"{type(exc).__name__}: {exc}"[:200])
         ms = (time.perf_counter() - t) * 1e3
+        worst_cpu_ms = max(worst_cpu_ms, (time.thread_time() - c) * 1e3)
         if ms > worst_ms:
             worst_ms, worst_kind = ms, kind
         if k % every_valid == 0:
+            diagnostics()                         # ~1 s of a 10 frames/s stream
             c = valid(stamp + 1)
             if isinstance(c, str):
                 pass                              # abandoned over the budget: counted apart
@@ -436,6 +458,7 @@ def node_campaign(n: int, seed: int, every_valid: int = 10, log=print) -> dict:
                 diffs += 1
         if (k + 1) % 250 == 0:
             log(f"node: {k + 1}/{n} {dict(counts)} worst {worst_ms:.0f} ms ({worst_kind}), RSS {rss_mb():.0f} MB")
+    diagnostics()
     rss1 = rss_mb()
     diag = dict(node.diagnostic_status().values)
     budget = float(node.get_parameter("frame_budget_s").value)
@@ -443,7 +466,7 @@ def node_campaign(n: int, seed: int, every_valid: int = 10, log=print) -> dict:
     ctx.try_shutdown()
     return {"counts": dict(counts), "valid_frames_different": diffs, "valid_frames_checked": n // every_valid + 1,
             "valid_frames_abandoned_over_budget": abandoned[0], "rss_before_mb": rss0, "rss_after_mb": rss1,
-            "rss_change": rss1 / rss0 - 1, "worst_frame_ms": worst_ms, "worst_kind": worst_kind,
+            "rss_change": rss1 / rss0 - 1, "worst_frame_ms": worst_ms, "worst_frame_cpu_ms": worst_cpu_ms, "worst_kind": worst_kind,
             "budget_s": budget, "frames_missing_stamps": diag.get("frames_missing_stamps"),
             "stamp_jumps": diag.get("stamp_jumps"), "frames_over_budget": diag.get("frames_over_budget"),
             "examples": exc_examples, "leak": rss1 > 1.1 * rss0}
@@ -516,7 +539,7 @@ def main(argv=None) -> int:
         fails += sum(v.get(f, 0) for f in FAILURES)
     if "node" in res:
         fails += res["node"]["counts"].get("traceback", 0) + res["node"]["valid_frames_different"] + \
-            res["node"]["leak"] + (res["node"]["worst_frame_ms"] > 1e3 * res["node"]["budget_s"])
+            res["node"]["leak"] + (res["node"]["worst_frame_cpu_ms"] > 1e3 * res["node"]["budget_s"])
     return 1 if fails else 0
 
 

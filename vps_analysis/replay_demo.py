@@ -65,11 +65,13 @@ def run_replay(out: Path, bag: Path, *, rate: float = 1.0, estimator: str = "bin
                            "-p", f"topics:={rec_topics}", "-p", "discovery_period_s:=0.2",
                            # not the node's camera inputs: the player's wait_for_subscribers counts the node alone
                            "-p", "follow_nodes:=['']"]),
-        # reliable, depth 10: a replay wants every frame to reach the node (best effort lost 1 of
-        # 15 at 4x under load 22; a busy node still drops frames it cannot process, and counts them)
+        # reliable, depth 100: a replay wants every frame to reach the node (best effort lost 1 of
+        # 15 at 4x under load 22, and depth 10 lost 1 of 15 at 4x under load 7: the node's executor
+        # had not taken 10 frames, 170 ms at 60 frames/s); a busy node still drops frames it cannot
+        # process, and counts them
         ("centroid_node", py + ["vps_centroid.ros.centroid_node", "--ros-args", "-p", f"estimator:={estimator}",
                                 "-p", f"block_size:={block_size}", "-p", "image_reliability:=reliable",
-                                "-p", "image_depth:=10", *node_args]),
+                                "-p", "image_depth:=100", *node_args]),
     ]
     player = ("player", py + ["vps_centroid.ros.player", "--ros-args", "-p", f"bag:={bag}", "-p", f"rate:={rate}",
                               "-p", "topics:=[" + ",".join(CAMERA_TOPICS) + "]", "-p", "wait_for_subscribers:=1",

@@ -51,6 +51,7 @@ from vps_centroid.streams import AveragedCentroids, CentroidAverager, StampGapCo
 from vps_centroid.track import FeatureTracker, TrackOptions
 
 from . import convert
+from .memory import release_free_memory
 from .outputs import OUTPUT_PARAMETERS, NodeOutputs
 from .params import CENTROID_PARAMETERS, CentroidConfig, centroid_config_from_values, declare_all, values_of
 from .spin import spin_node
@@ -386,6 +387,7 @@ class CentroidNode(Node):
     def _publish_diagnostics(self) -> None:
         self.pub_diag.publish(convert.diagnostic_array_msg([self.diagnostic_status()],
                                                            self.get_clock().now().nanoseconds))
+        release_free_memory()                   # on the timer's thread, not the frames'; at most every 5 s
 
     # ---- shutdown -------------------------------------------------------------------------
     def close(self) -> None:
