@@ -391,6 +391,17 @@ class Formation:
         rows = self.origins[:, 1, None] + np.arange(h)[None, :]
         return line[rows] + float(dx)
 
+    def _row_dy(self, dy):
+        """Per-row vertical shift (a rolling shutter): (H,) image rows -> (K, h) region rows;
+        None for one whole-frame dy."""
+        if np.ndim(dy) == 0:
+            return None
+        line = np.asarray(dy, dtype=np.float64).reshape(-1)
+        if line.size != self.camera.height:
+            raise ParameterError(f"dy must be one number or one shift per image row ({self.camera.height}), "
+                                 f"got {line.size}")
+        return line[self.origins[:, 1, None] + np.arange(self.shape[0])[None, :]]
+
     def coverage(self, line_dx=None, dx: float = 0.0, dy: float = 0.0) -> np.ndarray:
         """Covered fraction of every region pixel under the given shifts.
 
@@ -399,7 +410,8 @@ class Formation:
         line_dx : (H,) float64, px, optional
             Horizontal shift of each image row (scan line), line jitter.
         dx, dy : float, px
-            Whole-frame shift.
+            Whole-frame shift; ``dy`` may also be (H,), one vertical shift per image row
+            (a rolling shutter).
 
         Returns
         -------
@@ -410,13 +422,15 @@ class Formation:
         if k == 0:
             return np.zeros((0, h, w))
         sh = self._row_shifts(line_dx, dx)                               # (K, h)
+        rdy = self._row_dy(dy)                                           # (K, h) or None
         if self._analytic:
             ax = self._axes[:, 0, None, None]
             ay = self._axes[:, 1, None, None]
             base = (self.origins[:, 0, None, None] + np.arange(w + 1)[None, None, :] - 0.5
                     - self._cxy[:, 0, None, None]) / ax                  # (K, 1, w+1)
             xe = base - (sh / self._axes[:, 0, None])[:, :, None]         # (K, h, w+1)
-            yt = (self.origins[:, 1, None, None] + np.arange(h)[None, :, None] - 0.5 - float(dy)
+            dyv = float(dy) if rdy is None else rdy[:, :, None]
+            yt = (self.origins[:, 1, None, None] + np.arange(h)[None, :, None] - 0.5 - dyv
                   - self._cxy[:, 1, None, None]) / ay                    # (K, h, 1)
             q = _strip_area(xe, yt, yt + 1.0 / ay)
             cov = (q[:, :, 1:] - q[:, :, :-1]) * (ax * ay)
@@ -426,13 +440,14 @@ class Formation:
             nv, nu = box.shape[1], box.shape[2]
             # box at sub-pixel (v, u) = ((i - dy) s, (j - shift) s) + pad; fractional parts are
             # per row (v: whole frame, u: per scan line), the zero padding holds any shift
-            v = np.clip((np.arange(h) - float(dy)) * s + pad, 0.0, nv - 1.001)     # (h,)
+            dyv = float(dy) if rdy is None else rdy
+            v = np.clip((np.arange(h) - dyv) * s + pad, 0.0, nv - 1.001)          # (h,) or (K, h)
             v0 = np.floor(v)
             fv = v - v0
             b = np.clip(pad - sh * s, 0.0, nu - 1.001 - (w - 1) * s)              # (K, h)
             b0 = np.floor(b)
             fu = b - b0
-            row = (np.arange(k)[:, None] * (nv * nu) + v0[None, :] * nu + b0).astype(np.intp)
+            row = (np.arange(k)[:, None] * (nv * nu) + v0 * nu + b0).astype(np.intp)
             flat = row[:, :, None] + (np.arange(w, dtype=np.intp) * s)[None, None, :]
             bf = box.reshape(-1)
             n2 = 1.0 / (s * s)
@@ -447,15 +462,20 @@ class Formation:
             cov += bf[flat + 1] * w11
         else:
             s = self._sat_s
-            t = self._rows_at(float(dy))                                 # (K, h+1, w s+1)
+            if rdy is None:
+                t = self._rows_at(float(dy))                             # (K, h+1, w s+1)
+                t_top, t_bot = t[:, :-1, :], t[:, 1:, :]
+            else:                                   # each row's edges moved by its own dy
+                t_top, t_bot = self._edges_at(np.arange(h)[None, :] - rdy), self._edges_at(
+                    np.arange(1, h + 1)[None, :] - rdy)
             u = (np.arange(w + 1)[None, None, :] - sh[:, :, None]) * s
             np.clip(u, 0.0, w * s, out=u)
             u0 = np.minimum(np.floor(u), w * s - 1).astype(np.intp)
             fu = u - u0
-            top = np.take_along_axis(t[:, :-1, :], u0, axis=2) * (1 - fu) \
-                + np.take_along_axis(t[:, :-1, :], u0 + 1, axis=2) * fu
-            bot = np.take_along_axis(t[:, 1:, :], u0, axis=2) * (1 - fu) \
-                + np.take_along_axis(t[:, 1:, :], u0 + 1, axis=2) * fu
+            top = np.take_along_axis(t_top, u0, axis=2) * (1 - fu) \
+                + np.take_along_axis(t_top, u0 + 1, axis=2) * fu
+            bot = np.take_along_axis(t_bot, u0, axis=2) * (1 - fu) \
+                + np.take_along_axis(t_bot, u0 + 1, axis=2) * fu
             cov = ((bot[:, :, 1:] - bot[:, :, :-1]) - (top[:, :, 1:] - top[:, :, :-1])) / (s * s)
         np.clip(cov, 0.0, 1.0, out=cov)
         return cov
@@ -476,6 +496,20 @@ class Formation:
             t = sat[:, v0, :] * (1 - fv) + sat[:, v0 + 1, :] * fv
         self._t_cache = (dy, t)
         return t
+
+    def _edges_at(self, edge: np.ndarray) -> np.ndarray:
+        """The SAT interpolated at region row edges ``edge`` (K, h) (pixel rows, already
+        moved by each row's dy): (K, h, w s+1), as :meth:`_rows_at` per row."""
+        h, _ = self.shape
+        s = self._sat_s
+        v = np.clip(edge * s, 0.0, h * s)
+        v0 = np.minimum(np.floor(v), h * s - 1).astype(np.intp)
+        fv = (v - v0)[:, :, None]
+        kk = np.arange(v.shape[0])[:, None]
+        sat = self._sat
+        if np.all(fv == 0):
+            return sat[kk, v0, :].astype(np.float64)
+        return sat[kk, v0, :] * (1 - fv) + sat[kk, v0 + 1, :] * fv
 
     def union(self):
         """Pixels of all regions together, for summing overlapping regions: ``(image_index,

@@ -121,11 +121,15 @@ class Simulator:
         return [(e, effect_rng(self.seed, e, o, stream)) for e, o in zip(self.effects, self._occ)
                 if e.stage == stage]
 
-    def formation(self, pose_index: int) -> Formation:
-        """The (cached) formation tables of ``scene.poses[pose_index]``."""
+    def formation(self, pose_index: int, camera=None) -> Formation:
+        """The (cached) formation tables of ``scene.poses[pose_index]``; through ``camera``
+        (a time-varying true lens, ``scale_drift``) when given: built afresh, not cached."""
+        s = self.scene
+        if camera is not None:
+            return Formation(camera, s.target, s.poses[pose_index], supersample=s.supersample,
+                             method=s.method, max_shift_px=self.max_shift_px, blur_sigma_px=s.blur_sigma_px)
         f = self._formations.get(pose_index)
         if f is None:
-            s = self.scene
             f = Formation(self.true_camera, s.target, s.poses[pose_index], supersample=s.supersample,
                           method=s.method, max_shift_px=self.max_shift_px, blur_sigma_px=s.blur_sigma_px)
             if len(self._formations) > 8:
@@ -142,6 +146,27 @@ class Simulator:
             if hasattr(e, "frame_shifts"):
                 total += e.frame_shifts(t, r)
         return total
+
+    def camera_at(self, t_s: float):
+        """The true camera at time ``t_s`` when a lens effect varies in time (``camera_at``,
+        e.g. ``scale_drift``), else None (the static :attr:`true_camera`)."""
+        timed = [e for e in self.effects if e.stage == "lens" and hasattr(e, "camera_at")]
+        if not timed:
+            return None
+        cam = self.true_camera
+        for e in timed:
+            cam = e.camera_at(cam, t_s)
+        return cam
+
+    def row_shifts(self, n_frames: int):
+        """(F, H, 2) float64 per-row (dx, dy) px of a run under a rolling shutter (the motion
+        effects' shifts at each row's exposure time), or None without one."""
+        shutters = [e for e in self.effects if hasattr(e, "row_shifts")]
+        if not shutters:
+            return None
+        t = np.arange(n_frames) / self.scene.fps
+        motion = [(e, r) for e, r in self._by_stage("motion") if hasattr(e, "frame_shifts")]
+        return shutters[0].row_shifts(motion, t, self.scene.camera.height)
 
     def _plate_pool(self, noise_fx, n_pixels: int):
         """Pre-drawn noisy plate for the pixels away from every feature: 3 frames of
@@ -165,6 +190,7 @@ class Simulator:
         H, W = s.camera.height, s.camera.width
         plate, circle = s.levels
         shifts = self.frame_shifts(int(n_frames))
+        rows = self.row_shifts(int(n_frames))       # rolling shutter: per-row motion, else None
         line_fx = [(e, r) for e, r in self._by_stage("motion") if hasattr(e, "line_shifts")]
         signal_fx = self._by_stage("signal")
         noise_fx = self._by_stage("digitizer")
@@ -176,7 +202,7 @@ class Simulator:
         pose_index = {id(p): k for k, p in enumerate(s.poses)}
         for n in range(int(n_frames)):
             pose = s.pose_at(n)
-            form = self.formation(pose_index.get(id(pose), min(n, len(s.poses) - 1)))
+            form = self.formation(pose_index.get(id(pose), min(n, len(s.poses) - 1)), self.camera_at(n / s.fps))
             line = None
             for e, r in line_fx:
                 d = e.line_shifts(r, H)
@@ -188,6 +214,9 @@ class Simulator:
                         d = e.line_shifts(ctx, r)
                         line = d if line is None else line + d
             dx, dy = shifts[n]
+            if rows is not None:                    # each row's own shift (row 0: the frame's)
+                line = rows[n, :, 0] if line is None else line + rows[n, :, 0]
+                dx, dy = 0.0, rows[n, :, 1]
             own = None if signal_fx else form.ownership()
             if own is None and not signal_fx and form.blur_sigma_px > 0.0:
                 # blurred circles whose tails meet: regions summed pixel by pixel, plate copied

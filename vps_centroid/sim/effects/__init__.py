@@ -6,11 +6,14 @@ in one of five stages of the video chain, applied in this order by
 :class:`vps_centroid.sim.simulator.Simulator`:
 
 1. ``lens``   - the true lens: extra distortion the published camera model lacks
-   (``lens_distortion``); changes the formed image, not the CameraInfo.
+   (``lens_distortion``), a focal length growing during warm-up (``scale_drift``, each frame
+   formed through its own camera); changes the formed image, not the CameraInfo.
 2. ``motion`` - the image moves during formation: per scan line (``line_jitter``) or the
    whole frame (``sync_wobble``, ``slow_drift``, ``dropout``, ``vibration``). The shifts go
    into the summed-area look-ups of :class:`~vps_centroid.sim.formation.Formation`, so a
    shifted line is area-sampled where it lands; nothing perturbs centroids afterwards.
+   ``rolling_shutter`` samples the whole-frame motion per row, at row ``j``'s exposure time
+   ``t + j * line_time_s`` (per-row dx and dy in the same look-ups).
 3. ``signal`` - the analog video line in volts: ``gain``, then ``coherent_noise`` added
    along the line at each pixel's time, then ``lowpass`` filtering along the line (the
    cable).
@@ -78,6 +81,8 @@ from .illumination_flicker import IlluminationFlicker
 from .lens_distortion import LensDistortion
 from .line_jitter import LineJitter
 from .lowpass import Lowpass
+from .rolling_shutter import RollingShutter
+from .scale_drift import ScaleDrift
 from .slow_drift import SlowDrift
 from .sync_wobble import SyncWobble
 from .vibration import Vibration
@@ -86,13 +91,15 @@ __all__ = [
     "EFFECTS", "REGISTRY", "Effect", "GapModel", "FitPlan", "VideoTiming", "VOLTS_FULL_SCALE", "gray_to_volts",
     "volts_to_gray", "GrayNoise", "LineJitter", "SyncWobble", "SlowDrift", "Dropout", "Vibration", "Lowpass",
     "Gain", "CoherentNoise", "LensDistortion", "IlluminationFlicker", "Defocus", "Compression",
+    "ScaleDrift", "RollingShutter",
     "WAVEFORMS", "LineContext", "make_effect", "parse_effect",
     "register", "unregister", "load_effect_file", "gap_model", "check",
 ]
 
 #: the built-in effect modules, in catalogue order (names fixed by DESIGN.md)
 BUILTIN_MODULES = ("gray_noise", "line_jitter", "sync_wobble", "slow_drift", "dropout", "vibration", "lowpass",
-                   "gain", "coherent_noise", "lens_distortion", "illumination_flicker", "defocus", "compression")
+                   "gain", "coherent_noise", "lens_distortion", "illumination_flicker", "defocus", "compression",
+                   "scale_drift", "rolling_shutter")
 
 #: catalogue name -> class
 EFFECTS: dict[str, type] = {}
