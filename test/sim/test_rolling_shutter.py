@@ -100,3 +100,5 @@ def test_bad_line_times_are_refused():
         make_effect("rolling_shutter", line_time_s=0.01)
     with pytest.raises(ParameterError, match="rolling_shutter.line_time_s must be a finite number"):
         make_effect("rolling_shutter", line_time_s="fast")
+    with pytest.raises(ParameterError, match="at most one rolling_shutter"):
+        Simulator(_scene(), [make_effect("rolling_shutter"), make_effect("rolling_shutter", line_time_s=1e-5)])

@@ -95,6 +95,8 @@ class Simulator:
         for e in effects:
             if not isinstance(e, Effect):
                 raise ParameterError(f"effects must be catalogue effects, got {e!r}")
+        if sum(hasattr(e, "row_shifts") for e in effects) > 1:
+            raise ParameterError("at most one rolling_shutter: a sensor has one readout")
         self.scene = scene
         self.effects = effects
         self.seed = _normalise_seed(seed)
