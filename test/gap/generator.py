@@ -27,6 +27,11 @@ of ``period_s`` with a random phase:
 - ``row_shear``: each row moves in x by ``amplitude_px_per_row * (y - height / 2)`` (a
   row-dependent shift, as a rolling shutter makes of a horizontal motion).
 
+and a thermal scale drift (the catalogue's ``scale_drift``, in this generator's own
+projection): ``scale_drift`` with ``amplitude_ppm`` and ``time_constant_s`` moves each disc
+radially about the principal point by ``(x - cx) * a (1 - exp(-t / tau))`` (the disc's size
+kept: a ppm change of the radius is invisible); no random draws.
+
 Ground truth (what was put in) is returned to the test and written to a JSON sidecar,
 never into the recording's topics the tool reads.
 """
@@ -109,6 +114,11 @@ def _mode_series(spec: Spec, rng, cx, cy):
     t = np.arange(spec.frames) / spec.fps
     d = np.zeros((spec.frames, len(cx), 2))
     e = spec.effects
+    sd = e.get("scale_drift")
+    if sd:                                  # about the principal point, deterministic
+        k1 = sd["amplitude_ppm"] * 1e-6 * (1.0 - np.exp(-t / sd["time_constant_s"]))[:, None]
+        d[:, :, 0] += k1 * (cx - (spec.width - 1) / 2)[None]
+        d[:, :, 1] += k1 * (cy - (spec.height - 1) / 2)[None]
     for name in ("rotation_wobble", "scale_breathing", "row_shear"):
         if name not in e:
             continue

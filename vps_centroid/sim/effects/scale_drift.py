@@ -1,5 +1,5 @@
-"""``scale_drift``: see :class:`ScaleDrift` (physics, parameters, what it moves). No ``GAP``
-yet: the gap diagnosis does not fit it."""
+"""``scale_drift``: see :class:`ScaleDrift` (physics, parameters, what it moves) and ``GAP``
+(its model in the gap diagnosis)."""
 from __future__ import annotations
 
 import math
@@ -9,7 +9,7 @@ from typing import ClassVar
 import numpy as np
 
 from ...camera import CameraModel
-from ._base import Effect, GapModel, check
+from ._base import Effect, FitPlan, GapModel, check
 
 __all__ = ["ScaleDrift"]
 
@@ -73,6 +73,62 @@ class ScaleDrift(Effect):
         return 0.0
 
 
+# -- gap diagnosis ------------------------------------------------------------------------
+def _proxy(px, params):
+    """Each feature moves radially about the CameraInfo's principal point by
+    ``(x - pp) (f(t) / f0 - 1)`` at the replica's frame times (its projected position)."""
+    sd = ScaleDrift(amplitude_ppm=float(np.clip(params["amplitude_ppm"], -MAX_AMPLITUDE_PPM, MAX_AMPLITUDE_PPM)),
+                    time_constant_s=float(params["time_constant_s"]))
+    d0 = px.camera.project(px.pose.apply(px.target.points()[px.ids]))            # (N, 2)
+    rel = d0 - np.array([px.camera.cx, px.camera.cy])
+    return (sd.scale_at(px.t) - 1.0)[:, None, None] * rel[None, :, :]
+
+
+def scale_series(xy: np.ndarray) -> np.ndarray:
+    """(F,) scale change of each frame's positions about their mean (relative to the
+    recording's mean), least squares on (x - m) with a free translation; NaN-tolerant."""
+    ref = np.nanmean(xy, axis=0)                                  # (N, 2)
+    r = xy - ref[None]
+    ok = np.isfinite(r).all(axis=2)                              # (F, N)
+    s = np.zeros(xy.shape[0])
+    for n in range(xy.shape[0]):
+        q = ok[n]
+        if q.sum() < 3:
+            continue
+        rel = ref[q] - ref[q].mean(axis=0)
+        rn = r[n, q] - r[n, q].mean(axis=0)                       # the translation removed
+        s[n] = float(np.sum(rn * rel) / np.sum(rel * rel))
+    return s
+
+
+def _fit(fc):
+    """Direct estimate: the per-frame scale of the positions about their mean, fitted by
+    ``a (1 - exp(-t / tau)) + c`` (a and c by least squares on a grid of tau from 1/50 of the
+    recording to 50 times it); then a and log tau refined (Nelder-Mead). A tau far beyond
+    the recording is a linear trend: only a / tau is identified (noted)."""
+    t = np.asarray(fc.rec.t_s, dtype=np.float64)
+    s = scale_series(fc.rec.xy)
+    T = float(fc.duration_s)
+    best = (np.inf, 0.0, T)
+    for tau in np.geomspace(T / 50, 50 * T, 240):
+        A = np.stack([-np.expm1(-t / tau), np.ones_like(t)], axis=1)
+        coef, *_ = np.linalg.lstsq(A, s, rcond=None)
+        sse = float(np.sum((A @ coef - s) ** 2))
+        if sse < best[0]:
+            best = (sse, float(coef[0]), float(tau))
+    _, a, tau = best
+    note = ""
+    if tau > 3 * T:
+        note = (f"time constant {tau:.3g} s is far beyond the recording ({T:.3g} s): a linear scale trend, "
+                f"only amplitude / time constant is identified")
+
+    def unpack(v):
+        return {"amplitude_ppm": float(np.clip(v[0] * 1e3, -MAX_AMPLITUDE_PPM, MAX_AMPLITUDE_PPM)),
+                "time_constant_s": float(math.exp(v[1]))}
+    return FitPlan(np.array([a * 1e6 / 1e3, math.log(tau)]), unpack,
+                   options={"maxfev": 40, "xatol": 0.01, "fatol": 0.01}, note=note)
+
+
 def _describe(p) -> str:
     a, tau = float(p["amplitude_ppm"]), float(p["time_constant_s"])
     return (f"thermal scale drift: the focal length grows by {a:.3g} ppm with a time constant of "
@@ -80,5 +136,7 @@ def _describe(p) -> str:
 
 
 EFFECT = ScaleDrift
-GAP = GapModel(kind="none", not_fitted="scale_drift is not fitted by this version of the gap diagnosis",
-               words=_describe)
+#: held out by features (a checkerboard): the drift is one function of time for all of them,
+#: and their time series are all seen; it moves the per-feature scatter (far features more)
+GAP = GapModel(kind="centroid", stats=("dif_std", "std_x", "std_y"), split="features", fit=_fit, proxy=_proxy,
+               min_features_per_split=6, words=_describe)

@@ -1,0 +1,49 @@
+"""The gap diagnosis names a thermal scale drift in a recording of the second generator
+(its own projection, not vps_centroid.sim), at magnitudes it is not told."""
+import json
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).parent))
+from generator import Spec, generate  # noqa: E402
+
+from vps_centroid.sim.effects.scale_drift import scale_series  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def test_scale_series_reads_a_scale_about_any_point():
+    rng = np.random.default_rng(3)
+    ref = rng.uniform(0, 300, (20, 2))
+    k = np.array([0.0, 1e-3, -2e-3, 5e-4])
+    xy = ref[None] + k[:, None, None] * (ref - np.array([17.0, -40.0]))[None] + np.array([0.1, -0.2])
+    xy[2, 3] = np.nan                                    # a feature not found in one frame
+    s = scale_series(xy)
+    # relative to the mean positions: (k - k0) / (1 + mean k), 1e-7 here; in the frame missing
+    # a feature its reference mean is off by that feature's share, k * (x3 - m) / N: 2e-5
+    full = np.arange(4) != 2
+    np.testing.assert_allclose((s - s[0])[full], (k - k[0])[full], atol=1e-6)
+    assert abs((s - s[0])[2] - (k[2] - k[0])) < 5e-5
+
+
+def test_scale_drift_from_the_second_generator_is_named_and_fitted(tmp_path):
+    truth = {"amplitude_ppm": 1800.0, "time_constant_s": 5.0}
+    rec = tmp_path / "sd.mcap"
+    generate(Spec(effects={"scale_drift": truth}, frames=200, seed=31, width=320, height=240, radius_px=8.0), rec)
+    out = tmp_path / "sd.json"
+    r = subprocess.run([sys.executable, "-m", "vps_analysis", "gap", str(rec), "--replicas", "3", "--json", str(out)],
+                       capture_output=True, text=True, cwd=ROOT, timeout=900)
+    assert r.returncode == 0, r.stderr[-2000:]
+    d = json.loads(out.read_text())
+    assert d["verdict"] in ("explained", "partly explained"), d["verdict_text"]
+    assert d["diagnosis"][0] == "scale_drift"
+    fit = next(e for e in d["effects"] if e["name"] == "scale_drift")["params"]
+    assert abs(fit["amplitude_ppm"] / truth["amplitude_ppm"] - 1) < 0.2, fit
+    assert math.isfinite(fit["time_constant_s"]) and fit["time_constant_s"] > 0
+    h = d["heldout"]
+    assert h["split"].startswith("interleaved features")
+    assert (h["gap_before"] - h["gap_after"]) / (h["gap_before"] - h["floor"]) >= 0.8
