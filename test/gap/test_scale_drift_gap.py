@@ -47,3 +47,22 @@ def test_scale_drift_from_the_second_generator_is_named_and_fitted(tmp_path):
     h = d["heldout"]
     assert h["split"].startswith("interleaved features")
     assert (h["gap_before"] - h["gap_after"]) / (h["gap_before"] - h["floor"]) >= 0.8
+
+
+def test_proxy_is_the_simulators_truth():
+    """GAP.proxy against the full simulation: the simulator's per-frame truth (the centres
+    the drifting camera projects) minus the first frame's, to 1e-9 px."""
+    from vps_analysis.gap.proxy import Proxy
+    from vps_centroid.sim import Scene, Simulator, make_effect
+    from vps_centroid.sim.effects import gap_model
+
+    sc = Scene.stationary(radius_px=8.0, width=320, height=240, offset_px=(0.3, -0.2))
+    p = {"amplitude_ppm": 2500.0, "time_constant_s": 0.4}
+    frames = Simulator(sc, [make_effect("scale_drift", **p)], seed=1).render(6)
+    ids = np.arange(sc.target.count)
+    t = np.array([f.stamp_s for f in frames])
+    px = Proxy(0, t, frames[0].centres_px, np.full(ids.size, 8.0), 240, sc.camera, sc.target, sc.poses[0], ids)
+    d = gap_model("scale_drift").proxy(px, p)
+    want = np.array([f.centres_px for f in frames]) - frames[0].centres_px[None]
+    np.testing.assert_allclose(d, want, atol=1e-9)
+    assert np.abs(want).max() > 0.05                    # 0.076 px in one axis at the edge
