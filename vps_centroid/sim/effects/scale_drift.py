@@ -77,8 +77,11 @@ class ScaleDrift(Effect):
 def _proxy(px, params):
     """Each feature moves radially about the CameraInfo's principal point by
     ``(x - pp) (f(t) / f0 - 1)`` at the replica's frame times (its projected position)."""
-    sd = ScaleDrift(amplitude_ppm=float(np.clip(params["amplitude_ppm"], -MAX_AMPLITUDE_PPM, MAX_AMPLITUDE_PPM)),
-                    time_constant_s=float(params["time_constant_s"]))
+    a = float(np.clip(params.get("amplitude_ppm", 0.0), -MAX_AMPLITUDE_PPM, MAX_AMPLITUDE_PPM))
+    tau = float(params.get("time_constant_s", 0.0))
+    if a == 0.0 or not tau > 0.0:                   # the diagnosis's "off" (zeroed) parameters
+        return np.zeros((px.t.size, len(px.ids), 2))
+    sd = ScaleDrift(amplitude_ppm=a, time_constant_s=tau)
     d0 = px.camera.project(px.pose.apply(px.target.points()[px.ids]))            # (N, 2)
     rel = d0 - np.array([px.camera.cx, px.camera.cy])
     return (sd.scale_at(px.t) - 1.0)[:, None, None] * rel[None, :, :]
@@ -124,7 +127,7 @@ def _fit(fc):
 
     def unpack(v):
         return {"amplitude_ppm": float(np.clip(v[0] * 1e3, -MAX_AMPLITUDE_PPM, MAX_AMPLITUDE_PPM)),
-                "time_constant_s": float(math.exp(v[1]))}
+                "time_constant_s": float(math.exp(min(max(v[1], -7.0), 16.0)))}   # 1 ms .. 100 days
     return FitPlan(np.array([a * 1e6 / 1e3, math.log(tau)]), unpack,
                    options={"maxfev": 40, "xatol": 0.01, "fatol": 0.01}, note=note)
 
