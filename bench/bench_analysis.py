@@ -4,8 +4,8 @@ statistics of a centroid series, each beside a peer measured in the same run.
 1. Images: a recording of ``--frames`` (default 25,000) VGA frames of a 6 x 6 target
    (radius 15 px, gray noise, 16 distinct frames cycled) is written by a child process;
    this process then streams it through :func:`vps_analysis.series.series_from_recording`
-   (tracked binary re-extraction) and reports frames/s and peak RSS (target: >= 500
-   frames/s, <= 500 MB). Peer: full ``extract`` on every frame (``exact=True``) over the
+   (tracked binary re-extraction) and reports frames/s and peak RSS (target, issue 14: >= 1,500
+   frames/s, <= 300 MB). Peer: full ``extract`` on every frame (``exact=True``) over the
    first 2,000 frames.
 2. Series: a 25,000-frame, 36-feature centroid series through :func:`vps_analysis.stats.analyse`
    (everything section 3.2.2 computes; target <= 1 s). Peer: the naive per-feature loop of
@@ -71,8 +71,8 @@ def bench_images(n: int, keep: str | None) -> None:
     dt = time.perf_counter() - t
     fps = fs.n_frames / dt
     print(f"images, tracked binary re-extraction: {fs.n_frames} frames in {dt:.1f} s = {fps:.0f} frames/s "
-          f"(target >= 500); anchors {fs.anchors}; peak RSS {rss_mb():.0f} MB (before: {rss0:.0f} MB; "
-          f"target <= 500)")
+          f"(target >= 1,500); anchors {fs.anchors}; peak RSS {rss_mb():.0f} MB (before: {rss0:.0f} MB; "
+          f"target <= 300)")
     m = min(2000, n)
     t = time.perf_counter()
     ex = series_from_recording(path, estimator="binary", exact=True, max_frames=m, progress=False)
