@@ -1,11 +1,24 @@
-"""Give the C allocator's free heap back to the system, for a node that runs for days.
+"""Keep a long-running node's C heap from growing with the rare large inputs it meets.
 
 A node that meets images of many sizes (a camera's mode changes; the fuzz campaign's
-malformed frames) leaves glibc's heap holding the freed buffers of the largest ones: its
-mmap threshold rises after the first large free, so later large arrays come from the heap,
-which malloc keeps once freed. Measured with bench/bench_fuzz.py (1,000 images, then RSS):
-+24 % without trimming, +8 % after ``malloc_trim(0)``. No library exposes it, hence ctypes;
-it is a no-op where the C library is not glibc.
+malformed frames of up to 1280 x 960 RGB and their float copies of up to 30 MB) leaves glibc's
+heap holding the freed buffers of the largest ones: glibc's mmap threshold is dynamic, it rises
+to the size of each large block freed (up to 32 MB), so after one 30 MB temporary every later
+block below 30 MB comes from the heap, which keeps it once freed and fragments around it. Two
+remedies, both through ``ctypes`` (no library exposes glibc's allocator; both are no-ops where
+the C library is not glibc):
+
+* :func:`fix_mmap_threshold`: a fixed threshold, so blocks above it are mapped and given back
+  on free. Not lower than the camera's frame: a mapped block costs fresh page faults each time,
+  measured here (2 cores, VM) 1.8 ms per 2 MB copy against 0.08 ms from the heap, which would
+  be most of a tracked 1080p frame's budget. :func:`threshold_for_frame` gives
+  max(4 MiB, 1.25 x the frame's bytes), raised by the node when a larger frame gives a pose.
+* :func:`release_free_memory`: ``malloc_trim(0)`` on the diagnostics timer.
+
+Measured with bench/bench_fuzz.py's node campaign (3,000 random and malformed images with
+valid frames between, RSS after / before): glibc's dynamic threshold +13.7 % (188 -> 213 MB);
+fixed at 1 MiB +7.8 % (but 1080p frames would pay the page faults); fixed at 4.5 MiB +3.1 %
+(182 -> 187 MB).
 """
 from __future__ import annotations
 
@@ -13,18 +26,44 @@ import ctypes
 import ctypes.util
 import time
 
+M_MMAP_THRESHOLD = -3          # glibc <malloc.h>; setting it disables the dynamic threshold
+MIN_MMAP_THRESHOLD = 4 << 20   # bytes: above a 1080p mono8 frame (2 MB) and VGA's float copies (2.5 MB)
+MAX_MMAP_THRESHOLD = 32 << 20  # glibc's own upper bound for the threshold (64-bit: 4 * 1024 * 1024 * sizeof(long))
+
 _libc = None
 _last = 0.0
+_threshold = 0
 
 
-def _trim_function():
+def _c_library():
     global _libc
     if _libc is None:
         try:
-            _libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6").malloc_trim
+            lib = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6")
+            _libc = (lib.malloc_trim, lib.mallopt)
         except (OSError, AttributeError):
             _libc = False
     return _libc
+
+
+def threshold_for_frame(frame_bytes: int) -> int:
+    """The mmap threshold for a camera whose frames are ``frame_bytes`` long: frames (and
+    what is their size) stay on the heap, larger temporaries are mapped."""
+    want = max(MIN_MMAP_THRESHOLD, int(1.25 * max(0, int(frame_bytes))))
+    return min(MAX_MMAP_THRESHOLD, want)
+
+
+def fix_mmap_threshold(frame_bytes: int = 0) -> int:
+    """Fix glibc's mmap threshold at :func:`threshold_for_frame` ``(frame_bytes)``, never
+    lowering one already set; returns the threshold in force (0 where not glibc)."""
+    global _threshold
+    lib = _c_library()
+    want = threshold_for_frame(frame_bytes)
+    if not lib or want <= _threshold:
+        return _threshold if lib else 0
+    if lib[1](M_MMAP_THRESHOLD, want) == 1:
+        _threshold = want
+    return _threshold
 
 
 def release_free_memory(min_interval_s: float = 5.0) -> bool:
@@ -35,5 +74,5 @@ def release_free_memory(min_interval_s: float = 5.0) -> bool:
     if now - _last < min_interval_s:
         return False
     _last = now
-    trim = _trim_function()
-    return bool(trim(0)) if trim else False
+    lib = _c_library()
+    return bool(lib[0](0)) if lib else False

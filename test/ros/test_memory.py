@@ -1,0 +1,46 @@
+"""The node's allocator settings (vps_centroid/ros/memory.py): glibc's mmap threshold fixed
+above the camera's frame, so larger temporaries are mapped and given back on free."""
+import ctypes
+import ctypes.util
+
+import numpy as np
+import pytest
+
+from vps_centroid.ros import memory
+
+
+class _MallInfo2(ctypes.Structure):
+    _fields_ = [(n, ctypes.c_size_t) for n in ("arena", "ordblks", "smblks", "hblks", "hblkhd", "usmblks",
+                                                "fsmblks", "uordblks", "fordblks", "keepcost")]
+
+
+def _mallinfo():
+    try:
+        f = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6").mallinfo2
+    except (OSError, AttributeError):
+        pytest.skip("not glibc >= 2.33")
+    f.restype = _MallInfo2
+    return f()
+
+
+def test_threshold_for_frame():
+    assert memory.threshold_for_frame(0) == 4 << 20
+    assert memory.threshold_for_frame(640 * 480) == 4 << 20                 # VGA mono8: the floor
+    assert memory.threshold_for_frame(1920 * 1080 * 2) == int(1.25 * 1920 * 1080 * 2)   # 1080p mono16
+    assert memory.threshold_for_frame(10 ** 9) == 32 << 20                  # glibc's bound
+
+
+def test_blocks_above_the_threshold_are_mapped_and_frames_are_not():
+    t = memory.fix_mmap_threshold(1920 * 1080)
+    if t == 0:
+        pytest.skip("not glibc")
+    assert t == memory.threshold_for_frame(1920 * 1080)
+    assert memory.fix_mmap_threshold(0) == t                                # never lowered
+    base = _mallinfo().hblkhd
+    frame = np.empty(1920 * 1080, np.uint8)                                 # a 1080p frame: heap
+    assert _mallinfo().hblkhd - base < frame.nbytes
+    big = np.empty(2 * t, np.uint8)                                         # a large temporary: mapped
+    assert _mallinfo().hblkhd - base >= big.nbytes
+    del big
+    assert _mallinfo().hblkhd - base < t                                    # and given back on free
+    del frame
