@@ -1,7 +1,7 @@
 # centroid_node parameters (ros2 run vps_centroid centroid_node --ros-args --params-file THIS).
 # Every value here is the default; ranges and descriptions: `ros2 param describe /centroid_node NAME`.
-# Changeable at run time (`ros2 param set`): all but image_reliability, image_depth and
-# diagnostics_period_s. An invalid value is refused with the reason and the old one kept.
+# Changeable at run time (`ros2 param set`): all but image_reliability, image_depth, frame_queue,
+# image_transport and diagnostics_period_s. An invalid value is refused with the reason and the old one kept.
 /**:
   ros__parameters:
     estimator: weighted          # binary (the paper's method) | weighted | ellipse
@@ -18,7 +18,8 @@
     move_threshold_px: 0.5       # median centroid move that restarts the centroid block
     image_reliability: best_effort   # best_effort (matches every publisher) | reliable
     image_transport: raw         # raw (camera/image_raw) | compressed (camera/image_raw/compressed, jpeg/png)
-    image_depth: 1               # KEEP_LAST depth; the node itself keeps only the latest frame
+    image_depth: 1               # KEEP_LAST depth of the image subscription
+    frame_queue: 1               # frames the node holds for processing: 1 = only the latest (a replay: its burst)
     diagnostics_period_s: 1.0
     # outputs for people and TF (README topic table)
     overlay_rate_hz: 5.0         # ~/overlay at most this often, drawn only while subscribed; 0: never

@@ -67,11 +67,12 @@ def run_replay(out: Path, bag: Path, *, rate: float = 1.0, estimator: str = "bin
                            "-p", "follow_nodes:=['']"]),
         # reliable, depth 100: a replay wants every frame to reach the node (best effort lost 1 of
         # 15 at 4x under load 22, and depth 10 lost 1 of 15 at 4x under load 7: the node's executor
-        # had not taken 10 frames, 170 ms at 60 frames/s); a busy node still drops frames it cannot
-        # process, and counts them
+        # had not taken 10 frames, 170 ms at 60 frames/s); frame_queue 100: and to be processed
+        # (with the default 1 the node answers only the latest, and at 4x dropped 13 of 15 while
+        # busy with the first frames); a longer burst would still be dropped, and counted
         ("centroid_node", py + ["vps_centroid.ros.centroid_node", "--ros-args", "-p", f"estimator:={estimator}",
                                 "-p", f"block_size:={block_size}", "-p", "image_reliability:=reliable",
-                                "-p", "image_depth:=100", *node_args]),
+                                "-p", "image_depth:=100", "-p", "frame_queue:=100", *node_args]),
     ]
     player = ("player", py + ["vps_centroid.ros.player", "--ros-args", "-p", f"bag:={bag}", "-p", f"rate:={rate}",
                               "-p", "topics:=[" + ",".join(CAMERA_TOPICS) + "]", "-p", "wait_for_subscribers:=1",

@@ -15,53 +15,71 @@ __all__ = ["StampGapCounter", "CentroidAverager", "AveragedCentroids"]
 class StampGapCounter:
     """Frames missing from a stream, counted from its header stamps.
 
-    The frame period is the median of the last ``window`` positive stamp differences; a
-    difference of k periods (k >= 1.5 rounded) means k - 1 frames never arrived. Stamps that
-    repeat or go backwards are counted separately and do not count as gaps; a stamp that
-    goes backwards, or forwards by more than ``max_gap_periods`` periods (a clock reset, a
-    wrapped or garbage stamp), is a *jump*: counted in ``jumps``, not as missing frames, and
-    the count restarts from it.
+    The frame period comes from the last ``window`` positive stamp differences, gaps
+    included: each difference divided by its whole number of periods counted from the
+    smallest one, and the median of those. A difference of k periods (k >= 1.5 rounded) means
+    k - 1 frames never arrived. The differences still in the window are counted with the
+    period as it is now, so a stream that loses frames from its start is counted right once
+    one whole-period difference arrives (a median of the raw differences, fixed as each one
+    came, took a 1080p burst that lost 25 of 50 frames for a half-rate camera and counted
+    none). Stamps that repeat or go backwards are counted separately and do not count as
+    gaps; a stamp that goes backwards, or forwards by more than ``max_gap_periods`` periods (a
+    clock reset, a wrapped or garbage stamp), is a *jump*: counted in ``jumps``, not as
+    missing frames, and the count restarts from it.
     """
 
     def __init__(self, window: int = 31, max_gap_periods: int = 1000):
         self._deltas = collections.deque(maxlen=window)
+        self._final = 0            # missing frames of the differences that left the window
         self.last_ns: int | None = None
-        self.missing = 0
         self.out_of_order = 0
         self.jumps = 0
         self.max_gap_periods = int(max_gap_periods)
 
+    def _period_ns(self) -> float:
+        d = self._deltas                   # <= window values: plain Python beats numpy here
+        lo = min(d)
+        r = sorted(x / max(1.0, round(x / lo)) for x in d)
+        n = len(r)
+        return r[n // 2] if n % 2 else 0.5 * (r[n // 2 - 1] + r[n // 2])
+
+    @staticmethod
+    def _lost(d: float, period: float) -> int:
+        k = round(d / period)
+        return k - 1 if d > 1.5 * period and k >= 2 else 0
+
     @property
     def period_s(self) -> float:
-        return float(np.median(self._deltas)) * 1e-9 if self._deltas else float("nan")
+        return self._period_ns() * 1e-9 if self._deltas else float("nan")
 
-    def add(self, stamp_ns: int) -> int:
-        """Record one arrival; returns the frames found missing before it."""
-        missing = 0
+    @property
+    def missing(self) -> int:
+        """Frames that never arrived, so far."""
+        if not self._deltas:
+            return self._final
+        period = self._period_ns()
+        return self._final + sum(self._lost(d, period) for d in self._deltas)
+
+    def add(self, stamp_ns: int) -> None:
+        """Record one arrival (read :attr:`missing` for the count: it recounts the window)."""
         if self.last_ns is not None:
             d = stamp_ns - self.last_ns
             if d <= 0:
                 self.out_of_order += 1
-                if self._deltas and -d > self.max_gap_periods * float(np.median(self._deltas)):
+                if self._deltas and -d > self.max_gap_periods * self._period_ns():
                     self.jumps += 1            # far back: a clock reset; count on from here
                     self.last_ns = stamp_ns
-                return 0
-            if len(self._deltas) >= 3:
-                period = float(np.median(self._deltas))
-                k = int(round(d / period))
-                if k > self.max_gap_periods:
+                return
+            if self._deltas:
+                period = self._period_ns()
+                if d > self.max_gap_periods * period:
                     self.jumps += 1            # far forward: a wrapped or garbage stamp, not lost frames
                     self.last_ns = stamp_ns
-                    return 0
-                if d > 1.5 * period and k >= 2:
-                    missing = k - 1
-                else:
-                    self._deltas.append(d)
-            else:
-                self._deltas.append(d)
+                    return
+                if len(self._deltas) == self._deltas.maxlen:
+                    self._final += self._lost(self._deltas[0], period)
+            self._deltas.append(d)
         self.last_ns = stamp_ns
-        self.missing += missing
-        return missing
 
 
 class AveragedCentroids:

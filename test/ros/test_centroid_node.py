@@ -169,7 +169,8 @@ def test_stamp_gaps_count_frames_that_never_arrived():
     c = StampGapCounter()
     period = 66_666_667
     stamps = [k * period for k in range(10)] + [k * period for k in range(13, 20)] + [19 * period]
-    assert sum(c.add(s) for s in stamps) == 3
+    for s in stamps:
+        c.add(s)
     assert c.missing == 3 and c.out_of_order == 1
     assert abs(c.period_s - period * 1e-9) < 1e-9
 

@@ -227,7 +227,17 @@ def test_frames_faster_than_the_node_are_dropped_and_every_one_counted(rig):
         rig.pub_image.publish(convert.image_msg_from_gray(img, rig.stamp, "camera"))
         rig.ex.spin_once(timeout_sec=0.0)
     done = lambda: s.processed + s.superseded + s.gaps.missing - (base[1] + base[2] + base[3]) >= sent  # noqa: E731
-    assert spin_until(rig.ex, lambda: done() and rig.node._pending is None, 60)
+    # frames lost in DDS are counted from the gap in the stamps, which only a later frame shows:
+    # so after the burst, one frame at a time until one gets through (under load the burst's
+    # last frames may be lost)
+    for _ in range(10):
+        if spin_until(rig.ex, lambda: done() and not rig.node._pending, 6):
+            break
+        rig.stamp += PERIOD_NS
+        rig.pub_image.publish(convert.image_msg_from_gray(img, rig.stamp, "camera"))
+        sent += 1
+    assert spin_until(rig.ex, lambda: done() and not rig.node._pending, 60), (
+        sent, s.received - base[0], s.processed - base[1], s.superseded - base[2], s.gaps.missing - base[3])
     processed, superseded, missing = s.processed - base[1], s.superseded - base[2], s.gaps.missing - base[3]
     assert s.rejected_images == rejected
     assert processed + superseded + missing == sent       # every frame processed or counted as dropped

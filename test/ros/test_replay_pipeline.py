@@ -52,3 +52,5 @@ def test_replay_reproduces_the_centroids_of_the_recorded_frames(tmp_path, rate):
     # the player's part: every recorded frame reached the node, in order, none lost in DDS
     assert int(diag["frames_received"]) == 15 and diag["frames_missing_stamps"] == "0", diag
     assert int(diag["frames_processed"]) == len(clouds)
+    # and the node's part: it processed every one (frame_queue 100), none dropped, at 1x and 4x
+    assert diag["frames_dropped_node"] == "0" and len(clouds) == 15, diag

@@ -19,10 +19,11 @@ reliable depth-10 QoS (DESIGN.md):
 ``/diagnostics``        DiagnosticArray: rate, latency, features, frames dropped (superseded in the
                         node and missing from the stamps), rejected input and reasons for no pose
 
-Frames are never queued without bound: the image callback keeps only the latest frame and a
-worker thread processes it; a frame replaced before it was processed is dropped and counted
-(``frames_dropped_node``); frames lost before they reached the node (DDS, the driver) are
-counted from gaps in the header stamps (``frames_missing_stamps``). Bad input (an image the
+Frames are never queued without bound: the image callback keeps the latest ``frame_queue``
+frames (default 1: only the latest) and a worker thread processes them in order; a frame pushed
+out before it was processed is dropped and counted (``frames_dropped_node``); frames lost
+before they reached the node (DDS, the driver) are counted from gaps in the header stamps
+(``frames_missing_stamps``). Bad input (an image the
 package cannot read, a degenerate CameraInfo, an image without circles) is rejected with its
 reason, counted and reported; the node keeps running.
 
@@ -51,7 +52,7 @@ from vps_centroid.streams import AveragedCentroids, CentroidAverager, StampGapCo
 from vps_centroid.track import FeatureTracker, TrackOptions
 
 from . import convert
-from .memory import release_free_memory
+from .memory import fix_mmap_threshold, release_free_memory
 from .outputs import OUTPUT_PARAMETERS, NodeOutputs
 from .params import CENTROID_PARAMETERS, CentroidConfig, centroid_config_from_values, declare_all, values_of
 from .spin import spin_node
@@ -117,9 +118,10 @@ class CentroidNode(Node):
         self._averager: CentroidAverager | None = None
         self._base_ns: int | None = None
         self._cv = threading.Condition()
-        self._pending = None
-        self._stop = False
         p = self.get_parameter
+        self._pending: collections.deque = collections.deque(maxlen=int(p("frame_queue").value))
+        self._stop = False
+        fix_mmap_threshold()                  # the C heap stays flat under odd input sizes (memory.py)
         qos = image_qos(p("image_reliability").value, p("image_depth").value)
         from diagnostic_msgs.msg import DiagnosticArray
         from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped
@@ -189,20 +191,20 @@ class CentroidNode(Node):
             self.stats.received += 1
             self.stats.gaps.add(convert.stamp_ns(msg))
         with self._cv:
-            if self._pending is not None:
+            if len(self._pending) == self._pending.maxlen:
                 with self.stats.lock:
-                    self.stats.superseded += 1
-            self._pending = msg
+                    self.stats.superseded += 1          # the oldest waiting frame is pushed out
+            self._pending.append(msg)
             self._cv.notify()
 
     def _work(self) -> None:
         while True:
             with self._cv:
-                while self._pending is None and not self._stop:
+                while not self._pending and not self._stop:
                     self._cv.wait(0.2)
                 if self._stop:
                     return
-                msg, self._pending = self._pending, None
+                msg = self._pending.popleft()
             try:
                 self._process(msg)
             except Exception as exc:  # noqa: BLE001 - a bad frame must never stop the node
@@ -273,6 +275,8 @@ class CentroidNode(Node):
         ident, est = step.identification, step.estimate
         if not est and camera is not None:
             self._features.reset("no pose on the last frame")   # search the next frame in full
+        elif est:
+            fix_mmap_threshold(gray.nbytes)     # a camera frame: its size and below stay on the heap
         ids = np.asarray(ident.ids, np.int64)
         xy = np.asarray(ident.image_xy, np.float64).reshape(-1, 2)
         area = np.asarray(features.area, np.float64)[ident.feature_index] if len(ids) else np.zeros(0)

@@ -102,6 +102,9 @@ CENTROID_PARAMETERS = (
          "(sensor_msgs/CompressedImage, jpeg or png, on camera/image_raw/compressed)", read_only=True,
          choices=("raw", "compressed")),
     Spec("image_depth", 1, "QoS depth (KEEP_LAST) of the image subscription", range=(1, 100), read_only=True),
+    Spec("frame_queue", 1, "frames held for processing: 1 keeps only the latest (live: the freshest answer); a "
+         "replay that must process every frame sets its burst; the oldest beyond it is dropped and counted",
+         range=(1, 1000), read_only=True),
     Spec("diagnostics_period_s", 1.0, "period of /diagnostics (s)", range=(0.01, 60.0), read_only=True),
     # bounds (issue 19): a frame outside them is refused with the reason and counted
     Spec("max_image_pixels", 5_242_880, "largest image accepted, width x height (px; default 5 Mpx, 2560 x 2048)",
