@@ -103,9 +103,41 @@ def pose_deviations(positions_m: np.ndarray, quaternions: np.ndarray):
     tm = pos.mean(axis=0)
     dev = np.empty((len(pos), 6))
     dev[:, :3] = pos - tm
-    for i in range(len(q)):
-        dev[i, 3:] = cv2.Rodrigues(matrix_from_quaternion(q[i]) @ rm.T)[0].reshape(3)
+    dev[:, 3:] = _rotation_vectors(_matrices(q) @ rm.T)
     return Pose(rm, tm), dev
+
+
+def _matrices(q: np.ndarray) -> np.ndarray:
+    """(M, 3, 3) rotations of (M, 4) quaternions (qx, qy, qz, qw): ``matrix_from_quaternion``
+    for all at once."""
+    x, y, z, w = (q / np.linalg.norm(q, axis=1, keepdims=True)).T
+    out = np.empty((len(q), 3, 3))
+    out[:, 0, 0] = 1 - 2 * (y * y + z * z)
+    out[:, 0, 1] = 2 * (x * y - z * w)
+    out[:, 0, 2] = 2 * (x * z + y * w)
+    out[:, 1, 0] = 2 * (x * y + z * w)
+    out[:, 1, 1] = 1 - 2 * (x * x + z * z)
+    out[:, 1, 2] = 2 * (y * z - x * w)
+    out[:, 2, 0] = 2 * (x * z - y * w)
+    out[:, 2, 1] = 2 * (y * z + x * w)
+    out[:, 2, 2] = 1 - 2 * (x * x + y * y)
+    return out
+
+
+def _rotation_vectors(r: np.ndarray) -> np.ndarray:
+    """(M, 3) rotation vectors (log map) of (M, 3, 3) rotations, as ``cv2.Rodrigues`` gives
+    them: from the skew part, ``theta / (2 sin theta) (r32 - r23, r13 - r31, r21 - r12)``;
+    angles beyond 3 rad (where that loses precision) by ``cv2.Rodrigues`` itself."""
+    v = np.stack([r[:, 2, 1] - r[:, 1, 2], r[:, 0, 2] - r[:, 2, 0], r[:, 1, 0] - r[:, 0, 1]], axis=1)
+    s = 0.5 * np.linalg.norm(v, axis=1)                       # sin theta
+    c = 0.5 * (np.trace(r, axis1=1, axis2=2) - 1.0)            # cos theta
+    theta = np.arctan2(s, c)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        f = np.where(s > 1e-12, theta / (2.0 * s), 0.5 + theta * theta / 12.0)
+    out = v * f[:, None]
+    for i in np.nonzero(theta > 3.0)[0]:
+        out[i] = cv2.Rodrigues(r[i])[0].reshape(3)
+    return out
 
 
 def _autocov(x: np.ndarray, max_lag: int) -> np.ndarray:

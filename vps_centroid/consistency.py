@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import lru_cache
 
 import cv2
 import numpy as np
@@ -78,15 +79,27 @@ def projected_circle_areas_px(camera, pose, centres_m: np.ndarray, radius_m: flo
     """(K,) areas (raw px^2) of the target's circles as the camera sees them: each
     circle's boundary (``n`` points, in the target plane) projected through the lens."""
     c = np.asarray(centres_m, np.float64).reshape(-1, 3)
-    a = np.linspace(0.0, 2.0 * np.pi, n, endpoint=False)
-    ring = np.stack([radius_m * np.cos(a), radius_m * np.sin(a), np.zeros(n)], axis=1)
-    pts = (c[:, None, :] + ring[None]).reshape(-1, 3)
-    cam_pts = pose.apply(pts)
+    pts = (c[:, None, :] + _ring(float(radius_m), int(n))[None]).reshape(-1, 3)
+    cam_pts = pts @ pose.rotation.T + pose.translation_m
     if not np.all(cam_pts[:, 2] > 0):
         return np.full(len(c), np.nan)
-    px = camera.project(cam_pts).reshape(len(c), n, 2)
+    if camera.has_distortion:
+        px = camera.project(cam_pts).reshape(len(c), n, 2)
+    else:       # the pinhole projection cv2.projectPoints computes without distortion
+        px = (cam_pts[:, :2] / cam_pts[:, 2:3] * (camera.fx, camera.fy) + (camera.cx, camera.cy)).reshape(len(c), n, 2)
     x, y = px[..., 0], px[..., 1]
-    return 0.5 * np.abs(np.sum(x * np.roll(y, -1, axis=1) - np.roll(x, -1, axis=1) * y, axis=1))
+    x1 = np.concatenate([x[:, 1:], x[:, :1]], axis=1)
+    y1 = np.concatenate([y[:, 1:], y[:, :1]], axis=1)
+    return 0.5 * np.abs(np.sum(x * y1 - x1 * y, axis=1))
+
+
+@lru_cache(maxsize=32)
+def _ring(radius_m: float, n: int) -> np.ndarray:
+    """(n, 3) points of a circle of ``radius_m`` about the origin of the target plane."""
+    a = np.linspace(0.0, 2.0 * np.pi, n, endpoint=False)
+    ring = np.stack([radius_m * np.cos(a), radius_m * np.sin(a), np.zeros(n)], axis=1)
+    ring.setflags(write=False)
+    return ring
 
 
 def _hull_cells(rc: np.ndarray) -> float:
@@ -94,6 +107,14 @@ def _hull_cells(rc: np.ndarray) -> float:
         return 0.0
     hull = cv2.convexHull(rc[:, ::-1].astype(np.float32).reshape(-1, 1, 2))
     return float(cv2.contourArea(hull))
+
+
+@lru_cache(maxsize=64)
+def _hull_cells_of(ids_bytes: bytes, cols: int) -> float:
+    """:func:`_hull_cells` of the grid cells of these ids (int64 bytes): the same ids frame
+    after frame while tracking, so computed once."""
+    ids = np.frombuffer(ids_bytes, np.int64)
+    return _hull_cells(np.stack(np.divmod(ids, cols), axis=1).astype(np.float64))
 
 
 def check_pose(estimate, identification, features, target, camera, options: ConsistencyOptions | None = None):
@@ -118,8 +139,7 @@ def check_pose(estimate, identification, features, target, camera, options: Cons
     if n < o.min_features:
         return (f"only {n} features: a pose from fewer than {o.min_features} cannot be told from a chance "
                 "fit of unrelated blobs")
-    rc = np.stack(np.divmod(ids, target.cols), axis=1).astype(np.float64)
-    cells = _hull_cells(rc)
+    cells = _hull_cells_of(np.ascontiguousarray(ids).tobytes(), int(target.cols))
     if cells < o.min_hull_cells:
         return (f"the {n} features cover {cells:g} grid cell(s) of the target, fewer than {o.min_hull_cells:g} "
                 "(a strip, not the target)")
@@ -128,14 +148,16 @@ def check_pose(estimate, identification, features, target, camera, options: Cons
     if not math.isfinite(rms) or rms > o.max_rms_px:
         return (f"reprojection RMS {rms:.3g} px is more than the {o.max_rms_px:g} px the noise allows (not the "
                 "target, or a wrong camera model)")
-    worst = float(np.max(np.linalg.norm(res, axis=1))) if len(res) else 0.0
+    worst = math.sqrt(float(np.max(np.einsum("na,na->n", res, res)))) if len(res) else 0.0
     if worst > o.max_residual_px:
         return f"one feature is {worst:.3g} px off the target's grid (more than {o.max_residual_px:g} px)"
     if features is not None and len(identification.feature_index) == n and getattr(features, "area", None) is not None:
         meas = np.asarray(features.area, np.float64)[np.asarray(identification.feature_index)]
         order = np.argsort(np.asarray(identification.ids))
         meas = meas[order]                              # estimate.ids are sorted like identification's
-        pred = projected_circle_areas_px(camera, estimate.pose, target.points()[ids], target.radius_m)
+        from .pose import _target_points
+
+        pred = projected_circle_areas_px(camera, estimate.pose, _target_points(target)[ids], target.radius_m)
         ok = np.isfinite(meas) & np.isfinite(pred) & (pred > 0) & (meas > 0)
         if ok.sum() >= 3:
             ratio = float(np.median(meas[ok] / pred[ok]))

@@ -714,16 +714,29 @@ def reidentify(features, previous: Identification, *, tolerance: float = 0.25) -
     finite = np.all(np.isfinite(pts), axis=1)
     if not finite.all():
         return None
-    tree = cKDTree(pts)
-    d, j = tree.query(previous.image_xy, k=1)
-    if not np.all(d <= tolerance * previous.spacing_px) or len(np.unique(j)) != k:
+    if n_in > 400:
+        d, j = cKDTree(pts).query(previous.image_xy, k=1)
+        d2 = d * d
+    else:       # a target's worth of points: all pairs at once (cheaper than building a tree)
+        diff = previous.image_xy[:, None, :] - pts[None, :, :]
+        dd = np.einsum("kna,kna->kn", diff, diff)
+        j = np.argmin(dd, axis=1)
+        d2 = dd[np.arange(k), j]
+    if not np.all(d2 <= (tolerance * previous.spacing_px) ** 2) or len(np.unique(j)) != k:
         return None
     if hollow is not None and len(hollow) == n_in and np.any(np.asarray(hollow, bool)[j]):
         return None
-    keep = np.ones(n_in, bool)
-    if hollow is not None and len(hollow) == n_in:
-        keep &= ~np.asarray(hollow, bool)
-    p = pts[keep]
-    spacing = float(np.median(cKDTree(p).query(p, k=2)[0][:, 1])) if len(p) > 1 else previous.spacing_px
+    p = pts
+    if hollow is not None and len(hollow) == n_in and np.any(hollow):
+        p = pts[~np.asarray(hollow, bool)]
+    if len(p) < 2:
+        spacing = previous.spacing_px
+    elif len(p) > 400:
+        spacing = float(np.median(cKDTree(p).query(p, k=2)[0][:, 1]))
+    else:       # the median distance to each point's nearest neighbour
+        diff = p[:, None, :] - p[None, :, :]
+        dd = np.einsum("kna,kna->kn", diff, diff)
+        np.fill_diagonal(dd, np.inf)
+        spacing = float(np.median(np.sqrt(dd.min(axis=1))))
     return Identification(previous.ids, pts[j], j, None, previous.resolved_by, spacing, n_in - k, (),
                           previous.markers)

@@ -239,9 +239,63 @@ def _undistort_jacobians(camera: CameraModel, raw: np.ndarray) -> np.ndarray:
 
 
 def _project_ideal(camera: CameraModel, pose: Pose, pts: np.ndarray) -> np.ndarray:
-    xc = pose.apply(pts)
-    return np.stack([camera.fx * xc[:, 0] / xc[:, 2] + camera.cx,
-                     camera.fy * xc[:, 1] / xc[:, 2] + camera.cy], axis=1)
+    xc = pts @ pose.rotation.T + pose.translation_m
+    out = xc[:, :2] / xc[:, 2:3]
+    out *= (camera.fx, camera.fy)
+    out += (camera.cx, camera.cy)
+    return out
+
+
+_POINTS: dict = {}
+
+
+def _target_points(target: Target) -> np.ndarray:
+    """``target.points()``, computed once per target object (read-only): a per-target
+    constant that the per-frame path must not rebuild."""
+    hit = _POINTS.get(id(target))
+    if hit is not None and hit[0] is target:
+        return hit[1]
+    if len(_POINTS) > 64:
+        _POINTS.clear()
+    pts = target.points()
+    pts.setflags(write=False)
+    _POINTS[id(target)] = (target, pts, {})
+    return pts
+
+
+def _collinear(target: Target, ids: np.ndarray) -> bool:
+    """Whether these circles' centres lie on one line (then no planar pose): per target and
+    set of ids, computed once (the same ids frame after frame while tracking)."""
+    pts = _target_points(target)
+    memo = _POINTS[id(target)][2]
+    key = ids.tobytes()
+    hit = memo.get(key)
+    if hit is None:
+        p = pts[ids, :2]
+        spread = np.linalg.svd(p - p.mean(axis=0), compute_uv=False)
+        hit = bool(spread[-1] < 1e-6 * max(spread[0], 1e-12))
+        if len(memo) > 256:
+            memo.clear()
+        memo[key] = hit
+    return hit
+
+
+def _pose(rvec, tvec) -> Pose:
+    """``Pose.from_rvec_tvec`` for a finite rotation vector (cv2.Rodrigues gives a rotation
+    matrix, so Pose's own checks cannot fail: skipped on the per-frame path)."""
+    r = cv2.Rodrigues(rvec.reshape(3))[0]
+    t = np.array(tvec, np.float64).reshape(3)
+    r.setflags(write=False)
+    t.setflags(write=False)
+    pose = object.__new__(Pose)
+    object.__setattr__(pose, "rotation", r)
+    object.__setattr__(pose, "translation_m", t)
+    return pose
+
+
+def _angle(a: Pose, b: Pose) -> float:
+    """``a.angle_to(b)``: trace(a^T b) = sum of the element products."""
+    return math.acos(min(max((float(np.vdot(a.rotation, b.rotation)) - 1.0) / 2.0, -1.0), 1.0))
 
 
 def _refine(obj, img, K, rvec, tvec):
@@ -320,77 +374,62 @@ def estimate_pose(identification, target: Target, camera: CameraModel | None,
     ids, raw = ids[ok], raw[ok]
     if len(ids) < opts.min_features:
         return PoseEstimate.failed(f"only {len(ids)} identified features, need {opts.min_features}", ids)
-    if len(np.unique(ids)) != len(ids):
+    if len(ids) > 1 and not np.all(np.diff(np.sort(ids)) != 0):
         raise ParameterError("identification holds repeated ids")
-    obj_all = target.points()[ids]
+    obj_all = _target_points(target)[ids]
     K = camera.K
-    ideal = camera.undistort_pixels(raw)
+    distorted = camera.has_distortion
+    ideal = camera.undistort_pixels(raw) if distorted else raw.copy()
     if not np.all(np.isfinite(ideal)):
         return PoseEstimate.failed("undistortion failed (points far outside the calibrated field)", ids)
     # planar points must not be collinear
-    spread = np.linalg.svd(obj_all[:, :2] - obj_all[:, :2].mean(axis=0), compute_uv=False)
-    if spread[-1] < 1e-6 * max(spread[0], 1e-12):
+    if _collinear(target, ids):
         return PoseEstimate.failed(f"the {len(ids)} identified features are collinear", ids)
     obj = obj_all.reshape(-1, 1, 3)
-    rvec = None
-    if initial is not None:
-        # warm start (tracking): refine from the last pose; kept when it lands on the points
-        rvec, tvec = _refine(obj, ideal.reshape(-1, 1, 2), K, initial.rvec.reshape(3, 1),
-                             np.asarray(initial.translation_m, np.float64).reshape(3, 1))
-        ok_start = np.all(np.isfinite(rvec)) and np.all(np.isfinite(tvec))
-        if ok_start:
-            p0 = Pose.from_rvec_tvec(rvec, tvec)
-            ok_start = p0.translation_m[2] > 0 and float(np.sqrt(np.mean(np.sum(
-                (ideal - _project_ideal(camera, p0, obj_all)) ** 2, axis=1)))) <= 1.0
-        if not ok_start:
-            rvec = None
-    if rvec is None:
+    compensate = opts.compensate_tilt or (opts.compensate_distortion and distorted)
+    result = None
+    if initial is not None and np.all(np.isfinite(initial.translation_m)) and initial.translation_m[2] > 0:
+        # warm start (tracking): the pose-and-correction rounds start at the last pose (its
+        # corrections, one refinement per round); kept when it lands on the points
+        r0 = initial.rvec.reshape(3, 1)
+        t0 = np.array(initial.translation_m, np.float64).reshape(3, 1)
+        if not compensate:
+            r0, t0 = _refine(obj, ideal.reshape(-1, 1, 2), K, r0, t0)
+        result = _rounds(r0, t0, initial if compensate else None, raw, ideal, obj, obj_all, K, camera, target,
+                         opts, compensate, distorted)
+        if isinstance(result, str) or not result[5] <= 1.0:
+            result = None
+    if result is None:
         start = _initial_pose(obj, ideal.reshape(-1, 1, 2), K)
         if isinstance(start, str):
             return PoseEstimate.failed(start, ids)
         rvec, tvec = _refine(obj, ideal.reshape(-1, 1, 2), K, *start)
-    if not (np.all(np.isfinite(rvec)) and np.all(np.isfinite(tvec))):
-        return PoseEstimate.failed("PnP refinement diverged", ids)
-    b_t = np.zeros((len(ids), 2))
-    b_d = np.zeros((len(ids), 2))
-    corrected = ideal
-    converged = not (opts.compensate_tilt or (opts.compensate_distortion and camera.has_distortion))
-    it = 1
-    while not converged and it < opts.max_iterations:
-        pose = Pose.from_rvec_tvec(rvec, tvec)
-        if pose.translation_m[2] <= 0:
-            break
-        if opts.compensate_distortion and camera.has_distortion:
-            b_d = distortion_bias_px(camera, pose, obj_all, target.radius_m)
-            corrected = camera.undistort_pixels(raw - b_d)
-        else:
-            corrected = ideal
-        if opts.compensate_tilt:
-            b_t = tilt_bias_px(camera, pose, obj_all, target.radius_m)
-            corrected = corrected - b_t
-        r2, t2 = _refine(obj, corrected.reshape(-1, 1, 2), K, rvec, tvec)
-        if not (np.all(np.isfinite(r2)) and np.all(np.isfinite(t2)) and np.all(np.isfinite(corrected))):
-            return PoseEstimate.failed("pose and correction did not converge (non-finite)", ids)
-        dr = Pose.from_rvec_tvec(r2, t2).angle_to(pose)
-        dt = float(np.linalg.norm(t2.reshape(3) - tvec.reshape(3)))
-        rvec, tvec = r2, t2
-        it += 1
-        converged = dr < opts.tolerance_rad and dt < opts.tolerance_m
-    pose = Pose.from_rvec_tvec(rvec, tvec)
-    if pose.translation_m[2] <= 0:
-        return PoseEstimate.failed("PnP put the target behind the camera", ids)
-    res = corrected - _project_ideal(camera, pose, obj_all)
+        if not (np.all(np.isfinite(rvec)) and np.all(np.isfinite(tvec))):
+            return PoseEstimate.failed("PnP refinement diverged", ids)
+        result = _rounds(rvec, tvec, None, raw, ideal, obj, obj_all, K, camera, target, opts, compensate, distorted)
+    if isinstance(result, str):
+        return PoseEstimate.failed(result, ids)
+    pose, corrected, b_t, b_d, res, rms, it, converged = result
     n = len(ids)
-    rms = float(np.sqrt(np.mean(np.sum(res ** 2, axis=1))))
     jac = pose_jacobian(camera, pose, obj_all)                       # (N, 2, 6)
-    ju = _undistort_jacobians(camera, raw)                            # (N, 2, 2)
-    wk = np.linalg.inv(ju @ np.transpose(ju, (0, 2, 1)))              # (N, 2, 2)
-    normal = np.einsum("nai,nab,nbj->ij", jac, wk, jac)
+    a = jac.reshape(2 * n, 6)
+    if distorted:
+        ju = _undistort_jacobians(camera, raw)                        # (N, 2, 2)
+        wk = np.linalg.inv(ju @ np.transpose(ju, (0, 2, 1)))          # (N, 2, 2)
+        wa = np.einsum("nab,nbj->naj", wk, jac).reshape(2 * n, 6)     # W A
+        chi2 = float(np.einsum("na,nab,nb->", res, wk, res))
+        # d(normal eq.)/d(raw) = A^T W Ju
+        h = np.einsum("nai,nab,nbc->inc", jac, wk, ju).reshape(6, 2 * n)
+    else:
+        # no distortion: Ju = I and W = I, so A^T W A = A^T A (the same sums, as one product)
+        wa = a
+        chi2 = float(np.dot(res.ravel(), res.ravel()))
+        h = a.T
+    normal = a.T @ wa
     dof = 2 * n - 6
     if opts.sigma_px is not None:
         sigma, source = float(opts.sigma_px), "given"
     elif dof > 0:
-        chi2 = float(np.einsum("na,nab,nb->", res, wk, res))
         sigma, source = math.sqrt(chi2 / dof), "residuals"
     else:
         sigma, source = float("nan"), "residuals"
@@ -406,13 +445,14 @@ def estimate_pose(identification, target: Target, camera: CameraModel | None,
         q_est, q_r, q_c = quantization
         qcov = quantization_covariance(q_est, q_r, raw, q_c)                     # (2N, 2N) raw px^2
         sq = float(np.sqrt(np.mean(np.diag(qcov))))
-        h = np.einsum("nai,nab,nbc->inc", jac, wk, ju).reshape(6, 2 * n)      # d(normal eq.)/d(raw)
-        floor = ninv @ h @ qcov @ h.T @ ninv
+        g = ninv @ h
+        floor = g @ qcov @ g.T
     if opts.target_tolerance_m > 0:
         # circle k off by dX (in the target plane) moves its ideal point by J_X dX, J_X = d/dt R[:, :2];
         # the weighted least squares maps that through G = N^-1 A^T W
         jx = jac[:, :, :3] @ pose.rotation[:, :2]                     # (N, 2, 2) px per m
-        b = np.einsum("nai,nab,nbc,ndc,nde,nej->ij", jac, wk, jx, jx, wk, jac)
+        wk_ = wk if distorted else np.broadcast_to(np.eye(2), (n, 2, 2))
+        b = np.einsum("nai,nab,nbc,ndc,nde,nej->ij", jac, wk_, jx, jx, wk_, jac)
         floor = floor + opts.target_tolerance_m ** 2 * (ninv @ b @ ninv)
     # per frame: the residuals' sigma (which sees the independent part of quantization) plus
     # the floor (which holds it too, and the part shared by neighbouring circles the residuals
@@ -420,11 +460,79 @@ def estimate_pose(identification, target: Target, camera: CameraModel | None,
     cov = sigma ** 2 * ninv + floor
     if opts.common_shift_sigma_px > 0:
         # a shift s of the whole raw image moves ideal point k by J_k s; the pose moves by G J s
-        g = ninv @ np.einsum("nai,nab,nbc->ic", jac, wk, ju)          # (6, 2)
+        g = ninv @ h.reshape(6, n, 2).sum(axis=1)                     # (6, 2)
         cov = cov + opts.common_shift_sigma_px ** 2 * (g @ g.T)
     cov = 0.5 * (cov + cov.T)
     return PoseEstimate(pose, cov, rms, sigma, source, ids, corrected, res, it, bool(converged), None,
                         b_t, b_d, 0.5 * (floor + floor.T), sq)
+
+
+def _rounds(rvec, tvec, pose, raw, ideal, obj, obj_all, K, camera, target, opts, compensate, distorted):
+    """Pose-and-correction rounds from (rvec, tvec) (``pose``: the same as a Pose, or None)
+    until the pose moves less than the tolerance: (pose, corrected, b_t, b_d, residuals, rms,
+    rounds, converged), or a string saying why not.
+
+    A round whose corrections (recomputed at its new pose) moved the points by less than
+    ``_corrections_still`` ends the loop too: the next round would refine the same points
+    from the same pose and return it (to far within the tolerance), so it is skipped. That is
+    what makes a warm start (the last frame's pose) cost one refinement."""
+    n = len(obj_all)
+    b_t = np.zeros((n, 2))
+    b_d = np.zeros((n, 2))
+    corrected = ideal
+    converged = not compensate
+    it = 1
+    if pose is None:
+        pose = _pose(rvec, tvec)
+
+    def corrections(p):
+        bd = distortion_bias_px(camera, p, obj_all, target.radius_m) if opts.compensate_distortion and distorted \
+            else b_d
+        c = camera.undistort_pixels(raw - bd) if opts.compensate_distortion and distorted else ideal
+        bt = b_t
+        if opts.compensate_tilt:
+            bt = tilt_bias_px(camera, p, obj_all, target.radius_m)
+            c = c - bt
+        return c, bt, bd
+
+    if not converged and it < opts.max_iterations and pose.translation_m[2] > 0:
+        corrected, b_t, b_d = corrections(pose)
+    while not converged and it < opts.max_iterations:
+        if pose.translation_m[2] <= 0:
+            break
+        r2, t2 = _refine(obj, corrected.reshape(-1, 1, 2), K, rvec, tvec)
+        if not (np.all(np.isfinite(r2)) and np.all(np.isfinite(t2)) and np.all(np.isfinite(corrected))):
+            return "pose and correction did not converge (non-finite)"
+        p2 = _pose(r2, t2)
+        dr = _angle(p2, pose)
+        dt = float(np.linalg.norm(t2.reshape(3) - tvec.reshape(3)))
+        rvec, tvec, pose = r2, t2, p2
+        it += 1
+        converged = dr < opts.tolerance_rad and dt < opts.tolerance_m
+        if converged or it >= opts.max_iterations or pose.translation_m[2] <= 0:
+            break
+        c2, bt2, bd2 = corrections(pose)
+        if not np.all(np.isfinite(c2)):
+            return "pose and correction did not converge (non-finite)"
+        moved = float(np.max(np.abs(c2 - corrected)))
+        corrected, b_t, b_d = c2, bt2, bd2
+        converged = moved < _corrections_still(camera, pose, opts)
+    if not (np.all(np.isfinite(rvec)) and np.all(np.isfinite(tvec))):
+        return "PnP refinement diverged"
+    if pose.translation_m[2] <= 0:
+        return "PnP put the target behind the camera"
+    res = corrected - _project_ideal(camera, pose, obj_all)
+    rms = float(np.sqrt(np.dot(res.ravel(), res.ravel()) / n))
+    return pose, corrected, b_t, b_d, res, rms, it, converged
+
+
+def _corrections_still(camera: CameraModel, pose: Pose, opts: PoseOptions) -> float:
+    """A change of the corrected points (ideal px) below which the next refinement cannot move
+    the pose by its tolerance: points moved by d px move the pose by about d / f rad and
+    d Z / f m, times the conditioning of the fit (tilts about in-plane axes: Z / target size,
+    up to ~10 here), so 1 % of the tolerance's image size (about 1e-6 px at f = 800 px)."""
+    f = min(camera.fx, camera.fy)
+    return 0.01 * f * min(opts.tolerance_rad, opts.tolerance_m / max(float(pose.translation_m[2]), 1e-9))
 
 
 @dataclass(frozen=True)

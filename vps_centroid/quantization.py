@@ -163,11 +163,8 @@ def quantization_covariance(estimator: str, radius_px: float, xy_px, contrast_le
     ix = np.rint(d[..., 0] * n).astype(np.int64) % n
     iy = np.rint(d[..., 1] * n).astype(np.int64) % n
     k = len(xy)
-    out = np.empty((k, 2, k, 2))
-    for a in range(2):
-        for b in range(2):
-            out[:, a, :, b] = ac[a, b][iy, ix]
-    return out.reshape(2 * k, 2 * k)
+    out = ac.reshape(2, 2, n * n)[:, :, (iy * n + ix).ravel()].reshape(2, 2, k, k)    # [a, b, k, l]
+    return out.transpose(2, 0, 3, 1).reshape(2 * k, 2 * k)
 
 
 # ---- off the hot path -------------------------------------------------------------------
@@ -198,6 +195,7 @@ def _work() -> None:
 
 
 _done: set = set()      # keys whose table is cached
+_last_prefetch: tuple | None = None
 
 
 def _key(estimator: str, radius_px: float, contrast_levels) -> tuple:
@@ -212,7 +210,11 @@ def prefetch(estimator: str, radius_px: float, contrast_levels: float | None = N
     global _worker
     if estimator not in ESTIMATORS or not (math.isfinite(radius_px) and 0.5 <= radius_px <= 500):
         return
+    global _last_prefetch
     e, r, c = _key(estimator, radius_px, contrast_levels)
+    if (e, r, c) == _last_prefetch:
+        return                      # the same key as the last frame's: its neighbours are queued or done
+    _last_prefetch = (e, r, c)
     keys = [(e, r + dr, None if c is None else c + dc) for dr, dc in
             ((0.0, 1), (0.0, -1), (0.25, 0), (-0.25, 0), (0.0, 2), (0.0, -2))]
     with _lock:

@@ -91,10 +91,12 @@ def tilt_bias_px(camera: CameraModel, pose: Pose, centres_m: np.ndarray, radius_
     ----------
     Seed paper section 2 item 2; Hartley and Zisserman section 2.2.3.
     """
-    q = image_conics(camera.K, pose, centres_m, radius_m)
     h = circle_homographies(camera.K, pose, centres_m)
-    proj = h[:, :2, 2] / h[:, 2:3, 2]
-    return conic_centres(q) - proj
+    # the conic's centre is its dual conic Q* = H diag(1, 1, -r^2)^-1 H^T applied to the line at
+    # infinity (0, 0, 1): the same point as conic_centres(image_conics(...)), without inverses
+    d = np.array([1.0, 1.0, -1.0 / float(radius_m) ** 2])
+    x0 = np.einsum("nij,nj->ni", h, h[:, 2, :] * d)
+    return x0[:, :2] / x0[:, 2:3] - h[:, :2, 2] / h[:, 2:3, 2]
 
 
 def ellipse_boundaries_px(camera: CameraModel, pose: Pose, centres_m: np.ndarray, radius_m: float,
