@@ -68,13 +68,13 @@ def track_bench(n_frames: int) -> None:
             ft = FeatureTracker(ExtractOptions(estimator="weighted"), TrackOptions(full_every=every))
             pt = PoseTracker(scene.target, scene.camera, block_size=25, reidentify_every=every)
             for img in frames[:5]:                          # warm-up: tables, caches
-                pt.process(ft.update(img))
+                pt.process(ft.update(img), searched=ft.last_full)
             n = n_frames if every > 1 else max(60, n_frames // 10)
             poses = 0
             c0, w0 = time.process_time(), time.perf_counter()
             for i in range(n):
                 f = ft.update(frames[i % len(frames)])
-                step = pt.process(f)
+                step = pt.process(f, searched=ft.last_full)
                 poses += bool(step.estimate)
                 if not step.estimate:
                     ft.reset()

@@ -778,8 +778,8 @@ def _measure(gray: np.ndarray, binary, contours, hole_area, keep, rects, roundis
     rk = rects[keep]
     k = len(keep)
     # each blob's threshold and levels: its own (section 3.2.1 per circle) or the image's
-    first = np.array([contours[n][0, 0] for n in keep]).reshape(-1, 2)
     if local:
+        first = np.array([contours[n][0, 0] for n in keep]).reshape(-1, 2)
         t_k = tpix[first[:, 1], first[:, 0]]
         fg_k = fgpix[first[:, 1], first[:, 0]]
         bg_k = bgpix[first[:, 1], first[:, 0]]
@@ -790,7 +790,9 @@ def _measure(gray: np.ndarray, binary, contours, hole_area, keep, rects, roundis
         t_k = np.full(k, float(opts.threshold) if opts.threshold != "auto" else levels.threshold)
         fg_k, bg_k, known = np.full(k, levels.foreground), np.full(k, levels.background), np.zeros(k, bool)
     t = t_k[:, None, None]
-    hollow = hole_area[keep] > np.maximum(2.0, 0.05 * np.array([cv2.contourArea(contours[n]) for n in keep]))
+    hollow = np.zeros(k, bool)
+    if np.any(hole_area[keep] > 2.0):                  # (no hole of over 2 px^2: none is hollow)
+        hollow = hole_area[keep] > np.maximum(2.0, 0.05 * np.array([cv2.contourArea(contours[n]) for n in keep]))
     m = 0 if opts.estimator == "binary" else int(opts.margin_px)
     mk = np.full(k, m)
     if m > 2 and len(rects) > 1:
@@ -811,9 +813,15 @@ def _measure(gray: np.ndarray, binary, contours, hole_area, keep, rects, roundis
     hgt, wid = y1 - y0, x1 - x0
     hh, ww = int(hgt.max()), int(wid.max())
     fill = min(max(int(round(levels.background)), 0), 255 if gray.dtype == np.uint8 else 65535)
-    stack = np.full((k, hh, ww), fill, dtype=gray.dtype)
-    for n in range(k):
-        stack[n, : hgt[n], : wid[n]] = gray[y0[n]:y1[n], x0[n]:x1[n]]
+    if gray.flags.c_contiguous and (x0 + ww <= w_img).all() and (y0 + hh <= h_img).all():
+        # one gather of (hh, ww) from each window's corner: the pixels beyond a window's own
+        # (hgt, wid) are outside ``valid`` below, as the fill level would be
+        base = (np.arange(hh)[:, None] * w_img + np.arange(ww)[None, :]).astype(np.intp)
+        stack = gray.ravel().take(base[None] + (y0 * w_img + x0)[:, None, None])
+    else:
+        stack = np.full((k, hh, ww), fill, dtype=gray.dtype)
+        for n in range(k):
+            stack[n, : hgt[n], : wid[n]] = gray[y0[n]:y1[n], x0[n]:x1[n]]
     # other contours whose bounding box reaches into a window are masked out of it
     hits = ((rects[None, :, 0] < x1[:, None]) & (rects[None, :, 0] + rects[None, :, 2] > x0[:, None])
             & (rects[None, :, 1] < y1[:, None]) & (rects[None, :, 1] + rects[None, :, 3] > y0[:, None]))

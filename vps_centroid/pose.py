@@ -633,8 +633,15 @@ class PoseTracker:
         prefetch(est, r, contrast)          # the neighbouring keys, off this thread
         return est, r, contrast
 
-    def process(self, features, *, stamp_s: float = float("nan")) -> TrackStep:
-        """One frame's features (``extract`` output) -> identification, pose, maybe an average."""
+    def process(self, features, *, stamp_s: float = float("nan"), searched: bool | None = None) -> TrackStep:
+        """One frame's features (``extract`` output) -> identification, pose, maybe an average.
+
+        ``searched``: whether the features come from a search of the whole image (True) or
+        from tracking (False; :attr:`vps_centroid.track.FeatureTracker.last_full`). Given, the
+        labelling is identified afresh exactly on searched frames (and whenever it cannot be
+        carried over), instead of every ``reidentify_every`` frames: a tracker whose safety
+        net is spread over the frames then costs no frame a full identification while
+        tracking holds."""
         from .consistency import check_pose
         from .identify import identify, reidentify
 
@@ -646,7 +653,9 @@ class PoseTracker:
                                           unmatched=n_cand)
             return TrackStep(ident, PoseEstimate.failed(f"no identification: {ident.reason}"))
         ident = None
-        if self.reidentify_every > 1 and self._since_identify < self.reidentify_every:
+        carry = (not searched) if searched is not None else (
+            self.reidentify_every > 1 and self._since_identify < self.reidentify_every)
+        if carry:
             ident = reidentify(features, self.previous)          # the previous labelling, when it holds
         carried = ident is not None
         self._since_identify = 1 if ident is None else self._since_identify + 1

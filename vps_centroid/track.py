@@ -30,13 +30,23 @@ searches is seen at the next one.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import cv2
 import numpy as np
 
 from .errors import ParameterError
-from .extract import ExtractOptions, Features, _candidates, _cut, _histogram, _levels_from_histogram, _measure, extract
+from .extract import (
+    _ROUND,
+    ExtractOptions,
+    Features,
+    _cut,
+    _histogram,
+    _levels_from_histogram,
+    _measure,
+    extract,
+)
 from .image import to_gray
 
 __all__ = ["FeatureTracker", "TrackOptions"]
@@ -49,21 +59,31 @@ class TrackOptions:
     Attributes
     ----------
     full_every : int
-        Frames between forced full searches (1: every frame is a full search, i.e. no
-        tracking; the safety net that finds circles coming into view).
+        The safety net that finds circles coming into view: every part of the image is
+        searched at least once in this many frames (1: every frame is a full search, i.e.
+        no tracking).
     motion_px : int
         How far (px) a circle may move beyond its predicted position before it is lost
         and the frame gets a full search.
+    spread : bool
+        How the safety net searches: True (default), one horizontal strip of the image per
+        tracked frame (1/full_every of its height, overlapping the next by twice the largest
+        circle), so that no frame pays for a full search while tracking holds; a strip that
+        holds a new candidate circle, or whose tiles' gray levels no longer fit the image's,
+        makes that frame a full search. False: a full search every ``full_every`` frames.
     """
 
     full_every: int = 30
     motion_px: int = 4
+    spread: bool = True
 
     def __post_init__(self):
         for name, lo in (("full_every", 1), ("motion_px", 0)):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < lo or v > 100_000:
                 raise ParameterError(f"{name} must be a whole number in [{lo}, 100000], got {v!r}")
+        if not isinstance(self.spread, (bool, np.bool_)):
+            raise ParameterError(f"spread must be True or False, got {self.spread!r}")
 
 
 class FeatureTracker:
@@ -90,6 +110,7 @@ class FeatureTracker:
         self._since = 0
         self._want_full = "first frame"
         self._base = None
+        self._strip = 0
 
     def reset(self, why: str = "requested") -> None:
         """Make the next frame a full search."""
@@ -102,10 +123,14 @@ class FeatureTracker:
         feats = None
         why = self._want_full
         if self._state is not None and not why:
-            if self._since >= self.track.full_every:
+            if self._since >= self.track.full_every and not self.track.spread:
                 why = f"every {self.track.full_every} frames"
             else:
                 feats, why = self._tracked(gray)
+                if feats is not None and self.track.spread and self.track.full_every > 1:
+                    why = self._sweep(gray, feats)
+                    if why:
+                        feats = None
         if feats is None:
             feats = extract(gray, self.options)
             self.full_searches += 1
@@ -135,6 +160,52 @@ class FeatureTracker:
         centre = bb[:, :2] + 0.5 * (bb[:, 2:] - 1)
         self._half = 0.5 * (bb[:, 2:].max(axis=0) - 1)           # (x, y) half size of the largest box
         self._state = (centre, prev_xy, hh, ww, gray.shape, feats.polarity, m)
+        self._strip = 0
+
+    def _sweep(self, gray: np.ndarray, feats: Features) -> str:
+        """This frame's strip of the safety-net search: "" when it holds nothing new, else
+        why the frame needs a full search (a blob that is none of the tracked circles and
+        passes extract's candidate filters, or tiles whose levels no longer fit the image's)."""
+        opts = self.options
+        h_img, w_img = gray.shape
+        n = int(self.track.full_every)
+        s = self._strip % n
+        self._strip += 1
+        band = -(-h_img // n)
+        bb = np.asarray(feats.bbox, np.int64)
+        over = 2 * int(bb[:, 3].max()) + 2
+        ya, yb = s * band, min(h_img, s * band + band + over)
+        if ya >= h_img:
+            return ""
+        t, bright, levels = self._frame
+        if opts.threshold == "auto":
+            # this frame's share of the tracked circles (all in full_every frames): still lit
+            # like the image, by extract's own rule for re-cutting a blob at its own levels
+            k = len(bb)
+            for i in range(s * k // n, (s + 1) * k // n):
+                why = _own_levels(gray, bb[i], t, bright, levels)
+                if why:
+                    return why
+        binary = _cut(gray[ya:yb], t, bright)
+        # the tracked blobs (their boxes grown by a pixel) are not new
+        inside = np.nonzero((bb[:, 1] + bb[:, 3] + 1 > ya) & (bb[:, 1] - 1 < yb))[0]
+        for x, y, w, hgt in bb[inside].tolist():
+            binary[max(y - 1 - ya, 0):max(y + hgt + 1 - ya, 0), max(x - 1, 0):x + w + 1] = 0
+        contours, _ = cv2.findContours(binary, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+        if not contours:
+            return ""
+        lines = _Outlines(contours)
+        rects = lines.rects.copy()
+        rects[:, 1] += ya
+        # a blob cut by the strip's edge is whole in the next or the last strip (the overlap)
+        cut = ((rects[:, 1] == ya) & (ya > 0)) | ((rects[:, 1] + rects[:, 3] == yb) & (yb < h_img))
+        keep, _ = _candidates_of(rects, lines.areas, lines.lengths, w_img, h_img, opts, dict.fromkeys(
+            ("area", "border", "shape"), 0))
+        new = [int(k) for k in keep if not cut[k]]
+        if new:
+            x, y, w, hgt = rects[new[0]].tolist()
+            return f"new blob in view at x {x}-{x + w - 1}, y {y}-{y + hgt - 1} (strip {s + 1} of {n})"
+        return ""
 
     def _cores(self, pred: np.ndarray) -> np.ndarray:
         """(k, 4) x0, y0, x1, y1 (exclusive) of each circle's predicted box grown by motion_px."""
@@ -182,17 +253,7 @@ class FeatureTracker:
         binary = _cut(tall.reshape(k * step, ww), t, bright)
         binary[hh::step] = 0
         if meets.any():
-            b3 = binary.reshape(k, step, ww)
-            ox0 = np.clip(core[:, 0] - x0, 0, ww)
-            ox1 = np.clip(core[:, 2] - x0, 0, ww)
-            oy0 = np.clip(core[:, 1] - y0, 0, hh)
-            oy1 = np.clip(core[:, 3] - y0, 0, hh)
-            rows_k = np.nonzero(meets.any(axis=1))[0].tolist()
-            saved = [b3[i, oy0[i]:oy1[i], ox0[i]:ox1[i]].copy() for i in rows_k]
-            for i, j in zip(*(v.tolist() for v in np.nonzero(meets))):
-                b3[i, b0[i, j]:b1[i, j], a0[i, j]:a1[i, j]] = 0
-            for i, sv in zip(rows_k, saved):
-                b3[i, oy0[i]:oy1[i], ox0[i]:ox1[i]] = sv
+            _blank_neighbours(binary.reshape(k, step, ww)[:, :hh], core, x0, y0, a0, a1, b0, b1, meets)
         contours, hier = cv2.findContours(binary, cv2.RETR_CCOMP, cv2.CHAIN_APPROX_NONE)
         if not contours:
             return None, "lost: no blob in the windows"
@@ -200,7 +261,10 @@ class FeatureTracker:
         outer = np.nonzero(hier[:, 3] < 0)[0]
         if len(outer) != k:
             return None, f"lost: {len(outer)} blobs in {k} windows"
-        rects = np.array([cv2.boundingRect(contours[n]) for n in outer], np.int64).reshape(-1, 4)
+        # every outline's box, area and length at once, from the outlines' points end to end
+        # (OpenCV's boundingRect, contourArea and arcLength to the last bit: module _Outlines)
+        lines = _Outlines(contours)
+        rects = lines.rects[outer]
         win = rects[:, 1] // step
         top = rects[:, 1] - win * step
         if (np.bincount(win, minlength=k) != 1).any():
@@ -209,19 +273,26 @@ class FeatureTracker:
                 | (top + rects[:, 3] >= hh)).any():
             return None, "lost: a blob reaches its window's edge (moved beyond it)"
         holes = np.zeros(len(contours))
-        for n in np.nonzero(hier[:, 3] >= 0)[0]:
-            holes[hier[n, 3]] += cv2.contourArea(contours[n])
-        offs = np.stack([x0[win], y0[win] - win * step], axis=1).astype(np.int32)
-        img_contours = [contours[n] + offs[j] for j, n in enumerate(outer)]
+        inner = np.nonzero(hier[:, 3] >= 0)[0]
+        if inner.size:
+            np.add.at(holes, hier[inner, 3], lines.areas[inner])
+        # outlines into image coordinates: each outer outline by its window's offset
+        off = np.zeros((len(contours), 2), np.int64)
+        off[outer, 0] = x0[win]
+        off[outer, 1] = y0[win] - win * step
+        img = lines.moved(off, outer)
+        rects = rects + np.concatenate([off[outer], np.zeros((k, 2), np.int64)], axis=1)
         rejected = {"area": 0, "border": 0, "shape": 0}
-        keep, all_rects, roundish = _candidates(img_contours, w_img, h_img, opts, rejected)
+        keep, roundish = _candidates_of(rects, lines.areas[outer], lines.lengths[outer], w_img, h_img, opts,
+                                        rejected)
         if len(keep) != k:
             return None, "lost: a blob failed the area/shape filters"
+        all_rects = rects
 
         def window(ya, yb, xa, xb):
             return _cut(np.ascontiguousarray(gray[ya:yb, xa:xb]), t, bright)
 
-        feats = _measure(gray, window, img_contours, holes[outer], keep, all_rects, roundish, opts, polarity,
+        feats = _measure(gray, window, img, holes[outer], keep, all_rects, roundish, opts, polarity,
                          levels, None, rejected)
         if len(feats) != k:
             return None, "lost: a blob failed the shape filters"
@@ -231,5 +302,124 @@ class FeatureTracker:
                       + np.abs(new_c[:, None, 1] - (y0[None, :] + 0.5 * (hh - 1))), axis=1)
         vel = new_c - centre[j]
         self._state = (new_c, vel, hh, ww, shape, polarity, m)
+        self._frame = (t, bright, levels)
         return feats, ""
 
+
+
+def _blank_neighbours(b3: np.ndarray, core, x0, y0, a0, a1, b0, b1, meets) -> None:
+    """Zero, in each window of ``b3`` (k, hh, ww), the pixels of its neighbours' cores
+    (``a0:a1, b0:b1`` in its coordinates, where ``meets``) outside its own core. All windows
+    at once: the rectangles' corners marked +1/-1 in a difference image (one ``bincount``),
+    whose 2-D running sum (``cv2.integral``) counts the rectangles over each pixel."""
+    k, hh, ww = b3.shape
+    i, j = np.nonzero(meets)
+    # own core as a rectangle with weight -big: pixels inside it never count as covered
+    oy0 = np.clip(core[:, 1] - y0, 0, hh)
+    oy1 = np.clip(core[:, 3] - y0, 0, hh)
+    ox0 = np.clip(core[:, 0] - x0, 0, ww)
+    ox1 = np.clip(core[:, 2] - x0, 0, ww)
+    big = float(len(i) + 1)
+    win = np.concatenate([i, np.arange(k)])
+    ya = np.concatenate([b0[i, j], oy0])
+    yb = np.concatenate([b1[i, j], oy1])
+    xa = np.concatenate([a0[i, j], ox0])
+    xb = np.concatenate([a1[i, j], ox1])
+    wt = np.concatenate([np.ones(len(i)), np.full(k, -big)])
+    h1, w1 = hh + 1, ww + 1
+    base = win * (h1 * w1)
+    idx = np.concatenate([base + ya * w1 + xa, base + ya * w1 + xb, base + yb * w1 + xa, base + yb * w1 + xb])
+    diff = np.bincount(idx, np.concatenate([wt, -wt, -wt, wt]), minlength=k * h1 * w1).astype(np.float32)
+    # one running sum over the windows stacked: each window's marks sum to zero over its rows,
+    # so nothing carries into the next (small whole numbers: exact in float32)
+    cover = cv2.integral(diff.reshape(k * h1, w1), sdepth=cv2.CV_32F)[1:, 1:].reshape(k, h1, w1)[:, :hh, :ww]
+    np.copyto(b3, 0, where=cover > 0.5)
+
+
+class _Outlines:
+    """``cv2.findContours``' outlines end to end: per outline its bounding box (x, y, w, h),
+    polygon area and closed length, all at once. The same numbers as ``cv2.boundingRect``,
+    ``cv2.contourArea`` and ``cv2.arcLength(c, True)`` bit for bit: integer points make the
+    box exact, and the area's sums (integer products in float64) too; the steps of an
+    unapproximated outline are 1 or sqrt(2) px, which OpenCV takes as float32 square roots
+    summed in float64, and sums of those stay exact whatever the order (24-bit values, far
+    under float64's 53)."""
+
+    def __init__(self, contours):
+        self.contours = contours
+        n = np.fromiter(map(len, contours), np.int64, len(contours))
+        pts = np.concatenate(contours).reshape(-1, 2)
+        self.pts = pts
+        self.ends = np.cumsum(n)
+        self.starts = self.ends - n
+        x = pts[:, 0].astype(np.int64)
+        y = pts[:, 1].astype(np.int64)
+        prev = np.arange(-1, len(pts) - 1)
+        prev[self.starts] = self.ends - 1                     # each outline closes on itself
+        xp, yp = x[prev], y[prev]
+        st = self.starts
+        x_lo, x_hi = np.minimum.reduceat(x, st), np.maximum.reduceat(x, st)
+        y_lo, y_hi = np.minimum.reduceat(y, st), np.maximum.reduceat(y, st)
+        self.rects = np.stack([x_lo, y_lo, x_hi - x_lo + 1, y_hi - y_lo + 1], axis=1)
+        self.areas = 0.5 * np.abs(np.add.reduceat((xp * y - yp * x).astype(np.float64), st))
+        d2 = ((x - xp) ** 2 + (y - yp) ** 2).astype(np.float32)
+        self.lengths = np.add.reduceat(np.sqrt(d2).astype(np.float64), st)
+
+    def moved(self, off: np.ndarray, which: np.ndarray) -> list:
+        """The outlines ``which``, each shifted by its ``off`` (x, y), as int32 (n, 1, 2) arrays."""
+        owner = np.repeat(np.arange(len(self.starts)), self.ends - self.starts)
+        moved = (self.pts + off[owner].astype(np.int32)).reshape(-1, 1, 2)
+        return [moved[self.starts[n]:self.ends[n]] for n in which.tolist()]
+
+
+def _candidates_of(rects, areas, lengths, w_img: int, h_img: int, opts: ExtractOptions, rejected: dict):
+    """:func:`vps_centroid.extract._candidates` on outlines given by their boxes, areas and
+    lengths (:class:`_Outlines`): the same rules, the same arithmetic, all outlines at once."""
+    box = rects[:, 2] * rects[:, 3]
+    size_ok = (box >= opts.min_area_px) & (box * 0.5 <= opts.max_area_px)
+    border = ((rects[:, 0] == 0) | (rects[:, 1] == 0) | (rects[:, 0] + rects[:, 2] >= w_img)
+              | (rects[:, 1] + rects[:, 3] >= h_img)) if opts.reject_border else np.zeros(len(rects), bool)
+    a_pix = areas + 0.5 * lengths + 1.0
+    circ = 4.0 * math.pi * a_pix / (lengths + math.pi) ** 2
+    cand = size_ok & ~border
+    bad_area = cand & ((a_pix < opts.min_area_px) | (a_pix > opts.max_area_px))
+    bad_shape = cand & ~bad_area & (circ < opts.min_circularity)
+    rejected["area"] += int((~size_ok).sum() + bad_area.sum())
+    rejected["border"] += int((size_ok & border).sum())
+    rejected["shape"] += int(bad_shape.sum())
+    keep = np.nonzero(cand & ~bad_area & ~bad_shape)[0]
+    return keep.tolist(), (circ[keep] >= _ROUND).tolist()
+
+
+_K3, _K5 = np.ones((3, 3), np.uint8), np.ones((5, 5), np.uint8)
+
+
+def _own_levels(gray: np.ndarray, box, t: float, bright: bool, levels) -> str:
+    """Why the blob in ``box`` (x, y, w, h) would be cut at its own levels by a full search
+    (``extract._recut``'s rule: the median of its pixels one in from its edge, or of the plate
+    2-6 px outside it with other blobs left out, differs from the image's level by more than
+    10 % of the contrast), or "" when it would not."""
+    h, w = gray.shape
+    x, y, bw, bh = (int(v) for v in box)
+    pad = 6
+    x0, y0, x1, y1 = max(x - pad, 0), max(y - pad, 0), min(x + bw + pad, w), min(y + bh + pad, h)
+    sub = gray[y0:y1, x0:x1]
+    past = _cut(np.ascontiguousarray(sub), t, bright)
+    # the blob: the pixels past the threshold in its box (a tracked window holds only its one)
+    own = np.zeros(past.shape, np.uint8)
+    own[y - y0:y - y0 + bh, x - x0:x - x0 + bw] = past[y - y0:y - y0 + bh, x - x0:x - x0 + bw] > 0
+    k3, k5 = _K3, _K5
+    inner = cv2.erode(own, k3)
+    if inner.sum() < 3:
+        inner = own
+    others = cv2.dilate(((past > 0) & (own == 0)).view(np.uint8), k3)
+    ring = (cv2.dilate(own, k5) == 0) & (others == 0)
+    if ring.sum() < 8:
+        return ""
+    bg = float(np.median(sub[ring]))
+    fg = float(np.median(sub[inner > 0]))
+    same = 0.1 * abs(levels.foreground - levels.background)
+    if abs(bg - levels.background) > same or abs(fg - levels.foreground) > same:
+        return (f"light changed: the circle at x {x}-{x + bw - 1}, y {y}-{y + bh - 1} has its own levels "
+                f"(plate {bg:g}, circle {fg:g}; the image's {levels.background:g}, {levels.foreground:g})")
+    return ""

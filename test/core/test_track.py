@@ -45,11 +45,12 @@ def _same(a, b):
     assert np.array_equal(a.bbox, b.bbox)
 
 
+@pytest.mark.parametrize("spread", [True, False])
 @pytest.mark.parametrize("estimator", ESTIMATORS)
 @pytest.mark.parametrize("kind", ["still", "moving", "hidden"])
-def test_tracked_frames_equal_full_extraction(estimator, kind):
+def test_tracked_frames_equal_full_extraction(estimator, kind, spread):
     opts = ExtractOptions(estimator=estimator)
-    tr = FeatureTracker(opts, TrackOptions(full_every=6))
+    tr = FeatureTracker(opts, TrackOptions(full_every=6, spread=spread))
     frames = _frames(kind)
     lagged = 0
     for i, img in enumerate(frames):
@@ -59,7 +60,7 @@ def test_tracked_frames_equal_full_extraction(estimator, kind):
             # the card is gone: the hidden column is back in the image but not yet searched for
             # (the next full search, at most full_every frames on, finds it); the circles
             # tracked are extract's
-            assert kind == "hidden" and 12 <= i < 8 + 6 and not tr.last_full
+            assert kind == "hidden" and 12 <= i < 8 + 6 and not tr.last_full and not spread
             assert len(got) == 30 and len(full) == 36
             lagged += 1
             common = [int(np.argmin(np.hypot(*(full.xy - p).T))) for p in got.xy]
@@ -68,9 +69,17 @@ def test_tracked_frames_equal_full_extraction(estimator, kind):
         _same(got, full)
         if kind == "hidden" and i == 8:
             assert tr.last_full and tr.last_reason.startswith("lost")   # circles vanished: a full search
+        if kind == "hidden" and i == 12 and spread:
+            # the card is gone: this frame's strip of the safety net sees the returning column
+            assert tr.last_full and tr.last_reason.startswith("new blob in view"), tr.last_reason
     assert tr.tracked_frames >= 16                     # most frames were tracked, not searched
+    if spread:
+        # no frame paid for a periodic full search: only the first, the lost and the new-blob frames
+        assert tr.full_searches == {"still": 1, "moving": 1, "hidden": 3}[kind]
     if kind == "hidden":
-        assert lagged == 2                 # frames 12, 13: tracked; 14: the full search finds all 36
+        # spread: none lagged (the strip finds the column at once); periodic: frames 12, 13
+        # tracked, 14's full search finds all 36
+        assert lagged == (0 if spread else 2)
         assert len(tr.update(frames[-1])) == 36
 
 
@@ -105,9 +114,35 @@ def test_uneven_light_is_never_tracked():
     assert tr.tracked_frames == 0
 
 
+def test_light_changing_while_tracked_is_seen_by_the_sweep():
+    # tracking holds; then a shadow falls over the left third: extract would now cut those
+    # circles at their own levels. The spread safety net checks full_every frames' worth of
+    # the circles' levels; within full_every frames a full search runs and tracking stops
+    frames = _frames("still", 20)
+    for i in range(6, 20):
+        shaded = frames[i].astype(np.float64)
+        shaded[:, :250] *= 0.7
+        frames[i] = np.clip(np.rint(shaded), 0, 255).astype(np.uint8)
+    tr = FeatureTracker(ExtractOptions(), TrackOptions(full_every=6))
+    seen = None
+    for i, img in enumerate(frames):
+        got = tr.update(img)
+        if i >= 6 and tr.last_full and seen is None:
+            seen = i
+            assert tr.last_reason.startswith("light changed"), tr.last_reason
+        if seen is not None:
+            full = extract(img)
+            assert full.local_levels.any()
+            _same(got, full)
+    assert seen is not None and seen < 6 + 6
+    assert tr.full_searches == 1 + (20 - seen)       # from then on every frame is searched (not trackable)
+
+
 def test_options_are_validated():
     with pytest.raises(Exception, match="full_every"):
         TrackOptions(full_every=0)
+    with pytest.raises(Exception, match="spread"):
+        TrackOptions(spread="yes")
 
 
 def test_reidentify_keeps_the_labelling_identify_gives():

@@ -269,7 +269,8 @@ class CentroidNode(Node):
             return
         if self._base_ns is None:
             self._base_ns = stamp
-        step = tracker.process(features, stamp_s=(stamp - self._base_ns) * 1e-9)
+        step = tracker.process(features, stamp_s=(stamp - self._base_ns) * 1e-9,
+                               searched=self._features.last_full)
         ident, est = step.identification, step.estimate
         if not est and camera is not None:
             self._features.reset("no pose on the last frame")   # search the next frame in full
