@@ -33,5 +33,5 @@
     frame_budget_s: 1.0          # past it (checked between stages) a frame is abandoned and counted
     max_transitions: 50000       # threshold crossings along the rows: more = noise/texture, refused first
     max_blobs: 5000              # contours: more = refused as too busy
-    full_search_every: 30        # frames between full image searches; tracked in windows between (1: always search)
+    full_search_every: 30        # every part of the image searched once in this many frames (a strip per frame); tracked in windows between (1: always search in full)
     target_tolerance_m: 0.0      # circle position tolerance of the real target, in the covariances (m)

@@ -843,7 +843,16 @@ def _measure(gray: np.ndarray, binary, contours, hole_area, keep, rects, roundis
         valid[n, : shape[0], : shape[1]] &= ~((other > 0) & (own == 0))
     # pixels past the threshold in a window belong to its blob: other blobs' pixels are
     # outside ``valid`` (so no separate bounding-box mask is needed)
-    inblob = (stack >= t) if bright else (stack <= t)
+    if stack.dtype.kind == "u" and not local and k and np.all(t_k == t_k[0]):
+        # one threshold, integer pixels: v >= t <=> v >= ceil(t), v <= t <=> v <= floor(t) (no float copy)
+        tv = math.ceil(t_k[0]) if bright else math.floor(t_k[0])
+        top = int(np.iinfo(stack.dtype).max)
+        if 0 <= tv <= top:
+            inblob = (stack >= stack.dtype.type(tv)) if bright else (stack <= stack.dtype.type(tv))
+        else:
+            inblob = np.full(stack.shape, (tv < 0) if bright else (tv >= 0), bool)
+    else:
+        inblob = (stack >= t) if bright else (stack <= t)
     if valid is not None:
         inblob &= valid
     if opts.estimator == "binary":

@@ -123,11 +123,13 @@ class FeatureTracker:
         feats = None
         why = self._want_full
         if self._state is not None and not why:
-            if self._since >= self.track.full_every and not self.track.spread:
+            if self.track.full_every == 1:
+                why = "every frame (full_every 1)"
+            elif self._since >= self.track.full_every and not self.track.spread:
                 why = f"every {self.track.full_every} frames"
             else:
                 feats, why = self._tracked(gray)
-                if feats is not None and self.track.spread and self.track.full_every > 1:
+                if feats is not None and self.track.spread:
                     why = self._sweep(gray, feats)
                     if why:
                         feats = None

@@ -138,6 +138,15 @@ def test_light_changing_while_tracked_is_seen_by_the_sweep():
     assert tr.full_searches == 1 + (20 - seen)       # from then on every frame is searched (not trackable)
 
 
+@pytest.mark.parametrize("spread", [True, False])
+def test_full_every_one_searches_every_frame(spread):
+    tr = FeatureTracker(ExtractOptions(), TrackOptions(full_every=1, spread=spread))
+    for img in _frames("moving", 4):
+        _same(tr.update(img), extract(img))
+        assert tr.last_full
+    assert tr.full_searches == 4 and tr.tracked_frames == 0
+
+
 def test_options_are_validated():
     with pytest.raises(Exception, match="full_every"):
         TrackOptions(full_every=0)

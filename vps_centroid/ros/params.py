@@ -112,8 +112,9 @@ CENTROID_PARAMETERS = (
          "busy before contours are traced (0: no bound)", range=(0, 1_000_000_000)),
     Spec("max_blobs", 5000, "contours above which an image is refused as too busy (0: no bound)",
          range=(0, 1_000_000_000)),
-    Spec("full_search_every", 30, "frames between full searches of the image; between them each circle is "
-         "measured in a window around where the last frames put it, with the same result (1: search every frame)",
+    Spec("full_search_every", 30, "frames in which every part of the image is searched once (one strip per "
+         "frame) for circles coming into view; between full searches each circle is measured in a window around "
+         "where the last frames put it, with the same result (1: search every frame in full)",
          range=(1, 100000)),
     Spec("target_tolerance_m", 0.0, "std of each circle centre's position on the real target (m), added to the "
          "pose covariances (manufacturing tolerance; averaging does not remove it)", range=(0.0, 0.01)),
