@@ -816,8 +816,7 @@ def _measure(gray: np.ndarray, binary, contours, hole_area, keep, rects, roundis
     if gray.flags.c_contiguous and (x0 + ww <= w_img).all() and (y0 + hh <= h_img).all():
         # one gather of (hh, ww) from each window's corner: the pixels beyond a window's own
         # (hgt, wid) are outside ``valid`` below, as the fill level would be
-        base = (np.arange(hh)[:, None] * w_img + np.arange(ww)[None, :]).astype(np.intp)
-        stack = gray.ravel().take(base[None] + (y0 * w_img + x0)[:, None, None])
+        stack = _windows(gray, y0, x0, hh, ww)
     else:
         stack = np.full((k, hh, ww), fill, dtype=gray.dtype)
         for n in range(k):
@@ -920,6 +919,15 @@ def _measure(gray: np.ndarray, binary, contours, hole_area, keep, rects, roundis
     o = order[ok[order]]
     return Features(xy[o], area[o], rk[o], mean_int[o], opts.estimator, polarity, levels, None, rejected,
                     hollow[o], known[o])
+
+
+def _windows(gray: np.ndarray, y0: np.ndarray, x0: np.ndarray, hh: int, ww: int) -> np.ndarray:
+    """(k, hh, ww) copy of the image's windows with top-left corners (y0, x0), which must lie
+    inside the image: one fancy index into the view of all its (hh, ww) windows."""
+    h, w = gray.shape
+    view = np.lib.stride_tricks.as_strided(gray, (h - hh + 1, w - ww + 1, hh, ww), gray.strides * 2,
+                                           writeable=False)
+    return view[y0, x0]
 
 
 def _window_of(binary, y0, y1, x0, x1) -> np.ndarray:

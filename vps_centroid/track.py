@@ -45,6 +45,7 @@ from .extract import (
     _histogram,
     _levels_from_histogram,
     _measure,
+    _windows,
     extract,
 )
 from .image import to_gray
@@ -109,8 +110,8 @@ class FeatureTracker:
         self._state = None
         self._since = 0
         self._want_full = "first frame"
-        self._base = None
         self._strip = 0
+        self._blank = None
 
     def reset(self, why: str = "requested") -> None:
         """Make the next frame a full search."""
@@ -248,14 +249,16 @@ class FeatureTracker:
         bright = polarity == "bright"
         # windows stacked into one image, a blank row between them (one gather)
         step = hh + 1
-        if self._base is None or self._base[0] != (step, ww, w_img):
-            base = (np.arange(step)[:, None] * w_img + np.arange(ww)[None, :]).astype(np.intp)
-            self._base = ((step, ww, w_img), base)
-        tall = gray.ravel().take(self._base[1][None] + (y0 * w_img + x0)[:, None, None])
+        tall = _windows(gray, y0, x0, step, ww)
         binary = _cut(tall.reshape(k * step, ww), t, bright)
         binary[hh::step] = 0
         if meets.any():
-            _blank_neighbours(binary.reshape(k, step, ww)[:, :hh], core, x0, y0, a0, a1, b0, b1, meets)
+            # the mask depends only on the windows' places (the same frame after frame while the
+            # target stands still): kept from the last frame when they have not moved
+            key = (hh, ww, x0.tobytes(), y0.tobytes(), core.tobytes())
+            if self._blank is None or self._blank[0] != key:
+                self._blank = (key, _neighbour_mask(core, x0, y0, a0, a1, b0, b1, meets, hh, ww))
+            np.copyto(binary.reshape(k, step, ww)[:, :hh], 0, where=self._blank[1])
         contours, hier = cv2.findContours(binary, cv2.RETR_CCOMP, cv2.CHAIN_APPROX_NONE)
         if not contours:
             return None, "lost: no blob in the windows"
@@ -309,12 +312,12 @@ class FeatureTracker:
 
 
 
-def _blank_neighbours(b3: np.ndarray, core, x0, y0, a0, a1, b0, b1, meets) -> None:
-    """Zero, in each window of ``b3`` (k, hh, ww), the pixels of its neighbours' cores
-    (``a0:a1, b0:b1`` in its coordinates, where ``meets``) outside its own core. All windows
-    at once: the rectangles' corners marked +1/-1 in a difference image (one ``bincount``),
-    whose 2-D running sum (``cv2.integral``) counts the rectangles over each pixel."""
-    k, hh, ww = b3.shape
+def _neighbour_mask(core, x0, y0, a0, a1, b0, b1, meets, hh: int, ww: int) -> np.ndarray:
+    """(k, hh, ww) bool: in each window, the pixels of its neighbours' cores (``a0:a1, b0:b1``
+    in its coordinates, where ``meets``) outside its own core. All windows at once: the
+    rectangles' corners marked +1/-1 in a difference image (one ``bincount``), whose 2-D
+    running sum (``cv2.integral``) counts the rectangles over each pixel."""
+    k = len(x0)
     i, j = np.nonzero(meets)
     # own core as a rectangle with weight -big: pixels inside it never count as covered
     oy0 = np.clip(core[:, 1] - y0, 0, hh)
@@ -335,7 +338,7 @@ def _blank_neighbours(b3: np.ndarray, core, x0, y0, a0, a1, b0, b1, meets) -> No
     # one running sum over the windows stacked: each window's marks sum to zero over its rows,
     # so nothing carries into the next (small whole numbers: exact in float32)
     cover = cv2.integral(diff.reshape(k * h1, w1), sdepth=cv2.CV_32F)[1:, 1:].reshape(k, h1, w1)[:, :hh, :ww]
-    np.copyto(b3, 0, where=cover > 0.5)
+    return cover > 0.5
 
 
 class _Outlines:
@@ -367,11 +370,25 @@ class _Outlines:
         d2 = ((x - xp) ** 2 + (y - yp) ** 2).astype(np.float32)
         self.lengths = np.add.reduceat(np.sqrt(d2).astype(np.float64), st)
 
-    def moved(self, off: np.ndarray, which: np.ndarray) -> list:
-        """The outlines ``which``, each shifted by its ``off`` (x, y), as int32 (n, 1, 2) arrays."""
-        owner = np.repeat(np.arange(len(self.starts)), self.ends - self.starts)
-        moved = (self.pts + off[owner].astype(np.int32)).reshape(-1, 1, 2)
-        return [moved[self.starts[n]:self.ends[n]] for n in which.tolist()]
+    def moved(self, off: np.ndarray, which: np.ndarray) -> "_Moved":
+        """The outlines ``which``, each shifted by its ``off`` (x, y): a sequence of int32
+        (n, 1, 2) arrays, each made when asked for (``_measure`` looks at few of them)."""
+        return _Moved(self, off, which)
+
+
+class _Moved:
+    """``_Outlines.moved``: outline ``i`` is outline ``which[i]`` shifted by its offset."""
+
+    def __init__(self, lines: _Outlines, off: np.ndarray, which: np.ndarray):
+        self.lines, self.off, self.which = lines, off.astype(np.int32), np.asarray(which)
+
+    def __len__(self) -> int:
+        return len(self.which)
+
+    def __getitem__(self, i):
+        n = int(self.which[i])
+        a, b = self.lines.starts[n], self.lines.ends[n]
+        return (self.lines.pts[a:b] + self.off[n]).reshape(-1, 1, 2)
 
 
 def _candidates_of(rects, areas, lengths, w_img: int, h_img: int, opts: ExtractOptions, rejected: dict):
