@@ -472,10 +472,11 @@ def _rounds(rvec, tvec, pose, raw, ideal, obj, obj_all, K, camera, target, opts,
     until the pose moves less than the tolerance: (pose, corrected, b_t, b_d, residuals, rms,
     rounds, converged), or a string saying why not.
 
-    A round whose corrections (recomputed at its new pose) moved the points by less than
-    ``_corrections_still`` ends the loop too: the next round would refine the same points
-    from the same pose and return it (to far within the tolerance), so it is skipped. That is
-    what makes a warm start (the last frame's pose) cost one refinement."""
+    A round whose corrections (recomputed at its new pose) changed so little that the next
+    refinement would move the pose by less than half the tolerance (to first order: the
+    least-squares step of the change) ends the loop too: that round would be the stopping
+    rule's last, so it is skipped. That is what makes a warm start (the last frame's pose)
+    cost one refinement."""
     n = len(obj_all)
     b_t = np.zeros((n, 2))
     b_d = np.zeros((n, 2))
@@ -514,9 +515,14 @@ def _rounds(rvec, tvec, pose, raw, ideal, obj, obj_all, K, camera, target, opts,
         c2, bt2, bd2 = corrections(pose)
         if not np.all(np.isfinite(c2)):
             return "pose and correction did not converge (non-finite)"
-        moved = float(np.max(np.abs(c2 - corrected)))
+        # the next refinement's step, to first order: the least-squares pose change that the
+        # corrections' change asks for (G = (A^T A)^-1 A^T); under half the tolerance, the round
+        # it would take is the stopping rule's last one, so it is not taken
+        a = pose_jacobian(camera, pose, obj_all).reshape(-1, 6)
+        step = np.linalg.lstsq(a, (c2 - corrected).reshape(-1), rcond=None)[0]
         corrected, b_t, b_d = c2, bt2, bd2
-        converged = moved < _corrections_still(camera, pose, opts)
+        converged = (float(np.linalg.norm(step[3:])) < 0.5 * opts.tolerance_rad
+                     and float(np.linalg.norm(step[:3])) < 0.5 * opts.tolerance_m)
     if not (np.all(np.isfinite(rvec)) and np.all(np.isfinite(tvec))):
         return "PnP refinement diverged"
     if pose.translation_m[2] <= 0:
@@ -524,15 +530,6 @@ def _rounds(rvec, tvec, pose, raw, ideal, obj, obj_all, K, camera, target, opts,
     res = corrected - _project_ideal(camera, pose, obj_all)
     rms = float(np.sqrt(np.dot(res.ravel(), res.ravel()) / n))
     return pose, corrected, b_t, b_d, res, rms, it, converged
-
-
-def _corrections_still(camera: CameraModel, pose: Pose, opts: PoseOptions) -> float:
-    """A change of the corrected points (ideal px) below which the next refinement cannot move
-    the pose by its tolerance: points moved by d px move the pose by about d / f rad and
-    d Z / f m, times the conditioning of the fit (tilts about in-plane axes: Z / target size,
-    up to ~10 here), so 1 % of the tolerance's image size (about 1e-6 px at f = 800 px)."""
-    f = min(camera.fx, camera.fy)
-    return 0.01 * f * min(opts.tolerance_rad, opts.tolerance_m / max(float(pose.translation_m[2]), 1e-9))
 
 
 @dataclass(frozen=True)
