@@ -778,8 +778,8 @@ def _measure(gray: np.ndarray, binary, contours, hole_area, keep, rects, roundis
     rk = rects[keep]
     k = len(keep)
     # each blob's threshold and levels: its own (section 3.2.1 per circle) or the image's
-    first = np.array([contours[n][0, 0] for n in keep]).reshape(-1, 2)
     if local:
+        first = np.array([contours[n][0, 0] for n in keep]).reshape(-1, 2)
         t_k = tpix[first[:, 1], first[:, 0]]
         fg_k = fgpix[first[:, 1], first[:, 0]]
         bg_k = bgpix[first[:, 1], first[:, 0]]
@@ -790,7 +790,9 @@ def _measure(gray: np.ndarray, binary, contours, hole_area, keep, rects, roundis
         t_k = np.full(k, float(opts.threshold) if opts.threshold != "auto" else levels.threshold)
         fg_k, bg_k, known = np.full(k, levels.foreground), np.full(k, levels.background), np.zeros(k, bool)
     t = t_k[:, None, None]
-    hollow = hole_area[keep] > np.maximum(2.0, 0.05 * np.array([cv2.contourArea(contours[n]) for n in keep]))
+    hollow = np.zeros(k, bool)
+    if np.any(hole_area[keep] > 2.0):                  # (no hole of over 2 px^2: none is hollow)
+        hollow = hole_area[keep] > np.maximum(2.0, 0.05 * np.array([cv2.contourArea(contours[n]) for n in keep]))
     m = 0 if opts.estimator == "binary" else int(opts.margin_px)
     mk = np.full(k, m)
     if m > 2 and len(rects) > 1:
@@ -811,9 +813,14 @@ def _measure(gray: np.ndarray, binary, contours, hole_area, keep, rects, roundis
     hgt, wid = y1 - y0, x1 - x0
     hh, ww = int(hgt.max()), int(wid.max())
     fill = min(max(int(round(levels.background)), 0), 255 if gray.dtype == np.uint8 else 65535)
-    stack = np.full((k, hh, ww), fill, dtype=gray.dtype)
-    for n in range(k):
-        stack[n, : hgt[n], : wid[n]] = gray[y0[n]:y1[n], x0[n]:x1[n]]
+    if gray.flags.c_contiguous and (x0 + ww <= w_img).all() and (y0 + hh <= h_img).all():
+        # one gather of (hh, ww) from each window's corner: the pixels beyond a window's own
+        # (hgt, wid) are outside ``valid`` below, as the fill level would be
+        stack = _windows(gray, y0, x0, hh, ww)
+    else:
+        stack = np.full((k, hh, ww), fill, dtype=gray.dtype)
+        for n in range(k):
+            stack[n, : hgt[n], : wid[n]] = gray[y0[n]:y1[n], x0[n]:x1[n]]
     # other contours whose bounding box reaches into a window are masked out of it
     hits = ((rects[None, :, 0] < x1[:, None]) & (rects[None, :, 0] + rects[None, :, 2] > x0[:, None])
             & (rects[None, :, 1] < y1[:, None]) & (rects[None, :, 1] + rects[None, :, 3] > y0[:, None]))
@@ -835,7 +842,16 @@ def _measure(gray: np.ndarray, binary, contours, hole_area, keep, rects, roundis
         valid[n, : shape[0], : shape[1]] &= ~((other > 0) & (own == 0))
     # pixels past the threshold in a window belong to its blob: other blobs' pixels are
     # outside ``valid`` (so no separate bounding-box mask is needed)
-    inblob = (stack >= t) if bright else (stack <= t)
+    if stack.dtype.kind == "u" and not local and k and np.all(t_k == t_k[0]):
+        # one threshold, integer pixels: v >= t <=> v >= ceil(t), v <= t <=> v <= floor(t) (no float copy)
+        tv = math.ceil(t_k[0]) if bright else math.floor(t_k[0])
+        top = int(np.iinfo(stack.dtype).max)
+        if 0 <= tv <= top:
+            inblob = (stack >= stack.dtype.type(tv)) if bright else (stack <= stack.dtype.type(tv))
+        else:
+            inblob = np.full(stack.shape, (tv < 0) if bright else (tv >= 0), bool)
+    else:
+        inblob = (stack >= t) if bright else (stack <= t)
     if valid is not None:
         inblob &= valid
     if opts.estimator == "binary":
@@ -903,6 +919,15 @@ def _measure(gray: np.ndarray, binary, contours, hole_area, keep, rects, roundis
     o = order[ok[order]]
     return Features(xy[o], area[o], rk[o], mean_int[o], opts.estimator, polarity, levels, None, rejected,
                     hollow[o], known[o])
+
+
+def _windows(gray: np.ndarray, y0: np.ndarray, x0: np.ndarray, hh: int, ww: int) -> np.ndarray:
+    """(k, hh, ww) copy of the image's windows with top-left corners (y0, x0), which must lie
+    inside the image: one fancy index into the view of all its (hh, ww) windows."""
+    h, w = gray.shape
+    view = np.lib.stride_tricks.as_strided(gray, (h - hh + 1, w - ww + 1, hh, ww), gray.strides * 2,
+                                           writeable=False)
+    return view[y0, x0]
 
 
 def _window_of(binary, y0, y1, x0, x1) -> np.ndarray:
