@@ -63,6 +63,7 @@ Seed paper section 1 (the 36-circle planar target used for the pose); DESIGN.md
 """
 from __future__ import annotations
 
+import math
 from collections import deque
 from dataclasses import dataclass
 
@@ -215,77 +216,148 @@ def _orient(a, b):
     return np.asarray(a, float), np.asarray(b, float)
 
 
-def _local_prediction(at: dict, pts: np.ndarray, q: tuple):
-    """Image position of lattice node ``q`` from a homography fitted to the placed nodes
-    within two steps of it (None when fewer than 6, or all on one line)."""
-    near = [((q[0] + a, q[1] + b), at[(q[0] + a, q[1] + b)]) for a in range(-2, 3) for b in range(-2, 3)
-            if (q[0] + a, q[1] + b) in at]
-    if len(near) < 6:
+class _Near:
+    """Nearest blob to a point, when one lies within a radius: the blobs bucketed on a square
+    grid of ``cell`` px (a pure-Python lookup of a few buckets; a k-d tree query of one point
+    costs far more in call overhead at these sizes)."""
+
+    def __init__(self, pts: list, cell: float):
+        self.pts = pts
+        self.cell = cell
+        buckets: dict = {}
+        for n, (x, y) in enumerate(pts):
+            buckets.setdefault((math.floor(x / cell), math.floor(y / cell)), []).append(n)
+        self.buckets = buckets
+
+    def query(self, x: float, y: float, radius: float):
+        """Index of the nearest blob if its distance is at most ``radius``, else -1."""
+        c, pts, buckets = self.cell, self.pts, self.buckets
+        if not radius >= 0:
+            return -1
+        best, best_d2 = -1, math.inf
+        i0, i1 = math.floor((x - radius) / c), math.floor((x + radius) / c)
+        j0, j1 = math.floor((y - radius) / c), math.floor((y + radius) / c)
+        if (i1 - i0 + 1) * (j1 - j0 + 1) > len(buckets):
+            cells = buckets.values()                       # a radius of many cells: every blob
+        else:
+            cells = (buckets.get((i, j), ()) for i in range(i0, i1 + 1) for j in range(j0, j1 + 1))
+        for members in cells:
+            for n in members:
+                px, py = pts[n]
+                d2 = (px - x) * (px - x) + (py - y) * (py - y)
+                if d2 < best_d2 or (d2 == best_d2 and n < best):
+                    best, best_d2 = n, d2
+        return best if best >= 0 and math.sqrt(best_d2) <= radius else -1
+
+
+def _local_prediction(at: dict, pts: list, q: tuple):
+    """Image position of lattice node ``q`` and the local step length there, from a
+    homography fitted to the placed nodes within two steps of it (None when fewer than 6,
+    or all on one line).
+
+    The homography is the closed-form linear (DLT) least-squares fit with its last entry
+    fixed at 1, in lattice coordinates relative to ``q`` and image coordinates centred and
+    scaled (so the normal equations are well conditioned: lattice entries -2..2, image
+    ones of order 1); ``q`` itself maps to the fit's translation. It is a prediction for a
+    nearest-blob search with a tolerance of 12 % of the step, so the algebraic fit serves as
+    well as a geometric refinement (``cv2.findHomography``), at a fraction of the cost."""
+    qi, qj = q
+    lat, idx = [], []
+    for a in (-2, -1, 0, 1, 2):
+        for b in (-2, -1, 0, 1, 2):
+            n = at.get((qi + a, qj + b))
+            if n is not None:
+                lat.append((a, b))
+                idx.append(n)
+    k = len(lat)
+    if k < 6:
         return None
-    lat = np.array([k for k, _ in near], dtype=np.float64)
-    d = lat - lat.mean(axis=0)
+    u = np.array(lat, dtype=np.float64)
+    d = u - u.mean(axis=0)
     if np.linalg.det(d.T @ d) < 1e-6:                 # all on one line
         return None
-    img = pts[[v for _, v in near]]
-    h, _ = cv2.findHomography(lat, img, 0)
-    if h is None:
+    img = np.array([pts[n] for n in idx])
+    m = img.mean(axis=0)
+    v = img - m
+    s = math.sqrt(float((v * v).sum()) / k)
+    if not s > 0:
         return None
-    uv = np.array([[q[0], q[1]], [q[0] + 1, q[1]], [q[0], q[1] + 1]], dtype=np.float64)
-    e = _apply_h(h, uv)
-    scale = min(np.linalg.norm(e[1] - e[0]), np.linalg.norm(e[2] - e[0]))
-    if not np.all(np.isfinite(e)) or not scale > 0:
+    v /= s
+    x, y, bx, by = u[:, 0], u[:, 1], v[:, 0], v[:, 1]
+    a = np.zeros((2 * k, 8))
+    a[:k, 0], a[:k, 1], a[:k, 2] = x, y, 1.0
+    a[k:, 3], a[k:, 4], a[k:, 5] = x, y, 1.0
+    a[:k, 6], a[:k, 7] = -bx * x, -bx * y
+    a[k:, 6], a[k:, 7] = -by * x, -by * y
+    rhs = np.concatenate([bx, by])
+    try:
+        h = np.linalg.solve(a.T @ a, a.T @ rhs).tolist()
+    except np.linalg.LinAlgError:
         return None
-    return e[0], scale
+    h0, h1, h2, h3, h4, h5, h6, h7 = h
+    mx, my = float(m[0]), float(m[1])
+    # q at lattice (0, 0): denominator 1; its +1 neighbours along each axis give the step
+    e0x, e0y = h2 * s + mx, h5 * s + my
+    e1x, e1y = (h0 + h2) / (h6 + 1.0) * s + mx, (h3 + h5) / (h6 + 1.0) * s + my
+    e2x, e2y = (h1 + h2) / (h7 + 1.0) * s + mx, (h4 + h5) / (h7 + 1.0) * s + my
+    scale = min(math.sqrt((e1x - e0x) ** 2 + (e1y - e0y) ** 2), math.sqrt((e2x - e0x) ** 2 + (e2y - e0y) ** 2))
+    if not (math.isfinite(e0x) and math.isfinite(e0y) and math.isfinite(scale) and scale > 0):
+        return None
+    return (e0x, e0y), scale
 
 
-def _grow(pts: np.ndarray, area, tree: cKDTree, seed: int, a: np.ndarray, b: np.ndarray,
-          tol: float) -> dict:
+def _grow(near: _Near, area, seed: int, a: np.ndarray, b: np.ndarray, tol: float) -> dict:
     """Breadth-first lattice growth from ``seed``. Returns {(i, j): blob index}.
 
     A node's position is predicted by a local homography of the placed nodes around it
     once there are six (tolerance ``0.8 tol`` of the local step: perspective is exact in
     it, lens distortion nearly so), else by linear extrapolation from the two nodes behind
     it (``tol``), else by the parent's steps (``tol``). A node two steps away is tried
-    when the next one is missing (bridges one missing circle)."""
+    when the next one is missing (bridges one missing circle). Plain Python floats: the
+    growth is a few hundred small steps, where numpy's per-call cost would dominate."""
+    P = near.pts
+    ar = None if area is None else [float(v) for v in area]
     coord_of = {seed: (0, 0)}
     at = {(0, 0): seed}
-    step_of = {seed: (a, b)}
+    step_of = {seed: ((float(a[0]), float(a[1])), (float(b[0]), float(b[1])))}
     queue = deque([seed])
     while queue:
         p = queue.popleft()
         i, j = coord_of[p]
         sa, sb = step_of[p]
+        ppx, ppy = P[p]
         for di, dj in ((1, 0), (-1, 0), (0, 1), (0, -1)):
             if (i + di, j + dj) in at:
                 continue
             back = at.get((i - di, j - dj))
-            step = (pts[p] - pts[back]) if back is not None else (di * sa + dj * sb)
+            if back is not None:
+                stx, sty = ppx - P[back][0], ppy - P[back][1]
+            else:
+                stx, sty = di * sa[0] + dj * sb[0], di * sa[1] + dj * sb[1]
+            step_len = math.sqrt(stx * stx + sty * sty)
             found = None
             for mult in (1, 2):
                 q = (i + mult * di, j + mult * dj)
                 if q in at:
                     break
                 # cheapest prediction first; the local homography only when it misses
-                cands = []
-                if back is not None:
-                    cands.append((pts[p] + mult * step, 0.67 * tol * np.linalg.norm(step)))
-                for cand in cands + [None]:
-                    if cand is not None:
-                        pred, radius = cand
+                for stage in ((0, 1) if back is not None else (1,)):
+                    if stage == 0:
+                        px, py, radius = ppx + mult * stx, ppy + mult * sty, 0.67 * tol * step_len
                     else:
-                        loc = _local_prediction(at, pts, q)
+                        loc = _local_prediction(at, P, q)
                         if loc is not None:
-                            pred, radius = loc[0], 0.8 * tol * loc[1]
+                            (px, py), radius = loc[0], 0.8 * tol * loc[1]
                         elif back is None:
-                            pred, radius = pts[p] + mult * step, tol * np.linalg.norm(step)
+                            px, py, radius = ppx + mult * stx, ppy + mult * sty, tol * step_len
                         else:
                             break
-                    d, n = tree.query(pred, k=1)
-                    if d > radius or n in coord_of:
+                    n = near.query(px, py, radius)
+                    if n < 0 or n in coord_of:
                         continue
-                    if area is not None and not (0.4 < area[n] / max(area[p], 1e-9) < 2.5):
+                    if ar is not None and not (0.4 < ar[n] / max(ar[p], 1e-9) < 2.5):
                         continue
-                    found = (n, q, (pts[n] - pts[p]) / mult)
+                    found = (n, q, ((P[n][0] - ppx) / mult, (P[n][1] - ppy) / mult))
                     break
                 if found is not None:
                     break
@@ -295,13 +367,15 @@ def _grow(pts: np.ndarray, area, tree: cKDTree, seed: int, a: np.ndarray, b: np.
             coord_of[n] = qq
             at[qq] = n
             # steps at the new blob: along this direction as measured, the other as the parent's
-            step_of[n] = (st * di, sb) if di else (sa, st * dj)
+            step_of[n] = ((st[0] * di, st[1] * di), sb) if di else (sa, (st[0] * dj, st[1] * dj))
             queue.append(n)
     return at
 
 
 _UNIMODULAR = [np.array([[a, b], [c, d]]) for a in range(-2, 3) for b in range(-2, 3)
                for c in range(-2, 3) for d in range(-2, 3) if a * d - b * c == 1]
+_UNIMODULAR_STACK = np.array(_UNIMODULAR)
+_UNIMODULAR_WEIGHT = np.abs(_UNIMODULAR_STACK).sum(axis=(1, 2))
 
 
 def _grid_axes(lat: np.ndarray) -> np.ndarray:
@@ -311,14 +385,10 @@ def _grid_axes(lat: np.ndarray) -> np.ndarray:
     shortest steps are a row step and a diagonal). Every basis is an integer unimodular
     transform of the grid's; the grid's is the one whose coordinates fill the smallest
     bounding box (exactly rows x cols for a full view). Ties prefer the identity."""
-    best, best_key = lat, None
-    for n, u in enumerate(_UNIMODULAR):
-        c = lat @ u.T
-        span = c.max(axis=0) - c.min(axis=0) + 1
-        key = (int(span[0] * span[1]), int(np.abs(u).sum()), n)
-        if best_key is None or key < best_key:
-            best, best_key = c, key
-    return best
+    c = np.einsum("kj,mij->mki", lat, _UNIMODULAR_STACK)          # (M, K, 2): lat @ u.T for each u
+    span = c.max(axis=1) - c.min(axis=1) + 1
+    best = np.lexsort((np.arange(len(c)), _UNIMODULAR_WEIGHT, span[:, 0] * span[:, 1]))[0]
+    return c[best]
 
 
 def _fill_ratio(lat: np.ndarray) -> float:
@@ -524,6 +594,7 @@ def identify(features, target: Target, *, areas=None, image_size=None, previous:
     tree = cKDTree(p)
     nn_d = tree.query(p, k=2)[0][:, 1]
     spacing = float(np.median(nn_d))
+    near = _Near(p.tolist(), spacing if spacing > 0 else 1.0)
     rect = target.grid == "rectangular"
     n_sites = target.count - len(target.markers)
     # seeds: blobs near the middle first
@@ -536,7 +607,7 @@ def identify(features, target: Target, *, areas=None, image_size=None, previous:
             if basis is None:
                 continue
             tried += 1
-            at = _grow(p, ar, tree, int(s), basis[0], basis[1], 0.15)
+            at = _grow(near, ar, int(s), basis[0], basis[1], 0.15)
             if len(at) < min_features:
                 continue
             lat_raw = np.array(list(at.keys()), dtype=np.int64)
