@@ -664,43 +664,149 @@ def _recut(gray: np.ndarray, binary: np.ndarray, contours, keep, rects, bright: 
     image's are used (its histogram modes pool far more pixels: less noise, and the result
     of a plain image is exactly the whole-image rule's). Returns the re-cut binary image,
     the per-pixel threshold used (the candidates' levels painted over ``tmap`` around each),
-    and per-pixel background and circle levels (NaN where the image's levels hold)."""
+    and per-pixel background and circle levels (NaN where the image's levels hold), the
+    three maps as :class:`_PaintedLevels` views (read at a few pixels by :func:`_measure`:
+    no image-sized float arrays are made).
+
+    All candidates at once: each one's window (its box + 6 px) is laid into one mosaic, one
+    above the other with blank rows between (wider than the largest structuring element
+    reaches, so each window's morphology is its own: ``cv2.erode``/``cv2.dilate`` once on the
+    mosaic), the medians come from one sort of (window, gray level) keys, and the windows are
+    painted back in candidate order (where two windows' regions overlap, the later one's
+    pixels win, as painting one by one would give)."""
     h, w = gray.shape
     out = binary.copy()
-    tpix = np.full((h, w), float(tmap)) if np.ndim(tmap) == 0 else tmap.astype(np.float64)
     same = 0.1 * abs(levels.foreground - levels.background)
-    bgpix = np.full((h, w), np.nan)
-    fgpix = np.full((h, w), np.nan)
-    pad = 6
+    if not len(keep):
+        return (out,) + _PaintedLevels.views(tmap, None)
+    pad, gap = 6, 4                                  # gap > 3, the reach of the 7 x 7 element
+    kn = np.asarray(keep)
+    r = rects[kn]
+    x0, y0 = np.maximum(r[:, 0] - pad, 0), np.maximum(r[:, 1] - pad, 0)
+    x1, y1 = np.minimum(r[:, 0] + r[:, 2] + pad, w), np.minimum(r[:, 1] + r[:, 3] + pad, h)
+    hh, ww = y1 - y0, x1 - x0
+    k = len(kn)
+    oy = gap + np.concatenate([[0], np.cumsum(hh + gap)[:-1]])   # each window's first mosaic row
+    mh, mw = int(oy[-1] + hh[-1] + gap), int(ww.max() + 2 * gap)
+    m_gray = np.zeros((mh, mw), gray.dtype)
+    m_bin = np.zeros((mh, mw), np.uint8)
+    win = np.full((mh, mw), -1, np.int32)          # the window each mosaic pixel belongs to
+    shifted = []
+    for n in range(k):
+        a, b = int(oy[n]), int(oy[n] + hh[n])
+        c, d = gap, gap + int(ww[n])
+        m_gray[a:b, c:d] = gray[y0[n]:y1[n], x0[n]:x1[n]]
+        m_bin[a:b, c:d] = binary[y0[n]:y1[n], x0[n]:x1[n]]
+        win[a:b, c:d] = n
+        shifted.append(contours[kn[n]] + np.array([gap - x0[n], oy[n] - y0[n]], np.int32))
+    inside = win >= 0
+    own = np.zeros((mh, mw), np.uint8)
+    # one row of the mosaic crosses one window only, so one fill of all outlines is each one's own fill
+    cv2.drawContours(own, shifted, -1, 1, thickness=-1)
     k3, k5, k7 = (np.ones((n, n), np.uint8) for n in (3, 5, 7))
-    for n in keep:
-        x, y, bw, bh = (int(v) for v in rects[n])
-        x0, y0, x1, y1 = max(x - pad, 0), max(y - pad, 0), min(x + bw + pad, w), min(y + bh + pad, h)
-        sub = gray[y0:y1, x0:x1]
-        own = np.zeros(sub.shape, np.uint8)
-        cv2.drawContours(own, [contours[n]], -1, 1, thickness=-1, offset=(-x0, -y0))
-        inner = cv2.erode(own, k3)
-        if inner.sum() < 3:
-            inner = own
-        others = cv2.dilate(((binary[y0:y1, x0:x1] > 0) & (own == 0)).view(np.uint8), k3)
-        ring = (cv2.dilate(own, k5) == 0) & (others == 0)
-        if ring.sum() < 8:
-            continue
-        bg = float(np.median(sub[ring]))
-        fg = float(np.median(sub[inner > 0]))
-        t = 0.5 * (bg + fg)
-        local = abs(bg - levels.background) > same or abs(fg - levels.foreground) > same
-        if not local:
-            t = levels.threshold
-        region = (cv2.dilate(own, k7) > 0) & (others == 0)
-        cut = (sub >= t) if bright else (sub <= t)
-        o = out[y0:y1, x0:x1]
-        o[region] = np.where(cut[region], 255, 0)
-        tpix[y0:y1, x0:x1][region] = t
-        if local:
-            bgpix[y0:y1, x0:x1][region] = bg
-            fgpix[y0:y1, x0:x1][region] = fg
-    return out, tpix, bgpix, fgpix
+    # erosion as within a window alone: outside the window counts as set (OpenCV's border for erode)
+    inner = cv2.erode(np.where(inside, own, 1).astype(np.uint8), k3) & own
+    others = cv2.dilate(((m_bin > 0) & (own == 0)).view(np.uint8), k3)
+    ring = (cv2.dilate(own, k5) == 0) & (others == 0) & inside
+    region = (cv2.dilate(own, k7) > 0) & (others == 0) & inside
+    inner_n = np.bincount(win[inner > 0], minlength=k)
+    inner_px = (inner > 0) | ((own > 0) & (inner_n < 3)[np.maximum(win, 0)])
+    ring_n = np.bincount(win[ring], minlength=k)
+    bg = _window_medians(m_gray[ring], win[ring], ring_n)
+    fg = _window_medians(m_gray[inner_px], win[inner_px], np.bincount(win[inner_px], minlength=k))
+    use = ring_n >= 8
+    t = 0.5 * (bg + fg)
+    local = use & ((np.abs(bg - levels.background) > same) | (np.abs(fg - levels.foreground) > same))
+    t = np.where(local, t, levels.threshold)
+    paint = region & use[np.maximum(win, 0)]
+    rr, cc = np.nonzero(paint)                       # in window order: windows are stacked in order
+    n_of = win[rr, cc]
+    flat = (y0[n_of] + rr - oy[n_of]) * w + (x0[n_of] + cc - gap)
+    t_px = t[n_of]
+    g = m_gray[rr, cc]
+    cut = (g >= t_px) if bright else (g <= t_px)
+    last = _last_writes(flat, h * w)
+    out.ravel()[flat[last]] = np.where(cut[last], 255, 0)
+    painted = _PaintedLevels((x0, y0, x1, y1, oy, gap), paint, local[np.maximum(win, 0)] & paint, t, bg, fg)
+    return (out,) + _PaintedLevels.views(tmap, painted)
+
+
+class _PaintedLevels:
+    """The per-pixel threshold, background and circle level after :func:`_recut`, held as the
+    re-cut windows' painted masks (in the mosaic) and per-window levels over the base
+    threshold ``tmap`` (background and circle level NaN there): where several windows painted
+    a pixel, the last one's levels hold. Read by ``[ys, xs]`` (integer arrays) through the
+    three :meth:`views`."""
+
+    def __init__(self, geometry, paint, paint_local, t, bg, fg):
+        self.geometry = geometry
+        self.paint, self.paint_local = paint, paint_local
+        self.t, self.bg, self.fg = t, bg, fg
+
+    @staticmethod
+    def views(tmap, painted):
+        return tuple(_LevelView(tmap, painted, which) for which in ("t", "bg", "fg"))
+
+    def last_window(self, ys: np.ndarray, xs: np.ndarray, local: bool) -> np.ndarray:
+        """(Q,) the last window whose painted region holds each pixel (-1: none)."""
+        x0, y0, x1, y1, oy, gap = self.geometry
+        mask = self.paint_local if local else self.paint
+        inbox = ((xs[:, None] >= x0) & (xs[:, None] < x1) & (ys[:, None] >= y0) & (ys[:, None] < y1))
+        qi, ni = np.nonzero(inbox)                   # row-major: windows ascending per pixel
+        hit = mask[oy[ni] + ys[qi] - y0[ni], gap + xs[qi] - x0[ni]]
+        qi, ni = qi[hit], ni[hit]
+        out = np.full(len(ys), -1, np.int64)
+        out[qi] = ni                                  # ascending: the last (latest) window stays
+        return out
+
+
+class _LevelView:
+    """One of the maps of :class:`_PaintedLevels`, indexed like an (H, W) float64 array."""
+
+    def __init__(self, tmap, painted, which: str):
+        self.tmap, self.painted, self.which = tmap, painted, which
+
+    def __getitem__(self, yx):
+        ys, xs = (np.asarray(v, np.int64).reshape(-1) for v in yx)
+        if self.which == "t":
+            base = (np.full(len(ys), float(self.tmap)) if np.ndim(self.tmap) == 0
+                    else self.tmap[ys, xs].astype(np.float64))
+        else:
+            base = np.full(len(ys), np.nan)
+        if self.painted is None or not len(ys):
+            return base
+        n = self.painted.last_window(ys, xs, self.which != "t")
+        vals = getattr(self.painted, self.which)
+        return np.where(n >= 0, vals[np.maximum(n, 0)], base)
+
+
+def _window_medians(values: np.ndarray, owner: np.ndarray, counts: np.ndarray) -> np.ndarray:
+    """(K,) float64: ``np.median`` of the ``values`` of each owner 0..K-1 (NaN where it has
+    none), by one sort of (owner, value) keys."""
+    key = np.sort(owner.astype(np.int64) * 65536 + values.astype(np.int64))
+    start = np.concatenate([[0], np.cumsum(counts)[:-1]])
+    med = np.full(len(counts), np.nan)
+    has = counts > 0
+    lo = key[(start + (counts - 1) // 2)[has]] - np.nonzero(has)[0] * 65536
+    hi = key[(start + counts // 2)[has]] - np.nonzero(has)[0] * 65536
+    med[has] = (lo.astype(np.float64) + hi.astype(np.float64)) / 2.0
+    return med
+
+
+def _last_writes(flat: np.ndarray, size: int) -> np.ndarray:
+    """Indices into ``flat`` (pixel indices, in painting order) of the last write to each
+    pixel: painting these alone gives what painting all in order gives."""
+    cnt = np.bincount(flat, minlength=size)
+    multi = cnt[flat] > 1
+    if not multi.any():
+        return np.arange(len(flat))
+    sel = np.nonzero(multi)[0]
+    o = sel[np.argsort(flat[sel], kind="stable")]
+    f = flat[o]
+    drop = o[:-1][f[1:] == f[:-1]]                    # an earlier write to the same pixel
+    keep = np.ones(len(flat), bool)
+    keep[drop] = False
+    return np.nonzero(keep)[0]
 
 
 def _too_busy(binary: np.ndarray, opts: ExtractOptions) -> str:
@@ -824,15 +930,10 @@ def _measure(gray: np.ndarray, binary, contours, hole_area, keep, rects, roundis
         ii = np.arange(hh)[None, :, None]
         jj = np.arange(ww)[None, None, :]
         valid = (ii < hgt[:, None, None]) & (jj < wid[:, None, None])
-    for n in np.nonzero(hits.any(axis=1))[0]:
-        shape, off = (int(hgt[n]), int(wid[n])), (-int(x0[n]), -int(y0[n]))
-        own = np.zeros(shape, np.uint8)
-        cv2.drawContours(own, [contours[keep[n]]], -1, 1, thickness=-1, offset=off)
-        # the other blobs are the window's pixels past the threshold outside this blob (their
-        # holes stay: a card lying in a dark blob's hole keeps its plate pixels)
-        other = (_window_of(binary, y0[n], y1[n], x0[n], x1[n]) > 0) & (own == 0)
-        other = cv2.dilate(other.view(np.uint8), np.ones((3, 3), np.uint8))
-        valid[n, : shape[0], : shape[1]] &= ~((other > 0) & (own == 0))
+    hit = np.nonzero(hits.any(axis=1))[0]
+    if len(hit):
+        valid[hit] &= ~_other_blobs(binary, [contours[keep[n]] for n in hit], x0[hit], y0[hit], x1[hit],
+                                    y1[hit], hh, ww)
     # pixels past the threshold in a window belong to its blob: other blobs' pixels are
     # outside ``valid`` (so no separate bounding-box mask is needed)
     inblob = (stack >= t) if bright else (stack <= t)
@@ -903,6 +1004,30 @@ def _measure(gray: np.ndarray, binary, contours, hole_area, keep, rects, roundis
     o = order[ok[order]]
     return Features(xy[o], area[o], rk[o], mean_int[o], opts.estimator, polarity, levels, None, rejected,
                     hollow[o], known[o])
+
+
+def _other_blobs(binary, contours, x0, y0, x1, y1, hh: int, ww: int) -> np.ndarray:
+    """(M, hh, ww) bool: in each window ``[y0:y1, x0:x1]`` of ``binary``, the pixels of other
+    blobs than the window's own (outline ``contours[m]``, filled) and of their 1-px rim.
+
+    The other blobs are the window's pixels past the threshold outside its own filled outline
+    (their holes stay: a card lying in a dark blob's hole keeps its plate pixels). All windows
+    at once: stacked one above the other with a blank row and column after each, so one
+    ``cv2.drawContours`` fills every outline (a mosaic row crosses one window only) and one 3 x 3
+    ``cv2.dilate`` grows every window's other blobs as on the window alone."""
+    m = len(contours)
+    ch, cw = hh + 1, ww + 1
+    bin_m = np.zeros((m * ch, cw), np.uint8)
+    shifted = []
+    for n in range(m):
+        a = n * ch
+        bin_m[a:a + int(y1[n] - y0[n]), : int(x1[n] - x0[n])] = _window_of(binary, y0[n], y1[n], x0[n], x1[n])
+        shifted.append(contours[n] + np.array([-x0[n], a - y0[n]], np.int32))
+    own = np.zeros((m * ch, cw), np.uint8)
+    cv2.drawContours(own, shifted, -1, 1, thickness=-1)
+    mine = own > 0
+    other = cv2.dilate(((bin_m > 0) & ~mine).view(np.uint8), np.ones((3, 3), np.uint8))
+    return ((other > 0) & ~mine).reshape(m, ch, cw)[:, :hh, :ww]
 
 
 def _window_of(binary, y0, y1, x0, x1) -> np.ndarray:
