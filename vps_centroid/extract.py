@@ -665,20 +665,20 @@ def _recut(gray: np.ndarray, binary: np.ndarray, contours, keep, rects, bright: 
     of a plain image is exactly the whole-image rule's). Returns the re-cut binary image,
     the per-pixel threshold used (the candidates' levels painted over ``tmap`` around each),
     and per-pixel background and circle levels (NaN where the image's levels hold), the
-    three maps as :class:`_PaintedLevels` views (read at a few pixels by :func:`_measure`:
-    no image-sized float arrays are made).
+    three maps as :class:`_LevelView` (read at a few pixels by :func:`_measure`: no
+    image-sized float arrays are made).
 
     All candidates at once: each one's window (its box + 6 px) is laid into one mosaic, one
-    above the other with blank rows between (wider than the largest structuring element
+    above the other with blank rows between (more than the largest structuring element
     reaches, so each window's morphology is its own: ``cv2.erode``/``cv2.dilate`` once on the
     mosaic), the medians come from one sort of (window, gray level) keys, and the windows are
     painted back in candidate order (where two windows' regions overlap, the later one's
-    pixels win, as painting one by one would give)."""
+    pixels win, as painting one by one gives)."""
     h, w = gray.shape
     out = binary.copy()
-    same = 0.1 * abs(levels.foreground - levels.background)
     if not len(keep):
-        return (out,) + _PaintedLevels.views(tmap, None)
+        return (out,) + _LevelView.views(tmap)
+    same = 0.1 * abs(levels.foreground - levels.background)
     pad, gap = 6, 4                                  # gap > 3, the reach of the 7 x 7 element
     kn = np.asarray(keep)
     r = rects[kn]
@@ -688,125 +688,129 @@ def _recut(gray: np.ndarray, binary: np.ndarray, contours, keep, rects, bright: 
     k = len(kn)
     oy = gap + np.concatenate([[0], np.cumsum(hh + gap)[:-1]])   # each window's first mosaic row
     mh, mw = int(oy[-1] + hh[-1] + gap), int(ww.max() + 2 * gap)
+    rows = np.arange(int(hh.sum())) - np.repeat(np.cumsum(hh) - hh - oy, hh)   # every window row
+    row_win = np.full(mh, -1, np.int64)              # the window of each mosaic row (-1: blank)
+    row_win[rows] = np.repeat(np.arange(k), hh)
+    cols = np.arange(mw)
+    inside = (row_win >= 0)[:, None] & (cols >= gap) & (cols < gap + ww[row_win][:, None])
     m_gray = np.zeros((mh, mw), gray.dtype)
     m_bin = np.zeros((mh, mw), np.uint8)
-    win = np.full((mh, mw), -1, np.int32)          # the window each mosaic pixel belongs to
+    shift = np.stack([gap - x0, oy - y0], axis=1).astype(np.int32)
     shifted = []
     for n in range(k):
-        a, b = int(oy[n]), int(oy[n] + hh[n])
-        c, d = gap, gap + int(ww[n])
-        m_gray[a:b, c:d] = gray[y0[n]:y1[n], x0[n]:x1[n]]
-        m_bin[a:b, c:d] = binary[y0[n]:y1[n], x0[n]:x1[n]]
-        win[a:b, c:d] = n
-        shifted.append(contours[kn[n]] + np.array([gap - x0[n], oy[n] - y0[n]], np.int32))
-    inside = win >= 0
+        a, b, d = int(oy[n]), int(oy[n] + hh[n]), gap + int(ww[n])
+        m_gray[a:b, gap:d] = gray[y0[n]:y1[n], x0[n]:x1[n]]
+        m_bin[a:b, gap:d] = binary[y0[n]:y1[n], x0[n]:x1[n]]
+        shifted.append(contours[kn[n]] + shift[n])
     own = np.zeros((mh, mw), np.uint8)
     # one row of the mosaic crosses one window only, so one fill of all outlines is each one's own fill
     cv2.drawContours(own, shifted, -1, 1, thickness=-1)
+    mine = own > 0
     k3, k5, k7 = (np.ones((n, n), np.uint8) for n in (3, 5, 7))
     # erosion as within a window alone: outside the window counts as set (OpenCV's border for erode)
-    inner = cv2.erode(np.where(inside, own, 1).astype(np.uint8), k3) & own
-    others = cv2.dilate(((m_bin > 0) & (own == 0)).view(np.uint8), k3)
-    ring = (cv2.dilate(own, k5) == 0) & (others == 0) & inside
-    region = (cv2.dilate(own, k7) > 0) & (others == 0) & inside
-    inner_n = np.bincount(win[inner > 0], minlength=k)
-    inner_px = (inner > 0) | ((own > 0) & (inner_n < 3)[np.maximum(win, 0)])
-    ring_n = np.bincount(win[ring], minlength=k)
-    bg = _window_medians(m_gray[ring], win[ring], ring_n)
-    fg = _window_medians(m_gray[inner_px], win[inner_px], np.bincount(win[inner_px], minlength=k))
+    inner = (cv2.erode(own | ~inside.view(np.uint8) & 1, k3) > 0) & mine
+    clear = (cv2.dilate(((m_bin > 0) & ~mine).view(np.uint8), k3) == 0) & inside   # no other blob near
+    ring = (cv2.dilate(own, k5) == 0) & clear
+    region = (cv2.dilate(own, k7) > 0) & clear
+
+    def per_window(mask):
+        return np.add.reduceat(np.count_nonzero(mask, axis=1), oy)
+
+    few = (per_window(inner) < 3)[row_win][:, None]            # blank rows: mask is empty there
+    inner_px = inner | (mine & few)
+    ring_n = per_window(ring)
+    bg = _window_medians(m_gray, ring, row_win, ring_n)
+    fg = _window_medians(m_gray, inner_px, row_win, per_window(inner_px))
     use = ring_n >= 8
-    t = 0.5 * (bg + fg)
     local = use & ((np.abs(bg - levels.background) > same) | (np.abs(fg - levels.foreground) > same))
-    t = np.where(local, t, levels.threshold)
-    paint = region & use[np.maximum(win, 0)]
-    rr, cc = np.nonzero(paint)                       # in window order: windows are stacked in order
-    n_of = win[rr, cc]
-    flat = (y0[n_of] + rr - oy[n_of]) * w + (x0[n_of] + cc - gap)
-    t_px = t[n_of]
+    t = np.where(local, 0.5 * (bg + fg), levels.threshold)
+    rr, cc = np.nonzero(region & use[row_win][:, None])       # in window order (stacked in order)
+    n_of = row_win[rr]
+    row_at = (y0[row_win] - oy[row_win] + np.arange(mh)) * w + x0[row_win] - gap   # image index of column 0
+    flat = row_at[rr] + cc
     g = m_gray[rr, cc]
+    t_px = t[n_of]
     cut = (g >= t_px) if bright else (g <= t_px)
-    last = _last_writes(flat, h * w)
-    out.ravel()[flat[last]] = np.where(cut[last], 255, 0)
-    painted = _PaintedLevels((x0, y0, x1, y1, oy, gap), paint, local[np.maximum(win, 0)] & paint, t, bg, fg)
-    return (out,) + _PaintedLevels.views(tmap, painted)
+    last = _last_writer(flat, h * w)                 # (H*W,) index into flat of each pixel's last write
+    fin = last[flat] == np.arange(len(flat))
+    out.ravel()[flat[fin]] = np.where(cut[fin], 255, 0)
+    win_t = _PixelWindow(w, last, n_of)
+    win_local = None
+    if local.any():
+        sel = np.nonzero(local[n_of])[0]
+        win_local = _PixelWindow(w, _last_writer(flat[sel], h * w), n_of[sel])
+    return (out,) + _LevelView.views(tmap, (win_t, t), (win_local, bg), (win_local, fg))
 
 
-class _PaintedLevels:
-    """The per-pixel threshold, background and circle level after :func:`_recut`, held as the
-    re-cut windows' painted masks (in the mosaic) and per-window levels over the base
-    threshold ``tmap`` (background and circle level NaN there): where several windows painted
-    a pixel, the last one's levels hold. Read by ``[ys, xs]`` (integer arrays) through the
-    three :meth:`views`."""
-
-    def __init__(self, geometry, paint, paint_local, t, bg, fg):
-        self.geometry = geometry
-        self.paint, self.paint_local = paint, paint_local
-        self.t, self.bg, self.fg = t, bg, fg
-
-    @staticmethod
-    def views(tmap, painted):
-        return tuple(_LevelView(tmap, painted, which) for which in ("t", "bg", "fg"))
-
-    def last_window(self, ys: np.ndarray, xs: np.ndarray, local: bool) -> np.ndarray:
-        """(Q,) the last window whose painted region holds each pixel (-1: none)."""
-        x0, y0, x1, y1, oy, gap = self.geometry
-        mask = self.paint_local if local else self.paint
-        inbox = ((xs[:, None] >= x0) & (xs[:, None] < x1) & (ys[:, None] >= y0) & (ys[:, None] < y1))
-        qi, ni = np.nonzero(inbox)                   # row-major: windows ascending per pixel
-        hit = mask[oy[ni] + ys[qi] - y0[ni], gap + xs[qi] - x0[ni]]
-        qi, ni = qi[hit], ni[hit]
-        out = np.full(len(ys), -1, np.int64)
-        out[qi] = ni                                  # ascending: the last (latest) window stays
-        return out
-
-
-class _LevelView:
-    """One of the maps of :class:`_PaintedLevels`, indexed like an (H, W) float64 array."""
-
-    def __init__(self, tmap, painted, which: str):
-        self.tmap, self.painted, self.which = tmap, painted, which
-
-    def __getitem__(self, yx):
-        ys, xs = (np.asarray(v, np.int64).reshape(-1) for v in yx)
-        if self.which == "t":
-            base = (np.full(len(ys), float(self.tmap)) if np.ndim(self.tmap) == 0
-                    else self.tmap[ys, xs].astype(np.float64))
-        else:
-            base = np.full(len(ys), np.nan)
-        if self.painted is None or not len(ys):
-            return base
-        n = self.painted.last_window(ys, xs, self.which != "t")
-        vals = getattr(self.painted, self.which)
-        return np.where(n >= 0, vals[np.maximum(n, 0)], base)
-
-
-def _window_medians(values: np.ndarray, owner: np.ndarray, counts: np.ndarray) -> np.ndarray:
-    """(K,) float64: ``np.median`` of the ``values`` of each owner 0..K-1 (NaN where it has
-    none), by one sort of (owner, value) keys."""
-    key = np.sort(owner.astype(np.int64) * 65536 + values.astype(np.int64))
-    start = np.concatenate([[0], np.cumsum(counts)[:-1]])
-    med = np.full(len(counts), np.nan)
-    has = counts > 0
-    lo = key[(start + (counts - 1) // 2)[has]] - np.nonzero(has)[0] * 65536
-    hi = key[(start + counts // 2)[has]] - np.nonzero(has)[0] * 65536
+def _window_medians(values: np.ndarray, mask: np.ndarray, row_win: np.ndarray, counts: np.ndarray) -> np.ndarray:
+    """(K,) float64: ``np.median`` of the ``values`` under ``mask`` in each window of the
+    mosaic (rows ``row_win``; NaN where a window has none): from one histogram per window
+    (8-bit images) or one sort of (window, value) keys."""
+    rr, cc = np.nonzero(mask)
+    k = len(counts)
+    med = np.full(k, np.nan)
+    has = np.nonzero(counts > 0)[0]
+    lo_rank, hi_rank = (counts[has] - 1) // 2, counts[has] // 2
+    if values.dtype == np.uint8:
+        hist = np.bincount(row_win[rr] * 256 + values[rr, cc], minlength=k * 256).reshape(k, 256)
+        cum = np.cumsum(hist, axis=1)[has]
+        # the value of rank r: the first level whose cumulative count exceeds r
+        lo = np.count_nonzero(cum <= lo_rank[:, None], axis=1)
+        hi = np.count_nonzero(cum <= hi_rank[:, None], axis=1)
+    else:
+        key = np.sort(row_win[rr] * 65536 + values[rr, cc])
+        start = (np.cumsum(counts) - counts)[has]
+        lo = key[start + lo_rank] - has * 65536
+        hi = key[start + hi_rank] - has * 65536
     med[has] = (lo.astype(np.float64) + hi.astype(np.float64)) / 2.0
     return med
 
 
-def _last_writes(flat: np.ndarray, size: int) -> np.ndarray:
-    """Indices into ``flat`` (pixel indices, in painting order) of the last write to each
-    pixel: painting these alone gives what painting all in order gives."""
-    cnt = np.bincount(flat, minlength=size)
-    multi = cnt[flat] > 1
-    if not multi.any():
-        return np.arange(len(flat))
-    sel = np.nonzero(multi)[0]
-    o = sel[np.argsort(flat[sel], kind="stable")]
-    f = flat[o]
-    drop = o[:-1][f[1:] == f[:-1]]                    # an earlier write to the same pixel
-    keep = np.ones(len(flat), bool)
-    keep[drop] = False
-    return np.nonzero(keep)[0]
+def _last_writer(flat: np.ndarray, size: int) -> np.ndarray:
+    """(size,) for each pixel the index into ``flat`` (pixel indices in painting order) of its
+    last write, -1 where none: painting in order leaves what this write put."""
+    last = np.full(size, -1, np.int32)
+    np.maximum.at(last, flat, np.arange(len(flat), dtype=np.int32))
+    return last
+
+
+class _PixelWindow:
+    """Which window painted each pixel last (-1: none), from :func:`_last_writer`'s result
+    and the window of each write."""
+
+    def __init__(self, width: int, last: np.ndarray, window_of_write: np.ndarray):
+        self.width, self.last, self.window_of_write = width, last, window_of_write
+
+    def __call__(self, ys: np.ndarray, xs: np.ndarray) -> np.ndarray:
+        i = self.last[ys * self.width + xs]
+        return np.where(i >= 0, self.window_of_write[np.maximum(i, 0)], -1)
+
+
+class _LevelView:
+    """The per-pixel threshold, background or circle level after :func:`_recut`, indexed like
+    an (H, W) float64 array by ``[ys, xs]`` (integer arrays): the level of the window that
+    painted the pixel last (for background and circle level: the last window cut at its own
+    levels), else ``base`` (the threshold map ``tmap``; NaN for the levels)."""
+
+    def __init__(self, base, painted):
+        self.base, self.painted = base, painted
+
+    @staticmethod
+    def views(tmap, *painted):
+        """The (threshold, background, circle level) views; ``painted`` holds (windows,
+        per-window values) for each, or is empty (nothing re-cut)."""
+        painted = painted or ((None, None),) * 3
+        return tuple(_LevelView(base, p) for base, p in zip((tmap, np.nan, np.nan), painted))
+
+    def __getitem__(self, yx):
+        ys, xs = (np.asarray(v, np.int64).reshape(-1) for v in yx)
+        base = (self.base[ys, xs].astype(np.float64) if np.ndim(self.base)
+                else np.full(len(ys), float(self.base)))
+        windows, values = self.painted
+        if windows is None:
+            return base
+        n = windows(ys, xs)
+        return np.where(n >= 0, values[np.maximum(n, 0)], base)
 
 
 def _too_busy(binary: np.ndarray, opts: ExtractOptions) -> str:
