@@ -713,22 +713,30 @@ def _recut(gray: np.ndarray, binary: np.ndarray, contours, keep, rects, bright: 
     ring = (cv2.dilate(own, k5) == 0) & clear
     region = (cv2.dilate(own, k7) > 0) & clear
 
-    def per_window(mask):
-        return np.add.reduceat(np.count_nonzero(mask, axis=1), oy)
+    bounds = np.append(oy, mh) * mw                 # each window's first mosaic pixel (flat), and the end
 
-    few = (per_window(inner) < 3)[row_win][:, None]            # blank rows: mask is empty there
-    inner_px = inner | (mine & few)
-    ring_n = per_window(ring)
-    bg = _window_medians(m_gray, ring, row_win, ring_n)
-    fg = _window_medians(m_gray, inner_px, row_win, per_window(inner_px))
+    def pixels(mask):
+        """Flat mosaic indices under ``mask`` (window order) and their count per window
+        (1-D indexing: far faster than 2-D boolean indexing on these narrow rows)."""
+        idx = np.flatnonzero(mask)
+        return idx, np.diff(np.searchsorted(idx, bounds))
+
+    gray_f = m_gray.ravel()
+    inner_idx, inner_n = pixels(inner)
+    few = (inner_n < 3)[row_win][:, None]                     # blank rows: ``mine`` is empty there
+    fg_idx, fg_n = pixels(inner | (mine & few))
+    ring_idx, ring_n = pixels(ring)
+    bg = _window_medians(gray_f[ring_idx], ring_n)
+    fg = _window_medians(gray_f[fg_idx], fg_n)
     use = ring_n >= 8
     local = use & ((np.abs(bg - levels.background) > same) | (np.abs(fg - levels.foreground) > same))
     t = np.where(local, 0.5 * (bg + fg), levels.threshold)
-    rr, cc = np.nonzero(region & use[row_win][:, None])       # in window order (stacked in order)
-    n_of = row_win[rr]
-    row_at = (y0[row_win] - oy[row_win] + np.arange(mh)) * w + x0[row_win] - gap   # image index of column 0
-    flat = row_at[rr] + cc
-    g = m_gray[rr, cc]
+    idx, count = pixels(region & use[row_win][:, None])       # in window order (stacked in order)
+    n_of = np.repeat(np.arange(k), count)
+    # image index of each mosaic row's column 0, less the row's own start
+    row_at = (y0[row_win] - oy[row_win] + np.arange(mh)) * w + x0[row_win] - gap - np.arange(mh) * mw
+    flat = idx + row_at[idx // mw]
+    g = gray_f[idx]
     t_px = t[n_of]
     cut = (g >= t_px) if bright else (g <= t_px)
     last = _last_writer(flat, h * w)                 # (H*W,) index into flat of each pixel's last write
@@ -742,23 +750,23 @@ def _recut(gray: np.ndarray, binary: np.ndarray, contours, keep, rects, bright: 
     return (out,) + _LevelView.views(tmap, (win_t, t), (win_local, bg), (win_local, fg))
 
 
-def _window_medians(values: np.ndarray, mask: np.ndarray, row_win: np.ndarray, counts: np.ndarray) -> np.ndarray:
-    """(K,) float64: ``np.median`` of the ``values`` under ``mask`` in each window of the
-    mosaic (rows ``row_win``; NaN where a window has none): from one histogram per window
+def _window_medians(values: np.ndarray, counts: np.ndarray) -> np.ndarray:
+    """(K,) float64: ``np.median`` of each window's ``values`` (grouped by window in order,
+    ``counts`` per window; NaN where a window has none): from one histogram per window
     (8-bit images) or one sort of (window, value) keys."""
-    rr, cc = np.nonzero(mask)
     k = len(counts)
     med = np.full(k, np.nan)
     has = np.nonzero(counts > 0)[0]
     lo_rank, hi_rank = (counts[has] - 1) // 2, counts[has] // 2
+    owner = np.repeat(np.arange(k), counts)
     if values.dtype == np.uint8:
-        hist = np.bincount(row_win[rr] * 256 + values[rr, cc], minlength=k * 256).reshape(k, 256)
+        hist = np.bincount(owner * 256 + values, minlength=k * 256).reshape(k, 256)
         cum = np.cumsum(hist, axis=1)[has]
         # the value of rank r: the first level whose cumulative count exceeds r
         lo = np.count_nonzero(cum <= lo_rank[:, None], axis=1)
         hi = np.count_nonzero(cum <= hi_rank[:, None], axis=1)
     else:
-        key = np.sort(row_win[rr] * 65536 + values[rr, cc])
+        key = np.sort(owner * 65536 + values)
         start = (np.cumsum(counts) - counts)[has]
         lo = key[start + lo_rank] - has * 65536
         hi = key[start + hi_rank] - has * 65536
