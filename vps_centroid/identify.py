@@ -250,7 +250,7 @@ class _Near:
         return best if best >= 0 and math.sqrt(best_d2) <= radius else -1
 
 
-def _local_prediction(at: dict, pts: list, q: tuple):
+def _local_prediction(at: dict, pts: list, q: tuple, memo: dict):
     """Image position of lattice node ``q`` and the local step length there, from a
     homography fitted to the placed nodes within two steps of it (None when fewer than 6,
     or all on one line).
@@ -260,43 +260,57 @@ def _local_prediction(at: dict, pts: list, q: tuple):
     scaled (so the normal equations are well conditioned: lattice entries -2..2, image
     ones of order 1); ``q`` itself maps to the fit's translation. It is a prediction for a
     nearest-blob search with a tolerance of 12 % of the step, so the algebraic fit serves as
-    well as a geometric refinement (``cv2.findHomography``), at a fraction of the cost."""
+    well as a geometric refinement (``cv2.findHomography``), at a fraction of the cost.
+    ``memo`` keeps the results of one growth: nodes are only ever added, so the same node
+    with the same number of placed neighbours has the same neighbours, and the same fit."""
     qi, qj = q
-    lat, idx = [], []
+    us, vs, xs, ys = [], [], [], []
     for a in (-2, -1, 0, 1, 2):
         for b in (-2, -1, 0, 1, 2):
             n = at.get((qi + a, qj + b))
             if n is not None:
-                lat.append((a, b))
-                idx.append(n)
-    k = len(lat)
+                us.append(a)
+                vs.append(b)
+                px, py = pts[n]
+                xs.append(px)
+                ys.append(py)
+    k = len(us)
     if k < 6:
         return None
-    u = np.array(lat, dtype=np.float64)
-    d = u - u.mean(axis=0)
-    if np.linalg.det(d.T @ d) < 1e-6:                 # all on one line
+    key = (q, k)
+    if key in memo:
+        return memo[key]
+    memo[key] = res = _fit_prediction(us, vs, xs, ys)
+    return res
+
+
+def _fit_prediction(us: list, vs: list, xs: list, ys: list):
+    """:func:`_local_prediction`'s fit: lattice offsets (us, vs) from the node, image
+    points (xs, ys) of the placed neighbours."""
+    k = len(us)
+    mu, mv = sum(us) / k, sum(vs) / k
+    suu = sum((u - mu) * (u - mu) for u in us)
+    svv = sum((v - mv) * (v - mv) for v in vs)
+    suv = sum((u - mu) * (v - mv) for u, v in zip(us, vs))
+    if suu * svv - suv * suv < 1e-6:                  # all on one line
         return None
-    img = np.array([pts[n] for n in idx])
-    m = img.mean(axis=0)
-    v = img - m
-    s = math.sqrt(float((v * v).sum()) / k)
+    mx, my = sum(xs) / k, sum(ys) / k
+    s = math.sqrt((sum((x - mx) * (x - mx) for x in xs) + sum((y - my) * (y - my) for y in ys)) / k)
     if not s > 0:
         return None
-    v /= s
-    x, y, bx, by = u[:, 0], u[:, 1], v[:, 0], v[:, 1]
+    u, v = np.array([us, vs], dtype=np.float64)
+    bx, by = (np.array([xs, ys]) - np.array([[mx], [my]])) / s
     a = np.zeros((2 * k, 8))
-    a[:k, 0], a[:k, 1], a[:k, 2] = x, y, 1.0
-    a[k:, 3], a[k:, 4], a[k:, 5] = x, y, 1.0
-    a[:k, 6], a[:k, 7] = -bx * x, -bx * y
-    a[k:, 6], a[k:, 7] = -by * x, -by * y
-    rhs = np.concatenate([bx, by])
+    a[:k, 0], a[:k, 1], a[:k, 2] = u, v, 1.0
+    a[k:, 3], a[k:, 4], a[k:, 5] = u, v, 1.0
+    a[:k, 6], a[:k, 7] = -bx * u, -bx * v
+    a[k:, 6], a[k:, 7] = -by * u, -by * v
     try:
-        h = np.linalg.solve(a.T @ a, a.T @ rhs).tolist()
+        h = np.linalg.solve(a.T @ a, a.T @ np.concatenate([bx, by])).tolist()
     except np.linalg.LinAlgError:
         return None
     h0, h1, h2, h3, h4, h5, h6, h7 = h
-    mx, my = float(m[0]), float(m[1])
-    # q at lattice (0, 0): denominator 1; its +1 neighbours along each axis give the step
+    # the node at lattice (0, 0): denominator 1; its +1 neighbours along each axis give the step
     e0x, e0y = h2 * s + mx, h5 * s + my
     e1x, e1y = (h0 + h2) / (h6 + 1.0) * s + mx, (h3 + h5) / (h6 + 1.0) * s + my
     e2x, e2y = (h1 + h2) / (h7 + 1.0) * s + mx, (h4 + h5) / (h7 + 1.0) * s + my
@@ -321,6 +335,7 @@ def _grow(near: _Near, area, seed: int, a: np.ndarray, b: np.ndarray, tol: float
     at = {(0, 0): seed}
     step_of = {seed: ((float(a[0]), float(a[1])), (float(b[0]), float(b[1])))}
     queue = deque([seed])
+    memo: dict = {}
     while queue:
         p = queue.popleft()
         i, j = coord_of[p]
@@ -345,7 +360,7 @@ def _grow(near: _Near, area, seed: int, a: np.ndarray, b: np.ndarray, tol: float
                     if stage == 0:
                         px, py, radius = ppx + mult * stx, ppy + mult * sty, 0.67 * tol * step_len
                     else:
-                        loc = _local_prediction(at, P, q)
+                        loc = _local_prediction(at, P, q, memo)
                         if loc is not None:
                             (px, py), radius = loc[0], 0.8 * tol * loc[1]
                         elif back is None:
@@ -458,13 +473,19 @@ def _lattice_candidates(lat: np.ndarray, target: Target, feature_site: np.ndarra
     sx, sy = target.step_m
     occ = feature_site.astype(np.float32)
     rows, pcols = occ.shape
-    best, out = 0, []
-    for u in _UNIMODULAR:
+    maps = []
+    for n, u in enumerate(_UNIMODULAR):
         m = _CHECKER @ u
         steps = m.T.astype(np.float64) * [sx, sy]             # physical image of each lattice step
-        length = float((steps ** 2).sum())
-        if np.sqrt((steps ** 2).sum(axis=1)).max() > 2.0 * target.neighbour_m:
-            continue
+        if np.sqrt((steps ** 2).sum(axis=1)).max() <= 2.0 * target.neighbour_m:
+            maps.append((float((steps ** 2).sum()), n, m))
+    # shortest maps first: once one places every blob, a longer map can at most tie it on the
+    # count and is then dropped for its length, so it need not be scored
+    maps.sort(key=lambda e: e[0])
+    best, out, most = 0, [], len(lat)
+    for length, n, m in maps:
+        if best == most and length > out[0][2] * (1 + 1e-9):
+            break
         t = lat @ m.T                                        # (K, 2) (col, row), relative
         tmin = t.min(axis=0)
         t0 = t - tmin
@@ -478,16 +499,17 @@ def _lattice_candidates(lat: np.ndarray, target: Target, feature_site: np.ndarra
             continue
         if top > best:
             best, out = top, []
-        for i, j in zip(*np.nonzero(np.rint(score) == top)):
+        for e, (i, j) in enumerate(zip(*np.nonzero(np.rint(score) == top))):
             c = t0[:, 0] + (j - (w_t - 1))
             r = t0[:, 1] + (i - (h_t - 1))
             inside = (c >= 0) & (c < pcols) & (r >= 0) & (r < rows)
             inside[inside] = feature_site[r[inside], c[inside]]
-            out.append((length, (int(inside.sum()), inside, c, r)))
+            out.append((n, e, length, (int(inside.sum()), inside, c, r)))
     if not out:
         return []
-    shortest = min(length for length, _ in out)
-    return [cand for length, cand in out if length <= shortest * (1 + 1e-9)]
+    shortest = min(length for _, _, length, _ in out)
+    out.sort(key=lambda x: (x[0], x[1]))                   # in the order of _UNIMODULAR, as listed
+    return [cand for _, _, length, cand in out if length <= shortest * (1 + 1e-9)]
 
 
 def _marker_score(cand, img: np.ndarray, target: Target, marker_xy: np.ndarray, marker_hollow: np.ndarray,
