@@ -39,6 +39,7 @@ quantization study and the live node use exactly the same arithmetic.
 """
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field, replace
 
@@ -575,13 +576,31 @@ def _tile_levels(gray: np.ndarray, polarity: str):
     bins = [256] if gray.dtype == np.uint8 else [4096]
     rng = [0, 256] if gray.dtype == np.uint8 else [0, 65536]
     width = 1.0 if gray.dtype == np.uint8 else 16.0
-    hists = np.empty((ny * nx, bins[0]), np.float32)
-    for i in range(ny):
-        for j in range(nx):
-            sub = gray[ys[i]:ys[i + 1], xs[j]:xs[j + 1]]
-            hists[i * nx + j] = cv2.calcHist([sub], [0], None, bins, rng).ravel()
+    if gray.dtype == np.uint8 and ny * nx <= 256:
+        # every tile's histogram in one call: a 2-D histogram of (tile index, gray level)
+        hists = cv2.calcHist([_tile_index(h, w, ny, nx), gray], [0, 1], None, [ny * nx, 256],
+                             [0, ny * nx, 0, 256])
+    else:
+        hists = np.empty((ny * nx, bins[0]), np.float32)
+        for i in range(ny):
+            for j in range(nx):
+                sub = gray[ys[i]:ys[i + 1], xs[j]:xs[j + 1]]
+                hists[i * nx + j] = cv2.calcHist([sub], [0], None, bins, rng).ravel()
     bg, fg, thr = _levels_batch(hists, width, polarity)
     return ys, xs, bg.reshape(ny, nx), fg.reshape(ny, nx), thr.reshape(ny, nx)
+
+
+@functools.lru_cache(maxsize=8)
+def _tile_index(h: int, w: int, ny: int, nx: int) -> np.ndarray:
+    """(H, W) uint8: the tile (row-major, of ny x nx as :func:`_tile_levels` cuts them) of
+    each pixel; the same for every image of that size, so kept (read-only)."""
+    ys = np.linspace(0, h, ny + 1).astype(int)
+    xs = np.linspace(0, w, nx + 1).astype(int)
+    ri = np.repeat(np.arange(ny, dtype=np.uint8), np.diff(ys))
+    ci = np.repeat(np.arange(nx, dtype=np.uint8), np.diff(xs))
+    index = ri[:, None] * np.uint8(nx) + ci[None, :]
+    index.setflags(write=False)
+    return index
 
 
 def _tile_threshold(gray: np.ndarray, polarity: str, levels: GrayLevels, min_contrast: float, tiles=None):

@@ -25,10 +25,20 @@ ENCODINGS = {
 
 
 def _gray_from_colour(image: np.ndarray, encoding: str) -> np.ndarray:
-    # ITU-R BT.601 luma, as cv2.cvtColor does, without caring which OpenCV is installed.
+    # ITU-R BT.601 luma, as cv2.cvtColor does, without caring which OpenCV is installed:
+    # rint(c0 w0 + c1 w1 + c2 w2) in float32, channel by channel (contiguous planes; the same
+    # float32 operations in the same order as on the interleaved image: equal for all 2^24 colours)
     weights = (0.299, 0.587, 0.114) if encoding == "rgb8" else (0.114, 0.587, 0.299)
-    gray = image[..., 0] * weights[0] + image[..., 1] * weights[1] + image[..., 2] * weights[2]
-    return np.clip(np.rint(gray), 0, 255).astype(np.uint8)
+    gray = None
+    for k, wk in enumerate(weights):
+        plane = image[..., k].astype(np.float32)
+        plane *= np.float32(wk)
+        if gray is None:
+            gray = plane
+        else:
+            gray += plane
+    np.rint(gray, out=gray)
+    return np.clip(gray, 0, 255, out=gray).astype(np.uint8)
 
 
 def to_gray(image, *, encoding: str | None = None) -> np.ndarray:
@@ -70,7 +80,7 @@ def to_gray(image, *, encoding: str | None = None) -> np.ndarray:
         enc = encoding or "bgr8"
         if enc not in ("rgb8", "bgr8"):
             raise InvalidImageError(f"3-channel image with encoding {enc!r}: expected rgb8 or bgr8")
-        return _gray_from_colour(arr.astype(np.float32), enc)
+        return _gray_from_colour(arr, enc)
     if arr.ndim != 2:
         raise InvalidImageError(f"image must be 2-D (H, W) or (H, W, 3), got shape {arr.shape}")
     if encoding in ("rgb8", "bgr8"):
