@@ -517,21 +517,21 @@ def _cut(gray: np.ndarray, t, bright: bool) -> np.ndarray:
     return ((gray >= t) if bright else (gray <= t)).view(np.uint8) * np.uint8(255)
 
 
-def _outer_contours(binary: np.ndarray):
+def _outer_contours(binary: np.ndarray, holes: bool = True):
     """Outer boundaries of every component, also those inside another component's hole (dark
     circles on a white card lying on a dark floor: the card is a hole of the floor's blob,
     which RETR_EXTERNAL would drop with everything in it), and for each the area of its
-    holes (px^2; a donut's hole)."""
+    holes (px^2; a donut's hole; zeros when ``holes`` is False: not needed)."""
     contours, hier = cv2.findContours(binary, cv2.RETR_CCOMP, cv2.CHAIN_APPROX_NONE)
     if not contours:
         return [], np.zeros(0)
     hier = hier[0]
     outer = np.nonzero(hier[:, 3] < 0)[0]
-    holes = np.zeros(len(contours))
+    hole_area = np.zeros(len(contours))
     inner = np.nonzero(hier[:, 3] >= 0)[0]
-    if len(inner):
-        np.add.at(holes, hier[inner, 3], _contour_geometry([contours[n] for n in inner])[2])
-    return [contours[n] for n in outer], holes[outer]
+    if holes and len(inner):
+        np.add.at(hole_area, hier[inner, 3], _contour_geometry([contours[n] for n in inner])[2])
+    return [contours[n] for n in outer], hole_area[outer]
 
 
 def _levels_batch(hists: np.ndarray, width: float, polarity: str):
@@ -904,7 +904,7 @@ def _extract_one(gray: np.ndarray, opts: ExtractOptions, polarity: str, levels: 
         binary = _cut(gray, float(opts.threshold), bright)
     busy = _too_busy(binary, opts)
     if local and not busy:
-        contours, _ = _outer_contours(binary)
+        contours, _ = _outer_contours(binary, holes=False)
         busy = _too_many_blobs(contours, opts)
         if contours and not busy:
             keep0, rects0, _ = _candidates(contours, w_img, h_img, opts, None)

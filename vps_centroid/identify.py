@@ -328,7 +328,14 @@ def _grow(near: _Near, area, seed: int, a: np.ndarray, b: np.ndarray, tol: float
     it, lens distortion nearly so), else by linear extrapolation from the two nodes behind
     it (``tol``), else by the parent's steps (``tol``). A node two steps away is tried
     when the next one is missing (bridges one missing circle). Plain Python floats: the
-    growth is a few hundred small steps, where numpy's per-call cost would dominate."""
+    growth is a few hundred small steps, where numpy's per-call cost would dominate.
+
+    The homography is fitted only where it can find something: when the linear prediction
+    misses, a blob must lie within half a step (per step of the jump) of it. Both predict the
+    same node from the same lattice; for them to differ by more, the spacing would have to
+    change by half from one circle to the next, far beyond any tilt or lens the package
+    handles. Most misses are at the grid's edge, looking outward (no blob there): on the
+    robot_cal_tools photos 38 of 49 fits per photo are saved so, with the same lattice."""
     P = near.pts
     ar = None if area is None else [float(v) for v in area]
     coord_of = {seed: (0, 0)}
@@ -360,6 +367,8 @@ def _grow(near: _Near, area, seed: int, a: np.ndarray, b: np.ndarray, tol: float
                     if stage == 0:
                         px, py, radius = ppx + mult * stx, ppy + mult * sty, 0.67 * tol * step_len
                     else:
+                        if back is not None and near.query(px, py, 0.5 * mult * step_len) < 0:
+                            break          # no blob within half a step per step of the jump: none to find
                         loc = _local_prediction(at, P, q, memo)
                         if loc is not None:
                             (px, py), radius = loc[0], 0.8 * tol * loc[1]
@@ -389,8 +398,8 @@ def _grow(near: _Near, area, seed: int, a: np.ndarray, b: np.ndarray, tol: float
 
 _UNIMODULAR = [np.array([[a, b], [c, d]]) for a in range(-2, 3) for b in range(-2, 3)
                for c in range(-2, 3) for d in range(-2, 3) if a * d - b * c == 1]
-_UNIMODULAR_STACK = np.array(_UNIMODULAR)
-_UNIMODULAR_WEIGHT = np.abs(_UNIMODULAR_STACK).sum(axis=(1, 2))
+_UNIMODULAR_T = np.array(_UNIMODULAR, dtype=np.float64).transpose(0, 2, 1)
+_UNIMODULAR_WEIGHT = np.abs(_UNIMODULAR_T).sum(axis=(1, 2))
 
 
 def _grid_axes(lat: np.ndarray) -> np.ndarray:
@@ -400,10 +409,11 @@ def _grid_axes(lat: np.ndarray) -> np.ndarray:
     shortest steps are a row step and a diagonal). Every basis is an integer unimodular
     transform of the grid's; the grid's is the one whose coordinates fill the smallest
     bounding box (exactly rows x cols for a full view). Ties prefer the identity."""
-    c = np.einsum("kj,mij->mki", lat, _UNIMODULAR_STACK)          # (M, K, 2): lat @ u.T for each u
+    # (M, K, 2): lat @ u.T for each u, as float64 products (small integers: exact, and BLAS-fast)
+    c = np.asarray(lat, np.float64) @ _UNIMODULAR_T
     span = c.max(axis=1) - c.min(axis=1) + 1
     best = np.lexsort((np.arange(len(c)), _UNIMODULAR_WEIGHT, span[:, 0] * span[:, 1]))[0]
-    return c[best]
+    return c[best].astype(np.int64)
 
 
 def _fill_ratio(lat: np.ndarray) -> float:
