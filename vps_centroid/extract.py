@@ -836,6 +836,8 @@ class _PixelWindow:
 
     def __call__(self, ys: np.ndarray, xs: np.ndarray) -> np.ndarray:
         i = self.last[ys * self.width + xs]
+        if not len(self.window_of_write):                  # nothing was painted
+            return np.full(len(ys), -1, np.int64)
         return np.where(i >= 0, self.window_of_write[np.maximum(i, 0)], -1)
 
 
