@@ -231,17 +231,27 @@ class _Near:
 
     def query(self, x: float, y: float, radius: float):
         """Index of the nearest blob if its distance is at most ``radius``, else -1."""
-        c, pts, buckets = self.cell, self.pts, self.buckets
         if not radius >= 0:
             return -1
-        best, best_d2 = -1, math.inf
+        c, pts, buckets = self.cell, self.pts, self.buckets
         i0, i1 = math.floor((x - radius) / c), math.floor((x + radius) / c)
         j0, j1 = math.floor((y - radius) / c), math.floor((y + radius) / c)
+        best, best_d2 = -1, math.inf
         if (i1 - i0 + 1) * (j1 - j0 + 1) > len(buckets):
-            cells = buckets.values()                       # a radius of many cells: every blob
+            i0, i1, j0, j1 = 0, -1, 0, -1                  # a radius of many cells: every blob
+            groups = buckets.values()
         else:
-            cells = (buckets.get((i, j), ()) for i in range(i0, i1 + 1) for j in range(j0, j1 + 1))
-        for members in cells:
+            groups = ()
+        for i in range(i0, i1 + 1):
+            for j in range(j0, j1 + 1):
+                members = buckets.get((i, j))
+                if members is not None:
+                    for n in members:
+                        px, py = pts[n]
+                        d2 = (px - x) * (px - x) + (py - y) * (py - y)
+                        if d2 < best_d2 or (d2 == best_d2 and n < best):
+                            best, best_d2 = n, d2
+        for members in groups:
             for n in members:
                 px, py = pts[n]
                 d2 = (px - x) * (px - x) + (py - y) * (py - y)
