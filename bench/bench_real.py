@@ -12,8 +12,10 @@
    (same process, interleaved; the machine's load is printed);
 4. the BoofCV fiducial movie (630 frames): frames identified.
 
-Run: .venv/bin/python bench/bench_real.py [--json out.json] [--skip-movie]
-Prints tables; numbers, not pass/fail.
+Run: .venv/bin/python bench/bench_real.py [--json out.json] [--skip-movie] [--profile N]
+Prints tables; numbers, not pass/fail. ``--profile N``: after the timing, where the time of
+extract + identify goes on each photo set (cProfile, the N functions with the most time of
+their own; cProfile's own overhead inflates every figure, so read it as shares).
 """
 from __future__ import annotations
 
@@ -154,6 +156,30 @@ def bench_time(images, out: dict) -> None:
     out["time"]["load"] = load
 
 
+def _profile_sets(images, n_top: int) -> None:
+    """cProfile of extract + identify over each photo set (once, after one warm-up pass)."""
+    import cProfile
+    import pstats
+
+    sets = [("robot_cal_tools", images, load_target(REPO / "config" / "target_robot_cal_tools_10x10.yaml"))]
+    hexa = [cv2.imread(str(p), cv2.IMREAD_GRAYSCALE)
+            for p in sorted((REPO / "data" / "boofcv" / "circle_hexagonal_calib").glob("*.jpg"))]
+    if hexa:
+        sets.append(("BoofCV hexagonal", hexa, load_target(REPO / "config" / "target_boofcv_hexagonal.yaml")))
+    for name, ims, target in sets:
+        def run(ims=ims, target=target):
+            for im in ims:
+                h, w = im.shape[:2]
+                identify(extract(im, polarity="dark"), target, image_size=(w, h))
+        run()
+        prof = cProfile.Profile()
+        prof.enable()
+        run()
+        prof.disable()
+        print(f"\n   profile, {name} ({len(ims)} photos; totals over the set):")
+        pstats.Stats(prof, stream=sys.stdout).sort_stats("tottime").print_stats(n_top)
+
+
 def bench_movie(out: dict) -> None:
     target = load_target(REPO / "config" / "target_boofcv_10x8.yaml")
     cap = cv2.VideoCapture(str(REPO / "data" / "boofcv" / "fiducial_circle_regular" / "movie.mp4"))
@@ -179,11 +205,19 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--json", metavar="F", help="write the numbers as JSON")
     ap.add_argument("--skip-movie", action="store_true", help="leave out the 630-frame movie")
+    ap.add_argument("--profile", type=int, default=0, metavar="N",
+                    help="after the timing, print the N functions with the most time of extract + identify "
+                         "on each photo set (cProfile)")
     args = ap.parse_args(argv)
+    if args.profile < 0:
+        print("ERROR: --profile must be a count >= 0", file=sys.stderr)
+        return 2
     out: dict = {}
     images = bench_rct(out)
     bench_asym(out)
     bench_time(images, out)
+    if args.profile:
+        _profile_sets(images, args.profile)
     if not args.skip_movie:
         bench_movie(out)
     if args.json:
