@@ -498,8 +498,10 @@ def _ring_plane(stack: np.ndarray, hgt: np.ndarray, wid: np.ndarray, valid: np.n
     ys, xs = np.mgrid[:hh, :ww].astype(np.float64)
     basis = np.stack([np.ones_like(xs), xs, ys])                     # (3, H, W)
     e = edge.astype(np.float64)
-    a = np.einsum("khw,ihw,jhw->kij", e, basis, basis)
-    b = np.einsum("khw,ihw->ki", e * stack, basis)
+    # sums of integer-valued products (0/1 ring weights, pixel indices, gray levels): exact in
+    # any order, so BLAS (tensordot) gives the same normal equations as a plain loop
+    a = np.tensordot(e, np.einsum("ihw,jhw->ijhw", basis, basis), axes=([1, 2], [2, 3]))
+    b = np.tensordot(e * stack, basis, axes=([1, 2], [1, 2]))
     a += np.eye(3) * 1e-9
     coef = np.linalg.solve(a, b[..., None])[..., 0]                  # (K, 3)
     return np.einsum("ki,ihw->khw", coef, basis)
@@ -740,13 +742,15 @@ def _recut(gray: np.ndarray, binary: np.ndarray, contours, keep, rects, bright: 
     inside = (row_win >= 0)[:, None] & (cols >= gap) & (cols < gap + ww[row_win][:, None])
     m_gray = np.zeros((mh, mw), gray.dtype)
     m_bin = np.zeros((mh, mw), np.uint8)
-    shift = np.stack([gap - x0, oy - y0], axis=1).astype(np.int32)
+    shift = np.stack([gap - x0, oy - y0], axis=1).astype(np.int32).reshape(k, 1, 2)
     shifted = []
-    for n in range(k):
-        a, b, d = int(oy[n]), int(oy[n] + hh[n]), gap + int(ww[n])
-        m_gray[a:b, gap:d] = gray[y0[n]:y1[n], x0[n]:x1[n]]
-        m_bin[a:b, gap:d] = binary[y0[n]:y1[n], x0[n]:x1[n]]
-        shifted.append(contours[kn[n]] + shift[n])
+    # plain ints in the loop (numpy scalars make each slice several times dearer)
+    for n, (c, a, b, d, ya, yb, xa, xb) in enumerate(zip(kn.tolist(), oy.tolist(), (oy + hh).tolist(),
+                                                            (gap + ww).tolist(), y0.tolist(), y1.tolist(),
+                                                            x0.tolist(), x1.tolist())):
+        m_gray[a:b, gap:d] = gray[ya:yb, xa:xb]
+        m_bin[a:b, gap:d] = binary[ya:yb, xa:xb]
+        shifted.append(contours[c] + shift[n])
     own = np.zeros((mh, mw), np.uint8)
     # one row of the mosaic crosses one window only, so one fill of all outlines is each one's own fill
     cv2.drawContours(own, shifted, -1, 1, thickness=-1)
@@ -977,8 +981,8 @@ def _measure(gray: np.ndarray, binary, contours, hole_area, keep, rects, roundis
     hh, ww = int(hgt.max()), int(wid.max())
     fill = min(max(int(round(levels.background)), 0), 255 if gray.dtype == np.uint8 else 65535)
     stack = np.full((k, hh, ww), fill, dtype=gray.dtype)
-    for n in range(k):
-        stack[n, : hgt[n], : wid[n]] = gray[y0[n]:y1[n], x0[n]:x1[n]]
+    for n, (ya, yb, xa, xb) in enumerate(zip(y0.tolist(), y1.tolist(), x0.tolist(), x1.tolist())):
+        stack[n, : yb - ya, : xb - xa] = gray[ya:yb, xa:xb]              # plain ints: cheaper slices
     # other contours whose bounding box reaches into a window are masked out of it
     hits = ((rects[None, :, 0] < x1[:, None]) & (rects[None, :, 0] + rects[None, :, 2] > x0[:, None])
             & (rects[None, :, 1] < y1[:, None]) & (rects[None, :, 1] + rects[None, :, 3] > y0[:, None]))
@@ -1078,10 +1082,11 @@ def _other_blobs(binary, contours, x0, y0, x1, y1, hh: int, ww: int) -> np.ndarr
     ch, cw = hh + 1, ww + 1
     bin_m = np.zeros((m * ch, cw), np.uint8)
     shifted = []
-    for n in range(m):
+    shift = np.stack([-x0, np.arange(m) * ch - y0], axis=1).astype(np.int32).reshape(m, 1, 2)
+    for n, (ya, yb, xa, xb) in enumerate(zip(y0.tolist(), y1.tolist(), x0.tolist(), x1.tolist())):
         a = n * ch
-        bin_m[a:a + int(y1[n] - y0[n]), : int(x1[n] - x0[n])] = _window_of(binary, y0[n], y1[n], x0[n], x1[n])
-        shifted.append(contours[n] + np.array([-x0[n], a - y0[n]], np.int32))
+        bin_m[a:a + yb - ya, : xb - xa] = _window_of(binary, ya, yb, xa, xb)
+        shifted.append(contours[n] + shift[n])
     own = np.zeros((m * ch, cw), np.uint8)
     cv2.drawContours(own, shifted, -1, 1, thickness=-1)
     mine = own > 0
