@@ -981,8 +981,8 @@ def _measure(gray: np.ndarray, binary, contours, hole_area, keep, rects, roundis
     hh, ww = int(hgt.max()), int(wid.max())
     fill = min(max(int(round(levels.background)), 0), 255 if gray.dtype == np.uint8 else 65535)
     stack = np.full((k, hh, ww), fill, dtype=gray.dtype)
-    for n, (ya, yb, xa, xb) in enumerate(zip(y0.tolist(), y1.tolist(), x0.tolist(), x1.tolist())):
-        stack[n, : yb - ya, : xb - xa] = gray[ya:yb, xa:xb]              # plain ints: cheaper slices
+    for n in range(k):
+        stack[n, : hgt[n], : wid[n]] = gray[y0[n]:y1[n], x0[n]:x1[n]]
     # other contours whose bounding box reaches into a window are masked out of it
     hits = ((rects[None, :, 0] < x1[:, None]) & (rects[None, :, 0] + rects[None, :, 2] > x0[:, None])
             & (rects[None, :, 1] < y1[:, None]) & (rects[None, :, 1] + rects[None, :, 3] > y0[:, None]))
@@ -1069,6 +1069,10 @@ def _measure(gray: np.ndarray, binary, contours, hole_area, keep, rects, roundis
                     hollow[o], known[o])
 
 
+def _window_of(binary, y0, y1, x0, x1) -> np.ndarray:
+    return binary(y0, y1, x0, x1) if callable(binary) else binary[y0:y1, x0:x1]
+
+
 def _other_blobs(binary, contours, x0, y0, x1, y1, hh: int, ww: int) -> np.ndarray:
     """(M, hh, ww) bool: in each window ``[y0:y1, x0:x1]`` of ``binary``, the pixels of other
     blobs than the window's own (outline ``contours[m]``, filled) and of their 1-px rim.
@@ -1092,10 +1096,6 @@ def _other_blobs(binary, contours, x0, y0, x1, y1, hh: int, ww: int) -> np.ndarr
     mine = own > 0
     other = cv2.dilate(((bin_m > 0) & ~mine).view(np.uint8), np.ones((3, 3), np.uint8))
     return ((other > 0) & ~mine).reshape(m, ch, cw)[:, :hh, :ww]
-
-
-def _window_of(binary, y0, y1, x0, x1) -> np.ndarray:
-    return binary(y0, y1, x0, x1) if callable(binary) else binary[y0:y1, x0:x1]
 
 
 def extract(image, options: ExtractOptions | None = None, **overrides) -> Features:
