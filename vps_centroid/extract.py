@@ -530,9 +530,9 @@ def _outer_contours(binary: np.ndarray, holes: bool = True):
     hier = hier[0]
     outer = np.nonzero(hier[:, 3] < 0)[0]
     hole_area = np.zeros(len(contours))
-    inner = np.nonzero(hier[:, 3] >= 0)[0]
-    if holes and len(inner):
-        np.add.at(hole_area, hier[inner, 3], _contour_geometry([contours[n] for n in inner])[2])
+    if holes:
+        for n in np.nonzero(hier[:, 3] >= 0)[0]:
+            hole_area[hier[n, 3]] += cv2.contourArea(contours[n])
     return [contours[n] for n in outer], hole_area[outer]
 
 
@@ -645,59 +645,34 @@ def _image_levels_fit(tiles, levels: GrayLevels, min_contrast: float) -> bool:
                 and np.all(np.abs(fg[two] - levels.foreground) <= same))
 
 
-def _contour_geometry(contours):
-    """Bounding boxes (N, 4) int64 (x0, y0, w, h), perimeters and areas (N,) float64 of
-    outlines from ``cv2.findContours(..., CHAIN_APPROX_NONE)``, all at once: the same numbers
-    as ``cv2.boundingRect``, ``cv2.arcLength(c, True)`` and ``cv2.contourArea`` (each step of
-    such an outline is 1 or sqrt(2) (OpenCV sums float32 sqrt(2)s in double: exact in any order
-    at these lengths); the area is the shoelace sum of integer products, exact)."""
-    if not len(contours):
-        return np.zeros((0, 4), np.int64), np.zeros(0), np.zeros(0)
-    lengths = np.fromiter((len(c) for c in contours), np.int64, len(contours))
-    pts = np.concatenate(contours).reshape(-1, 2).astype(np.int64)
-    ends = np.cumsum(lengths)
-    starts = ends - lengths
-    prev = np.arange(-1, len(pts) - 1)
-    prev[starts] = ends - 1                            # each outline closes on itself
-    step = pts - pts[prev]
-    if np.abs(step).max() > 1:                         # not a chain of neighbouring pixels
-        rects = np.array(list(map(cv2.boundingRect, contours)), dtype=np.int64).reshape(-1, 4)
-        return (rects, np.array([cv2.arcLength(c, True) for c in contours]),
-                np.array([cv2.contourArea(c) for c in contours]))
-    diag = (step != 0).sum(axis=1)                     # 0, 1 (straight) or 2 (diagonal)
-    per = (np.add.reduceat((diag == 1).astype(np.int64), starts)
-           + np.add.reduceat((diag == 2).astype(np.int64), starts) * _SQRT2_F32)
-    cross = pts[prev, 0] * pts[:, 1] - pts[prev, 1] * pts[:, 0]
-    area = np.abs(np.add.reduceat(cross, starts)) * 0.5
-    lo = np.minimum.reduceat(pts, starts, axis=0)
-    hi = np.maximum.reduceat(pts, starts, axis=0)
-    return np.concatenate([lo, hi - lo + 1], axis=1), per, area
-
-
-_SQRT2_F32 = float(np.sqrt(np.float32(2.0)))             # OpenCV's diagonal step (float32)
-
-
 def _candidates(contours, w_img: int, h_img: int, opts: ExtractOptions, rejected: dict | None):
     """Indices of the contours passing the area, border and circularity filters, the
     bounding boxes (x0, y0, w, h) of all contours, and whether each kept one is plainly round."""
-    rects, per, area = _contour_geometry(contours)
+    rects = np.array(list(map(cv2.boundingRect, contours)), dtype=np.int64).reshape(-1, 4)
     box = rects[:, 2] * rects[:, 3]
     size_ok = (box >= opts.min_area_px) & (box * 0.5 <= opts.max_area_px)
     border = ((rects[:, 0] == 0) | (rects[:, 1] == 0) | (rects[:, 0] + rects[:, 2] >= w_img)
               | (rects[:, 1] + rects[:, 3] >= h_img)) if opts.reject_border else np.zeros(len(rects), bool)
-    cand = np.nonzero(size_ok & ~border)[0]
-    perim = per[cand]
-    # pixel-count area of a blob is about its contour polygon's area + perimeter / 2
-    a_pix = area[cand] + 0.5 * perim + 1.0
-    area_bad = (a_pix < opts.min_area_px) | (a_pix > opts.max_area_px)
-    circ = 4.0 * math.pi * a_pix / (perim + math.pi) ** 2
-    shape_bad = ~area_bad & (circ < opts.min_circularity)
-    ok = ~area_bad & ~shape_bad
+    counts = {"area": int((~size_ok).sum()), "border": int((size_ok & border).sum()), "shape": 0}
+    keep, roundish = [], []
+    for n in np.nonzero(size_ok & ~border)[0]:
+        c = contours[n]
+        perim = cv2.arcLength(c, True)
+        # pixel-count area of a blob is about its contour polygon's area + perimeter / 2
+        a_pix = cv2.contourArea(c) + 0.5 * perim + 1.0
+        if a_pix < opts.min_area_px or a_pix > opts.max_area_px:
+            counts["area"] += 1
+        else:
+            circ = 4.0 * math.pi * a_pix / (perim + math.pi) ** 2
+            if circ < opts.min_circularity:
+                counts["shape"] += 1
+            else:
+                keep.append(n)
+                roundish.append(circ >= _ROUND)
     if rejected is not None:
-        rejected["area"] += int((~size_ok).sum()) + int(area_bad.sum())
-        rejected["border"] += int((size_ok & border).sum())
-        rejected["shape"] += int(shape_bad.sum())
-    return cand[ok].tolist(), rects, (circ[ok] >= _ROUND).tolist()
+        for key, v in counts.items():
+            rejected[key] += v
+    return keep, rects, roundish
 
 
 def _recut(gray: np.ndarray, binary: np.ndarray, contours, keep, rects, bright: bool, tmap,

@@ -1,6 +1,6 @@
 """The full search's vectorised steps equal the per-blob (per-contour, per-tile) forms they
-replaced, bit for bit: the re-cut of each candidate at its own levels, the contours'
-boxes, perimeters and areas, the tiles' histograms and the colour-to-luma conversion.
+replaced, bit for bit: the re-cut of each candidate at its own levels, the tiles'
+histograms and the colour-to-luma conversion.
 
 The references below are the earlier one-by-one implementations, kept here only as the
 definition the vectorised code must reproduce (the speed work of issue 14 must not move a
@@ -14,7 +14,6 @@ import pytest
 from vps_centroid.extract import (
     ExtractOptions,
     _candidates,
-    _contour_geometry,
     _cut,
     _histogram,
     _levels_from_histogram,
@@ -131,24 +130,6 @@ def test_recut_with_nothing_to_recut():
     args = list(recut_inputs(gray, "dark"))
     args[3] = []
     assert_recut_equal(tuple(args))
-
-
-def test_contour_geometry_equals_opencv_per_contour():
-    n = 0
-    for name in ("0", "5", "9"):
-        gray = cv2.imread(str(RCT / f"{name}.png"), cv2.IMREAD_GRAYSCALE)
-        for t in (60, 127, 190):
-            contours, _ = cv2.findContours(_cut(gray, t, False), cv2.RETR_CCOMP, cv2.CHAIN_APPROX_NONE)
-            rects, per, area = _contour_geometry(contours)
-            assert np.array_equal(rects, np.array([cv2.boundingRect(c) for c in contours]))
-            assert np.array_equal(per, np.array([cv2.arcLength(c, True) for c in contours]))
-            assert np.array_equal(area, np.array([cv2.contourArea(c) for c in contours]))
-            n += len(contours)
-    assert n > 1000
-    # outlines that are not chains of neighbouring pixels take OpenCV's own routines
-    sparse = [np.array([[[0, 0]], [[5, 0]], [[5, 3]]], np.int32)]
-    rects, per, area = _contour_geometry(sparse)
-    assert per[0] == cv2.arcLength(sparse[0], True) and area[0] == cv2.contourArea(sparse[0])
 
 
 @pytest.mark.parametrize("shape", [(480, 640), (301, 437)])
