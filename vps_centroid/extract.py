@@ -39,6 +39,7 @@ quantization study and the live node use exactly the same arithmetic.
 """
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field, replace
 
@@ -497,7 +498,9 @@ def _ring_plane(stack: np.ndarray, hgt: np.ndarray, wid: np.ndarray, valid: np.n
     ys, xs = np.mgrid[:hh, :ww].astype(np.float64)
     basis = np.stack([np.ones_like(xs), xs, ys])                     # (3, H, W)
     e = edge.astype(np.float64)
-    a = np.einsum("khw,ihw,jhw->kij", e, basis, basis)
+    # sums of integer-valued products (0/1 ring weights, pixel indices): exact in any order, so
+    # two operands (the basis products formed first) give the three-operand sum, 3x faster
+    a = np.einsum("khw,ijhw->kij", e, np.einsum("ihw,jhw->ijhw", basis, basis))
     b = np.einsum("khw,ihw->ki", e * stack, basis)
     a += np.eye(3) * 1e-9
     coef = np.linalg.solve(a, b[..., None])[..., 0]                  # (K, 3)
@@ -516,20 +519,21 @@ def _cut(gray: np.ndarray, t, bright: bool) -> np.ndarray:
     return ((gray >= t) if bright else (gray <= t)).view(np.uint8) * np.uint8(255)
 
 
-def _outer_contours(binary: np.ndarray):
+def _outer_contours(binary: np.ndarray, holes: bool = True):
     """Outer boundaries of every component, also those inside another component's hole (dark
     circles on a white card lying on a dark floor: the card is a hole of the floor's blob,
     which RETR_EXTERNAL would drop with everything in it), and for each the area of its
-    holes (px^2; a donut's hole)."""
+    holes (px^2; a donut's hole; zeros when ``holes`` is False: not needed)."""
     contours, hier = cv2.findContours(binary, cv2.RETR_CCOMP, cv2.CHAIN_APPROX_NONE)
     if not contours:
         return [], np.zeros(0)
     hier = hier[0]
     outer = np.nonzero(hier[:, 3] < 0)[0]
-    holes = np.zeros(len(contours))
-    for n in np.nonzero(hier[:, 3] >= 0)[0]:
-        holes[hier[n, 3]] += cv2.contourArea(contours[n])
-    return [contours[n] for n in outer], holes[outer]
+    hole_area = np.zeros(len(contours))
+    if holes:
+        for n in np.nonzero(hier[:, 3] >= 0)[0]:
+            hole_area[hier[n, 3]] += cv2.contourArea(contours[n])
+    return [contours[n] for n in outer], hole_area[outer]
 
 
 def _levels_batch(hists: np.ndarray, width: float, polarity: str):
@@ -574,13 +578,31 @@ def _tile_levels(gray: np.ndarray, polarity: str):
     bins = [256] if gray.dtype == np.uint8 else [4096]
     rng = [0, 256] if gray.dtype == np.uint8 else [0, 65536]
     width = 1.0 if gray.dtype == np.uint8 else 16.0
-    hists = np.empty((ny * nx, bins[0]), np.float32)
-    for i in range(ny):
-        for j in range(nx):
-            sub = gray[ys[i]:ys[i + 1], xs[j]:xs[j + 1]]
-            hists[i * nx + j] = cv2.calcHist([sub], [0], None, bins, rng).ravel()
+    if gray.dtype == np.uint8 and ny * nx <= 256:
+        # every tile's histogram in one call: a 2-D histogram of (tile index, gray level)
+        hists = cv2.calcHist([_tile_index(h, w, ny, nx), gray], [0, 1], None, [ny * nx, 256],
+                             [0, ny * nx, 0, 256])
+    else:
+        hists = np.empty((ny * nx, bins[0]), np.float32)
+        for i in range(ny):
+            for j in range(nx):
+                sub = gray[ys[i]:ys[i + 1], xs[j]:xs[j + 1]]
+                hists[i * nx + j] = cv2.calcHist([sub], [0], None, bins, rng).ravel()
     bg, fg, thr = _levels_batch(hists, width, polarity)
     return ys, xs, bg.reshape(ny, nx), fg.reshape(ny, nx), thr.reshape(ny, nx)
+
+
+@functools.lru_cache(maxsize=8)
+def _tile_index(h: int, w: int, ny: int, nx: int) -> np.ndarray:
+    """(H, W) uint8: the tile (row-major, of ny x nx as :func:`_tile_levels` cuts them) of
+    each pixel; the same for every image of that size, so kept (read-only)."""
+    ys = np.linspace(0, h, ny + 1).astype(int)
+    xs = np.linspace(0, w, nx + 1).astype(int)
+    ri = np.repeat(np.arange(ny, dtype=np.uint8), np.diff(ys))
+    ci = np.repeat(np.arange(nx, dtype=np.uint8), np.diff(xs))
+    index = ri[:, None] * np.uint8(nx) + ci[None, :]
+    index.setflags(write=False)
+    return index
 
 
 def _tile_threshold(gray: np.ndarray, polarity: str, levels: GrayLevels, min_contrast: float, tiles=None):
@@ -664,43 +686,165 @@ def _recut(gray: np.ndarray, binary: np.ndarray, contours, keep, rects, bright: 
     image's are used (its histogram modes pool far more pixels: less noise, and the result
     of a plain image is exactly the whole-image rule's). Returns the re-cut binary image,
     the per-pixel threshold used (the candidates' levels painted over ``tmap`` around each),
-    and per-pixel background and circle levels (NaN where the image's levels hold)."""
+    and per-pixel background and circle levels (NaN where the image's levels hold), the
+    three maps as :class:`_LevelView` (read at a few pixels by :func:`_measure`: no
+    image-sized float arrays are made).
+
+    All candidates at once: each one's window (its box + 6 px) is laid into one mosaic, one
+    above the other with blank rows between (more than the largest structuring element
+    reaches, so each window's morphology is its own: ``cv2.erode``/``cv2.dilate`` once on the
+    mosaic), the medians come from one sort of (window, gray level) keys, and the windows are
+    painted back in candidate order (where two windows' regions overlap, the later one's
+    pixels win, as painting one by one gives)."""
     h, w = gray.shape
     out = binary.copy()
-    tpix = np.full((h, w), float(tmap)) if np.ndim(tmap) == 0 else tmap.astype(np.float64)
+    if not len(keep):
+        return (out,) + _LevelView.views(tmap)
     same = 0.1 * abs(levels.foreground - levels.background)
-    bgpix = np.full((h, w), np.nan)
-    fgpix = np.full((h, w), np.nan)
-    pad = 6
+    pad, gap = 6, 4                                  # gap > 3, the reach of the 7 x 7 element
+    kn = np.asarray(keep)
+    r = rects[kn]
+    x0, y0 = np.maximum(r[:, 0] - pad, 0), np.maximum(r[:, 1] - pad, 0)
+    x1, y1 = np.minimum(r[:, 0] + r[:, 2] + pad, w), np.minimum(r[:, 1] + r[:, 3] + pad, h)
+    hh, ww = y1 - y0, x1 - x0
+    k = len(kn)
+    oy = gap + np.concatenate([[0], np.cumsum(hh + gap)[:-1]])   # each window's first mosaic row
+    mh, mw = int(oy[-1] + hh[-1] + gap), int(ww.max() + 2 * gap)
+    rows = np.arange(int(hh.sum())) - np.repeat(np.cumsum(hh) - hh - oy, hh)   # every window row
+    row_win = np.full(mh, -1, np.int64)              # the window of each mosaic row (-1: blank)
+    row_win[rows] = np.repeat(np.arange(k), hh)
+    cols = np.arange(mw)
+    inside = (row_win >= 0)[:, None] & (cols >= gap) & (cols < gap + ww[row_win][:, None])
+    m_gray = np.zeros((mh, mw), gray.dtype)
+    m_bin = np.zeros((mh, mw), np.uint8)
+    shift = np.stack([gap - x0, oy - y0], axis=1).astype(np.int32).reshape(k, 1, 2)
+    shifted = []
+    # plain ints in the loop (numpy scalars make each slice several times dearer)
+    for n, (c, a, b, d, ya, yb, xa, xb) in enumerate(zip(kn.tolist(), oy.tolist(), (oy + hh).tolist(),
+                                                            (gap + ww).tolist(), y0.tolist(), y1.tolist(),
+                                                            x0.tolist(), x1.tolist())):
+        m_gray[a:b, gap:d] = gray[ya:yb, xa:xb]
+        m_bin[a:b, gap:d] = binary[ya:yb, xa:xb]
+        shifted.append(contours[c] + shift[n])
+    own = np.zeros((mh, mw), np.uint8)
+    # one row of the mosaic crosses one window only, so one fill of all outlines is each one's own fill
+    cv2.drawContours(own, shifted, -1, 1, thickness=-1)
+    mine = own > 0
     k3, k5, k7 = (np.ones((n, n), np.uint8) for n in (3, 5, 7))
-    for n in keep:
-        x, y, bw, bh = (int(v) for v in rects[n])
-        x0, y0, x1, y1 = max(x - pad, 0), max(y - pad, 0), min(x + bw + pad, w), min(y + bh + pad, h)
-        sub = gray[y0:y1, x0:x1]
-        own = np.zeros(sub.shape, np.uint8)
-        cv2.drawContours(own, [contours[n]], -1, 1, thickness=-1, offset=(-x0, -y0))
-        inner = cv2.erode(own, k3)
-        if inner.sum() < 3:
-            inner = own
-        others = cv2.dilate(((binary[y0:y1, x0:x1] > 0) & (own == 0)).view(np.uint8), k3)
-        ring = (cv2.dilate(own, k5) == 0) & (others == 0)
-        if ring.sum() < 8:
-            continue
-        bg = float(np.median(sub[ring]))
-        fg = float(np.median(sub[inner > 0]))
-        t = 0.5 * (bg + fg)
-        local = abs(bg - levels.background) > same or abs(fg - levels.foreground) > same
-        if not local:
-            t = levels.threshold
-        region = (cv2.dilate(own, k7) > 0) & (others == 0)
-        cut = (sub >= t) if bright else (sub <= t)
-        o = out[y0:y1, x0:x1]
-        o[region] = np.where(cut[region], 255, 0)
-        tpix[y0:y1, x0:x1][region] = t
-        if local:
-            bgpix[y0:y1, x0:x1][region] = bg
-            fgpix[y0:y1, x0:x1][region] = fg
-    return out, tpix, bgpix, fgpix
+    # erosion as within a window alone: outside the window counts as set (OpenCV's border for erode)
+    inner = (cv2.erode(own | ~inside.view(np.uint8) & 1, k3) > 0) & mine
+    clear = (cv2.dilate(((m_bin > 0) & ~mine).view(np.uint8), k3) == 0) & inside   # no other blob near
+    ring = (cv2.dilate(own, k5) == 0) & clear
+    region = (cv2.dilate(own, k7) > 0) & clear
+
+    bounds = np.append(oy, mh) * mw                 # each window's first mosaic pixel (flat), and the end
+
+    def pixels(mask):
+        """Flat mosaic indices under ``mask`` (window order) and their count per window
+        (1-D indexing: far faster than 2-D boolean indexing on these narrow rows)."""
+        idx = np.flatnonzero(mask)
+        return idx, np.diff(np.searchsorted(idx, bounds))
+
+    gray_f = m_gray.ravel()
+    inner_idx, inner_n = pixels(inner)
+    few = (inner_n < 3)[row_win][:, None]                     # blank rows: ``mine`` is empty there
+    fg_idx, fg_n = pixels(inner | (mine & few))
+    ring_idx, ring_n = pixels(ring)
+    bg = _window_medians(gray_f[ring_idx], ring_n)
+    fg = _window_medians(gray_f[fg_idx], fg_n)
+    use = ring_n >= 8
+    local = use & ((np.abs(bg - levels.background) > same) | (np.abs(fg - levels.foreground) > same))
+    t = np.where(local, 0.5 * (bg + fg), levels.threshold)
+    idx, count = pixels(region & use[row_win][:, None])       # in window order (stacked in order)
+    n_of = np.repeat(np.arange(k), count)
+    # image index of each mosaic row's column 0, less the row's own start
+    row_at = (y0[row_win] - oy[row_win] + np.arange(mh)) * w + x0[row_win] - gap - np.arange(mh) * mw
+    flat = idx + row_at[idx // mw]
+    g = gray_f[idx]
+    t_px = t[n_of]
+    cut = (g >= t_px) if bright else (g <= t_px)
+    last = _last_writer(flat, h * w)                 # (H*W,) index into flat of each pixel's last write
+    fin = last[flat] == np.arange(len(flat))
+    out.ravel()[flat[fin]] = np.where(cut[fin], 255, 0)
+    win_t = _PixelWindow(w, last, n_of)
+    win_local = None
+    if local.any():
+        sel = np.nonzero(local[n_of])[0]
+        win_local = _PixelWindow(w, _last_writer(flat[sel], h * w), n_of[sel])
+    return (out,) + _LevelView.views(tmap, (win_t, t), (win_local, bg), (win_local, fg))
+
+
+def _window_medians(values: np.ndarray, counts: np.ndarray) -> np.ndarray:
+    """(K,) float64: ``np.median`` of each window's ``values`` (grouped by window in order,
+    ``counts`` per window; NaN where a window has none): from one histogram per window
+    (8-bit images) or one sort of (window, value) keys."""
+    k = len(counts)
+    med = np.full(k, np.nan)
+    has = np.nonzero(counts > 0)[0]
+    lo_rank, hi_rank = (counts[has] - 1) // 2, counts[has] // 2
+    owner = np.repeat(np.arange(k), counts)
+    if values.dtype == np.uint8:
+        hist = np.bincount(owner * 256 + values, minlength=k * 256).reshape(k, 256)
+        cum = np.cumsum(hist, axis=1)[has]
+        # the value of rank r: the first level whose cumulative count exceeds r
+        lo = np.count_nonzero(cum <= lo_rank[:, None], axis=1)
+        hi = np.count_nonzero(cum <= hi_rank[:, None], axis=1)
+    else:
+        key = np.sort(owner * 65536 + values)
+        start = (np.cumsum(counts) - counts)[has]
+        lo = key[start + lo_rank] - has * 65536
+        hi = key[start + hi_rank] - has * 65536
+    med[has] = (lo.astype(np.float64) + hi.astype(np.float64)) / 2.0
+    return med
+
+
+def _last_writer(flat: np.ndarray, size: int) -> np.ndarray:
+    """(size,) for each pixel the index into ``flat`` (pixel indices in painting order) of its
+    last write, -1 where none: painting in order leaves what this write put."""
+    last = np.full(size, -1, np.int32)
+    np.maximum.at(last, flat, np.arange(len(flat), dtype=np.int32))
+    return last
+
+
+class _PixelWindow:
+    """Which window painted each pixel last (-1: none), from :func:`_last_writer`'s result
+    and the window of each write."""
+
+    def __init__(self, width: int, last: np.ndarray, window_of_write: np.ndarray):
+        self.width, self.last, self.window_of_write = width, last, window_of_write
+
+    def __call__(self, ys: np.ndarray, xs: np.ndarray) -> np.ndarray:
+        i = self.last[ys * self.width + xs]
+        if not len(self.window_of_write):                  # nothing was painted
+            return np.full(len(ys), -1, np.int64)
+        return np.where(i >= 0, self.window_of_write[np.maximum(i, 0)], -1)
+
+
+class _LevelView:
+    """The per-pixel threshold, background or circle level after :func:`_recut`, indexed like
+    an (H, W) float64 array by ``[ys, xs]`` (integer arrays): the level of the window that
+    painted the pixel last (for background and circle level: the last window cut at its own
+    levels), else ``base`` (the threshold map ``tmap``; NaN for the levels)."""
+
+    def __init__(self, base, painted):
+        self.base, self.painted = base, painted
+
+    @staticmethod
+    def views(tmap, *painted):
+        """The (threshold, background, circle level) views; ``painted`` holds (windows,
+        per-window values) for each, or is empty (nothing re-cut)."""
+        painted = painted or ((None, None),) * 3
+        return tuple(_LevelView(base, p) for base, p in zip((tmap, np.nan, np.nan), painted))
+
+    def __getitem__(self, yx):
+        ys, xs = (np.asarray(v, np.int64).reshape(-1) for v in yx)
+        base = (self.base[ys, xs].astype(np.float64) if np.ndim(self.base)
+                else np.full(len(ys), float(self.base)))
+        windows, values = self.painted
+        if windows is None:
+            return base
+        n = windows(ys, xs)
+        return np.where(n >= 0, values[np.maximum(n, 0)], base)
 
 
 def _too_busy(binary: np.ndarray, opts: ExtractOptions) -> str:
@@ -741,7 +885,7 @@ def _extract_one(gray: np.ndarray, opts: ExtractOptions, polarity: str, levels: 
         binary = _cut(gray, float(opts.threshold), bright)
     busy = _too_busy(binary, opts)
     if local and not busy:
-        contours, _ = _outer_contours(binary)
+        contours, _ = _outer_contours(binary, holes=False)
         busy = _too_many_blobs(contours, opts)
         if contours and not busy:
             keep0, rects0, _ = _candidates(contours, w_img, h_img, opts, None)
@@ -831,15 +975,10 @@ def _measure(gray: np.ndarray, binary, contours, hole_area, keep, rects, roundis
         ii = np.arange(hh)[None, :, None]
         jj = np.arange(ww)[None, None, :]
         valid = (ii < hgt[:, None, None]) & (jj < wid[:, None, None])
-    for n in np.nonzero(hits.any(axis=1))[0]:
-        shape, off = (int(hgt[n]), int(wid[n])), (-int(x0[n]), -int(y0[n]))
-        own = np.zeros(shape, np.uint8)
-        cv2.drawContours(own, [contours[keep[n]]], -1, 1, thickness=-1, offset=off)
-        # the other blobs are the window's pixels past the threshold outside this blob (their
-        # holes stay: a card lying in a dark blob's hole keeps its plate pixels)
-        other = (_window_of(binary, y0[n], y1[n], x0[n], x1[n]) > 0) & (own == 0)
-        other = cv2.dilate(other.view(np.uint8), np.ones((3, 3), np.uint8))
-        valid[n, : shape[0], : shape[1]] &= ~((other > 0) & (own == 0))
+    hit = np.nonzero(hits.any(axis=1))[0]
+    if len(hit):
+        valid[hit] &= ~_other_blobs(binary, [contours[keep[n]] for n in hit], x0[hit], y0[hit], x1[hit],
+                                    y1[hit], hh, ww)
     # pixels past the threshold in a window belong to its blob: other blobs' pixels are
     # outside ``valid`` (so no separate bounding-box mask is needed)
     if stack.dtype.kind == "u" and not local and k and np.all(t_k == t_k[0]):
@@ -932,6 +1071,31 @@ def _windows(gray: np.ndarray, y0: np.ndarray, x0: np.ndarray, hh: int, ww: int)
 
 def _window_of(binary, y0, y1, x0, x1) -> np.ndarray:
     return binary(y0, y1, x0, x1) if callable(binary) else binary[y0:y1, x0:x1]
+
+
+def _other_blobs(binary, contours, x0, y0, x1, y1, hh: int, ww: int) -> np.ndarray:
+    """(M, hh, ww) bool: in each window ``[y0:y1, x0:x1]`` of ``binary``, the pixels of other
+    blobs than the window's own (outline ``contours[m]``, filled) and of their 1-px rim.
+
+    The other blobs are the window's pixels past the threshold outside its own filled outline
+    (their holes stay: a card lying in a dark blob's hole keeps its plate pixels). All windows
+    at once: stacked one above the other with a blank row and column after each, so one
+    ``cv2.drawContours`` fills every outline (a mosaic row crosses one window only) and one 3 x 3
+    ``cv2.dilate`` grows every window's other blobs as on the window alone."""
+    m = len(contours)
+    ch, cw = hh + 1, ww + 1
+    bin_m = np.zeros((m * ch, cw), np.uint8)
+    shifted = []
+    shift = np.stack([-x0, np.arange(m) * ch - y0], axis=1).astype(np.int32).reshape(m, 1, 2)
+    for n, (ya, yb, xa, xb) in enumerate(zip(y0.tolist(), y1.tolist(), x0.tolist(), x1.tolist())):
+        a = n * ch
+        bin_m[a:a + yb - ya, : xb - xa] = _window_of(binary, ya, yb, xa, xb)
+        shifted.append(contours[n] + shift[n])
+    own = np.zeros((m * ch, cw), np.uint8)
+    cv2.drawContours(own, shifted, -1, 1, thickness=-1)
+    mine = own > 0
+    other = cv2.dilate(((bin_m > 0) & ~mine).view(np.uint8), np.ones((3, 3), np.uint8))
+    return ((other > 0) & ~mine).reshape(m, ch, cw)[:, :hh, :ww]
 
 
 def extract(image, options: ExtractOptions | None = None, **overrides) -> Features:
