@@ -6,8 +6,22 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from vps_analysis.gap.diagnose import DRIFT_MIN_S, WOBBLE_MAX_S, EffectFit, _cannot_tell, _periodic_choice, _reduction, _wave_alias
+from vps_analysis.gap.diagnose import (
+    DRIFT_MIN_S,
+    TIE_Z,
+    WOBBLE_MAX_S,
+    EffectFit,
+    _cannot_tell,
+    _line_coherence,
+    _periodic_choice,
+    _periodic_physics,
+    _reduction,
+    _tie,
+    _tie_items,
+    _wave_alias,
+)
 from vps_analysis.gap.signature import Selection
+from vps_analysis.gap.verdict import decide, parse, sentence
 
 FPS = 15.0
 
@@ -17,7 +31,7 @@ def _ctx(shift, n=750, floor=0.4, floor_hi=1.0, noise=0.0005, seed=0):
     t = np.arange(n) / FPS
     rng = np.random.default_rng(seed)
     xy = shift(t)[:, None, :] + noise * rng.standard_normal((n, 36, 2))
-    rec = SimpleNamespace(xy=xy, t_s=t, n_frames=n, ids=np.arange(36))
+    rec = SimpleNamespace(xy=xy, t_s=t, n_frames=n, ids=np.arange(36), fps=FPS)
     sp = SimpleNamespace(floor=floor, floor_hi=floor_hi, names=["cm_std_x", "cm_std_y"],
                          base_vec=np.log([noise / 6, noise / 6]))
     sel = {"all": Selection(((0, n // 2), (n // 2, n)), tuple(range(36)))}
@@ -119,3 +133,96 @@ def test_a_period_at_a_waves_frame_alias_is_the_waves_own():
     assert "harmonic 2" in _wave_alias(1.0 / 7.0, 27371.0, 15.0)     # 2 x 0.7333 -> 0.4667: 7 Hz
     assert _wave_alias(0.27, 27371.0, 15.0) == ""
     assert _wave_alias(5.0, 27371.0, 15.0) == ""
+
+
+def _held(pred, rec, u=1.0):
+    """A held-out space whose model vector is ``pred[effect name]`` (the fixed effects ignored)."""
+    return SimpleNamespace(model_vec=lambda effects: pred[effects[-1][0]], z=lambda m: (rec - m) / u)
+
+
+def test_two_candidates_that_fit_the_held_out_data_alike_tie():
+    rng = np.random.default_rng(3)
+    rec = rng.standard_normal(40)
+    a, b = _fit("sync_wobble", 21.0), _fit("slow_drift", 21.0)
+    ctx = SimpleNamespace(rec=SimpleNamespace(n_frames=750))
+    # the two models' predictions differ by 0.05 z per statistic: far inside the recording's noise
+    ctx.spaces = {"both_held": _held({"sync_wobble": rec + 0.05, "slow_drift": rec - 0.05 * np.sign(rec)}, rec)}
+    tie, d, s, need = _tie(a, b, [], ctx)
+    assert tie and abs(d) <= TIE_Z * s
+    # standard error of the difference: 2 sqrt(sum (za - zb)^2) / N
+    za, zb = -0.05 * np.ones(40), 0.05 * np.sign(rec)
+    assert s == pytest.approx(2 * math.sqrt(np.sum((za - zb) ** 2)) / 40)
+    # one model off by 3 z in every statistic: no tie, and the better one is clear
+    ctx.spaces = {"both_held": _held({"sync_wobble": rec, "slow_drift": rec + 3.0}, rec)}
+    tie, d, s, need = _tie(a, b, [], ctx)
+    assert not tie and d == pytest.approx(9.0) and d / s == pytest.approx(3.0 * math.sqrt(40) / 2)
+
+
+def test_the_length_a_tie_needs_scales_as_the_square_of_its_shortfall():
+    rec = np.zeros(40)
+    ctx = SimpleNamespace(rec=SimpleNamespace(n_frames=750))
+    # z differs by 0.1 in every statistic with the same sign: d = 0.01, s = 2 * 0.1 * sqrt(40) / 40
+    ctx.spaces = {"both_held": _held({"sync_wobble": rec, "slow_drift": rec + 0.1}, rec)}
+    tie, d, s, need = _tie(_fit("sync_wobble", 21.0), _fit("slow_drift", 21.0), [], ctx)
+    r = d / s
+    assert tie and need == pytest.approx(750 * (TIE_Z / r) ** 2)
+
+
+def _ctx_with(shift, fixed_disp, n=750):
+    ctx = _ctx(shift, n=n)
+    px = SimpleNamespace(displacement=lambda name, params: fixed_disp)
+    ctx.spaces["all"].reps, ctx.spaces["all"].proxies = [None, None], [px, px]
+    return ctx
+
+
+def test_the_physics_reads_the_common_mode_without_the_other_chosen_effects():
+    # a 21 s triangle in x and a dropout's -1 px step in y: before the dropout is removed its
+    # step reads as a y component (a wobble); with it removed the triangle's 3rd harmonic says drift
+    n = 750
+    t = np.arange(n) / FPS
+    step = np.zeros((n, 36, 2))
+    step[(t >= 27.0) & (t < 35.0), :, 1] = -1.0
+    tri = _triangle(21.0, 0.06)
+
+    def shift(t_):
+        return tri(t_) + step[:, 0, :]
+    ctx = _ctx_with(shift, step, n)
+    assert _periodic_physics(ctx, 21.0) == "wobble"
+    assert _periodic_physics(ctx, 21.0, [("dropout", {})]) == "drift"
+    # a pure sinusoid between the ranges in x: the physics cannot decide
+    ctx = _ctx_with(_sine(21.0, 0.06), np.zeros((n, 36, 2)), n)
+    assert _periodic_physics(ctx, 21.0, [("dropout", {})]) == ""
+
+
+def test_a_tie_the_physics_cannot_decide_is_cannot_tell_with_the_length():
+    ties = [("sync_wobble", "slow_drift", 0.12, 0.9, 3000.0, True)]
+    c = _tie_items(ties, ["sync_wobble", "dropout"], 15.0, 750)
+    assert len(c) == 1 and c[0]["effects"] == ["sync_wobble", "slow_drift"]
+    assert c[0]["frames_needed"] == 3000 and c[0]["seconds_needed"] == pytest.approx(200.0)
+    v = decide(["sync_wobble", "dropout"], 395.0, 1.43, 2.0, c)
+    assert v == "cannot tell"
+    text = sentence(v, ["sync_wobble", "dropout"], cannot=c)
+    assert parse(text) == "cannot tell" and "sync_wobble and slow_drift" in text and "3000 frames (200 s)" in text
+    # the tie's loser chosen after all (a swap), or the winner dropped: no item
+    assert _tie_items(ties, ["slow_drift", "dropout"], 15.0, 750) == []
+    assert _tie_items(ties, ["sync_wobble", "slow_drift"], 15.0, 750) == []
+
+
+def test_a_wobble_is_a_spectral_line_and_band_limited_motion_is_not():
+    from scipy import signal
+    n = 750
+    ctx = _ctx(_sine(0.66, 0.01, 0.008), n=n)
+    ctx.sel["time_held"] = Selection(((n // 2, n),), tuple(range(36)))
+    R, K = _line_coherence(ctx, 0.66)
+    assert K == 8 and R > 0.9
+    # the test set's vibration: 4th-order Butterworth band 0.3-2 Hz, its strongest bin near 0.66 s
+    b, a = signal.butter(4, [0.3 / 7.5, 2.0 / 7.5], btype="band")
+    rs = []
+    for seed in range(8):
+        v = signal.filtfilt(b, a, np.random.default_rng(seed).standard_normal((n + 400, 2)), axis=0)[200:-200]
+        v = 0.012 * v / v.std(0)
+        ctx = _ctx(lambda t_, v=v: v, n=n, seed=seed)
+        ctx.sel["time_held"] = Selection(((n // 2, n),), tuple(range(36)))
+        rs.append(_line_coherence(ctx, 0.66)[0])
+    # random motion: 1/K on average (K = 8)
+    assert np.median(rs) < 0.35 and np.mean(rs) < 0.3

@@ -68,3 +68,30 @@ def test_a_predicted_zero_is_a_floor_not_a_division():
     assert math.exp(flog("noise_circle", 0.13) - flog("noise_circle", 0.0)) < 20
     # far above the floor the log is the plain log
     assert abs(flog("std_x", 0.003) - math.log(0.003)) < 1e-3
+
+
+def test_a_tie_reaches_every_output_as_one_cannot_tell(tmp_path):
+    """A tie the physics cannot decide goes through the one-verdict path: CLI line, JSON and
+    gap.md / gap.html state the same ``cannot tell`` sentence, with the length that would do."""
+    from vps_analysis.commands.gap import cli_lines
+    from vps_analysis.gap.diagnose import Diagnosis, EffectFit, _tie_items
+    from vps_analysis.gap.report import write_report
+
+    w = EffectFit("sync_wobble", {"amplitude_x_px": 0.06, "amplitude_y_px": 0.001, "period_s": 20.9,
+                                  "amplitude_kind": "peak"}, 395.0, 178.02, 300.0, 120.0, "time", selected=True)
+    dr = EffectFit("slow_drift", {"amplitude_px": 0.06, "period_s": 21.0, "amplitude_kind": "peak"}, 395.0, 178.14,
+                   290.0, 118.0, "features")
+    cannot = _tie_items([("sync_wobble", "slow_drift", 0.12, 0.8, 2400.0, True)], ["sync_wobble"], 15.0, 750)
+    v = decide(["sync_wobble"], 300.0, 1.4, 2.0, cannot, heldout_floor=0.5)
+    d = Diagnosis(where=[], effects=[w, dr], diagnosis=["sync_wobble"], unexplained=False, floor=0.5, gap=395.0,
+                  gap_after=178.02, heldout={"split": "x", "gap_before": 300.0, "gap_after": 1.4, "floor": 0.5,
+                                             "floor_hi": 2.0},
+                  not_identifiable={}, confounders=[], remaining=[], baseline={}, verdict=v,
+                  verdict_text=sentence(v, ["sync_wobble"], cannot=cannot), cannot_tell=cannot)
+    res = d.to_dict()
+    write_report(res, {}, tmp_path, fps=15.0)
+    problems = check_outputs("\n".join(cli_lines(d, res)), res, (tmp_path / "gap.md").read_text(),
+                             (tmp_path / "gap.html").read_text())
+    assert problems == []
+    assert res["verdict"] == "cannot tell" and "2400 frames (160 s)" in res["verdict_text"]
+    assert "sync_wobble and slow_drift fit this recording equally" in res["verdict_text"]

@@ -36,7 +36,13 @@ a chain can have both. A periodic common mode is fitted both as ``sync_wobble`` 
 amplitudes) and as ``slow_drift`` (horizontal only); on a sinusoid in x they fit alike, so
 physics names it, not the ranking (``_periodic_choice``): periods below 15 s are a sync
 wobble, above 30 s a drift, and between them a component in y makes a wobble and a waveform
-with a 3rd harmonic stronger than the 2nd (a triangle) a drift.
+with a 3rd harmonic stronger than the 2nd (a triangle) a drift; the harmonics are read after
+the other chosen effects are removed from the common mode. A sync wobble must be a spectral
+line (``_line_coherence``: its phase holds over the held-out segments; the strongest bin of a
+band-limited vibration's does not). Any two candidates whose held-out gaps (odd blocks x
+held-out features, data neither fit saw) differ by less than ``TIE_Z`` standard errors of the
+difference tie (``_tie``): the physics decides when it can, else the verdict is ``cannot tell``
+with both named and the length that would do.
 
 The signal-stage effects (:mod:`vps_analysis.gap.signal`) are candidates when a pixel
 statistic they move stands out of the baseline (z > 3): ``lowpass`` when the edges are wider
@@ -638,9 +644,35 @@ HARMONIC_Z = 4.0
 HARMONIC_FRACTION = 0.04
 
 
-def _harmonics(ctx, period_s: float) -> tuple[np.ndarray, np.ndarray, float]:
-    """Amplitudes of harmonics 1-3 of the common mode at ``period_s``: (x (3,), y (3,), se)."""
+def _fixed_cm(ctx, fixed, key: str = "all") -> np.ndarray:
+    """Mean common mode (F_sel, 2) px the ``fixed`` effects add (over the replicas' proxies;
+    block means removed), on the selection ``key`` (the whole recording by default)."""
+    sel = ctx.sel[key]
+    fe = np.asarray(sel.features)
+    out = None
+    sp = ctx.spaces["all"]
+    for px in sp.proxies:
+        d = sum(px.displacement(n, p) for n, p in fixed if _kind(n) != "signal")
+        if isinstance(d, int):
+            return None
+        cms = []
+        for a, b in sel.blocks:
+            r = np.nan_to_num(d[a:b][:, fe] - np.nanmean(d[a:b][:, fe], 0))
+            cms.append(r.mean(1))
+        c = np.concatenate(cms)
+        out = c if out is None else out + c
+    return out / len(sp.reps)
+
+
+def _harmonics(ctx, period_s: float, fixed=()) -> tuple[np.ndarray, np.ndarray, float]:
+    """Amplitudes of harmonics 1-3 of the common mode at ``period_s``: (x (3,), y (3,), se);
+    the common mode of the ``fixed`` effects (the others already chosen: a dropout's step in
+    y would otherwise read as a y component) is removed first."""
     cm, t, blk = _cm(ctx.rec, ctx.sel["all"])
+    if fixed:
+        fcm = _fixed_cm(ctx, fixed)
+        if fcm is not None:
+            cm = cm - fcm
     w = 2 * math.pi / period_s
     cols = [f(k * w * t) for k in (1, 2, 3) for f in (np.sin, np.cos)]
     A = np.concatenate([np.stack(cols, 1), blk], 1)
@@ -654,7 +686,7 @@ def _harmonics(ctx, period_s: float) -> tuple[np.ndarray, np.ndarray, float]:
     return amps[0], amps[1], sig * math.sqrt(2.0 / max(t.size, 1))
 
 
-def _periodic_choice(best: EffectFit, usable: list, ctx: _Ctx) -> EffectFit:
+def _periodic_choice(best: EffectFit, usable: list, ctx: _Ctx, fixed=()) -> EffectFit:
     """Name a periodic common-mode component: ``sync_wobble`` or ``slow_drift``, by physics.
 
     Both models are fitted over overlapping periods (each on its own split), and on a
@@ -669,23 +701,135 @@ def _periodic_choice(best: EffectFit, usable: list, ctx: _Ctx) -> EffectFit:
       1/9) makes it a drift.
 
     Between the two period limits with neither sign, the period decides against the geometric
-    midpoint of the two limits.
+    midpoint of the two limits, unless the two fit equally (:func:`_tie`): then the physics
+    cannot decide within this recording and the verdict is ``cannot tell`` (the diagnosis's
+    final re-check, with the other chosen effects removed from the common mode first).
     """
     other = next((e for e in usable if _role(e.name) and _role(e.name) != _role(best.name)), None)
     if other is None:
         return best
     w, d = (best, other) if _role(best.name) == "wobble" else (other, best)
-    P = float(best.params["period_s"])
+    role = _periodic_physics(ctx, float(best.params["period_s"]), fixed)
+    if role == "wobble":
+        return w
+    if role == "drift":
+        return d
+    return w if float(best.params["period_s"]) < math.sqrt(DRIFT_MIN_S * WOBBLE_MAX_S) else d
+
+
+def _periodic_physics(ctx, P: float, fixed=()) -> str:
+    """``"wobble"``, ``"drift"`` or ``""`` (the physics cannot decide within this recording)
+    for a periodic common mode of period ``P`` (see :func:`_periodic_choice`)."""
     if P < DRIFT_MIN_S:
-        return w
-    hx, hy, se = _harmonics(ctx, P)
+        return "wobble"
+    hx, hy, se = _harmonics(ctx, P, fixed)
     if hy[0] > HARMONIC_Z * se and hy[0] >= 0.3 * hx[0]:
-        return w
+        return "wobble"
     if P > WOBBLE_MAX_S:
-        return d
+        return "drift"
     if hx[2] > HARMONIC_Z * se and hx[2] >= HARMONIC_FRACTION * hx[0] and hx[2] > hx[1]:
-        return d
-    return w if P < math.sqrt(DRIFT_MIN_S * WOBBLE_MAX_S) else d
+        return "drift"
+    return ""
+
+
+#: segments of at least this length (s, and one period) for the spectral-line test
+LINE_SEGMENT_S = 3.0
+#: a wobble is a spectral line when the noise-corrected phase coherence of its segments is
+#: at least this (1: the same phase in every segment; random band-limited motion gives 1/K)
+LINE_COHERENCE_MIN = 0.35
+#: the test needs at least this many held-out segments
+LINE_SEGMENTS_MIN = 4
+
+
+def _line_coherence(ctx, P: float, fixed=()) -> tuple[float, int]:
+    """Is the common mode's component at period ``P`` a spectral line (a sync wobble keeps its
+    phase), or the strongest bin of band-limited random motion (a vibration's phase wanders)?
+
+    On the held-out time blocks (the period was searched on the others), cut into K segments
+    of ``max(P, LINE_SEGMENT_S)``, each segment's complex amplitude ``c_k`` at ``P`` (least
+    squares, x and y) gives ``R = (|sum c_k|^2 - K n) / (K (sum |c_k|^2 - K n))``, ``n`` the
+    baseline's white common-mode noise in one ``|c|^2`` (``4 sigma^2 / L``): 1 for a line, 1/K
+    on average for random motion. Returns (R, K); R is NaN when nothing above the noise
+    is left to judge or K < ``LINE_SEGMENTS_MIN``.
+    """
+    sel = ctx.sel["time_held"]
+    cm, t, _ = _cm(ctx.rec, sel)
+    if fixed:
+        fcm = _fixed_cm(ctx, fixed, "time_held")
+        if fcm is not None:
+            cm = cm - fcm
+    fps = ctx.rec.fps
+    L = int(round(max(P, LINE_SEGMENT_S) * fps))
+    w = 2 * math.pi / P
+    cs = []
+    pos = 0
+    for a, b in sel.blocks:
+        n_b = b - a
+        for k in range(n_b // max(L, 1)):
+            i = pos + k * L
+            tt, v = t[i:i + L], cm[i:i + L]
+            A = np.stack([np.sin(w * tt), np.cos(w * tt), np.ones_like(tt)], 1)
+            c, *_ = np.linalg.lstsq(A, v, rcond=None)
+            cs.append(c[0] + 1j * c[1])                 # (2,) complex: x, y
+        pos += n_b
+    K = len(cs)
+    if K < LINE_SEGMENTS_MIN:
+        return float("nan"), K
+    c = np.array(cs)
+    s_all = ctx.spaces["all"]
+    sig2 = np.array([math.exp(2 * s_all.base_vec[s_all.names.index(k)]) for k in ("cm_std_x", "cm_std_y")])
+    noise = float(np.sum(4.0 * sig2 / L))
+    num = float(np.sum(np.abs(c.sum(0)) ** 2)) - K * noise
+    den = float(np.sum(np.abs(c) ** 2)) - K * noise
+    if den <= 0:
+        return float("nan"), K
+    return num / (K * den), K
+
+
+def _periodic_frames_needed(ctx, P: float, amp_px: float, fixed=()) -> float:
+    """Frames that would let the waveform decide between a sinusoidal wobble and a triangular
+    drift of period ``P`` and fundamental ``amp_px``: a triangle's 3rd harmonic (1/9 of its
+    fundamental) must stand ``HARMONIC_Z`` standard errors out (the standard error falls as
+    1/sqrt(frames)); NaN when it cannot."""
+    _, _, se = _harmonics(ctx, P, fixed)
+    n = ctx.rec.n_frames
+    h3 = amp_px / 9.0
+    if not (h3 > 0 and se > 0):
+        return float("nan")
+    return float(n * max((HARMONIC_Z * se / h3) ** 2, 1.0))
+
+
+#: two candidates tie when their held-out gaps differ by less than this many standard errors
+#: of the difference (the recording's own sampling noise, see :func:`_tie`)
+TIE_Z = 2.0
+#: a tie's "length that would do" is not stated beyond this many times the recording
+TIE_MAX_FACTOR = 100.0
+
+
+def _tie(a: EffectFit, b: EffectFit, fixed, ctx) -> tuple[bool, float, float, float]:
+    """Do fits ``a`` and ``b`` (each added to ``fixed``) explain the data equally?
+
+    Both are judged on the same held-out data, odd time blocks x the held-out features (no
+    fit of either split has seen it). With ``z_a``, ``z_b`` the statistics' z of the two models
+    and N statistics, the gaps differ by ``d = mean(z_b^2 - z_a^2)``; the recording's own
+    sampling noise (one unit of z per statistic) moves it by ``2 sqrt(sum (z_a - z_b)^2) / N``
+    (its standard error ``s``). A tie: ``|d| <= TIE_Z s``. Returns (tie, d, s, frames needed),
+    the last from the z scaling as sqrt(frames): ``d / s`` grows as sqrt(frames).
+    """
+    held = ctx.spaces["both_held"]
+    za = held.z(held.model_vec(list(fixed) + [(a.name, a.params)]))
+    zb = held.z(held.model_vec(list(fixed) + [(b.name, b.params)]))
+    ok = np.isfinite(za) & np.isfinite(zb)
+    za, zb = za[ok], zb[ok]
+    N = max(za.size, 1)
+    d = float(np.mean(zb * zb - za * za))
+    s = float(2.0 * math.sqrt(float(np.sum((za - zb) ** 2))) / N)
+    tie = abs(d) <= TIE_Z * s
+    r = abs(d) / s if s > 0 else 0.0
+    n = ctx.rec.n_frames
+    need = n * (TIE_Z / r) ** 2 if r > 0 else float("inf")
+    need = float(need) if need <= TIE_MAX_FACTOR * n else float("nan")
+    return bool(tie), d, s, max(need, float(n)) if math.isfinite(need) else need
 
 
 #: an effect is fitted only when one of the statistics it moves (its ``GAP.stats``) stands out
@@ -733,6 +877,26 @@ def _cannot_tell(chosen, effects, ctx, fps, n_blocks, zs, candidates, above_floo
             what = "a static pattern in the mean positions" if g.static else "a pattern between features"
             out.append({"effects": [name], "reason": f"{what}, but too few features for a held-out spatial split "
                         f"(>= {2 * n} needed)", "frames_needed": float("nan"), "seconds_needed": float("nan")})
+    return out
+
+
+def _tie_items(ties, selected_names, fps, n_frames) -> list:
+    """``cannot tell`` items of the ties still standing (the chosen effect kept)."""
+    out, seen = [], set()
+    for a, b, d, s, need, periodic in ties:
+        if a not in selected_names or b in selected_names or (a, b) in seen:
+            continue
+        seen.add((a, b))
+        why = (" and the physics (period range, waveform, axes) cannot tell them apart within it" if periodic
+               else ", and no rule of the catalogue's physics tells them apart")
+        item = {"effects": [a, b],
+                "reason": f"{a} and {b} fit this recording equally (held-out gaps differ by {abs(d):.3g}, "
+                          f"within {TIE_Z:g} standard errors of {s:.3g}){why}",
+                "frames_needed": float("nan"), "seconds_needed": float("nan")}
+        if math.isfinite(need):
+            n = int(math.ceil(max(need, n_frames)))
+            item.update(frames_needed=n, seconds_needed=n / fps)
+        out.append(item)
     return out
 
 
@@ -813,6 +977,7 @@ def diagnose(rec: Observations, baseline: Baseline, camera: CameraModel, target:
     chosen: list[EffectFit] = []
     confounders = []
     cur = gap0
+    ties = []    # (chosen, tied with, gap difference, its standard error, frames needed, periodic pair)
 
     def flagged(e):
         return bool(e.note) and ("confounder" in e.note or "rather than" in e.note or "trend" in e.note
@@ -824,6 +989,13 @@ def diagnose(rec: Observations, baseline: Baseline, camera: CameraModel, target:
             al = _wave_alias(params["period_s"], wave.frequency_hz, fps)
             if al:
                 note = al
+        if _role(name) == "wobble" and not note:
+            # a sync wobble is a spectral line: its phase holds from segment to segment
+            R, K = _line_coherence(ctx, float(params["period_s"]), fixed)
+            if R < LINE_COHERENCE_MIN:
+                note = (f"the component at {float(params['period_s']):.3g} s is no spectral line (phase "
+                        f"coherence {R:.2f} over {K} held-out segments; a wobble keeps its phase, 1.0): the "
+                        f"strongest part of band-limited random motion rather than a sync wobble")
         held = ctx.spaces[f"{_split(name)}_held"]
         return EffectFit(name, params, before, s_all.gap(fixed + [(name, params)]), held.gap(fixed),
                          held.gap(fixed + [(name, params)]), _split(name), note=note)
@@ -843,15 +1015,25 @@ def diagnose(rec: Observations, baseline: Baseline, camera: CameraModel, target:
             break
         round_fits.sort(key=lambda e: e.gap_after)
         if flagged(round_fits[0]) and "no significant" not in round_fits[0].note \
-                and "frame alias" not in round_fits[0].note:
+                and "frame alias" not in round_fits[0].note and "no spectral line" not in round_fits[0].note:
             confounders.append(f"{round_fits[0].name}: {round_fits[0].note}")
         usable = [e for e in round_fits if not flagged(e)]
         if not usable:
             break
         best = usable[0]
         if _role(best.name):
-            best = _periodic_choice(best, usable, ctx)
+            best = _periodic_choice(best, usable, ctx, selected)
         ok = (cur - best.gap_after >= 0.3 * (cur - floor) and best.heldout_gap_after < best.heldout_gap_before)
+        if ok:
+            # any other candidate that would be accepted too and fits the held-out data as well
+            # (a wobble / drift pair is left to the physics re-check after the selection)
+            for e in usable:
+                if e is best or (_role(e.name) and _role(best.name)) \
+                        or not cur - e.gap_after >= 0.3 * (cur - floor):
+                    continue
+                t_, d_, s_, need_ = _tie(best, e, selected, ctx)
+                if t_:
+                    ties.append((best.name, e.name, d_, s_, need_, False))
         if not ok and selected:
             # polish: an effect chosen first may have absorbed part of what a newcomer explains
             # (a correlated vibration soaking up a wobble); refit the chosen ones given each of
@@ -912,6 +1094,37 @@ def diagnose(rec: Observations, baseline: Baseline, camera: CameraModel, target:
                     for e in chosen:
                         fits[e.name] = e
                     break
+    # physics re-check of a chosen periodic effect against the other role, given the other
+    # chosen effects (in the round it was chosen, a dropout's step in y not yet fitted can read
+    # as a y component): when the two fit equally, the physics decides, or nothing does
+    for i in range(len(chosen)):
+        e = chosen[i]
+        role = _role(e.name)
+        alt_name = next((c for c in candidates if role and _role(c) and _role(c) != role
+                         and c not in [n for n, _ in selected]), None)
+        if alt_name is None:
+            continue
+        others = [x for x in selected if x[0] != e.name]
+        alt = fit_eval(alt_name, others, s_all.gap(others))
+        if flagged(alt):
+            continue
+        t_, d_, s_, _ = _tie(e, alt, others, ctx)
+        if not t_:
+            continue
+        P = float(e.params["period_s"])
+        phys = _periodic_physics(ctx, P, others)
+        if phys == _role(alt_name):
+            e.selected, alt.selected = False, True
+            fits[e.name], fits[alt.name] = e, alt
+            chosen[i] = alt
+            selected = [(c.name, c.params) for c in chosen]
+            cur = s_all.gap(selected)
+        elif not phys:
+            w_ = e if role == "wobble" else alt
+            amp = float(w_.params.get("amplitude_x_px", 0.0))
+            need_ = _periodic_frames_needed(ctx, P, amp, others)
+            ties.append((e.name, alt.name, d_, s_, need_, True))
+            fits.setdefault(alt.name, alt)
     effects = chosen + sorted([e for n, e in fits.items() if not e.selected], key=lambda e: e.gap_after)
     splits = {_split(n) for n, _ in selected}
     if splits == {"time", "features"}:
@@ -932,7 +1145,8 @@ def diagnose(rec: Observations, baseline: Baseline, camera: CameraModel, target:
             confounders.append("static pattern of the mean residual not explained by lens_distortion k1: wrong "
                                "intrinsics, target-model error or an unmodelled lens (unexplained)")
     where = _where(s_all, s_all.base_vec, fps, ctx.sel["all"].block_len)
-    cannot = _cannot_tell(chosen, effects, ctx, fps, n_blocks, zs, candidates, gap0 > floor_hi)
+    cannot = _tie_items(ties, [n for n, _ in selected], fps, rec.n_frames) + \
+        _cannot_tell(chosen, effects, ctx, fps, n_blocks, zs, candidates, gap0 > floor_hi)
     verdict = decide(selected, hb, ha, held.floor_hi, cannot, heldout_floor=held.floor, remaining=remaining_z)
     unexplained = verdict in ("unexplained", "partly explained")
     modes, mode_text = {}, ""

@@ -256,15 +256,16 @@ class _PixelProbe:
             dc = f[self.circle_idx].astype(np.float64) - g[self.circle_idx]
             out["noise_circle"] = math.sqrt(float(dc.var()) / 2.0)
             if self.rows.size >= 8 and vp > 0:
-                cuts = np.cumsum(self.row_count).astype(int)[:-1]
-                m = np.array([c.mean() for c in np.split(dp, cuts)])
+                starts = np.concatenate([[0], np.cumsum(self.row_count).astype(int)[:-1]])
+                m = np.add.reduceat(dp, starts) / self.row_count
                 out["line_coherence"] = float(np.mean((m - dp.mean()) ** 2 * self.row_count) / vp)
             if self.h_a.size > 10 and vp > 0:
                 a = f[self.h_a].astype(np.float64) - g[self.h_a]
                 b = f[self.h_b].astype(np.float64) - g[self.h_b]
                 a -= a.mean()
                 b -= b.mean()
-                out["hcorr"] = float(np.dot(a, b) / math.sqrt(np.dot(a, a) * np.dot(b, b)))
+                # sums of products, not BLAS dot products (a threaded BLAS spin-waits on a loaded machine)
+                out["hcorr"] = float((a * b).sum() / math.sqrt((a * a).sum() * (b * b).sum()))
         return out
 
 

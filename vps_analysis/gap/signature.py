@@ -264,9 +264,14 @@ def signature(obs: Observations, sel: Selection, camera: CameraModel, target: Ta
         if resample is not None:
             idx = a + resample(b - a)
         xyb = xy_all[idx][:, fe]
-        mu = np.nanmean(xyb, 0)
+        # (np.nan_to_num and np.nanmean were most of a fit's time; positions hold no inf)
+        nanm = np.isnan(xyb)
+        has_nan = bool(nanm.any())
+        mu = np.nanmean(xyb, 0) if has_nan else xyb.mean(0)
         means.append((mu, b - a))
-        r = np.nan_to_num(xyb - mu)
+        r = xyb - mu
+        if has_nan:
+            r[nanm] = 0.0
         cm = r.mean(1)
         dif = r - cm[:, None]
         n = r.shape[0]
@@ -285,7 +290,9 @@ def signature(obs: Observations, sel: Selection, camera: CameraModel, target: Ta
         s("dif_std_y", []).append(flog("dif_std_y", ds[:, 1].mean()))
         dx = dif[:, :, 0]
         z = (dx - dx.mean(0)) / np.maximum(dx.std(0), 1e-12)
-        cc = (z.T @ z) / n
+        # einsum, not a BLAS product: a threaded BLAS spin-waits on a loaded machine (it was
+        # most of each fit evaluation's CPU time on 2 shared cores)
+        cc = np.einsum("tj,tk->jk", z, z) / n
         if shared.any():
             s("corr_shared_x", []).append(float(cc[iu][shared].mean()))
         if apart.any():
