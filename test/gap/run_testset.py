@@ -142,7 +142,8 @@ def main(argv=None):
         for name in effects:
             if name in fits:
                 params += [(name,) + r for r in compare(name, effects[name], fits[name])]
-        r = {"truth": list(effects), "diagnosis": d["diagnosis"], "unexplained": d["unexplained"],
+        r = {"truth": list(effects), "verdict": d["verdict"], "verdict_text": d["verdict_text"],
+             "cannot_tell": d["cannot_tell"], "diagnosis": d["diagnosis"], "unexplained": d["unexplained"],
              "gap": d["gap"], "gap_after": d["gap_after"], "floor": d["floor"], "heldout": d["heldout"],
              "heldout_reduction_toward_floor": red, "params": params, "runtime_s": time.time() - t0,
              "confounders": d["confounders"], "effects": d["effects"]}
@@ -153,7 +154,7 @@ def main(argv=None):
             r["pass_all_named"] = set(effects) <= set(d["diagnosis"])
         results[case] = r
         print(f"{case:20s} truth={list(effects)} diag={d['diagnosis']} gap {d['gap']:.3g}->{d['gap_after']:.3g} "
-              f"floor {d['floor']:.3g} heldout {hb:.3g}->{ha:.3g} red={red:.2f} unexpl={d['unexplained']} "
+              f"floor {d['floor']:.3g} heldout {hb:.3g}->{ha:.3g} red={red:.2f} verdict: {d['verdict_text'][:160]} "
               f"{time.time() - t0:.0f}s", flush=True)
         for p in params:
             print(f"    {p[0]:16s} {p[1]:30s} truth {p[2]:.4g} fit {p[3]:.4g} {'ok' if p[4] else 'MISS'}", flush=True)

@@ -1108,18 +1108,22 @@ def diagnose(rec: Observations, baseline: Baseline, camera: CameraModel, target:
         alt = fit_eval(alt_name, others, s_all.gap(others))
         if flagged(alt):
             continue
-        t_, d_, s_, _ = _tie(e, alt, others, ctx)
-        if not t_:
-            continue
         P = float(e.params["period_s"])
         phys = _periodic_physics(ctx, P, others)
+        t_, d_, s_ = False, 0.0, 0.0
+        if not phys:
+            # the physics cannot decide: the held-out data does (d_ < 0: the other role fits
+            # better), unless the two fit it equally
+            t_, d_, s_, _ = _tie(e, alt, others, ctx)
+            if not t_ and d_ < 0:
+                phys = _role(alt_name)
         if phys == _role(alt_name):
             e.selected, alt.selected = False, True
             fits[e.name], fits[alt.name] = e, alt
             chosen[i] = alt
             selected = [(c.name, c.params) for c in chosen]
             cur = s_all.gap(selected)
-        elif not phys:
+        elif not phys and t_:
             w_ = e if role == "wobble" else alt
             amp = float(w_.params.get("amplitude_x_px", 0.0))
             need_ = _periodic_frames_needed(ctx, P, amp, others)
