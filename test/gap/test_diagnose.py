@@ -226,3 +226,12 @@ def test_a_wobble_is_a_spectral_line_and_band_limited_motion_is_not():
         rs.append(_line_coherence(ctx, 0.66)[0])
     # random motion: 1/K on average (K = 8)
     assert np.median(rs) < 0.35 and np.mean(rs) < 0.3
+
+
+def test_a_pair_sharing_a_split_is_judged_on_that_splits_held_out_data():
+    rec = np.zeros(40)
+    ctx = SimpleNamespace(rec=SimpleNamespace(n_frames=300))
+    v = EffectFit("vibration", {}, 1.0, 1.0, 1.0, 1.0, "time")
+    ctx.spaces = {"time_held": _held({"sync_wobble": rec, "vibration": rec + 3.0}, rec)}
+    tie, d, s, _ = _tie(_fit("sync_wobble", 2.0), v, [], ctx)
+    assert not tie and d == pytest.approx(9.0)

@@ -809,14 +809,15 @@ TIE_MAX_FACTOR = 100.0
 def _tie(a: EffectFit, b: EffectFit, fixed, ctx) -> tuple[bool, float, float, float]:
     """Do fits ``a`` and ``b`` (each added to ``fixed``) explain the data equally?
 
-    Both are judged on the same held-out data, odd time blocks x the held-out features (no
-    fit of either split has seen it). With ``z_a``, ``z_b`` the statistics' z of the two models
+    Both are judged on the same held-out data: their split's held-out part when they share
+    a split, else odd time blocks x the held-out features (no fit of either split has seen
+    it). With ``z_a``, ``z_b`` the statistics' z of the two models
     and N statistics, the gaps differ by ``d = mean(z_b^2 - z_a^2)``; the recording's own
     sampling noise (one unit of z per statistic) moves it by ``2 sqrt(sum (z_a - z_b)^2) / N``
     (its standard error ``s``). A tie: ``|d| <= TIE_Z s``. Returns (tie, d, s, frames needed),
     the last from the z scaling as sqrt(frames): ``d / s`` grows as sqrt(frames).
     """
-    held = ctx.spaces["both_held"]
+    held = ctx.spaces[f"{a.split}_held" if a.split == b.split else "both_held"]
     za = held.z(held.model_vec(list(fixed) + [(a.name, a.params)]))
     zb = held.z(held.model_vec(list(fixed) + [(b.name, b.params)]))
     ok = np.isfinite(za) & np.isfinite(zb)
