@@ -135,9 +135,14 @@ def test_a_period_at_a_waves_frame_alias_is_the_waves_own():
     assert _wave_alias(5.0, 27371.0, 15.0) == ""
 
 
-def _held(pred, rec, u=1.0):
-    """A held-out space whose model vector is ``pred[effect name]`` (the fixed effects ignored)."""
-    return SimpleNamespace(model_vec=lambda effects: pred[effects[-1][0]], z=lambda m: (rec - m) / u)
+def _held(pred, rec, u=1.0, base_z=5.0):
+    """A held-out space whose model vector is ``pred[effect name]`` (the fixed effects ignored;
+    without an effect the baseline is ``base_z`` off in every statistic)."""
+    def model_vec(effects):
+        return pred[effects[-1][0]] if effects else rec - base_z * u
+    sp = SimpleNamespace(model_vec=model_vec, z=lambda m: (rec - m) / u, floor=0.4, floor_hi=1.0)
+    sp.gap = lambda effects: float(np.mean(sp.z(sp.model_vec(effects)) ** 2))
+    return sp
 
 
 def test_two_candidates_that_fit_the_held_out_data_alike_tie():
@@ -235,3 +240,12 @@ def test_a_pair_sharing_a_split_is_judged_on_that_splits_held_out_data():
     ctx.spaces = {"time_held": _held({"sync_wobble": rec, "vibration": rec + 3.0}, rec)}
     tie, d, s, _ = _tie(_fit("sync_wobble", 2.0), v, [], ctx)
     assert not tie and d == pytest.approx(9.0)
+
+
+def test_held_out_data_without_the_effect_tells_nothing():
+    # the held-out part holds no excess (a dropout in the fit blocks only): no tie, the ranking stands
+    rec = np.zeros(40)
+    ctx = SimpleNamespace(rec=SimpleNamespace(n_frames=300))
+    ctx.spaces = {"both_held": _held({"sync_wobble": rec, "slow_drift": rec}, rec, base_z=0.3)}
+    tie, d, s, need = _tie(_fit("sync_wobble", 21.0), _fit("slow_drift", 21.0), [], ctx)
+    assert not tie and d == 0.0 and math.isnan(need)

@@ -814,12 +814,22 @@ def _tie(a: EffectFit, b: EffectFit, fixed, ctx) -> tuple[bool, float, float, fl
     it). With ``z_a``, ``z_b`` the statistics' z of the two models
     and N statistics, the gaps differ by ``d = mean(z_b^2 - z_a^2)``; the recording's own
     sampling noise (one unit of z per statistic) moves it by ``2 sqrt(sum (z_a - z_b)^2) / N``
-    (its standard error ``s``). A tie: ``|d| <= TIE_Z s``. Returns (tie, d, s, frames needed),
+    (its standard error ``s``). A tie: ``|d| <= TIE_Z s``, when the held-out data holds what
+    both explain (each removes >= 30 % of the held-out excess over the floor; else no tie,
+    ``d`` = 0). Returns (tie, d, s, frames needed),
     the last from the z scaling as sqrt(frames): ``d / s`` grows as sqrt(frames).
     """
     held = ctx.spaces[f"{a.split}_held" if a.split == b.split else "both_held"]
     za = held.z(held.model_vec(list(fixed) + [(a.name, a.params)]))
     zb = held.z(held.model_vec(list(fixed) + [(b.name, b.params)]))
+    # the held-out data must hold what the two explain (a dropout fitted on features may lie
+    # in the fit blocks only): each must remove >= 30 % of its excess over the floor, else
+    # it tells nothing and the ranking stands
+    g0 = held.gap(list(fixed))
+    ex = g0 - held.floor
+    ga, gb = float(np.mean(np.where(np.isfinite(za), za, 10.0) ** 2)), float(np.mean(np.where(np.isfinite(zb), zb, 10.0) ** 2))
+    if not (g0 > held.floor_hi and g0 - ga >= 0.3 * ex and g0 - gb >= 0.3 * ex):
+        return False, 0.0, float("nan"), float("nan")
     ok = np.isfinite(za) & np.isfinite(zb)
     za, zb = za[ok], zb[ok]
     N = max(za.size, 1)
