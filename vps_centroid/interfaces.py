@@ -33,7 +33,7 @@ from vps_centroid.errors import ParameterError, RecordingError
 
 __all__ = [
     "DiagnosticStatusSpec", "PointFieldSpec", "CENTROID_FIELDS", "AVERAGED_FIELDS", "CENTROID_POINT_STEP",
-    "AVERAGED_POINT_STEP", "CentroidCloud", "pack_centroids", "unpack_centroids", "read_centroids",
+    "AVERAGED_POINT_STEP", "CentroidCloud", "pack_centroids", "centroid_dtype", "unpack_centroids", "read_centroids",
     "POINTFIELD_DTYPES",
     "OK", "WARN", "ERROR", "STALE",
 ]
@@ -87,6 +87,10 @@ def _dtype(fields, point_step: int, bigendian: bool = False) -> np.dtype:
     return np.dtype({"names": names, "formats": formats, "offsets": offsets, "itemsize": point_step})
 
 
+_CENTROID_DTYPE = _dtype(CENTROID_FIELDS, CENTROID_POINT_STEP)
+_AVERAGED_DTYPE = _dtype(AVERAGED_FIELDS, AVERAGED_POINT_STEP)
+
+
 @dataclass(frozen=True)
 class CentroidCloud:
     """Decoded centroid cloud.
@@ -117,7 +121,12 @@ class CentroidCloud:
         return len(self.ids)
 
 
-def pack_centroids(ids, xy, area=None, xy_corrected=None, *, n=None, std_xy=None):
+def centroid_dtype(averaged: bool = False) -> np.dtype:
+    """numpy structured dtype of one point of the package's PointCloud2 layout (per-frame or averaged)."""
+    return _AVERAGED_DTYPE if averaged else _CENTROID_DTYPE
+
+
+def pack_centroids(ids, xy, area=None, xy_corrected=None, *, n=None, std_xy=None, out=None):
     """Pack centroids into PointCloud2 bytes with the package's layout.
 
     Parameters
@@ -128,6 +137,9 @@ def pack_centroids(ids, xy, area=None, xy_corrected=None, *, n=None, std_xy=None
     xy_corrected : (N, 2) float, px, optional (NaN when not given)
     n, std_xy : (N,) int and (N, 2) float, optional
         Give both for an averaged cloud (point_step 72), neither for a per-frame one.
+    out : structured array, optional
+        A preallocated buffer of :func:`centroid_dtype` (``np.zeros``: its padding bytes stay 0),
+        used when it holds ``N`` points; the bytes are the same as without it.
 
     Returns
     -------
@@ -148,7 +160,8 @@ def pack_centroids(ids, xy, area=None, xy_corrected=None, *, n=None, std_xy=None
         raise RecordingError(f"feature ids must fit in UINT32, got range {ids.min()}..{ids.max()}")
     averaged = n is not None
     fields, step = (AVERAGED_FIELDS, AVERAGED_POINT_STEP) if averaged else (CENTROID_FIELDS, CENTROID_POINT_STEP)
-    rec = np.zeros(count, dtype=_dtype(fields, step))
+    dtype = _AVERAGED_DTYPE if averaged else _CENTROID_DTYPE
+    rec = out[:count] if out is not None and out.dtype == dtype and len(out) >= count else np.zeros(count, dtype)
     rec["id"] = ids
     rec["x"], rec["y"] = xy[:, 0], xy[:, 1]
     rec["area"] = area

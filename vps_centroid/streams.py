@@ -112,11 +112,17 @@ class CentroidAverager:
 
     def _moved(self, ids, xy) -> bool:
         first_ids, first_xy = self._frames[0][0], self._frames[0][1]
-        common, a, b = np.intersect1d(first_ids, ids, return_indices=True)
-        if len(common) == 0:
-            return True
-        d = np.linalg.norm(xy[b] - first_xy[a], axis=1)
-        return bool(np.median(d) > self.move_threshold_px)
+        if len(first_ids) == len(ids) and np.array_equal(first_ids, ids):
+            diff = xy - first_xy                  # the same features (the usual frame): no intersection
+        else:
+            common, a, b = np.intersect1d(first_ids, ids, return_indices=True)
+            if len(common) == 0:
+                return True
+            diff = xy[b] - first_xy[a]
+        d = np.sort(np.hypot(diff[:, 0], diff[:, 1]))
+        k = len(d) // 2                           # the median, as np.median takes it
+        median = d[k] if len(d) % 2 else (d[k - 1] + d[k]) / 2
+        return bool(median > self.move_threshold_px)
 
     def add(self, ids, xy, area, xy_corrected, stamp_ns: int, frame_id: str = "", *, restart: bool = False):
         """Add one frame's identified centroids; returns :class:`AveragedCentroids` when the

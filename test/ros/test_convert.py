@@ -175,3 +175,21 @@ def test_read_centroids_on_the_rclpy_message():
     assert c.ids.tolist() == [2, 5] and c.stamp_ns == 1_000_000_007 and c.frame_id == "cam"
     np.testing.assert_array_equal(c.xy, [[1.25, 2.5], [3.0, 4.0]])
     assert c.n.tolist() == [3, 4] and c.std_xy[1, 1] == 0.4
+
+
+def test_reused_frame_messages_equal_the_built_ones():
+    """FrameMessages (the node's per-frame messages, refilled) give the messages the functions
+    build, field by field and byte by byte, also after a frame with more points and one with none."""
+    rng = np.random.default_rng(3)
+    msgs = convert.FrameMessages()
+    for count, stamp in ((3, 1_000_000_007), (150, 2_999_999_999), (0, 5), (36, 7_123_456_789)):
+        ids = np.sort(rng.choice(1000, count, replace=False))
+        xy, area, xyc = rng.random((count, 2)) * 600, rng.random(count) * 300, rng.random((count, 2)) * 600
+        xyc[::3] = np.nan
+        built = convert.pointcloud2_msg(ids, xy, area, xyc, stamp_ns_=stamp, frame_id=f"cam{count}")
+        assert msgs.centroids(ids, xy, area, xyc, stamp, f"cam{count}") == built
+        assert bytes(msgs.centroids(ids, xy, area, xyc, stamp, f"cam{count}").data) == bytes(built.data)
+        pose = Pose.from_rvec_tvec(rng.normal(size=3), rng.normal(size=3))
+        assert msgs.pose_stamped(pose, stamp, "cam") == convert.pose_stamped_msg(pose, stamp, "cam")
+        assert (msgs.transform_stamped(pose, stamp, "cam", "target")
+                == convert.transform_stamped_msg(pose, stamp, "cam", "target"))

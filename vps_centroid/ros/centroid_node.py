@@ -10,7 +10,8 @@ jpeg or png, decoded by OpenCV), and
 reliable depth-10 QoS (DESIGN.md):
 
 ``centroids``           PointCloud2 (id, x, y, area, x_corrected, y_corrected), header of the image
-``pose``                PoseStamped, every frame with a pose (target in the camera optical frame)
+``pose``                PoseStamped, every frame with a pose (target in the camera optical frame;
+                        built only while subscribed)
 ``pose_averaged``       PoseWithCovarianceStamped every ``block_size`` frames with a pose; covariance
                         of the mean from the block's own scatter with an effective sample size
                         (:mod:`vps_centroid.averaging`); stamp = mean acquisition time of the block
@@ -133,6 +134,7 @@ class CentroidNode(Node):
         self.pub_centroids_avg = self.create_publisher(PointCloud2, "centroids_averaged", OUTPUT_QOS)
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", OUTPUT_QOS)
         self.outputs = NodeOutputs(self)     # ~/overlay, markers, target_transform (+ TF)
+        self._messages = convert.FrameMessages()   # centroids and pose, refilled each frame
         self.create_subscription(CameraInfo, "camera/camera_info", self._on_camera_info,
                                  image_qos(p("image_reliability").value, 1))
         self._compressed = p("image_transport").value == "compressed"
@@ -285,10 +287,9 @@ class CentroidNode(Node):
         if est:
             pos = np.searchsorted(ids, est.ids)
             corrected[pos] = est.corrected_xy
-        self.pub_centroids.publish(convert.pointcloud2_msg(ids, xy, area, corrected, stamp_ns_=stamp,
-                                                           frame_id=frame_id))
-        if est:
-            self.pub_pose.publish(convert.pose_stamped_msg(est.pose, stamp, frame_id))
+        self.pub_centroids.publish(self._messages.centroids(ids, xy, area, corrected, stamp, frame_id))
+        if est and self.pub_pose.get_subscription_count():     # built only for a listener
+            self.pub_pose.publish(self._messages.pose_stamped(est.pose, stamp, frame_id))
         self.outputs.publish(gray=gray, stamp_ns=stamp, frame_id=frame_id, target=cfg.target, ids=ids, xy=xy,
                              area=area, camera=camera, pose=est.pose if est else None)
         avg = step.averaged

@@ -13,14 +13,25 @@ import numpy as np
 from vps_centroid.camera import CameraModel
 from vps_centroid.errors import InvalidImageError, ParameterError
 from vps_centroid.image import image_from_buffer
-from vps_centroid.interfaces import ERROR, OK, STALE, WARN, PointFieldSpec, pack_centroids, unpack_centroids
+from vps_centroid.interfaces import (
+    CENTROID_FIELDS,
+    CENTROID_POINT_STEP,
+    ERROR,
+    OK,
+    STALE,
+    WARN,
+    PointFieldSpec,
+    centroid_dtype,
+    pack_centroids,
+    unpack_centroids,
+)
 
 __all__ = ["stamp_ns", "time_msg", "header_msg", "gray_from_image_msg", "image_msg_from_gray",
            "compressed_msg_from_gray",
            "camera_model_from_info", "camera_info_msg", "pointcloud2_msg", "centroids_from_pointcloud2",
            "pose_stamped_msg", "pose_with_covariance_msg", "diagnostic_array_msg", "TypeHashText",
            "type_hash_text", "qos_profile_yaml_of", "OK", "WARN", "ERROR", "STALE", "image_msg_from_bgr",
-           "transform_stamped_msg", "marker_array_msg", "MARKER_NS"]
+           "transform_stamped_msg", "marker_array_msg", "MARKER_NS", "FrameMessages"]
 
 def stamp_ns(msg_or_header) -> int:
     """Integer nanoseconds of a message's header stamp (or of a Header / Time)."""
@@ -263,6 +274,74 @@ def marker_array_msg(target, pose, stamp_ns_: int, frame_id: str, *, lifetime_s:
     circles.color = ColorRGBA(r=0.95, g=0.95, b=0.95, a=1.0) if bright else ColorRGBA(r=0.05, g=0.05, b=0.05, a=1.0)
     circles.points = [Point(x=float(p[0]), y=float(p[1]), z=float(p[2])) for p in pts]
     return MarkerArray(markers=[plate, circles])
+
+
+# ---- reused per-frame messages ---------------------------------------------------
+class FrameMessages:
+    """The per-frame messages of ``centroid_node`` (PointCloud2 centroids, PoseStamped,
+    TransformStamped), built once and refilled each frame: the same messages as
+    :func:`pointcloud2_msg`, :func:`pose_stamped_msg` and :func:`transform_stamped_msg` give
+    (tested field by field), without constructing a dozen message objects per frame. The cloud's
+    points are packed into a preallocated structured buffer (grown when a frame has more).
+
+    A message returned here is refilled by the next call: publish it (rclpy serializes at once),
+    do not keep it.
+    """
+
+    def __init__(self):
+        from geometry_msgs.msg import PoseStamped, TransformStamped
+        from sensor_msgs.msg import PointCloud2, PointField
+
+        self._cloud = PointCloud2()
+        self._cloud.fields = [PointField(name=f.name, offset=f.offset, datatype=f.datatype, count=f.count)
+                              for f in CENTROID_FIELDS]
+        self._cloud.height = 1
+        self._cloud.is_bigendian = False
+        self._cloud.point_step = CENTROID_POINT_STEP
+        self._cloud.is_dense = True
+        self._points = np.zeros(64, centroid_dtype())
+        self._pose = PoseStamped()
+        self._transform = TransformStamped()
+
+    def centroids(self, ids, xy, area, xy_corrected, stamp_ns_: int, frame_id: str):
+        """The per-frame cloud (:func:`pointcloud2_msg` without ``n``/``std_xy``)."""
+        if len(ids) > len(self._points):
+            self._points = np.zeros(2 * len(ids), centroid_dtype())
+        data, _, step = pack_centroids(ids, xy, area, xy_corrected, out=self._points)
+        msg = self._cloud
+        _set_header(msg.header, stamp_ns_, frame_id)
+        count = len(data) // step
+        msg.width, msg.row_step = count, step * count
+        msg.data = data
+        return msg
+
+    def pose_stamped(self, pose, stamp_ns_: int, frame_id: str):
+        """:func:`pose_stamped_msg`."""
+        msg = self._pose
+        _set_header(msg.header, stamp_ns_, frame_id)
+        _set_pose(msg.pose.position, msg.pose.orientation, pose)
+        return msg
+
+    def transform_stamped(self, pose, stamp_ns_: int, parent_frame: str, child_frame: str):
+        """:func:`transform_stamped_msg`."""
+        msg = self._transform
+        _set_header(msg.header, stamp_ns_, parent_frame)
+        msg.child_frame_id = str(child_frame)
+        _set_pose(msg.transform.translation, msg.transform.rotation, pose)
+        return msg
+
+
+def _set_header(header, ns: int, frame_id: str) -> None:
+    ns = int(ns)
+    header.stamp.sec, header.stamp.nanosec = ns // 1_000_000_000, ns % 1_000_000_000
+    header.frame_id = str(frame_id)
+
+
+def _set_pose(position, orientation, pose) -> None:
+    t = pose.translation_m
+    q = pose.quaternion
+    position.x, position.y, position.z = float(t[0]), float(t[1]), float(t[2])
+    orientation.x, orientation.y, orientation.z, orientation.w = float(q[0]), float(q[1]), float(q[2]), float(q[3])
 
 
 # ---- diagnostics -----------------------------------------------------------------

@@ -8,8 +8,8 @@
 ``markers``            visualization_msgs/MarkerArray: the plate and its circles in 3D
                        (:func:`vps_centroid.ros.convert.marker_array_msg`), every frame with a pose
 ``target_transform``   geometry_msgs/TransformStamped: ``target_frame`` in ``camera_frame``,
-                       every frame with a pose; also broadcast on ``/tf`` where ``tf2_ros``
-                       imports (an apt-installed ROS) and ``publish_tf`` is true
+                       every frame with a pose (built only while subscribed); also broadcast on
+                       ``/tf`` where ``tf2_ros`` imports (an apt-installed ROS) and ``publish_tf`` is true
 
 Frames (REP 103 / 105): the pose is the target in the camera's *optical* frame (x right,
 y down, z forward), so ``camera_frame`` must name that frame; by default it is the
@@ -75,6 +75,7 @@ class NodeOutputs:
         self.overlays = 0
         self.overlay_s = 0.0                 # CPU time spent drawing and publishing overlays
         self._last_overlay = -math.inf
+        self._messages = convert.FrameMessages()   # target_transform, refilled each frame
         self.reload()
 
     def reload(self, changes=()) -> None:
@@ -93,10 +94,14 @@ class NodeOutputs:
         v = self.values
         cam_frame = v["camera_frame"] or frame_id
         if pose is not None:
-            t = convert.transform_stamped_msg(pose, stamp_ns, cam_frame, v["target_frame"])
-            self.pub_transform.publish(t)
-            if self.tf is not None and v["publish_tf"]:
-                self.tf.sendTransform(t)
+            send_tf = self.tf is not None and v["publish_tf"]
+            listened = self.pub_transform.get_subscription_count() > 0
+            if listened or send_tf:                  # built only for a listener (or for TF)
+                t = self._messages.transform_stamped(pose, stamp_ns, cam_frame, v["target_frame"])
+                if listened:
+                    self.pub_transform.publish(t)
+                if send_tf:
+                    self.tf.sendTransform(t)
             if v["markers"] and self.pub_markers.get_subscription_count() > 0:   # built only for a listener
                 self.pub_markers.publish(convert.marker_array_msg(target, pose, stamp_ns, cam_frame))
         if self.wants_overlay():
