@@ -39,7 +39,9 @@ def test_blocks_above_the_threshold_are_mapped_and_frames_are_not():
     base = _mallinfo().hblkhd
     frame = np.empty(1920 * 1080, np.uint8)                                 # a 1080p frame: heap
     assert _mallinfo().hblkhd - base < frame.nbytes
-    big = np.empty(2 * t, np.uint8)                                         # a large temporary: mapped
+    # a large temporary: mapped. Larger than all the heap's free space: glibc serves a request
+    # from a free heap block that fits before it maps (earlier tests leave such blocks)
+    big = np.empty(max(2 * t, _mallinfo().fordblks + t), np.uint8)
     assert _mallinfo().hblkhd - base >= big.nbytes
     del big
     assert _mallinfo().hblkhd - base < t                                    # and given back on free
