@@ -32,6 +32,24 @@ projection): ``scale_drift`` with ``amplitude_ppm`` and ``time_constant_s`` move
 radially about the principal point by ``(x - cx) * a (1 - exp(-t / tau))`` (the disc's size
 kept: a ppm change of the radius is invisible); no random draws.
 
+and the effects of today's cameras, each in this generator's own image model:
+
+- ``rolling_shutter`` (``line_time_s``): row ``j`` of frame ``n`` is exposed at
+  ``n / fps + j * line_time_s``; every whole-frame motion above is evaluated at each row's own
+  time (the periodic ones analytically; ``vibration`` is then drawn on a grid 16 times finer
+  than the frames and interpolated), and each disc's rows are covered where that row's shift
+  puts them (x and y);
+- ``illumination_flicker``: a lamp whose light is ``1 + modulation cos(2 pi light_hz t + phi)``
+  (``light_hz`` 100 Hz: twice 50 Hz mains), integrated over each frame's exposure
+  (``exposure_s``, 64 points), multiplies plate and discs alike; the truth written is the
+  frame gain's depth and its beat against the frame rate (``depth``, ``beat_hz``);
+- ``compression``: each 8-bit frame through ``cv2.imencode('.jpg', quality)`` / ``imdecode``
+  (what a compressed image transport delivers);
+- ``defocus``: a geometric defocus, a pillbox (uniform disc) PSF whose radius breathes,
+  ``radius_px + amplitude_px sin(2 pi t / period_s + phi)`` (not the catalogue's Gaussian; a
+  pillbox of radius R has the std R / 2 along each axis: the truth also gives the
+  catalogue-equivalent ``sigma_px`` and ``amplitude_px``).
+
 Ground truth (what was put in) is returned to the test and written to a JSON sidecar,
 never into the recording's topics the tool reads.
 """
@@ -42,6 +60,7 @@ import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import cv2
 import numpy as np
 from scipy import signal
 
@@ -68,10 +87,13 @@ class Spec:
     offset_px: tuple = (0.23, -0.31)
 
 
-def _disc_coverage(cx, cy, r, x0, y0, h, w, dx_rows, sub=8):
-    """(h, w) coverage of a disc in a window at (x0, y0), each row shifted by dx_rows (h,)."""
+def _disc_coverage(cx, cy, r, x0, y0, h, w, dx_rows, sub=8, dy_rows=None):
+    """(h, w) coverage of a disc in a window at (x0, y0), each row shifted by dx_rows (h,)
+    (and, with a rolling shutter, by dy_rows (h,) in y: each row sees the disc where it was
+    at that row's time)."""
     ys = y0 + np.arange(h)[:, None] + (np.arange(sub)[None, :] + 0.5) / sub - 0.5     # (h, sub)
-    half = np.sqrt(np.clip(r * r - (ys - cy) ** 2, 0.0, None))                      # (h, sub)
+    cyr = cy if dy_rows is None else cy + dy_rows[:, None]
+    half = np.sqrt(np.clip(r * r - (ys - cyr) ** 2, 0.0, None))                      # (h, sub)
     c = cx + dx_rows[:, None]
     lo, hi = c - half, c + half                                                      # (h, sub)
     xl = x0 + np.arange(w) - 0.5
@@ -80,30 +102,48 @@ def _disc_coverage(cx, cy, r, x0, y0, h, w, dx_rows, sub=8):
     return ov.mean(1)
 
 
+#: rolling shutter: the random vibration is drawn on a grid this many times finer than the frames
+SHUTTER_OVERSAMPLE = 16
+
+
 def _effect_series(spec: Spec, rng):
+    """(F, 2) whole-frame shift of every frame, or (F, H, 2) of every row with a rolling shutter."""
     t = np.arange(spec.frames) / spec.fps
-    sh = np.zeros((spec.frames, 2))
+    rs = spec.effects.get("rolling_shutter")
+    if rs:
+        t = t[:, None] + np.arange(spec.height)[None, :] * float(rs["line_time_s"])       # (F, H)
+    sh = np.zeros(t.shape + (2,))
     e = spec.effects
     if "sync_wobble" in e:
         p = e["sync_wobble"]
         w = 2 * math.pi * t / p["period_s"] + rng.uniform(0, 2 * math.pi)
         for k, a in ((0, p.get("amplitude_x_px", 0.0)), (1, p.get("amplitude_y_px", 0.0))):
-            sh[:, k] += a * (np.sin(w) + 0.3 * np.sin(2 * w + 0.7))
+            sh[..., k] += a * (np.sin(w) + 0.3 * np.sin(2 * w + 0.7))
     if "slow_drift" in e:
         p = e["slow_drift"]
         ph = (t / p["period_s"] + rng.uniform()) % 1.0
-        sh[:, 0] += p["amplitude_px"] * (4 * np.abs(ph - 0.5) - 1.0)
+        sh[..., 0] += p["amplitude_px"] * (4 * np.abs(ph - 0.5) - 1.0)
     if "dropout" in e:
         p = e["dropout"]
         s0, d = p["start_s"], p["duration_s"]
         ramp = 0.2
         up = np.clip((t - s0) / ramp, 0, 1) * np.clip((s0 + d - t) / ramp, 0, 1)
-        sh[:, 1] += p["offset_y_px"] * up
+        sh[..., 1] += p["offset_y_px"] * up
     if "vibration" in e:
         p = e["vibration"]
         lo, hi = p.get("band_hz", (0.3, 2.0))
         b, a = signal.butter(4, [lo / (spec.fps / 2), hi / (spec.fps / 2)], btype="band")
+        if rs:
+            # the same band-limited noise on a finer grid, interpolated at every row's time
+            os_ = SHUTTER_OVERSAMPLE
+            fs = spec.fps * os_
+            b, a = signal.butter(4, [lo / (fs / 2), hi / (fs / 2)], btype="band")
+            tf = np.arange(spec.frames * os_ + os_) / fs
         for k, s in ((0, p.get("sigma_x_px", 0.0)), (1, p.get("sigma_y_px", 0.0))):
+            if rs:
+                v = signal.filtfilt(b, a, rng.standard_normal(tf.size + 400 * os_))[200 * os_:-200 * os_]
+                sh[..., k] += s * np.interp(t, tf, v / v.std())
+                continue
             v = signal.filtfilt(b, a, rng.standard_normal(spec.frames + 400))[200:-200]
             sh[:, k] += s * v / v.std()
     return sh
@@ -164,6 +204,31 @@ def _pulse_train(t, p, phase):
     return p["amplitude_mv"] * 1e-3 * up
 
 
+def _flicker_gains(spec: Spec, rng) -> tuple[np.ndarray, dict]:
+    """(F,) frame gains of a flickering lamp integrated over each exposure, and the truth in
+    the catalogue's terms (the frame gain's depth and beat frequency)."""
+    p = spec.effects["illumination_flicker"]
+    f, m, te = float(p.get("light_hz", 100.0)), float(p["modulation"]), float(p.get("exposure_s", 0.004))
+    phi = rng.uniform(0, 2 * math.pi)
+    t = np.arange(spec.frames) / spec.fps
+    u = (np.arange(64) + 0.5) / 64 * te                                   # the exposure, 64 points
+    g = (1.0 + m * np.cos(2 * math.pi * f * (t[:, None] + u[None, :]) + phi)).mean(1)
+    k = round(f / spec.fps)
+    # the mean over the exposure of cos: sinc(f te) times the cosine at mid-exposure
+    depth = m * abs(np.sinc(f * te))
+    return g, {"depth": float(depth), "beat_hz": float(abs(f - k * spec.fps))}
+
+
+def _pillbox(radius: float) -> np.ndarray:
+    """A uniform disc PSF of ``radius`` px (area-sampled on 8 x 8 sub-pixels), summing to 1."""
+    L = int(math.ceil(radius + 1))
+    sub = (np.arange(8) + 0.5) / 8 - 0.5
+    yy = (np.arange(-L, L + 1)[:, None, None, None] + sub[None, None, :, None])
+    xx = (np.arange(-L, L + 1)[None, :, None, None] + sub[None, None, None, :])
+    k = ((xx * xx + yy * yy) <= radius * radius).mean((2, 3))
+    return k / k.sum()
+
+
 def generate(spec: Spec, path) -> dict:
     """Write the recording to ``path`` (.mcap); return the truth (also in ``path``.truth.json)."""
     rng = np.random.default_rng(spec.seed)
@@ -184,6 +249,16 @@ def generate(spec: Spec, path) -> dict:
     r = spec.radius_px
     shifts = _effect_series(spec, rng)
     per_disc = _mode_series(spec, rng, cx, cy)
+    extra_truth = {}
+    fl = spec.effects.get("illumination_flicker")
+    if fl:
+        gains, extra_truth["illumination_flicker"] = _flicker_gains(spec, rng)
+    df = spec.effects.get("defocus")
+    if df:
+        df_phase = rng.uniform(0, 2 * math.pi)
+        extra_truth["defocus"] = {"sigma_px": df["radius_px"] / 2.0, "amplitude_px": df["amplitude_px"] / 2.0,
+                                  "period_s": df["period_s"]}
+    jpeg_q = spec.effects.get("compression", {}).get("quality")
     L = int(math.ceil(r + 4))
     H, W = spec.height, spec.width
     lj = spec.effects.get("line_jitter")
@@ -217,22 +292,42 @@ def generate(spec: Spec, path) -> dict:
                 v_sync = _pulse_train(t_frame + line_t - SYNC_LEAD_S, cn, cn_phase)
                 line = line - v_sync / SYNC_SLEW_V_PER_S * (W / ACTIVE_S)
             img = np.full((H, W), spec.plate)
-            dx, dy = shifts[n]
+            if shifts.ndim == 3:                     # a rolling shutter: every row its own shift
+                dx, dy = 0.0, 0.0
+                line = line + shifts[n, :, 0]
+                dy_rows = shifts[n, :, 1]
+            else:
+                dx, dy = shifts[n]
+                dy_rows = None
             for j in range(len(cx)):
                 x0, y0 = int(round(cx[j])) - L, int(round(cy[j])) - L
                 ddx, ddy = per_disc[n, j]
                 cov = _disc_coverage(cx[j] + dx + ddx, cy[j] + dy + ddy, r, x0, y0, 2 * L + 1, 2 * L + 1,
-                                     line[y0:y0 + 2 * L + 1])
+                                     line[y0:y0 + 2 * L + 1],
+                                     dy_rows=None if dy_rows is None else dy_rows[y0:y0 + 2 * L + 1])
                 img[y0:y0 + 2 * L + 1, x0:x0 + 2 * L + 1] += cov * (spec.circle - spec.plate)
+            if fl:
+                img = img * gains[n]
+            if df:
+                rad = max(df["radius_px"] + df["amplitude_px"] * math.sin(2 * math.pi * t_frame / df["period_s"]
+                                                                          + df_phase), 0.0)
+                if rad > 0.05:
+                    img = cv2.filter2D(img, cv2.CV_64F, _pillbox(rad), borderType=cv2.BORDER_REPLICATE)
             if cn:
                 img = img + GRAY_PER_VOLT * _pulse_train(t_frame + pix_t, cn, cn_phase)
             if lp:
                 img = signal.lfilter(bl, al, img, axis=1, zi=zl[None, :] * img[:, :1])[0]
             sig = np.maximum(spec.noise_sigma + spec.noise_slope * (img - spec.plate), 0.0)
             img = img + sig * rng.standard_normal(img.shape)
-            bag.write("/camera/image_raw", stamp, image_msg(np.clip(np.rint(img), 0, 255).astype(np.uint8), stamp))
+            img8 = np.clip(np.rint(img), 0, 255).astype(np.uint8)
+            if jpeg_q is not None:
+                ok, buf = cv2.imencode(".jpg", img8, [cv2.IMWRITE_JPEG_QUALITY, int(jpeg_q)])
+                img8 = cv2.imdecode(buf, cv2.IMREAD_UNCHANGED)
+            bag.write("/camera/image_raw", stamp, image_msg(img8, stamp))
             if n % 15 == 0:
                 bag.write("/camera/camera_info", stamp, camera_info_msg(cam, stamp))
     truth = {"effects": spec.effects, "frames": spec.frames, "fps": spec.fps, "seed": spec.seed}
+    if extra_truth:
+        truth["catalogue_equivalent"] = extra_truth
     Path(str(path) + ".truth.json").write_text(json.dumps(truth, indent=1))
     return truth

@@ -1,7 +1,6 @@
 """The gap diagnosis names a thermal scale drift in a recording of the second generator
 (its own projection, not vps_centroid.sim), at magnitudes it is not told."""
 import json
-import math
 import subprocess
 import sys
 from pathlib import Path
@@ -43,10 +42,39 @@ def test_scale_drift_from_the_second_generator_is_named_and_fitted(tmp_path):
     assert d["diagnosis"][0] == "scale_drift"
     fit = next(e for e in d["effects"] if e["name"] == "scale_drift")["params"]
     assert abs(fit["amplitude_ppm"] / truth["amplitude_ppm"] - 1) < 0.2, fit
-    assert math.isfinite(fit["time_constant_s"]) and fit["time_constant_s"] > 0
+    # the direct least-squares fit of every frame's scale (1.5 % on this recording; the
+    # earlier Nelder-Mead on the gap's block statistics gave 26 % short)
+    assert abs(fit["time_constant_s"] / truth["time_constant_s"] - 1) < 0.2, fit
     h = d["heldout"]
     assert h["split"].startswith("interleaved features")
     assert (h["gap_before"] - h["gap_after"]) / (h["gap_before"] - h["floor"]) >= 0.8
+
+
+def test_direct_fit_reads_amplitude_and_time_constant_and_a_long_one_cannot_tell():
+    """The direct fit against the model itself, with the per-frame scale noise of a 320 x 240
+    recording of 200 frames (1e-5, as measured on the second generator's): its standard error
+    of tau is the spread over noise draws, so within TAU_REL_SE_MAX (8 %) a fit is within 20 %
+    (2.5 se); tau = 0.4 T and 1.1 T are told (40 draws: worst 1.5 % and 8 %), tau = 7.5 T is
+    not (se 80 %), and the cannot-tell rule then names it with the length that would do."""
+    from types import SimpleNamespace
+
+    from vps_centroid.sim.effects.scale_drift import GAP, TAU_REL_SE_MAX, direct_fit
+    rng = np.random.default_rng(4)
+    t = np.arange(200) / 15.0
+    T = 200 / 15.0
+    for a, tau, told in ((1800e-6, 5.0, True), (1500e-6, 15.0, True), (1500e-6, 100.0, False)):
+        s = a * -np.expm1(-t / tau) + 3e-4 + 1e-5 * rng.standard_normal(t.size)
+        fa, ft, se = direct_fit(t, s, T)
+        assert (se <= TAU_REL_SE_MAX) == told, (tau, se)
+        if told:
+            assert abs(fa / a - 1) < 0.2 and abs(ft / tau - 1) < 0.2, (fa, ft)
+        else:                               # the rate a / tau is still read within 20 %
+            assert abs((fa / ft) / (a / tau) - 1) < 0.2, (fa, ft)
+    fc = SimpleNamespace(duration_s=T)
+    assert GAP.cannot_tell({"amplitude_ppm": 1800.0, "time_constant_s": 5.0, "time_constant_rel_se": 0.01},
+                           fc) is None
+    ct = GAP.cannot_tell({"amplitude_ppm": 9000.0, "time_constant_s": 110.0, "time_constant_rel_se": 0.8}, fc)
+    assert ct["effects"] == ["scale_drift"] and ct["seconds"] == 110.0
 
 
 def test_proxy_is_the_simulators_truth():

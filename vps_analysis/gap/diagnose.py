@@ -225,6 +225,12 @@ class GapSpace:
                     ar = am + scale * (rep.area - am) + darea
                 for name, params in mot:
                     xy += px.displacement(name, params)
+                    # an effect that also changes the areas (its GAP.area_proxy: JPEG, a blur)
+                    area_fn = _gm(name).area_proxy
+                    if area_fn is not None:
+                        da = area_fn(px, params)
+                        if da is not None:
+                            ar = (rep.area.copy() if ar is None else ar) + da
                 # the pixel-domain statistics (and, without coherent_noise, the area's std)
                 # do not depend on xy: the replica's own (computed once) are exact
                 # the spatial statistics move only with a static, per-feature displacement
@@ -487,6 +493,9 @@ class FitContext:
     cm, t, blk : the recording's residual common mode (F_sel, 2) px of the effect's fit
         selection (block means removed), its times and block indicator columns
     cm_all, t_all : the same over the whole recording
+    features : the fit selection's feature indices (into the recording's features)
+    proxies, replicas, baseline : the replicas' proxy helpers, their observations, the baseline
+        (``simulate_replica(seed, effects)``: a replica again with effects added)
     wave : the coherent wave found along the lines (or None)
     line_gain : mean over features of the sum of squared scan-line weights (a white line
         jitter of sigma moves a weighted centroid by sigma * sqrt(line_gain))
@@ -503,6 +512,7 @@ class FitContext:
     """
 
     cycles_per_block = None   # set below (module constants defined later)
+    features = None
     tau_per_block = None
     wave_range_hz = WAVE_RANGE_HZ
 
@@ -521,6 +531,7 @@ class FitContext:
             # residual common mode of the recording minus the mean model (for direct estimates)
             self.cm, self.t, self.blk = _cm(rec, self._fit.sel)
             self.cm_all, self.t_all, _ = _cm(rec, ctx.sel["all"])
+            self.features = self._fit.sel.features
         self.cycles_per_block, self.tau_per_block = CYCLES_PER_BLOCK, TAU_PER_BLOCK
 
     sine_fit = staticmethod(lambda t, v, periods, blocks=None: _sine_fit(t, v, periods, blocks))
@@ -530,6 +541,29 @@ class FitContext:
     @property
     def wave(self):
         return getattr(self._ctx, "wave", None)
+
+    @property
+    def replicas(self):
+        """The baseline replicas' observations (aligned to the recording's features)."""
+        return self._ctx.spaces["all"].reps
+
+    @property
+    def baseline(self):
+        """The :class:`~vps_analysis.gap.baseline.Baseline` the replicas simulate."""
+        return getattr(self._ctx, "baseline", None)
+
+    def simulate_replica(self, seed: int, effects=(), n_frames: int | None = None) -> Observations:
+        """One baseline replica again with ``effects`` added (same seed: the same gray-noise
+        draws; ``n_frames`` its first frames only), measured like the replicas and aligned to
+        the recording's features."""
+        return _align(simulate(self._ctx.baseline, seed=int(seed), effects=tuple(effects), n_frames=n_frames),
+                      self.rec.ids)
+
+    @property
+    def proxies(self):
+        """The replicas' proxy helpers (an effect's fit may leave measured inputs for its
+        proxy in their ``shared`` dict)."""
+        return self._ctx.spaces["all"].proxies
 
     @property
     def line_gain(self) -> float:
@@ -769,6 +803,7 @@ def diagnose(rec: Observations, baseline: Baseline, camera: CameraModel, target:
     rng = np.random.default_rng(seed)
     signal = SignalModel(rec, baseline, None, seed=seed + 991)
     ctx = _Ctx(rec, reps, proxies, camera, target, n_blocks, rng, progress, signal)
+    ctx.baseline = baseline
     fps = rec.fps
     s_all = ctx.spaces["all"]
     zs = dict(zip(s_all.names, s_all.z(s_all.base_vec)))

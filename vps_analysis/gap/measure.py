@@ -53,6 +53,8 @@ PIXEL_STRIDE = 4
 #: arcs of the rim (deg from the axis) whose edge widths are compared (edge_ratio): off the
 #: axis, where the rim crosses the pixel grid at every sub-pixel phase
 ARC_DEG = (0.0, 35.0)
+#: 8-bit frames of a recording given to the JPEG recompression test
+JPEG_FRAMES = 3
 PIXEL_STATS = ("plate_level", "circle_level", "noise_plate", "noise_circle", "line_coherence", "hcorr",
                "edge_ratio")
 
@@ -125,6 +127,10 @@ class Observations:
     gray_scale : float
         Image gray units per 8-bit level: 1 for mono8, 257 for mono16 (levels, noise and
         pixel statistics above are in image units).
+    jpeg : dict or None
+        The JPEG recompression test of the first 8-bit frames
+        (:func:`vps_centroid.sim.effects.compression.jpeg_ghost`; recordings only, not
+        simulations of the baseline).
     """
 
     t_s: np.ndarray
@@ -142,6 +148,7 @@ class Observations:
     fuzz: dict | None = None
     plate_rows: dict | None = None
     gray_scale: float = 1.0
+    jpeg: dict | None = None
 
     @property
     def n_frames(self) -> int:
@@ -323,6 +330,7 @@ def measure(frames, target: Target, *, estimator: str = "weighted", polarity: st
     stack_p, stack_c, p_idx, c_idx = [], [], None, None
     shape = None
     kept_frames, kept_rows = [], []
+    jpeg_frames = []
     levels = (float("nan"), float("nan"))
     spacing = float("nan")
     n = 0
@@ -333,6 +341,8 @@ def measure(frames, target: Target, *, estimator: str = "weighted", polarity: st
         if shape is None:
             shape = img.shape
             gray_scale = 1.0 if img.dtype == np.uint8 else 257.0
+        if keep_rows and n <= JPEG_FRAMES and img.dtype == np.uint8:
+            jpeg_frames.append(np.array(img, copy=True))
         feats = extract(img, opts)
         cur = np.full((target.count, 2), np.nan)
         car = np.full(target.count, np.nan)
@@ -420,5 +430,9 @@ def measure(frames, target: Target, *, estimator: str = "weighted", polarity: st
         pix = {k: np.full(n, np.nan) for k in PIXEL_STATS}
         fuzz, plate_rows = None, None
     rad = np.sqrt(np.nanmedian(area, axis=0) / math.pi)
+    jpeg = None
+    if jpeg_frames:
+        from vps_centroid.sim.effects.compression import jpeg_ghost
+        jpeg = jpeg_ghost(jpeg_frames)
     return Observations(t, xy, area, ids, ref, rad, pix, (shape[1], shape[0]), noise, moving, estimator, levels,
-                        fuzz, plate_rows, gray_scale)
+                        fuzz, plate_rows, gray_scale, jpeg)

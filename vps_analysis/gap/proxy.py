@@ -99,6 +99,9 @@ class Proxy:
         self._e = None
         self._ec = None
         self._memo: dict = {}
+        #: measured inputs an effect's fit leaves for its proxy (rolling_shutter: the
+        #: recording's own whole-frame motion rate), keyed by the effect
+        self.shared: dict = {}
 
     # -- helpers for the effect modules' proxies (vps_centroid.sim.effects.*.GAP.proxy) -----
     def line_normals(self, key: str = "line_jitter") -> np.ndarray:

@@ -189,6 +189,10 @@ class GapModel:
         Why ``measured`` / ``none`` effects are not fitted.
     words : callable(params) -> str, optional
         The fitted effect in plain words, for the report.
+    area_proxy : callable(px, params) -> (F, N) px^2 or None, optional
+        The change of every feature's binary area in one replica (a centroid-kind effect that
+        also changes the circles' size or edges: JPEG, a breathing blur); None: the areas are
+        the replica's own.
     """
 
     kind: str = "none"
@@ -204,3 +208,4 @@ class GapModel:
     screen: Callable | None = None
     not_fitted: str = ""
     words: Callable | None = None
+    area_proxy: Callable | None = None

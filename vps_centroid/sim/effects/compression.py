@@ -9,7 +9,7 @@ import cv2
 import numpy as np
 
 from ...errors import ParameterError
-from ._base import Effect, GapModel, check
+from ._base import Effect, FitPlan, GapModel, check
 
 __all__ = ["Compression"]
 
@@ -47,6 +47,104 @@ class Compression(Effect):
         return cv2.imdecode(buf, cv2.IMREAD_UNCHANGED)
 
 
+# -- gap diagnosis ------------------------------------------------------------------------
+#: qualities tried by the recompression test
+GHOST_QUALITIES = tuple(range(1, 101))
+#: a frame is JPEG at quality q when recompressing it at q changes it by less than this
+#: fraction of the change at the qualities within 3 of q, and by less than at q = 100 (the
+#: same encoder's tables reproduce a decoded frame almost exactly, 0 at q <= 55 here, a third
+#: of its neighbours' at q = 90; an uncompressed frame's change falls steadily toward q = 100)
+GHOST_RATIO = 0.6
+
+
+def _recompress(img: np.ndarray, q: int) -> np.ndarray:
+    ok, buf = cv2.imencode(".jpg", img, [cv2.IMWRITE_JPEG_QUALITY, int(q)])
+    return cv2.imdecode(buf, cv2.IMREAD_UNCHANGED)
+
+
+def jpeg_ghost(frames) -> dict:
+    """The JPEG recompression test ("JPEG ghost") of 8-bit frames.
+
+    Each frame is encoded again with OpenCV at every quality q in 1..100 and decoded; the mean
+    absolute change ``err(q)`` is near 0 at the quality the frame was compressed with (the
+    same quantization tables put every DCT coefficient back on its grid) and larger on both
+    sides. An uncompressed frame's change only falls toward q = 100 (:data:`GHOST_RATIO`).
+
+    Returns dict ``quality`` (the q of the dip, or None when there is none), ``err`` (its
+    change, gray), ``neighbours`` (the smallest change at the qualities within 3 of it, gray),
+    ``err_100`` (the change at q = 100, gray).
+    """
+    fr = [np.asarray(f) for f in frames if np.asarray(f).dtype == np.uint8]
+    if not fr:
+        return {"quality": None, "err": float("nan"), "neighbours": float("nan"), "err_100": float("nan")}
+    err = np.array([np.mean([np.mean(np.abs(_recompress(f, q).astype(np.float64) - f)) for f in fr])
+                    for q in GHOST_QUALITIES])
+    cand = err[:-1]                                   # a dip below q = 100 (100 is every frame's floor)
+    k = int(np.argmin(cand))
+    nb = np.concatenate([err[max(k - 3, 0):k], err[k + 1:k + 4]])
+    nmin = float(nb.min()) if nb.size else float("nan")
+    q = GHOST_QUALITIES[k] if nb.size and err[k] < GHOST_RATIO * nmin and err[k] < err[-1] else None
+    return {"quality": q, "err": float(err[k]), "neighbours": nmin, "err_100": float(err[-1])}
+
+
+def _screen(zs, fc):
+    """A candidate when the recording's frames are JPEG (:func:`jpeg_ghost` finds a quality)."""
+    g = getattr(fc.rec, "jpeg", None)
+    if g is None:
+        return False, ("not fitted: the recording's frames were not tested for JPEG (not 8-bit); JPEG moves "
+                       "centroids only as more per-feature scatter, which centroids alone cannot tell from "
+                       "gray noise")
+    if g["quality"] is None:
+        return False, (f"not fitted: no sign in this recording (recompressing its frames changes them at every "
+                       f"quality: least {g['err']:.3g} gray against {g['neighbours']:.3g} next to it)")
+    return True, ""
+
+
+def _simulated_displacement(fc, q: int):
+    """(per replica) the baseline replica rendered again through JPEG at ``q`` (the same seed:
+    the same gray-noise draws), measured, minus the replica's own positions: JPEG's own
+    displacement of every feature in every frame. Cached on the proxies (``shared``)."""
+    for px, rep in zip(fc.proxies, fc.replicas):
+        cache = px.shared.setdefault("compression", {})
+        if q not in cache:
+            obs = fc.simulate_replica(px.seed, (Compression(quality=q),))
+            cache[q] = (np.nan_to_num(obs.xy - rep.xy), np.nan_to_num(obs.area - rep.area))
+
+
+def _rendered(px, params):
+    q = int(round(float(params.get("quality", 0))))
+    return getattr(px, "shared", {}).get("compression", {}).get(q)
+
+
+def _proxy(px, params):
+    """The replica's own JPEG displacement at ``quality`` (rendered by the fit; zero before)."""
+    d = _rendered(px, params)
+    return np.zeros((px.t.size, len(px.ids), 2)) if d is None else d[0]
+
+
+def _area_proxy(px, params):
+    """The replica's own JPEG change of the binary areas at ``quality`` (None before the fit)."""
+    d = _rendered(px, params)
+    return None if d is None else d[1]
+
+
+def _fit(fc):
+    """Measured, not fitted (method ``none``): the quality the recompression test finds; the
+    baseline replicas are rendered through JPEG at it once (:func:`_simulated_displacement`)."""
+    q = int(fc.rec.jpeg["quality"])
+    if fc.baseline is not None:
+        _simulated_displacement(fc, q)
+    return FitPlan(np.array([float(q)]), lambda v: {"quality": int(round(float(v[0])))}, method="none",
+                   note="")
+
+
+def _words(p):
+    return f"JPEG compression at quality {int(p['quality'])} (measured by recompressing the frames)"
+
+
 EFFECT = Compression
-GAP = GapModel(kind="none", not_fitted="not fitted by this version (JPEG's 8x8 block quantization has no proxy "
-                                       "yet)")
+#: measured (the quality, from the frames' pixels) and simulated (the baseline through JPEG):
+#: held out by time blocks (nothing is fitted; the held-out blocks test the rendered model);
+#: static: JPEG's 8 x 8 grid biases every circle by its own phase (the spatial statistics move)
+GAP = GapModel(kind="centroid", stats=("dif_std", "std_x", "std_y"), split="time", fit=_fit, proxy=_proxy,
+               screen=_screen, words=_words, static=True, area_proxy=_area_proxy)

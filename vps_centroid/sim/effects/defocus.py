@@ -8,7 +8,7 @@ from typing import ClassVar
 import cv2
 import numpy as np
 
-from ._base import Effect, GapModel, LineContext, check
+from ._base import Effect, FitPlan, GapModel, LineContext, check
 
 __all__ = ["Defocus"]
 
@@ -64,6 +64,112 @@ class Defocus(Effect):
                                 borderType=cv2.BORDER_REPLICATE)
 
 
+# -- gap diagnosis ------------------------------------------------------------------------
+#: the areas' breathing is a candidate when its sinusoid stands this many standard errors out
+AREA_SINE_Z = 6.0
+#: blur stds (px) of the calibration renders (area against blur), and their frames
+CALIBRATION_SIGMAS = (0.0, 0.4, 0.8, 1.2, 1.6, 2.0, 2.5, 3.0)
+CALIBRATION_FRAMES = 6
+
+
+def area_common_mode(area: np.ndarray) -> np.ndarray:
+    """(F,) px^2 mean over features of each feature's binary area minus its mean over the
+    recording (a blur that changes over time moves every circle's area alike)."""
+    r = area - np.nanmean(area, 0)
+    return np.nanmean(np.where(np.isfinite(r), r, np.nan), 1)
+
+
+def _area_sine(fc):
+    t = np.asarray(fc.rec.t_s, np.float64)
+    a = area_common_mode(fc.rec.area)
+    ok = np.isfinite(a)
+    T = float(fc.duration_s)
+    periods = np.geomspace(4.0 / fc.fps, T, 240)
+    P, amp, ph = fc.sine_fit(t[ok], a[ok], periods, np.ones((int(ok.sum()), 1)))
+    w = 2 * math.pi / P
+    A = np.stack([np.sin(w * t[ok]), np.cos(w * t[ok]), np.ones(int(ok.sum()))], 1)
+    co, *_ = np.linalg.lstsq(A, a[ok], rcond=None)
+    res = a[ok] - A @ co
+    se = float(np.std(res)) * math.sqrt(2.0 / max(ok.sum(), 1))
+    return {"period_s": P, "amplitude_px2": amp, "z": amp / se if se > 0 else float("inf"), "t": t, "a": a}
+
+
+def _screen(zs, fc):
+    """A candidate when every circle's area breathes together (a sinusoid of the areas'
+    common mode, > :data:`AREA_SINE_Z` standard errors) and the area repeatability stands out."""
+    z_area = zs.get("std_area", 0.0)
+    m = _area_sine(fc)
+    if z_area > 3.0 and m["z"] > AREA_SINE_Z:
+        return True, ""
+    return False, (f"not fitted: no sign in this recording (the circles' areas do not breathe together: "
+                   f"{fc.zt('std_area')}, areas' sinusoid {m['z']:.1f} se); a blur changing over time moves "
+                   f"no centroid of a symmetric circle, only its binary area and edge widths")
+
+
+def _calibrate(fc):
+    """(sigmas, mean area) of the baseline rendered at each of :data:`CALIBRATION_SIGMAS` (a
+    steady blur, the first replica's seed, a few frames): area against blur for this scene."""
+    seed = fc.proxies[0].seed
+    out = []
+    for s_ in CALIBRATION_SIGMAS:
+        fx = (Defocus(sigma_px=s_, amplitude_px=0.0, period_s=1.0, phase_rad=0.0),) if s_ > 0 else ()
+        obs = fc.simulate_replica(seed, fx, n_frames=CALIBRATION_FRAMES)
+        out.append(float(np.nanmean(obs.area)))
+    return np.array(CALIBRATION_SIGMAS), np.array(out)
+
+
+def _fit(fc):
+    """Measured from the areas, then simulated (method ``none``): the baseline rendered at a
+    few steady blurs gives area against blur (:func:`_calibrate`); the recording's mean area
+    reads the mean blur, every frame's area its blur, and a sinusoid of those the breathing
+    (period, amplitude, phase). Each replica is then rendered with that ``Defocus`` (the same
+    seed: the same gray noise), and its change of positions and areas is the model."""
+    sig, area = _calibrate(fc)
+    order = np.argsort(area)                         # area falls as the blur grows
+    m = _area_sine(fc)
+    t, a = m["t"], m["a"]
+    mean_area = float(np.nanmean(fc.rec.area))
+    # the area falls as the blur's variance grows (a rim's threshold crossing moves by
+    # sigma^2 / 2r): interpolated in sigma^2, linear in the area
+    per_frame = np.sqrt(np.interp(mean_area + np.nan_to_num(a), area[order], sig[order] ** 2))
+    P = m["period_s"]
+    w = 2 * math.pi / P
+    A = np.stack([np.sin(w * t), np.cos(w * t), np.ones_like(t)], 1)
+    co, *_ = np.linalg.lstsq(A, per_frame, rcond=None)
+    params = {"sigma_px": float(max(co[2], 0.0)), "amplitude_px": float(math.hypot(co[0], co[1])),
+              "period_s": float(P), "phase_rad": float(math.atan2(co[1], co[0]))}
+    key = tuple(round(v, 9) for v in params.values())
+    eff = Defocus(**params)
+    for px, rep in zip(fc.proxies, fc.replicas):
+        cache = px.shared.setdefault("defocus", {})
+        if key not in cache:
+            obs = fc.simulate_replica(px.seed, (eff,))
+            cache[key] = (np.nan_to_num(obs.xy - rep.xy), np.nan_to_num(obs.area - rep.area))
+    return FitPlan(np.zeros(1), lambda v: dict(params), method="none")
+
+
+def _rendered(px, params):
+    key = tuple(round(float(params[k]), 9) for k in ("sigma_px", "amplitude_px", "period_s", "phase_rad"))
+    return getattr(px, "shared", {}).get("defocus", {}).get(key)
+
+
+def _proxy(px, params):
+    d = _rendered(px, params)
+    return np.zeros((px.t.size, len(px.ids), 2)) if d is None else d[0]
+
+
+def _area_proxy(px, params):
+    d = _rendered(px, params)
+    return None if d is None else d[1]
+
+
+def _words(p):
+    return (f"a breathing blur (defocus): std {p['sigma_px']:.3g} +- {p['amplitude_px']:.3g} px with a period of "
+            f"{p['period_s']:.3g} s (read from the circles' areas)")
+
+
 EFFECT = Defocus
-GAP = GapModel(kind="none", not_fitted="not fitted by this version (a time-varying blur: the signature's edge "
-                                       "statistics are averaged over the recording)")
+#: held out by time blocks: the blur is read from every frame's areas, the held-out blocks
+#: test the rendered model's positions and areas there
+GAP = GapModel(kind="centroid", stats=("std_area",), split="time", fit=_fit, proxy=_proxy, screen=_screen,
+               words=_words, area_proxy=_area_proxy)

@@ -104,32 +104,80 @@ def scale_series(xy: np.ndarray) -> np.ndarray:
     return s
 
 
+#: the time constant is told apart from the amplitude when the fit's relative standard error
+#: of tau is below this (20 % is then 2.5 standard errors); beyond, only the rate a / tau is
+TAU_REL_SE_MAX = 0.08
+
+
+def direct_fit(t: np.ndarray, s: np.ndarray, duration_s: float) -> tuple[float, float, float]:
+    """Least-squares fit of ``a (1 - exp(-t / tau)) + c`` to a scale series ``s``: a and c
+    linear on a grid of 240 tau from 1/50 of the recording to 50 times it, then tau refined
+    by a bounded 1-D search between the grid's neighbours.
+
+    Returns (a, tau, rel_se): ``rel_se`` is the standard error of log tau from the curvature
+    of the profile sum of squares (a and c refitted at each tau) and the residual variance:
+    large when tau is far beyond the recording (a straight line: a and tau trade off)."""
+    t = np.asarray(t, dtype=np.float64)
+    T = float(duration_s)
+
+    def sse(tau):
+        A = np.stack([-np.expm1(-t / tau), np.ones_like(t)], axis=1)
+        coef, *_ = np.linalg.lstsq(A, s, rcond=None)
+        return float(np.sum((A @ coef - s) ** 2)), float(coef[0])
+    grid = np.geomspace(T / 50, 50 * T, 240)
+    e = [sse(tau)[0] for tau in grid]
+    k = int(np.argmin(e))
+    lo, hi = math.log(grid[max(k - 1, 0)]), math.log(grid[min(k + 1, grid.size - 1)])
+    from scipy.optimize import minimize_scalar
+    r = minimize_scalar(lambda u: sse(math.exp(u))[0], bounds=(lo, hi), method="bounded",
+                        options={"xatol": 1e-4})
+    tau = float(math.exp(r.x)) if r.fun <= e[k] else float(grid[k])
+    e0, a = sse(tau)
+    h = 0.05
+    curv = (sse(tau * math.exp(h))[0] - 2 * e0 + sse(tau * math.exp(-h))[0]) / (h * h)
+    var = e0 / max(t.size - 3, 1)
+    rel_se = math.sqrt(2.0 * var / curv) if curv > 0 else float("inf")
+    return a, tau, rel_se
+
+
 def _fit(fc):
-    """Direct estimate: the per-frame scale of the positions about their mean, fitted by
-    ``a (1 - exp(-t / tau)) + c`` (a and c by least squares on a grid of tau from 1/50 of the
-    recording to 50 times it); then a and log tau refined (Nelder-Mead). A tau far beyond
-    the recording is a linear trend: only a / tau is identified (noted)."""
+    """The direct estimate, kept as it is (method ``none``): the per-frame scale of the
+    positions about their mean (:func:`scale_series`), fitted by ``a (1 - exp(-t / tau)) + c``
+    (:func:`direct_fit`). That least-squares fit on every frame's scale is what identifies tau;
+    the gap's block statistics hardly do (a Nelder-Mead on the gap walked along the a-tau
+    valley: tau 26 % short on the test recording, the direct fit 1.7 %). When tau's relative
+    standard error exceeds :data:`TAU_REL_SE_MAX` (tau well beyond the recording: a straight
+    line over it), only a / tau is identified: noted, and ``cannot tell`` a from tau."""
     t = np.asarray(fc.rec.t_s, dtype=np.float64)
     s = scale_series(fc.rec.xy)
     T = float(fc.duration_s)
-    best = (np.inf, 0.0, T)
-    for tau in np.geomspace(T / 50, 50 * T, 240):
-        A = np.stack([-np.expm1(-t / tau), np.ones_like(t)], axis=1)
-        coef, *_ = np.linalg.lstsq(A, s, rcond=None)
-        sse = float(np.sum((A @ coef - s) ** 2))
-        if sse < best[0]:
-            best = (sse, float(coef[0]), float(tau))
-    _, a, tau = best
+    a, tau, rel_se = direct_fit(t, s, T)
     note = ""
-    if tau > 3 * T:
-        note = (f"time constant {tau:.3g} s is far beyond the recording ({T:.3g} s): a linear scale trend, "
-                f"only amplitude / time constant is identified")
+    if not rel_se <= TAU_REL_SE_MAX:
+        note = (f"time constant {tau:.3g} s (+-{100 * min(rel_se, 9.99):.0f} %) against a recording of {T:.3g} s: "
+                f"the scale grows nearly linearly over it, at {a * 1e6 / tau:.3g} ppm/s; only amplitude / time "
+                f"constant is identified")
 
     def unpack(v):
         return {"amplitude_ppm": float(np.clip(v[0] * 1e3, -MAX_AMPLITUDE_PPM, MAX_AMPLITUDE_PPM)),
-                "time_constant_s": float(math.exp(min(max(v[1], -7.0), 16.0)))}   # 1 ms .. 100 days
-    return FitPlan(np.array([a * 1e6 / 1e3, math.log(tau)]), unpack,
-                   options={"maxfev": 40, "xatol": 0.01, "fatol": 0.01}, note=note)
+                "time_constant_s": float(math.exp(min(max(v[1], -7.0), 16.0))),   # 1 ms .. 100 days
+                "time_constant_rel_se": float(min(rel_se, 1e3))}
+    return FitPlan(np.array([a * 1e6 / 1e3, math.log(tau)]), unpack, method="none", note=note)
+
+
+def _cannot_tell(params, fc):
+    """The time constant not told from the amplitude (relative standard error above
+    :data:`TAU_REL_SE_MAX`): only their ratio, the rate, is seen."""
+    se = float(params.get("time_constant_rel_se", 0.0))
+    if not se > TAU_REL_SE_MAX:
+        return None
+    tau, a = float(params["time_constant_s"]), float(params["amplitude_ppm"])
+    T = float(fc.duration_s)
+    return {"effects": ["scale_drift"],
+            "reason": f"a thermal scale drift growing nearly linearly over the recording ({a / tau:.3g} ppm/s): "
+                      f"its final amplitude and time constant (fitted {a:.3g} ppm, {tau:.3g} s +-{100 * min(se, 9.99):.0f} "
+                      f"%) trade off until the recording spans about a time constant",
+            "seconds": max(T, min(tau, 1e6))}
 
 
 def _describe(p) -> str:
@@ -142,4 +190,4 @@ EFFECT = ScaleDrift
 #: held out by features (a checkerboard): the drift is one function of time for all of them,
 #: and their time series are all seen; it moves the per-feature scatter (far features more)
 GAP = GapModel(kind="centroid", stats=("dif_std", "std_x", "std_y"), split="features", fit=_fit, proxy=_proxy,
-               min_features_per_split=6, words=_describe)
+               min_features_per_split=6, cannot_tell=_cannot_tell, words=_describe)
