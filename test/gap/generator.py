@@ -48,7 +48,9 @@ and the effects of today's cameras, each in this generator's own image model:
 - ``defocus``: a geometric defocus, a pillbox (uniform disc) PSF whose radius breathes,
   ``radius_px + amplitude_px sin(2 pi t / period_s + phi)`` (not the catalogue's Gaussian; a
   pillbox of radius R has the std R / 2 along each axis: the truth also gives the
-  catalogue-equivalent ``sigma_px`` and ``amplitude_px``).
+  catalogue-equivalent ``sigma_px`` and ``amplitude_px``, by std and by the area change of
+  a disc at the half-level threshold, ``area_equivalent``: the Gaussian std that shrinks the
+  disc as much, 1.15-1.2 times R / 2).
 
 Ground truth (what was put in) is returned to the test and written to a JSON sidecar,
 never into the recording's topics the tool reads.
@@ -229,6 +231,31 @@ def _pillbox(radius: float) -> np.ndarray:
     return k / k.sum()
 
 
+def _area_equivalent_sigma(radius_disc: float, radius_psf: float, h: float = 0.1) -> float:
+    """The Gaussian std (px) that shrinks a disc's area at the half-level threshold as much as
+    a pillbox PSF of ``radius_psf`` does (a fine grid of ``h`` px; the Gaussian by bisection).
+    A pillbox of std s shrinks it ~1.3x as much as a Gaussian of std s (its edge is less steep
+    at the rim): what a blur model read from areas finds is this equivalent."""
+    from scipy import ndimage
+    from scipy.signal import fftconvolve
+    if radius_psf <= 0:
+        return 0.0
+    half = radius_disc + 3 * radius_psf + 2
+    c = (np.arange(int(2 * half / h)) + 0.5) * h - half
+    xx, yy = np.meshgrid(c, c)
+    disc = (xx * xx + yy * yy <= radius_disc ** 2).astype(np.float64)
+    k = np.arange(-int(math.ceil(radius_psf / h)) - 1, int(math.ceil(radius_psf / h)) + 2) * h
+    kx, ky = np.meshgrid(k, k)
+    ker = (kx * kx + ky * ky <= radius_psf ** 2).astype(np.float64)
+    want = float((fftconvolve(disc, ker / ker.sum(), mode="same") >= 0.5).sum())
+    lo, hi = 0.0, 2.0 * radius_psf
+    for _ in range(20):
+        mid = 0.5 * (lo + hi)
+        a = float((ndimage.gaussian_filter(disc, mid / h) >= 0.5).sum())
+        lo, hi = (mid, hi) if a > want else (lo, mid)
+    return 0.5 * (lo + hi)
+
+
 def generate(spec: Spec, path) -> dict:
     """Write the recording to ``path`` (.mcap); return the truth (also in ``path``.truth.json)."""
     rng = np.random.default_rng(spec.seed)
@@ -256,8 +283,11 @@ def generate(spec: Spec, path) -> dict:
     df = spec.effects.get("defocus")
     if df:
         df_phase = rng.uniform(0, 2 * math.pi)
+        lo_, hi_ = (_area_equivalent_sigma(spec.radius_px, df["radius_px"] + sg * df["amplitude_px"])
+                    for sg in (-1.0, 1.0))
         extra_truth["defocus"] = {"sigma_px": df["radius_px"] / 2.0, "amplitude_px": df["amplitude_px"] / 2.0,
-                                  "period_s": df["period_s"]}
+                                  "period_s": df["period_s"],
+                                  "area_equivalent": {"sigma_px": 0.5 * (hi_ + lo_), "amplitude_px": 0.5 * (hi_ - lo_)}}
     jpeg_q = spec.effects.get("compression", {}).get("quality")
     L = int(math.ceil(r + 4))
     H, W = spec.height, spec.width
