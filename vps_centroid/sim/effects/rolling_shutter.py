@@ -199,5 +199,5 @@ def _describe(p) -> str:
 EFFECT = RollingShutter
 #: held out by features (a checkerboard): the line time is a constant of the sensor, the
 #: motion is measured from all features, and the held-out ones lag by their own rows
-GAP = GapModel(kind="centroid", stats=("dif_std", "corr_shared", "corr_apart", "std_x", "std_y"), split="features",
+GAP = GapModel(kind="centroid", stats=("corr_shared", "corr_apart"), split="features",
                fit=_fit, proxy=_proxy, screen=_screen, min_features_per_split=6, words=_describe)
