@@ -60,8 +60,9 @@ class IlluminationFlicker(Effect):
 
 
 # -- gap diagnosis ------------------------------------------------------------------------
-#: flicker is reported when the frame gain's sine stands this many standard errors out
-FLICKER_Z = 6.0
+#: flicker is reported when the frame gain's sine stands this many standard errors out (the
+#: largest of 100 frequencies on steady light: 2.9-4.2 on five recordings; 7,500 at 9 % depth)
+FLICKER_Z = 8.0
 
 
 def frame_gain_sine(t_s: np.ndarray, plate: np.ndarray, circle: np.ndarray, fps: float) -> dict | None:
