@@ -147,6 +147,38 @@ class FitPlan:
     note: str = ""
 
 
+class RenderedModel:
+    """A gap model measured by rendering, for effects no fast proxy captures (JPEG, a blur):
+    each baseline replica is simulated again with the fitted effect (the same seed: the same
+    gray-noise draws) and its change of positions and areas against the replica itself is
+    the model. Cached per replica on its proxy's ``shared`` dict under ``name``, keyed by
+    ``key(params)``. ``proxy`` and ``area_proxy`` are a :class:`GapModel`'s."""
+
+    def __init__(self, name: str, key: Callable):
+        self.name, self.key = name, key
+
+    def render(self, fc, effect, params) -> None:
+        k = self.key(params)
+        for px, rep in zip(fc.proxies, fc.replicas):
+            cache = px.shared.setdefault(self.name, {})
+            if k not in cache:
+                obs = fc.simulate_replica(px.seed, (effect,))
+                cache[k] = (np.nan_to_num(obs.xy - rep.xy), np.nan_to_num(obs.area - rep.area))
+
+    def _rendered(self, px, params):
+        return getattr(px, "shared", {}).get(self.name, {}).get(self.key(params))
+
+    def proxy(self, px, params):
+        """The replica's own displacement under the effect (zero before the fit rendered it)."""
+        d = self._rendered(px, params)
+        return np.zeros((px.t.size, len(px.ids), 2)) if d is None else d[0]
+
+    def area_proxy(self, px, params):
+        """The replica's own change of the areas (None before the fit rendered it)."""
+        d = self._rendered(px, params)
+        return None if d is None else d[1]
+
+
 @dataclass(frozen=True)
 class GapModel:
     """An effect's model in the gap diagnosis (``vps_analysis.gap``; nothing here imports it).

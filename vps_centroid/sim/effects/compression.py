@@ -9,7 +9,7 @@ import cv2
 import numpy as np
 
 from ...errors import ParameterError
-from ._base import Effect, FitPlan, GapModel, check
+from ._base import Effect, FitPlan, GapModel, RenderedModel, check
 
 __all__ = ["Compression"]
 
@@ -100,40 +100,22 @@ def _screen(zs, fc):
     return True, ""
 
 
-def _simulated_displacement(fc, q: int):
-    """(per replica) the baseline replica rendered again through JPEG at ``q`` (the same seed:
-    the same gray-noise draws), measured, minus the replica's own positions: JPEG's own
-    displacement of every feature in every frame. Cached on the proxies (``shared``)."""
-    for px, rep in zip(fc.proxies, fc.replicas):
-        cache = px.shared.setdefault("compression", {})
-        if q not in cache:
-            obs = fc.simulate_replica(px.seed, (Compression(quality=q),))
-            cache[q] = (np.nan_to_num(obs.xy - rep.xy), np.nan_to_num(obs.area - rep.area))
+#: the baseline replica rendered again through JPEG at the quality (the same seed: the same
+#: gray-noise draws), measured, minus the replica's own positions: JPEG's own displacement of
+#: every feature in every frame
+def _key(params) -> int:
+    return int(round(float(params.get("quality", 0))))
 
 
-def _rendered(px, params):
-    q = int(round(float(params.get("quality", 0))))
-    return getattr(px, "shared", {}).get("compression", {}).get(q)
-
-
-def _proxy(px, params):
-    """The replica's own JPEG displacement at ``quality`` (rendered by the fit; zero before)."""
-    d = _rendered(px, params)
-    return np.zeros((px.t.size, len(px.ids), 2)) if d is None else d[0]
-
-
-def _area_proxy(px, params):
-    """The replica's own JPEG change of the binary areas at ``quality`` (None before the fit)."""
-    d = _rendered(px, params)
-    return None if d is None else d[1]
+_RENDERED = RenderedModel("compression", _key)
 
 
 def _fit(fc):
     """Measured, not fitted (method ``none``): the quality the recompression test finds; the
-    baseline replicas are rendered through JPEG at it once (:func:`_simulated_displacement`)."""
+    baseline replicas are rendered through JPEG at it once (``_RENDERED``)."""
     q = int(fc.rec.jpeg["quality"])
     if fc.baseline is not None:
-        _simulated_displacement(fc, q)
+        _RENDERED.render(fc, Compression(quality=q), {"quality": q})
     return FitPlan(np.array([float(q)]), lambda v: {"quality": int(round(float(v[0])))}, method="none",
                    note="")
 
@@ -146,5 +128,5 @@ EFFECT = Compression
 #: measured (the quality, from the frames' pixels) and simulated (the baseline through JPEG):
 #: held out by time blocks (nothing is fitted; the held-out blocks test the rendered model);
 #: static: JPEG's 8 x 8 grid biases every circle by its own phase (the spatial statistics move)
-GAP = GapModel(kind="centroid", stats=("dif_std", "std_x", "std_y"), split="time", fit=_fit, proxy=_proxy,
-               screen=_screen, words=_words, static=True, area_proxy=_area_proxy)
+GAP = GapModel(kind="centroid", stats=("dif_std", "std_x", "std_y"), split="time", fit=_fit, proxy=_RENDERED.proxy,
+               screen=_screen, words=_words, static=True, area_proxy=_RENDERED.area_proxy)

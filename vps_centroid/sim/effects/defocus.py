@@ -8,7 +8,7 @@ from typing import ClassVar
 import cv2
 import numpy as np
 
-from ._base import Effect, FitPlan, GapModel, LineContext, check
+from ._base import Effect, FitPlan, GapModel, LineContext, RenderedModel, check
 
 __all__ = ["Defocus"]
 
@@ -118,6 +118,13 @@ def _calibrate(fc):
     return np.array(CALIBRATION_SIGMAS), np.array(out)
 
 
+def _key(params) -> tuple:
+    return tuple(round(float(params[k]), 9) for k in ("sigma_px", "amplitude_px", "period_s", "phase_rad"))
+
+
+_RENDERED = RenderedModel("defocus", _key)
+
+
 def _fit(fc):
     """Measured from the areas, then simulated (method ``none``): the baseline rendered at a
     few steady blurs gives area against blur (:func:`_calibrate`); the recording's mean area
@@ -138,29 +145,8 @@ def _fit(fc):
     co, *_ = np.linalg.lstsq(A, per_frame, rcond=None)
     params = {"sigma_px": float(max(co[2], 0.0)), "amplitude_px": float(math.hypot(co[0], co[1])),
               "period_s": float(P), "phase_rad": float(math.atan2(co[1], co[0]))}
-    key = tuple(round(v, 9) for v in params.values())
-    eff = Defocus(**params)
-    for px, rep in zip(fc.proxies, fc.replicas):
-        cache = px.shared.setdefault("defocus", {})
-        if key not in cache:
-            obs = fc.simulate_replica(px.seed, (eff,))
-            cache[key] = (np.nan_to_num(obs.xy - rep.xy), np.nan_to_num(obs.area - rep.area))
+    _RENDERED.render(fc, Defocus(**params), params)
     return FitPlan(np.zeros(1), lambda v: dict(params), method="none")
-
-
-def _rendered(px, params):
-    key = tuple(round(float(params[k]), 9) for k in ("sigma_px", "amplitude_px", "period_s", "phase_rad"))
-    return getattr(px, "shared", {}).get("defocus", {}).get(key)
-
-
-def _proxy(px, params):
-    d = _rendered(px, params)
-    return np.zeros((px.t.size, len(px.ids), 2)) if d is None else d[0]
-
-
-def _area_proxy(px, params):
-    d = _rendered(px, params)
-    return None if d is None else d[1]
 
 
 def _words(p):
@@ -171,5 +157,5 @@ def _words(p):
 EFFECT = Defocus
 #: held out by time blocks: the blur is read from every frame's areas, the held-out blocks
 #: test the rendered model's positions and areas there
-GAP = GapModel(kind="centroid", stats=("std_area",), split="time", fit=_fit, proxy=_proxy, screen=_screen,
-               words=_words, area_proxy=_area_proxy)
+GAP = GapModel(kind="centroid", stats=("std_area",), split="time", fit=_fit, proxy=_RENDERED.proxy, screen=_screen,
+               words=_words, area_proxy=_RENDERED.area_proxy)
