@@ -192,18 +192,18 @@ def centroids_from_pointcloud2(msg):
 
 # ---- poses -----------------------------------------------------------------------
 def _pose(pose):
-    from geometry_msgs.msg import Point, Pose, Quaternion
+    from geometry_msgs.msg import Pose
 
-    q = [float(v) for v in pose.quaternion]
-    t = [float(v) for v in pose.translation_m]
-    return Pose(position=Point(x=t[0], y=t[1], z=t[2]), orientation=Quaternion(x=q[0], y=q[1], z=q[2], w=q[3]))
+    msg = Pose()
+    _set_pose(msg.position, msg.orientation, pose)
+    return msg
 
 
 def pose_stamped_msg(pose, stamp_ns_: int, frame_id: str = "camera"):
     """vps_centroid.geometry.Pose (target in camera optical frame) -> PoseStamped."""
     from geometry_msgs.msg import PoseStamped
 
-    return PoseStamped(header=header_msg(stamp_ns_, frame_id), pose=_pose(pose))
+    return _fill_pose_stamped(PoseStamped(), pose, stamp_ns_, frame_id)
 
 
 def pose_with_covariance_msg(pose, covariance, stamp_ns_: int, frame_id: str = "camera"):
@@ -222,14 +222,9 @@ def transform_stamped_msg(pose, stamp_ns_: int, parent_frame: str, child_frame: 
     """vps_centroid.geometry.Pose (``child_frame`` in ``parent_frame``) ->
     geometry_msgs/TransformStamped: the transform that maps child-frame coordinates into the
     parent frame, as TF means it (here: target frame in the camera's optical frame)."""
-    from geometry_msgs.msg import Quaternion, TransformStamped, Vector3
+    from geometry_msgs.msg import TransformStamped
 
-    q = [float(v) for v in pose.quaternion]
-    t = [float(v) for v in pose.translation_m]
-    msg = TransformStamped(header=header_msg(stamp_ns_, parent_frame), child_frame_id=str(child_frame))
-    msg.transform.translation = Vector3(x=t[0], y=t[1], z=t[2])
-    msg.transform.rotation = Quaternion(x=q[0], y=q[1], z=q[2], w=q[3])
-    return msg
+    return _fill_transform_stamped(TransformStamped(), pose, stamp_ns_, parent_frame, child_frame)
 
 
 #: namespace of the target's markers
@@ -317,18 +312,24 @@ class FrameMessages:
 
     def pose_stamped(self, pose, stamp_ns_: int, frame_id: str):
         """:func:`pose_stamped_msg`."""
-        msg = self._pose
-        _set_header(msg.header, stamp_ns_, frame_id)
-        _set_pose(msg.pose.position, msg.pose.orientation, pose)
-        return msg
+        return _fill_pose_stamped(self._pose, pose, stamp_ns_, frame_id)
 
     def transform_stamped(self, pose, stamp_ns_: int, parent_frame: str, child_frame: str):
         """:func:`transform_stamped_msg`."""
-        msg = self._transform
-        _set_header(msg.header, stamp_ns_, parent_frame)
-        msg.child_frame_id = str(child_frame)
-        _set_pose(msg.transform.translation, msg.transform.rotation, pose)
-        return msg
+        return _fill_transform_stamped(self._transform, pose, stamp_ns_, parent_frame, child_frame)
+
+
+def _fill_pose_stamped(msg, pose, stamp_ns_: int, frame_id: str):
+    _set_header(msg.header, stamp_ns_, frame_id)
+    _set_pose(msg.pose.position, msg.pose.orientation, pose)
+    return msg
+
+
+def _fill_transform_stamped(msg, pose, stamp_ns_: int, parent_frame: str, child_frame: str):
+    _set_header(msg.header, stamp_ns_, parent_frame)
+    msg.child_frame_id = str(child_frame)
+    _set_pose(msg.transform.translation, msg.transform.rotation, pose)
+    return msg
 
 
 def _set_header(header, ns: int, frame_id: str) -> None:
