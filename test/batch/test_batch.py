@@ -152,3 +152,22 @@ def test_fsspec_url_is_copied_to_a_local_file_and_gives_the_same_result(recordin
     ref = [r for r in read_table(serial[0] / "fleet.parquet") if r["path"] == p][0]
     assert row["sha256"] == ref["sha256"] and row["std_x_px"] == ref["std_x_px"]
     fs.rm("/fleet", recursive=True)
+
+
+def test_every_task_runs_with_one_blas_thread():
+    """Serial and Dask tasks alike: one BLAS thread (the nanny gives workers one; a serial run
+    would otherwise use one per core and sum in another order), and the process's own setting
+    is restored after the task."""
+    threadpoolctl = pytest.importorskip("threadpoolctl")
+    from vps_analysis.batch.tasks import one_blas_thread
+
+    def blas_threads():
+        return {i["num_threads"] for i in threadpoolctl.threadpool_info() if i["user_api"] == "blas"}
+
+    before = blas_threads()
+    assert before, "numpy's BLAS not found by threadpoolctl"
+    with threadpoolctl.threadpool_limits(limits=2, user_api="blas"):
+        with one_blas_thread():
+            assert blas_threads() == {1}
+        assert blas_threads() == {2}
+    assert blas_threads() == before

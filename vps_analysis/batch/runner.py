@@ -21,6 +21,11 @@ from vps_centroid.errors import ParameterError
 from .store import ResultStore
 from .tasks import ANALYSES, analyse, analysis_namespace, one_line, options_key, probe
 
+#: Dask priority of each analysis (higher starts first): the longest tasks first, so the short
+#: ones fill the workers at the end instead of one long gap diagnosis running alone (a gap
+#: diagnosis takes about 3x a report here; see bench/bench_batch.py)
+_PRIORITY = {"gap": 2, "pose": 1, "report": 0}
+
 __all__ = ["BatchSummary", "run_batch", "find_recordings", "local_cluster_size"]
 
 
@@ -263,7 +268,8 @@ def run_batch(inputs, out, *, analyses=("report",), options=None, scheduler: str
                         summary.skipped += 1
                         bar.update(1)
                         continue
-                    g = client.submit(analyse, u, a, options.get(a, ""), res["sha256"], report_pages, pure=False)
+                    g = client.submit(analyse, u, a, options.get(a, ""), res["sha256"], report_pages, pure=False,
+                                      priority=_PRIORITY.get(a, 0))
                     what[g] = ("analyse", u, a)
                     ac.add(g)
                 continue
