@@ -77,7 +77,7 @@ def main(argv=None) -> int:
         print(f"outlier: {o['camera']} {o['start']:%Y-%m-%d} {o['statistic']} = {o['value']:.4g} "
               f"(fleet median {o['median']:.4g}, robust z {o['z']:+.1f})")
     for c in verdict_changes(rows):
-        print(f"verdict: {c['camera']} {c['from']['start_time']:%Y-%m-%d} {c['from']['gap_verdict']} "
+        print(f"verdict {c['kind']} ({c['n']} recording(s)): {c['camera']} {c['from']['start_time']:%Y-%m-%d} {c['from']['gap_verdict']} "
               f"{c['from']['gap_effects']} -> {c['to']['start_time']:%Y-%m-%d} {c['to']['gap_verdict']} "
               f"{c['to']['gap_effects']}")
     trending = {t["camera"] for t in tr if t["statistic"] == "std_x_px"}

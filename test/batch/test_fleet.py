@@ -62,6 +62,37 @@ def test_verdict_change_found_once_with_its_effect():
     assert c["to"]["start_time"].day == 5 and c["to"]["gap_effects"] == ["line_jitter"]
 
 
+def _verdicts(*seq):
+    return [{"camera_id": "c", "start_time": dt.datetime(2026, 3, 1 + d, tzinfo=dt.timezone.utc),
+             "gap_verdict": v, "gap_effects": ["line_jitter"] if v != "no gap" else []} for d, v in enumerate(seq)]
+
+
+def test_a_one_recording_flip_is_not_a_change_of_the_camera():
+    """A verdict at its boundary flips for one recording and back: not a change; the same flip
+    held for two recordings is one; a flip on the newest recording is not confirmed yet."""
+    E, P = "explained", "partly explained"
+    ch = verdict_changes(_verdicts(E, E, P, E, E, E))
+    assert [(c["kind"], c["n"], c["to"]["start_time"].day) for c in ch] == [("single", 1, 3)]
+    (c,) = verdict_changes(_verdicts(E, E, P, P, E, E), hold=3)
+    assert (c["kind"], c["n"]) == ("single", 2)
+    ch = verdict_changes(_verdicts(E, E, P, P, P, E))
+    assert [(c["kind"], c["n"]) for c in ch] == [("change", 3), ("latest", 1)]
+    assert ch[0]["from"]["start_time"].day == 2 and ch[1]["from"]["start_time"].day == 5
+    # a flip to a third verdict and on: compared with the verdict held, not with the flip
+    ch = verdict_changes(_verdicts(E, "no gap", P, P))
+    assert [(c["kind"], c["from"]["gap_verdict"], c["to"]["gap_verdict"]) for c in ch] == \
+        [("single", E, "no gap"), ("change", E, P)]
+
+
+def test_the_page_counts_only_held_changes(tmp_path):
+    rows = _verdicts("explained", "explained", "partly explained", "explained", "explained")
+    for r in rows:
+        r.update(recording="x.mcap", std_x_px=0.02, std_y_px=0.02)
+    page = write_fleet_page(rows, tmp_path / "f.html").read_text()
+    changes = page.split("<h2>Cameras whose gap verdict changed</h2>")[1].split("<h2>")[0]
+    assert "No camera's verdict changed." in changes and "partly explained (line_jitter) for 1 recording" in changes
+
+
 def test_fleet_page_is_self_contained_and_names_cam5(tmp_path):
     p = write_fleet_page(_fleet(), tmp_path / "fleet.html", title="Synthetic fleet")
     page = p.read_text()

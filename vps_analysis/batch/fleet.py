@@ -26,7 +26,8 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["STATISTICS", "Z_OUTLIER", "robust_z", "outliers", "trends", "verdict_changes", "write_fleet_page"]
+__all__ = ["STATISTICS", "Z_OUTLIER", "robust_z", "outliers", "trends", "verdict_changes", "write_fleet_page",
+           "VERDICT_HOLD"]
 
 #: (column, label with unit) of the statistics the page follows
 STATISTICS = (("std_x_px", "std x (px)"), ("std_y_px", "std y (px)"), ("std_area_px2", "std area (px²)"),
@@ -131,8 +132,28 @@ def trends(rows, alpha: float = TREND_ALPHA) -> list[dict]:
     return res
 
 
-def verdict_changes(rows) -> list[dict]:
-    """Per camera, each change of gap verdict between consecutive recordings (by start time)."""
+#: a new gap verdict counts as a change of the camera when this many consecutive recordings
+#: hold it; a verdict at its boundary flips for one recording and back (the fleet demo's
+#: 120-frame recordings did: explained -> partly explained -> explained)
+VERDICT_HOLD = 2
+
+
+def _verdict_key(r):
+    return r["gap_verdict"], tuple(r["gap_effects"] or ())
+
+
+def verdict_changes(rows, hold: int = VERDICT_HOLD) -> list[dict]:
+    """Per camera (by start time), each change of gap verdict or effects.
+
+    Each item is ``{"camera", "from", "to", "kind", "n"}``: ``from`` is the last recording with
+    the verdict held before, ``to`` the first with the new one, ``n`` how many consecutive
+    recordings have it, and ``kind``:
+    - ``change``: the new verdict held for at least ``hold`` recordings (it becomes the
+      camera's verdict);
+    - ``single``: fewer than ``hold`` recordings, then another verdict (a verdict at its boundary,
+      not a change of the camera);
+    - ``latest``: the newest recordings, fewer than ``hold`` so far (not yet confirmed).
+    """
     by_cam = {}
     for r in rows:
         if r.get("gap_verdict"):
@@ -140,9 +161,22 @@ def verdict_changes(rows) -> list[dict]:
     out = []
     for cam, rs in sorted(by_cam.items(), key=lambda kv: str(kv[0])):
         rs = sorted(rs, key=lambda r: (r["start_time"] is None, r["start_time"] or dt.datetime.min))
-        for a, b in zip(rs, rs[1:]):
-            if a["gap_verdict"] != b["gap_verdict"] or list(a["gap_effects"] or []) != list(b["gap_effects"] or []):
-                out.append({"camera": cam, "from": a, "to": b})
+        keys = [_verdict_key(r) for r in rs]
+        held, last = keys[0], rs[0]
+        i = 1
+        while i < len(rs):
+            if keys[i] == held:
+                last = rs[i]
+                i += 1
+                continue
+            n = 1
+            while i + n < len(rs) and keys[i + n] == keys[i]:
+                n += 1
+            kind = "change" if n >= hold else ("latest" if i + n == len(rs) else "single")
+            out.append({"camera": cam, "from": last, "to": rs[i], "kind": kind, "n": n})
+            if kind == "change":
+                held, last = keys[i], rs[i + n - 1]
+            i += n
     return out
 
 
@@ -178,6 +212,10 @@ def _g(v, fmt=".4g"):
     return "" if v is None or (isinstance(v, float) and not math.isfinite(v)) else format(v, fmt)
 
 
+def _verdict_text(r) -> str:
+    return r["gap_verdict"] + (f" ({', '.join(r['gap_effects'])})" if r["gap_effects"] else "")
+
+
 def _when(t):
     if t is None:
         return ""
@@ -197,7 +235,9 @@ def write_fleet_page(table, path, *, title: str = "Fleet") -> Path:
     outl = outliers(ok)
     tr = trends(ok)
     flagged_t = [t for t in tr if t["flagged"]]
-    changes = verdict_changes(ok)
+    every_change = verdict_changes(ok)
+    changes = [c for c in every_change if c["kind"] == "change"]
+    passing = [c for c in every_change if c["kind"] != "change"]
     failed = [(r, a) for r in rows for a in ("report", "gap", "pose") if r.get(f"{a}_status") == "failed"]
     cams = sorted({str(r["camera_id"]) for r in ok})
     starts = [r["start_time"] for r in ok if r["start_time"] is not None]
@@ -248,13 +288,19 @@ def write_fleet_page(table, path, *, title: str = "Fleet") -> Path:
         for c in changes:
             a, b = c["from"], c["to"]
 
-            def v(r):
-                return f"{r['gap_verdict']}" + (f" ({', '.join(r['gap_effects'])})" if r["gap_effects"] else "")
-            parts.append(f"<tr><td>{e(str(c['camera']))}</td><td>{e(_when(a['start_time']))}</td><td>{e(v(a))}</td>"
-                         f"<td>{e(_when(b['start_time']))}</td><td>{e(v(b))}</td></tr>")
+            parts.append(f"<tr><td>{e(str(c['camera']))}</td><td>{e(_when(a['start_time']))}</td>"
+                         f"<td>{e(_verdict_text(a))}</td><td>{e(_when(b['start_time']))}</td>"
+                         f"<td>{e(_verdict_text(b))}</td></tr>")
         parts.append("</table>")
     elif any(r.get("gap_verdict") for r in ok):
         parts.append("<p>No camera's verdict changed.</p>")
+    if passing:
+        parts.append(f"<p class=note>A change counts when {VERDICT_HOLD} consecutive recordings hold the new "
+                     "verdict. Not counted: " + "; ".join(
+                         f"{e(str(c['camera']))} {e(_when(c['to']['start_time']))}: {e(_verdict_text(c['to']))}"
+                         + (" (the latest recording, not yet confirmed)" if c["kind"] == "latest"
+                            else f" for {c['n']} recording{'s' if c['n'] > 1 else ''}, then back or on")
+                         for c in passing) + ".</p>")
     else:
         parts.append("<p class=note>No gap diagnosis in this table (run the batch with --do gap).</p>")
     parts.append("<h2>Per camera, over time</h2>")
