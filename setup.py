@@ -30,6 +30,7 @@ setup(
         "AllanTools>=2019.9",
         "tqdm>=4.60",
         "pyarrow>=14",
+        "numba>=0.60",
     ],
     extras_require={
         # The ROS 2 Jazzy wheels, for machines without an apt-installed ROS. `colcon build`

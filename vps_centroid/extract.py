@@ -46,6 +46,7 @@ from dataclasses import dataclass, field, replace
 import cv2
 import numpy as np
 
+from . import _kernels
 from .errors import ParameterError
 from .image import to_gray
 
@@ -933,11 +934,61 @@ def _measure(gray: np.ndarray, binary, contours, hole_area, keep, rects, roundis
     else:
         t_k = np.full(k, float(opts.threshold) if opts.threshold != "auto" else levels.threshold)
         fg_k, bg_k, known = np.full(k, levels.foreground), np.full(k, levels.background), np.zeros(k, bool)
-    t = t_k[:, None, None]
     hollow = np.zeros(k, bool)
     if np.any(hole_area[keep] > 2.0):                  # (no hole of over 2 px^2: none is hollow)
         hollow = hole_area[keep] > np.maximum(2.0, 0.05 * np.array([cv2.contourArea(contours[n]) for n in keep]))
     m = 0 if opts.estimator == "binary" else int(opts.margin_px)
+    fill = min(max(int(round(levels.background)), 0), 255 if gray.dtype == np.uint8 else 65535)
+    use_plane = opts.background == "plane" or (opts.background == "auto" and not bright)
+    measured = None
+    if (not local and k and gray.flags.c_contiguous and gray.dtype in (np.uint8, np.uint16)
+            and (opts.estimator == "binary" or (opts.estimator == "weighted" and not use_plane))):
+        # one level, the ring's mean as background: the compiled kernel, the same arithmetic as
+        # the numpy path below (module _kernels); it declines when another blob reaches into a window
+        fit, corner, xy, area, mean_int, peak = _kernels.measure_level(
+            gray, np.ascontiguousarray(rects, np.int64), keep.astype(np.int64), m, opts.estimator == "weighted",
+            float(t_k[0]), bright, float(levels.background), float(levels.foreground), fill)
+        if fit:
+            measured = (xy + corner, area, mean_int, peak)
+    if measured is None:
+        measured = _measure_stack(gray, binary, contours, keep, rects, rk, t_k, fg_k, bg_k, m, fill, use_plane,
+                                  opts, polarity, local)
+    xy, area, mean_int, peak = measured
+    ok = np.isfinite(xy).all(axis=1)
+    # the ellipse test only for blobs whose outline is not plainly round already
+    check = np.nonzero(~np.array(roundish))[0]
+    if check.size:
+        ok[check] &= _ellipse_like([contours[keep[j]] for j in check], opts.max_ellipse_deviation)
+    rejected["shape"] += int((~ok).sum())
+    # a blob on the image's levels: its most extreme gray level must go well past the
+    # threshold (not a shallow dip)
+    shallow = ~known & (np.abs(peak - t_k) < opts.min_peak_fraction * abs(levels.foreground - t_k))
+    if known.any():
+        # a blob on its own levels: its contrast at least min_peak_fraction of the typical
+        # circle's (the median over the blobs that passed so far), and at least min_contrast
+        contrast = np.where(known, np.abs(fg_k - bg_k), abs(levels.foreground - levels.background))
+        ref = float(np.median(contrast[ok])) if ok.any() else abs(levels.foreground - levels.background)
+        shallow |= known & ((contrast < opts.min_peak_fraction * ref) | (contrast < opts.min_contrast * scale))
+    rejected["shape"] += int((shallow & ok).sum())
+    ok &= ~shallow
+    if not ok.any():
+        return Features.empty(opts.estimator, polarity, "no blob passed the shape filters", levels, rejected)
+    order = np.lexsort((xy[:, 0], xy[:, 1]))             # by y, then x (ids come from identification)
+    o = order[ok[order]]
+    return Features(xy[o], area[o], rk[o], mean_int[o], opts.estimator, polarity, levels, None, rejected,
+                    hollow[o], known[o])
+
+
+def _measure_stack(gray, binary, contours, keep, rects, rk, t_k, fg_k, bg_k, m: int, fill: int, use_plane: bool,
+                   opts: ExtractOptions, polarity: str, local: bool):
+    """``_measure``'s windows and estimator in numpy, on the stack of the windows: (xy image px,
+    area, mean gray level over the blob, most extreme gray level) per kept blob. Every case
+    (blobs on their own levels, other blobs in a window, the ``plane`` background, the
+    ``ellipse`` estimator); the kernel ``_kernels.measure_level`` does the common one."""
+    h_img, w_img = gray.shape
+    bright = polarity == "bright"
+    k = len(keep)
+    t = t_k[:, None, None]
     mk = np.full(k, m)
     if m > 2 and len(rects) > 1:
         # close neighbours (steep tilts, small circles): shrink the margin to 2 px where the
@@ -956,7 +1007,6 @@ def _measure(gray: np.ndarray, binary, contours, hole_area, keep, rects, roundis
     y1 = np.minimum(rk[:, 1] + rk[:, 3] + mk, h_img)
     hgt, wid = y1 - y0, x1 - x0
     hh, ww = int(hgt.max()), int(wid.max())
-    fill = min(max(int(round(levels.background)), 0), 255 if gray.dtype == np.uint8 else 65535)
     if gray.flags.c_contiguous and (x0 + ww <= w_img).all() and (y0 + hh <= h_img).all():
         # one gather of (hh, ww) from each window's corner: the pixels beyond a window's own
         # (hgt, wid) are outside ``valid`` below, as the fill level would be
@@ -1015,7 +1065,6 @@ def _measure(gray: np.ndarray, binary, contours, hole_area, keep, rects, roundis
         bg = np.where(cnt > 0, ring_sum / np.maximum(cnt, 1), bg_k)
     est_stack, est_bg, est_fg = stack, bg, fg_k
     est_valid = valid
-    use_plane = opts.background == "plane" or (opts.background == "auto" and not bright)
     if use_plane and opts.estimator == "weighted":
         plane = _ring_plane(stack, hgt, wid, valid)
         est_stack = stack - plane
@@ -1033,31 +1082,9 @@ def _measure(gray: np.ndarray, binary, contours, hole_area, keep, rects, roundis
     xy = xy + np.stack([x0, y0], axis=1)
     n_in = _marginals(inblob)[1].sum(axis=1)
     mean_int = _marginals(stack * inblob)[1].sum(axis=1) / np.maximum(n_in, 1)
-    ok = np.isfinite(xy).all(axis=1)
-    # the ellipse test only for blobs whose outline is not plainly round already
-    check = np.nonzero(~np.array(roundish))[0]
-    if check.size:
-        ok[check] &= _ellipse_like([contours[keep[j]] for j in check], opts.max_ellipse_deviation)
-    rejected["shape"] += int((~ok).sum())
-    # a blob on the image's levels: its most extreme gray level must go well past the
-    # threshold (not a shallow dip)
     masked = stack if valid is None else np.where(valid, stack, fill)
     peak = masked.max(axis=(1, 2)) if bright else masked.min(axis=(1, 2))
-    shallow = ~known & (np.abs(peak - t_k) < opts.min_peak_fraction * abs(levels.foreground - t_k))
-    if known.any():
-        # a blob on its own levels: its contrast at least min_peak_fraction of the typical
-        # circle's (the median over the blobs that passed so far), and at least min_contrast
-        contrast = np.where(known, np.abs(fg_k - bg_k), abs(levels.foreground - levels.background))
-        ref = float(np.median(contrast[ok])) if ok.any() else abs(levels.foreground - levels.background)
-        shallow |= known & ((contrast < opts.min_peak_fraction * ref) | (contrast < opts.min_contrast * scale))
-    rejected["shape"] += int((shallow & ok).sum())
-    ok &= ~shallow
-    if not ok.any():
-        return Features.empty(opts.estimator, polarity, "no blob passed the shape filters", levels, rejected)
-    order = np.lexsort((xy[:, 0], xy[:, 1]))             # by y, then x (ids come from identification)
-    o = order[ok[order]]
-    return Features(xy[o], area[o], rk[o], mean_int[o], opts.estimator, polarity, levels, None, rejected,
-                    hollow[o], known[o])
+    return xy, area, mean_int, peak
 
 
 def _windows(gray: np.ndarray, y0: np.ndarray, x0: np.ndarray, hh: int, ww: int) -> np.ndarray:

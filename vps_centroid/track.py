@@ -36,6 +36,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from . import _kernels
 from .errors import ParameterError
 from .extract import (
     _ROUND,
@@ -45,7 +46,6 @@ from .extract import (
     _histogram,
     _levels_from_histogram,
     _measure,
-    _windows,
     extract,
 )
 from .image import to_gray
@@ -111,7 +111,7 @@ class FeatureTracker:
         self._since = 0
         self._want_full = "first frame"
         self._strip = 0
-        self._blank = None
+        _kernels.warm_up()          # compiled (or loaded) now, not on the first frame
 
     def reset(self, why: str = "requested") -> None:
         """Make the next frame a full search."""
@@ -228,16 +228,7 @@ class FeatureTracker:
         if (x0 < 1).any() or (y0 < 1).any() or (x0 + ww > w_img - 1).any() or (y0 + hh > h_img - 1).any():
             return None, "a window reaches the image border"
         k = len(x0)
-        # each window sees its neighbours' blobs too where windows overlap: those pixels (the
-        # neighbours' predicted boxes grown by motion_px, outside this circle's own) are left
-        # out of the search for this window's one blob (each neighbour's own window sees them)
         core = self._cores(pred)
-        a0 = np.maximum(core[None, :, 0] - x0[:, None], 0)         # (k, j) in window k's coordinates
-        a1 = np.minimum(core[None, :, 2] - x0[:, None], ww)
-        b0 = np.maximum(core[None, :, 1] - y0[:, None], 0)
-        b1 = np.minimum(core[None, :, 3] - y0[:, None], hh)
-        meets = (a1 > a0) & (b1 > b0)
-        np.fill_diagonal(meets, False)
         # the frame's levels exactly as extract finds them
         levels = _levels_from_histogram(*_histogram(gray), polarity)
         if levels is None:
@@ -247,18 +238,14 @@ class FeatureTracker:
             return None, "no contrast"
         t = levels.threshold if opts.threshold == "auto" else float(opts.threshold)
         bright = polarity == "bright"
-        # windows stacked into one image, a blank row between them (one gather)
+        # windows stacked into one image, a blank row between them, cut at the threshold; each
+        # window sees its neighbours' blobs too where windows overlap: those pixels (the
+        # neighbours' predicted boxes grown by motion_px, outside this circle's own) are left
+        # out of the search for this window's one blob (each neighbour's own window sees them).
+        # Integer images: v >= t <=> v >= ceil(t); v <= t <=> v <= floor(t) (extract._cut).
         step = hh + 1
-        tall = _windows(gray, y0, x0, step, ww)
-        binary = _cut(tall.reshape(k * step, ww), t, bright)
-        binary[hh::step] = 0
-        if meets.any():
-            # the mask depends only on the windows' places (the same frame after frame while the
-            # target stands still): kept from the last frame when they have not moved
-            key = (hh, ww, x0.tobytes(), y0.tobytes(), core.tobytes())
-            if self._blank is None or self._blank[0] != key:
-                self._blank = (key, _neighbour_mask(core, x0, y0, a0, a1, b0, b1, meets, hh, ww))
-            np.copyto(binary.reshape(k, step, ww)[:, :hh], 0, where=self._blank[1])
+        tv = math.ceil(t) if bright else math.floor(t)
+        binary = _kernels.cut_windows(gray, x0, y0, hh, ww, tv, bright, core)
         contours, hier = cv2.findContours(binary, cv2.RETR_CCOMP, cv2.CHAIN_APPROX_NONE)
         if not contours:
             return None, "lost: no blob in the windows"
@@ -312,35 +299,6 @@ class FeatureTracker:
 
 
 
-def _neighbour_mask(core, x0, y0, a0, a1, b0, b1, meets, hh: int, ww: int) -> np.ndarray:
-    """(k, hh, ww) bool: in each window, the pixels of its neighbours' cores (``a0:a1, b0:b1``
-    in its coordinates, where ``meets``) outside its own core. All windows at once: the
-    rectangles' corners marked +1/-1 in a difference image (one ``bincount``), whose 2-D
-    running sum (``cv2.integral``) counts the rectangles over each pixel."""
-    k = len(x0)
-    i, j = np.nonzero(meets)
-    # own core as a rectangle with weight -big: pixels inside it never count as covered
-    oy0 = np.clip(core[:, 1] - y0, 0, hh)
-    oy1 = np.clip(core[:, 3] - y0, 0, hh)
-    ox0 = np.clip(core[:, 0] - x0, 0, ww)
-    ox1 = np.clip(core[:, 2] - x0, 0, ww)
-    big = float(len(i) + 1)
-    win = np.concatenate([i, np.arange(k)])
-    ya = np.concatenate([b0[i, j], oy0])
-    yb = np.concatenate([b1[i, j], oy1])
-    xa = np.concatenate([a0[i, j], ox0])
-    xb = np.concatenate([a1[i, j], ox1])
-    wt = np.concatenate([np.ones(len(i)), np.full(k, -big)])
-    h1, w1 = hh + 1, ww + 1
-    base = win * (h1 * w1)
-    idx = np.concatenate([base + ya * w1 + xa, base + ya * w1 + xb, base + yb * w1 + xa, base + yb * w1 + xb])
-    diff = np.bincount(idx, np.concatenate([wt, -wt, -wt, wt]), minlength=k * h1 * w1).astype(np.float32)
-    # one running sum over the windows stacked: each window's marks sum to zero over its rows,
-    # so nothing carries into the next (small whole numbers: exact in float32)
-    cover = cv2.integral(diff.reshape(k * h1, w1), sdepth=cv2.CV_32F)[1:, 1:].reshape(k, h1, w1)[:, :hh, :ww]
-    return cover > 0.5
-
-
 class _Outlines:
     """``cv2.findContours``' outlines end to end: per outline its bounding box (x, y, w, h),
     polygon area and closed length, all at once. The same numbers as ``cv2.boundingRect``,
@@ -357,18 +315,7 @@ class _Outlines:
         self.pts = pts
         self.ends = np.cumsum(n)
         self.starts = self.ends - n
-        x = pts[:, 0].astype(np.int64)
-        y = pts[:, 1].astype(np.int64)
-        prev = np.arange(-1, len(pts) - 1)
-        prev[self.starts] = self.ends - 1                     # each outline closes on itself
-        xp, yp = x[prev], y[prev]
-        st = self.starts
-        x_lo, x_hi = np.minimum.reduceat(x, st), np.maximum.reduceat(x, st)
-        y_lo, y_hi = np.minimum.reduceat(y, st), np.maximum.reduceat(y, st)
-        self.rects = np.stack([x_lo, y_lo, x_hi - x_lo + 1, y_hi - y_lo + 1], axis=1)
-        self.areas = 0.5 * np.abs(np.add.reduceat((xp * y - yp * x).astype(np.float64), st))
-        d2 = ((x - xp) ** 2 + (y - yp) ** 2).astype(np.float32)
-        self.lengths = np.add.reduceat(np.sqrt(d2).astype(np.float64), st)
+        self.rects, self.areas, self.lengths = _kernels.outlines(pts, n)
 
     def moved(self, off: np.ndarray, which: np.ndarray) -> "_Moved":
         """The outlines ``which``, each shifted by its ``off`` (x, y): a sequence of int32

@@ -1,0 +1,258 @@
+"""Compiled kernels (numba) for the per-window work of extraction and tracking.
+
+Written by hand because no library does these loops in one pass: each kernel replaces a few
+dozen numpy calls on small windows (whose cost was Python call overhead, not arithmetic) with
+one call. Every kernel does the **same arithmetic** as the numpy code it replaces, in an
+order that cannot change the result: the sums are of whole numbers (pixel values, pixel
+indices, their products, 0/1 masks), exact in float64 whatever the order (all far below
+2**53), and the few float operations on them (a ring mean, a ratio) are the same IEEE
+operations in the same order (numba compiles without fast-math, so LLVM neither reorders
+nor fuses them). So a kernel's results equal the numpy path's to the last bit, which the
+tests hold (``test/core/test_kernels.py``).
+
+Compiled with ``cache=True`` (the machine code is kept beside this file, or in numba's
+per-user cache or ``NUMBA_CACHE_DIR`` when the install is read-only; with no writable place
+at all the kernels compile in memory each run) and ``nogil=True`` (a thread can run one while
+another decodes). :func:`warm_up` compiles (or loads) every kernel for the image types
+used; :class:`vps_centroid.track.FeatureTracker` calls it on construction, so the first
+frame does not pay for it.
+"""
+from __future__ import annotations
+
+import time
+
+import numba
+import numpy as np
+
+__all__ = ["cut_windows", "outlines", "measure_level", "warm_up"]
+
+
+def _jit(fn):
+    """``numba.njit(cache=True, nogil=True)``, without the cache when no directory for it is
+    writable (numba then refuses ``cache=True`` at decoration with a RuntimeError)."""
+    try:
+        return numba.njit(cache=True, nogil=True)(fn)
+    except RuntimeError:
+        return numba.njit(nogil=True)(fn)
+
+
+@_jit
+def cut_windows(gray, x0, y0, hh, ww, tv, bright, core):
+    """The tracker's stacked, thresholded windows: (k (hh + 1), ww) uint8 0/255.
+
+    Window ``n`` is ``gray[y0[n]:y0[n] + hh, x0[n]:x0[n] + ww]`` (inside the image), cut at the
+    integer level ``tv`` (bright: ``v >= tv``; dark: ``v <= tv``), followed by one blank row.
+    In each window the pixels of the other windows' cores (``core`` (k, 4) x0, y0, x1, y1
+    exclusive, image coordinates) outside its own core are blanked: each neighbour's own
+    window sees them.
+    """
+    k = x0.shape[0]
+    step = hh + 1
+    out = np.zeros((k * step, ww), np.uint8)
+    for n in range(k):
+        ya, xa = y0[n], x0[n]
+        base = n * step
+        for i in range(hh):
+            row = gray[ya + i]
+            for j in range(ww):
+                v = row[xa + j]
+                if (v >= tv) if bright else (v <= tv):
+                    out[base + i, j] = 255
+        # own core in window coordinates
+        ox0, oy0 = core[n, 0] - xa, core[n, 1] - ya
+        ox1, oy1 = core[n, 2] - xa, core[n, 3] - ya
+        for m in range(k):
+            if m == n:
+                continue
+            a0 = max(core[m, 0] - xa, 0)
+            a1 = min(core[m, 2] - xa, ww)
+            b0 = max(core[m, 1] - ya, 0)
+            b1 = min(core[m, 3] - ya, hh)
+            if a1 <= a0 or b1 <= b0:
+                continue
+            for i in range(b0, b1):
+                inside_y = oy0 <= i < oy1
+                for j in range(a0, a1):
+                    if not (inside_y and ox0 <= j < ox1):
+                        out[base + i, j] = 0
+    return out
+
+
+@_jit
+def outlines(pts, lens):
+    """Per outline of ``cv2.findContours`` (points end to end, ``pts`` (P, 2) int32, ``lens``
+    (M,) points per outline): bounding box (x, y, w, h) int64, polygon area and closed length,
+    as ``cv2.boundingRect``, ``cv2.contourArea`` and ``cv2.arcLength(c, True)`` give them: the
+    box and the area's cross products are whole numbers (exact), and each step of an
+    unapproximated outline is 1 or sqrt(2), which OpenCV takes as a float32 square root and
+    sums in float64 (sums of such values are exact in any order)."""
+    m = lens.shape[0]
+    rects = np.empty((m, 4), np.int64)
+    areas = np.empty(m)
+    lengths = np.empty(m)
+    a = 0
+    for n in range(m):
+        b = a + lens[n]
+        xl = xh = np.int64(pts[a, 0])
+        yl = yh = np.int64(pts[a, 1])
+        cross = np.int64(0)
+        length = 0.0
+        xp, yp = np.int64(pts[b - 1, 0]), np.int64(pts[b - 1, 1])
+        for p in range(a, b):
+            x, y = np.int64(pts[p, 0]), np.int64(pts[p, 1])
+            xl, xh = min(xl, x), max(xh, x)
+            yl, yh = min(yl, y), max(yh, y)
+            cross += xp * y - yp * x
+            d2 = (x - xp) * (x - xp) + (y - yp) * (y - yp)
+            length += np.float64(np.sqrt(np.float32(d2)))
+            xp, yp = x, y
+        rects[n, 0], rects[n, 1], rects[n, 2], rects[n, 3] = xl, yl, xh - xl + 1, yh - yl + 1
+        areas[n] = 0.5 * abs(np.float64(cross))
+        lengths[n] = length
+        a = b
+    return rects, areas, lengths
+
+
+@_jit
+def measure_level(gray, rects, keep, m, weighted, t, bright, bg_level, fg_level, fill):
+    """``extract._measure``'s windows and estimator for blobs cut at one level, when no other
+    blob's box reaches into a window: per kept blob its window corner, centroid, area, mean
+    gray level over the blob and most extreme gray level.
+
+    Parameters
+    ----------
+    gray : (H, W) uint8 or uint16, C-contiguous
+    rects : (N, 4) int64, (x, y, w, h) px of every candidate blob
+    keep : (k,) int64, the blobs to measure (indices into ``rects``)
+    m : int, window margin (px; 0 for ``binary``)
+    weighted : bool, the ``weighted`` estimator (background the window's ring mean), else
+        ``binary``
+    t : float, the threshold
+    bright : bool, polarity
+    bg_level, fg_level : float, the image's background and circle levels
+    fill : int, ``_measure``'s fill level (counts in the extreme level of a window smaller
+        than the largest)
+
+    Returns
+    -------
+    ok : bool
+        False when some other blob's box reaches into a window (the caller then takes the
+        numpy path, which masks it out).
+    corner : (k, 2) int64, (x0, y0) of each window
+    xy : (k, 2) float64, centroid in window coordinates (NaN where it failed)
+    area, mean, peak : (k,) float64
+    """
+    h_img, w_img = gray.shape
+    k = keep.shape[0]
+    nr = rects.shape[0]
+    corner = np.empty((k, 2), np.int64)
+    xy = np.full((k, 2), np.nan)
+    area = np.zeros(k)
+    mean = np.zeros(k)
+    peak = np.zeros(k)
+    sign = 1.0 if bright else -1.0
+    x0 = np.empty(k, np.int64)
+    y0 = np.empty(k, np.int64)
+    x1 = np.empty(k, np.int64)
+    y1 = np.empty(k, np.int64)
+    hh = 0
+    ww = 0
+    for n in range(k):
+        rx, ry, rw, rh = rects[keep[n], 0], rects[keep[n], 1], rects[keep[n], 2], rects[keep[n], 3]
+        mk = m
+        if m > 2 and nr > 1:
+            # the gap to the nearest other blob's box under twice the margin: margin 2 px
+            gmin = np.inf
+            for j in range(nr):
+                if j == keep[n]:
+                    continue
+                gx = max(rects[j, 0] - (rx + rw), rx - (rects[j, 0] + rects[j, 2]))
+                gy = max(rects[j, 1] - (ry + rh), ry - (rects[j, 1] + rects[j, 3]))
+                gmin = min(gmin, np.float64(max(gx, gy)))
+            if gmin < 2 * m:
+                mk = 2
+        x0[n] = max(rx - mk, 0)
+        y0[n] = max(ry - mk, 0)
+        x1[n] = min(rx + rw + mk, w_img)
+        y1[n] = min(ry + rh + mk, h_img)
+        if weighted and (y1[n] - y0[n] < 3 or x1[n] - x0[n] < 3):
+            return False, corner, xy, area, mean, peak          # a ring that is not a ring: numpy's
+        hh = max(hh, y1[n] - y0[n])
+        ww = max(ww, x1[n] - x0[n])
+        for j in range(nr):
+            if j != keep[n] and (rects[j, 0] < x1[n] and rects[j, 0] + rects[j, 2] > x0[n]
+                                 and rects[j, 1] < y1[n] and rects[j, 1] + rects[j, 3] > y0[n]):
+                return False, corner, xy, area, mean, peak
+    for n in range(k):
+        xa, ya, xb, yb = x0[n], y0[n], x1[n], y1[n]
+        corner[n, 0], corner[n, 1] = xa, ya
+        hgt, wid = yb - ya, xb - xa
+        s = 0.0           # sum of the pixels (weighted) or of the blob's pixels (binary)
+        sx = 0.0
+        sy = 0.0
+        n_in = 0.0
+        s_in = 0.0
+        ring = 0.0
+        pk = gray[ya, xa]
+        for i in range(hgt):
+            row = gray[ya + i]
+            for j in range(wid):
+                v = row[xa + j]
+                if bright:
+                    pk = max(pk, v)
+                else:
+                    pk = min(pk, v)
+                fv = np.float64(v)
+                inb = (fv >= t) if bright else (fv <= t)
+                if inb:
+                    n_in += 1.0
+                    s_in += fv
+                if weighted:
+                    s += fv
+                    sx += fv * j
+                    sy += fv * i
+                    if i == 0 or i == hgt - 1 or j == 0 or j == wid - 1:
+                        ring += fv
+                elif inb:
+                    s += 1.0
+                    sx += j
+                    sy += i
+        p = np.float64(pk)
+        if hgt < hh or wid < ww:
+            p = max(p, np.float64(fill)) if bright else min(p, np.float64(fill))
+        peak[n] = p
+        mean[n] = s_in / max(n_in, 1.0)
+        if weighted:
+            cnt = 2 * wid + 2 * (hgt - 2)
+            bg = ring / cnt if cnt > 0 else bg_level
+            npx = np.float64(hgt * wid)
+            sxs = np.float64(hgt * (wid * (wid - 1) // 2))      # sum over the window of x
+            sys_ = np.float64(wid * (hgt * (hgt - 1) // 2))     # sum over the window of y
+            m00 = sign * (s - bg * npx)
+            m10 = sign * (sx - bg * sxs)
+            m01 = sign * (sy - bg * sys_)
+            area[n] = m00 / (sign * (fg_level - bg))
+            if m00 > 0:
+                xy[n, 0] = m10 / m00
+                xy[n, 1] = m01 / m00
+        else:
+            area[n] = s
+            if s > 0:
+                xy[n, 0] = sx / s
+                xy[n, 1] = sy / s
+    return True, corner, xy, area, mean, peak
+
+
+def warm_up() -> float:
+    """Compile (or load from the cache) every kernel for uint8 and uint16 images; returns the
+    seconds it took (a few seconds the first time on a machine, about 0.1 s from the cache)."""
+    t0 = time.perf_counter()
+    for dtype in (np.uint8, np.uint16):
+        g = np.zeros((16, 16), dtype)
+        g[5:9, 5:9] = 200
+        i64 = np.array([1], np.int64)
+        cut_windows(g, i64, i64, 12, 12, 100, True, np.array([[4, 4, 10, 10]], np.int64))
+        rects = np.array([[5, 5, 4, 4]], np.int64)
+        measure_level(g, rects, np.array([0], np.int64), 3, True, 100.0, True, 0.0, 200.0, 0)
+    outlines(np.zeros((4, 2), np.int32), np.array([4], np.int64))
+    return time.perf_counter() - t0
