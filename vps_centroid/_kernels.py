@@ -19,12 +19,13 @@ frame does not pay for it.
 """
 from __future__ import annotations
 
+import math
 import time
 
 import numba
 import numpy as np
 
-__all__ = ["cut_windows", "outlines", "measure_level", "warm_up"]
+__all__ = ["cut_strip", "cut_windows", "measure_level", "outlines", "own_levels", "warm_up"]
 
 
 def _jit(fn):
@@ -54,10 +55,13 @@ def cut_windows(gray, x0, y0, hh, ww, tv, bright, core):
         base = n * step
         for i in range(hh):
             row = gray[ya + i]
-            for j in range(ww):
-                v = row[xa + j]
-                if (v >= tv) if bright else (v <= tv):
-                    out[base + i, j] = 255
+            dst = out[base + i]
+            if bright:
+                for j in range(ww):
+                    dst[j] = np.uint8(255) * np.uint8(row[xa + j] >= tv)
+            else:
+                for j in range(ww):
+                    dst[j] = np.uint8(255) * np.uint8(row[xa + j] <= tv)
         # own core in window coordinates
         ox0, oy0 = core[n, 0] - xa, core[n, 1] - ya
         ox1, oy1 = core[n, 2] - xa, core[n, 3] - ya
@@ -114,7 +118,7 @@ def outlines(pts, lens):
 
 
 @_jit
-def measure_level(gray, rects, keep, m, weighted, t, bright, bg_level, fg_level, fill):
+def measure_level(gray, rects, keep, m, weighted, t, bright, fg_level, fill):
     """``extract._measure``'s windows and estimator for blobs cut at one level, when no other
     blob's box reaches into a window: per kept blob its window corner, centroid, area, mean
     gray level over the blob and most extreme gray level.
@@ -129,7 +133,7 @@ def measure_level(gray, rects, keep, m, weighted, t, bright, bg_level, fg_level,
         ``binary``
     t : float, the threshold
     bright : bool, polarity
-    bg_level, fg_level : float, the image's background and circle levels
+    fg_level : float, the image's circle level (the weighted area is the blob's sum over the contrast)
     fill : int, ``_measure``'s fill level (counts in the extreme level of a window smaller
         than the largest)
 
@@ -183,64 +187,166 @@ def measure_level(gray, rects, keep, m, weighted, t, bright, bg_level, fg_level,
             if j != keep[n] and (rects[j, 0] < x1[n] and rects[j, 0] + rects[j, 2] > x0[n]
                                  and rects[j, 1] < y1[n] and rects[j, 1] + rects[j, 3] > y0[n]):
                 return False, corner, xy, area, mean, peak
+    # integer pixels: v >= t <=> v >= ceil(t) (bright), v <= t <=> -v >= -floor(t) (dark): one
+    # comparison of whole numbers, and every sum below a sum of whole numbers (exact in int64)
+    flip = 1 if bright else -1
+    tc = min(max(t, -1.0), 65536.0)
+    tw = flip * (math.ceil(tc) if bright else math.floor(tc))
     for n in range(k):
         xa, ya, xb, yb = x0[n], y0[n], x1[n], y1[n]
         corner[n, 0], corner[n, 1] = xa, ya
         hgt, wid = yb - ya, xb - xa
-        s = 0.0           # sum of the pixels (weighted) or of the blob's pixels (binary)
-        sx = 0.0
-        sy = 0.0
-        n_in = 0.0
-        s_in = 0.0
-        ring = 0.0
-        pk = gray[ya, xa]
+        s = 0             # sum of the pixels (weighted) or of the blob's pixels (binary)
+        sx = 0
+        sy = 0
+        n_in = 0
+        s_in = 0
+        pk = flip * np.int64(gray[ya, xa])
         for i in range(hgt):
             row = gray[ya + i]
-            for j in range(wid):
-                v = row[xa + j]
-                if bright:
-                    pk = max(pk, v)
-                else:
-                    pk = min(pk, v)
-                fv = np.float64(v)
-                inb = (fv >= t) if bright else (fv <= t)
-                if inb:
-                    n_in += 1.0
-                    s_in += fv
+            rs = 0
+            rx = 0
+            rn = 0
+            rin = 0
+            for j in range(xa, xb):
+                v = np.int64(row[j])
+                w = flip * v
+                pk = max(pk, w)
+                inb = np.int64(w >= tw)
+                rn += inb
+                rin += v * inb
                 if weighted:
-                    s += fv
-                    sx += fv * j
-                    sy += fv * i
-                    if i == 0 or i == hgt - 1 or j == 0 or j == wid - 1:
-                        ring += fv
-                elif inb:
-                    s += 1.0
-                    sx += j
-                    sy += i
+                    rs += v
+                    rx += v * (j - xa)
+                else:
+                    rs += inb
+                    rx += inb * (j - xa)
+            s += rs
+            sx += rx
+            sy += rs * i
+            n_in += rn
+            s_in += rin
+        ring = 0
+        if weighted:
+            for j in range(xa, xb):
+                ring += np.int64(gray[ya, j]) + np.int64(gray[yb - 1, j])
+            for i in range(ya + 1, yb - 1):
+                ring += np.int64(gray[i, xa]) + np.int64(gray[i, xb - 1])
+        pk = flip * pk
         p = np.float64(pk)
         if hgt < hh or wid < ww:
             p = max(p, np.float64(fill)) if bright else min(p, np.float64(fill))
         peak[n] = p
-        mean[n] = s_in / max(n_in, 1.0)
+        mean[n] = np.float64(s_in) / max(np.float64(n_in), 1.0)
         if weighted:
             cnt = 2 * wid + 2 * (hgt - 2)
-            bg = ring / cnt if cnt > 0 else bg_level
+            bg = np.float64(ring) / np.float64(cnt)
             npx = np.float64(hgt * wid)
             sxs = np.float64(hgt * (wid * (wid - 1) // 2))      # sum over the window of x
             sys_ = np.float64(wid * (hgt * (hgt - 1) // 2))     # sum over the window of y
-            m00 = sign * (s - bg * npx)
-            m10 = sign * (sx - bg * sxs)
-            m01 = sign * (sy - bg * sys_)
+            m00 = sign * (np.float64(s) - bg * npx)
+            m10 = sign * (np.float64(sx) - bg * sxs)
+            m01 = sign * (np.float64(sy) - bg * sys_)
             area[n] = m00 / (sign * (fg_level - bg))
             if m00 > 0:
                 xy[n, 0] = m10 / m00
                 xy[n, 1] = m01 / m00
         else:
-            area[n] = s
+            area[n] = np.float64(s)
             if s > 0:
-                xy[n, 0] = sx / s
-                xy[n, 1] = sy / s
+                xy[n, 0] = np.float64(sx) / np.float64(s)
+                xy[n, 1] = np.float64(sy) / np.float64(s)
     return True, corner, xy, area, mean, peak
+
+
+@_jit
+def cut_strip(gray, ya, yb, tv, bright, boxes):
+    """Rows ``ya:yb`` of ``gray`` cut at the integer level ``tv`` (bright: ``v >= tv``, dark:
+    ``v <= tv``) as uint8 0/255, with each box of ``boxes`` ((n, 4) x, y, w, h, image
+    coordinates) grown by a pixel blanked (the tracker's sweep: tracked blobs are not new)."""
+    w_img = gray.shape[1]
+    out = np.zeros((yb - ya, w_img), np.uint8)
+    for i in range(ya, yb):
+        row = gray[i]
+        dst = out[i - ya]
+        if bright:
+            for j in range(w_img):
+                dst[j] = np.uint8(255) * np.uint8(row[j] >= tv)
+        else:
+            for j in range(w_img):
+                dst[j] = np.uint8(255) * np.uint8(row[j] <= tv)
+    for n in range(boxes.shape[0]):
+        bx, by, bw, bh = boxes[n, 0], boxes[n, 1], boxes[n, 2], boxes[n, 3]
+        for i in range(max(by - 1, ya), min(by + bh + 1, yb)):
+            for j in range(max(bx - 1, 0), min(bx + bw + 1, w_img)):
+                out[i - ya, j] = 0
+    return out
+
+
+@_jit
+def own_levels(gray, box, pad, tv, bright):
+    """The medians ``extract._recut`` compares with the image's levels, for the blob in ``box``
+    (x, y, w, h; the pixels past the integer level ``tv`` in it): (plate, circle, True), or
+    (nan, nan, False) when the plate ring has fewer than 8 pixels.
+
+    The circle's pixels are the blob eroded by 3 x 3 (the blob itself when that leaves fewer
+    than 3); the plate's are those of the box grown by ``pad`` farther than 2 px (5 x 5) from
+    the blob and farther than 1 px (3 x 3) from any other pixel past the level: ``cv2.erode``
+    and ``cv2.dilate`` with their default borders (outside the region never erodes nor grows
+    anything), written out."""
+    h, w = gray.shape
+    x, y, bw, bh = box[0], box[1], box[2], box[3]
+    x0, y0, x1, y1 = max(x - pad, 0), max(y - pad, 0), min(x + bw + pad, w), min(y + bh + pad, h)
+    hs, ws = y1 - y0, x1 - x0
+    past = np.zeros((hs, ws), np.bool_)
+    own = np.zeros((hs, ws), np.bool_)
+    for i in range(hs):
+        for j in range(ws):
+            v = gray[y0 + i, x0 + j]
+            p = (v >= tv) if bright else (v <= tv)
+            past[i, j] = p
+            own[i, j] = p and (y <= y0 + i < y + bh) and (x <= x0 + j < x + bw)
+    inner = np.zeros((hs, ws), np.bool_)
+    n_inner = 0
+    for i in range(hs):
+        for j in range(ws):
+            if not own[i, j]:
+                continue
+            keep = True
+            for a in range(max(i - 1, 0), min(i + 2, hs)):
+                for b in range(max(j - 1, 0), min(j + 2, ws)):
+                    if not own[a, b]:
+                        keep = False
+            inner[i, j] = keep
+            n_inner += keep
+    if n_inner < 3:
+        inner[:, :] = own
+    n_ring = 0
+    ring = np.zeros((hs, ws), np.bool_)
+    for i in range(hs):
+        for j in range(ws):
+            free = True
+            for a in range(max(i - 2, 0), min(i + 3, hs)):
+                for b in range(max(j - 2, 0), min(j + 3, ws)):
+                    if own[a, b] or (abs(a - i) <= 1 and abs(b - j) <= 1 and past[a, b] and not own[a, b]):
+                        free = False
+            ring[i, j] = free
+            n_ring += free
+    if n_ring < 8:
+        return np.nan, np.nan, False
+    plate = np.empty(n_ring)
+    circle = np.empty(hs * ws)
+    a = 0
+    c = 0
+    for i in range(hs):
+        for j in range(ws):
+            if ring[i, j]:
+                plate[a] = gray[y0 + i, x0 + j]
+                a += 1
+            if inner[i, j]:
+                circle[c] = gray[y0 + i, x0 + j]
+                c += 1
+    return np.median(plate), np.median(circle[:c]), True
 
 
 def warm_up() -> float:
@@ -253,6 +359,8 @@ def warm_up() -> float:
         i64 = np.array([1], np.int64)
         cut_windows(g, i64, i64, 12, 12, 100, True, np.array([[4, 4, 10, 10]], np.int64))
         rects = np.array([[5, 5, 4, 4]], np.int64)
-        measure_level(g, rects, np.array([0], np.int64), 3, True, 100.0, True, 0.0, 200.0, 0)
+        measure_level(g, rects, np.array([0], np.int64), 3, True, 100.0, True, 200.0, 0)
+        cut_strip(g, 2, 10, 100, True, rects)
+        own_levels(g, rects[0], 6, 100, True)
     outlines(np.zeros((4, 2), np.int32), np.array([4], np.int64))
     return time.perf_counter() - t0

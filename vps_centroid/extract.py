@@ -46,7 +46,6 @@ from dataclasses import dataclass, field, replace
 import cv2
 import numpy as np
 
-from . import _kernels
 from .errors import ParameterError
 from .image import to_gray
 
@@ -945,9 +944,11 @@ def _measure(gray: np.ndarray, binary, contours, hole_area, keep, rects, roundis
             and (opts.estimator == "binary" or (opts.estimator == "weighted" and not use_plane))):
         # one level, the ring's mean as background: the compiled kernel, the same arithmetic as
         # the numpy path below (module _kernels); it declines when another blob reaches into a window
+        from . import _kernels  # (numba's import, about 1 s, only where extraction runs)
+
         fit, corner, xy, area, mean_int, peak = _kernels.measure_level(
             gray, np.ascontiguousarray(rects, np.int64), keep.astype(np.int64), m, opts.estimator == "weighted",
-            float(t_k[0]), bright, float(levels.background), float(levels.foreground), fill)
+            float(t_k[0]), bright, float(levels.foreground), fill)
         if fit:
             measured = (xy + corner, area, mean_int, peak)
     if measured is None:

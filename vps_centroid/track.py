@@ -189,11 +189,9 @@ class FeatureTracker:
                 why = _own_levels(gray, bb[i], t, bright, levels)
                 if why:
                     return why
-        binary = _cut(gray[ya:yb], t, bright)
-        # the tracked blobs (their boxes grown by a pixel) are not new
-        inside = np.nonzero((bb[:, 1] + bb[:, 3] + 1 > ya) & (bb[:, 1] - 1 < yb))[0]
-        for x, y, w, hgt in bb[inside].tolist():
-            binary[max(y - 1 - ya, 0):max(y + hgt + 1 - ya, 0), max(x - 1, 0):x + w + 1] = 0
+        # the strip cut at the threshold, the tracked blobs (their boxes grown by a pixel) blanked:
+        # they are not new
+        binary = _kernels.cut_strip(gray, ya, yb, math.ceil(t) if bright else math.floor(t), bright, bb)
         contours, _ = cv2.findContours(binary, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
         if not contours:
             return ""
@@ -357,35 +355,17 @@ def _candidates_of(rects, areas, lengths, w_img: int, h_img: int, opts: ExtractO
     return keep.tolist(), (circ[keep] >= _ROUND).tolist()
 
 
-_K3, _K5 = np.ones((3, 3), np.uint8), np.ones((5, 5), np.uint8)
-
-
 def _own_levels(gray: np.ndarray, box, t: float, bright: bool, levels) -> str:
     """Why the blob in ``box`` (x, y, w, h) would be cut at its own levels by a full search
     (``extract._recut``'s rule: the median of its pixels one in from its edge, or of the plate
     2-6 px outside it with other blobs left out, differs from the image's level by more than
-    10 % of the contrast), or "" when it would not."""
-    h, w = gray.shape
-    x, y, bw, bh = (int(v) for v in box)
-    pad = 6
-    x0, y0, x1, y1 = max(x - pad, 0), max(y - pad, 0), min(x + bw + pad, w), min(y + bh + pad, h)
-    sub = gray[y0:y1, x0:x1]
-    past = _cut(np.ascontiguousarray(sub), t, bright)
-    # the blob: the pixels past the threshold in its box (a tracked window holds only its one)
-    own = np.zeros(past.shape, np.uint8)
-    own[y - y0:y - y0 + bh, x - x0:x - x0 + bw] = past[y - y0:y - y0 + bh, x - x0:x - x0 + bw] > 0
-    k3, k5 = _K3, _K5
-    inner = cv2.erode(own, k3)
-    if inner.sum() < 3:
-        inner = own
-    others = cv2.dilate(((past > 0) & (own == 0)).view(np.uint8), k3)
-    ring = (cv2.dilate(own, k5) == 0) & (others == 0)
-    if ring.sum() < 8:
+    10 % of the contrast), or "" when it would not. The medians: ``_kernels.own_levels``."""
+    bg, fg, ok = _kernels.own_levels(gray, box, 6, math.ceil(t) if bright else math.floor(t), bright)
+    if not ok:
         return ""
-    bg = float(np.median(sub[ring]))
-    fg = float(np.median(sub[inner > 0]))
     same = 0.1 * abs(levels.foreground - levels.background)
     if abs(bg - levels.background) > same or abs(fg - levels.foreground) > same:
+        x, y, bw, bh = (int(v) for v in box)
         return (f"light changed: the circle at x {x}-{x + bw - 1}, y {y}-{y + bh - 1} has its own levels "
                 f"(plate {bg:g}, circle {fg:g}; the image's {levels.background:g}, {levels.foreground:g})")
     return ""
