@@ -284,6 +284,56 @@ def cut_strip(gray, ya, yb, tv, bright, boxes):
 
 
 @_jit
+def _box_counts(mask, r):
+    """(H, W) int64: how many pixels of ``mask`` lie in the (2r + 1) square around each pixel
+    (clipped to the mask), from the mask's 2-D running sum; and how many pixels that clipped
+    square has. ``cv2.dilate`` by the square is ``count > 0``, ``cv2.erode`` (default borders:
+    outside the mask neither grows nor erodes anything) is ``count == size``."""
+    hs, ws = mask.shape
+    run = np.zeros((hs + 1, ws + 1), np.int64)
+    for i in range(hs):
+        acc = 0
+        for j in range(ws):
+            acc += mask[i, j]
+            run[i + 1, j + 1] = run[i, j + 1] + acc
+    count = np.empty((hs, ws), np.int64)
+    size = np.empty((hs, ws), np.int64)
+    for i in range(hs):
+        a0, a1 = max(i - r, 0), min(i + r + 1, hs)
+        for j in range(ws):
+            b0, b1 = max(j - r, 0), min(j + r + 1, ws)
+            count[i, j] = run[a1, b1] - run[a0, b1] - run[a1, b0] + run[a0, b0]
+            size[i, j] = (a1 - a0) * (b1 - b0)
+    return count, size
+
+
+@_jit
+def _median(values, n):
+    """``np.median(values[:n])`` of whole numbers in [0, 65535]: the middle one, or the mean of
+    the middle two, found by counting (exact: the same number numpy's sort gives); NaN when
+    ``n`` is 0."""
+    if n == 0:
+        return np.nan
+    top = 0
+    for p in range(n):
+        top = max(top, np.int64(values[p]))
+    hist = np.zeros(top + 1, np.int64)
+    for p in range(n):
+        hist[np.int64(values[p])] += 1
+    lo_rank, hi_rank = (n - 1) // 2, n // 2          # 0-based ranks of the middle one(s)
+    lo = hi = -1
+    seen = 0
+    for v in range(top + 1):
+        seen += hist[v]
+        if lo < 0 and seen > lo_rank:
+            lo = v
+        if seen > hi_rank:
+            hi = v
+            break
+    return (np.float64(lo) + np.float64(hi)) / 2.0
+
+
+@_jit
 def own_levels(gray, box, pad, tv, bright):
     """The medians ``extract._recut`` compares with the image's levels, for the blob in ``box``
     (x, y, w, h; the pixels past the integer level ``tv`` in it): (plate, circle, True), or
@@ -292,61 +342,44 @@ def own_levels(gray, box, pad, tv, bright):
     The circle's pixels are the blob eroded by 3 x 3 (the blob itself when that leaves fewer
     than 3); the plate's are those of the box grown by ``pad`` farther than 2 px (5 x 5) from
     the blob and farther than 1 px (3 x 3) from any other pixel past the level: ``cv2.erode``
-    and ``cv2.dilate`` with their default borders (outside the region never erodes nor grows
-    anything), written out."""
+    and ``cv2.dilate`` with their default borders, as counts over squares (``_box_counts``)."""
     h, w = gray.shape
     x, y, bw, bh = box[0], box[1], box[2], box[3]
     x0, y0, x1, y1 = max(x - pad, 0), max(y - pad, 0), min(x + bw + pad, w), min(y + bh + pad, h)
     hs, ws = y1 - y0, x1 - x0
-    past = np.zeros((hs, ws), np.bool_)
-    own = np.zeros((hs, ws), np.bool_)
+    own = np.zeros((hs, ws), np.int64)
+    other = np.zeros((hs, ws), np.int64)
     for i in range(hs):
         for j in range(ws):
             v = gray[y0 + i, x0 + j]
             p = (v >= tv) if bright else (v <= tv)
-            past[i, j] = p
-            own[i, j] = p and (y <= y0 + i < y + bh) and (x <= x0 + j < x + bw)
-    inner = np.zeros((hs, ws), np.bool_)
-    n_inner = 0
+            mine = p and (y <= y0 + i < y + bh) and (x <= x0 + j < x + bw)
+            own[i, j] = mine
+            other[i, j] = p and not mine
+    c1, s1 = _box_counts(own, 1)
+    c2, _ = _box_counts(own, 2)
+    o1, _ = _box_counts(other, 1)
+    plate = np.empty(hs * ws, gray.dtype)
+    circle = np.empty(hs * ws, gray.dtype)
+    blob = np.empty(hs * ws, gray.dtype)
+    n_plate = n_circle = n_blob = 0
     for i in range(hs):
         for j in range(ws):
-            if not own[i, j]:
-                continue
-            keep = True
-            for a in range(max(i - 1, 0), min(i + 2, hs)):
-                for b in range(max(j - 1, 0), min(j + 2, ws)):
-                    if not own[a, b]:
-                        keep = False
-            inner[i, j] = keep
-            n_inner += keep
-    if n_inner < 3:
-        inner[:, :] = own
-    n_ring = 0
-    ring = np.zeros((hs, ws), np.bool_)
-    for i in range(hs):
-        for j in range(ws):
-            free = True
-            for a in range(max(i - 2, 0), min(i + 3, hs)):
-                for b in range(max(j - 2, 0), min(j + 3, ws)):
-                    if own[a, b] or (abs(a - i) <= 1 and abs(b - j) <= 1 and past[a, b] and not own[a, b]):
-                        free = False
-            ring[i, j] = free
-            n_ring += free
-    if n_ring < 8:
+            v = gray[y0 + i, x0 + j]
+            if c2[i, j] == 0 and o1[i, j] == 0:
+                plate[n_plate] = v
+                n_plate += 1
+            if own[i, j]:
+                blob[n_blob] = v
+                n_blob += 1
+                if c1[i, j] == s1[i, j]:
+                    circle[n_circle] = v
+                    n_circle += 1
+    if n_plate < 8:
         return np.nan, np.nan, False
-    plate = np.empty(n_ring)
-    circle = np.empty(hs * ws)
-    a = 0
-    c = 0
-    for i in range(hs):
-        for j in range(ws):
-            if ring[i, j]:
-                plate[a] = gray[y0 + i, x0 + j]
-                a += 1
-            if inner[i, j]:
-                circle[c] = gray[y0 + i, x0 + j]
-                c += 1
-    return np.median(plate), np.median(circle[:c]), True
+    if n_circle < 3:
+        return _median(plate, n_plate), _median(blob, n_blob), True
+    return _median(plate, n_plate), _median(circle, n_circle), True
 
 
 def warm_up() -> float:
