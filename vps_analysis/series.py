@@ -138,11 +138,12 @@ class _Matcher:
             return out
         d, j = cKDTree(xy).query(self.last, k=1)
         ok = d <= self.max_d
-        # one blob for one feature: keep the nearest claimant
-        for jj in np.unique(j[ok]):
-            claim = np.flatnonzero(ok & (j == jj))
-            if claim.size > 1:
-                ok[claim[np.argsort(d[claim])[1:]]] = False
+        # one blob for one feature: keep the nearest claimant (the first of equally near ones),
+        # all blobs at once: the claimants sorted by blob, then distance (stable: feature order)
+        mine = np.flatnonzero(ok)
+        if len(mine) > 1 and np.bincount(j[mine]).max() > 1:
+            s = mine[np.lexsort((d[mine], j[mine]))]
+            ok[s[1:][j[s[1:]] == j[s[:-1]]]] = False
         out[ok] = j[ok]
         self.last[ok] = xy[j[ok]]
         return out

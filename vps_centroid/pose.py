@@ -409,9 +409,11 @@ def estimate_pose(identification, target: Target, camera: CameraModel | None,
         result = _rounds(rvec, tvec, None, raw, ideal, obj, obj_all, K, camera, target, opts, compensate, distorted)
     if isinstance(result, str):
         return PoseEstimate.failed(result, ids)
-    pose, corrected, b_t, b_d, res, rms, it, converged = result
+    pose, corrected, b_t, b_d, res, rms, it, converged, at = result
     n = len(ids)
-    jac = pose_jacobian(camera, pose, obj_all)                       # (N, 2, 6)
+    # the final pose's Jacobian (and, without distortion, the normal matrix's inverse): those
+    # of the rounds' last stopping test when it was taken at this pose
+    jac = at[1] if at is not None else pose_jacobian(camera, pose, obj_all)    # (N, 2, 6)
     a = jac.reshape(2 * n, 6)
     if distorted:
         ju = _undistort_jacobians(camera, raw)                        # (N, 2, 2)
@@ -434,7 +436,7 @@ def estimate_pose(identification, target: Target, camera: CameraModel | None,
     else:
         sigma, source = float("nan"), "residuals"
     try:
-        ninv = np.linalg.inv(normal)
+        ninv = at[2] if at is not None and not distorted else np.linalg.inv(normal)
     except np.linalg.LinAlgError:
         return PoseEstimate.failed("pose is unobservable from these features (singular normal matrix)", ids)
     floor = np.zeros((6, 6))
@@ -483,6 +485,7 @@ def _rounds(rvec, tvec, pose, raw, ideal, obj, obj_all, K, camera, target, opts,
     corrected = ideal
     converged = not compensate
     it = 1
+    at = None                  # (pose, its Jacobian, (A^T A)^-1) of the last stopping test
     if pose is None:
         pose = _pose(rvec, tvec)
 
@@ -518,8 +521,16 @@ def _rounds(rvec, tvec, pose, raw, ideal, obj, obj_all, K, camera, target, opts,
         # the next refinement's step, to first order: the least-squares pose change that the
         # corrections' change asks for (G = (A^T A)^-1 A^T); under half the tolerance, the round
         # it would take is the stopping rule's last one, so it is not taken
-        a = pose_jacobian(camera, pose, obj_all).reshape(-1, 6)
-        step = np.linalg.lstsq(a, (c2 - corrected).reshape(-1), rcond=None)[0]
+        # (normal equations: the 6 x 6 inverse is the covariance's own, kept for it below when
+        # this pose is the last)
+        jac = pose_jacobian(camera, pose, obj_all)
+        a = jac.reshape(-1, 6)
+        try:
+            ninv = np.linalg.inv(a.T @ a)
+        except np.linalg.LinAlgError:
+            return "pose is unobservable from these features (singular normal matrix)"
+        step = ninv @ (a.T @ (c2 - corrected).reshape(-1))
+        at = (pose, jac, ninv)
         corrected, b_t, b_d = c2, bt2, bd2
         converged = (float(np.linalg.norm(step[3:])) < 0.5 * opts.tolerance_rad
                      and float(np.linalg.norm(step[:3])) < 0.5 * opts.tolerance_m)
@@ -529,7 +540,7 @@ def _rounds(rvec, tvec, pose, raw, ideal, obj, obj_all, K, camera, target, opts,
         return "PnP put the target behind the camera"
     res = corrected - _project_ideal(camera, pose, obj_all)
     rms = float(np.sqrt(np.dot(res.ravel(), res.ravel()) / n))
-    return pose, corrected, b_t, b_d, res, rms, it, converged
+    return pose, corrected, b_t, b_d, res, rms, it, converged, (at if at is not None and at[0] is pose else None)
 
 
 @dataclass(frozen=True)
