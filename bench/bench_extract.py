@@ -10,7 +10,8 @@ extraction (:class:`vps_centroid.track.FeatureTracker`) + identification + pose
 (:class:`vps_centroid.pose.PoseTracker`) on simulated camera_sync frames (gray noise, line
 jitter, sync wobble, vibration) of the 6 x 6 target, weighted estimator, at VGA and 1080p:
 frames/s by wall clock and CPU ms per frame, beside the same work with a full search on every
-frame (``full_search_every`` 1) in the same run. Targets: 1,000 VGA and 300 1080p frames/s.
+frame (``full_search_every`` 1) and OpenCV's SimpleBlobDetector on the same frames, in the same
+run. Targets: 1,000 VGA and 300 1080p frames/s.
 
     .venv/bin/python bench/bench_extract.py --only-track [--frames 600]
 """
@@ -81,10 +82,20 @@ def track_bench(n_frames: int) -> None:
             wall, cpu = time.perf_counter() - w0, time.process_time() - c0
             res[every] = (n / wall, cpu / n * 1e3, poses, n, ft.full_searches, len(f))
         (fps, cpu, poses, n, full, nf), (fps1, cpu1, *_rest) = res[30], res[1]
+        # the peer on the same frames: OpenCV's SimpleBlobDetector (detection only, no pose)
+        det = blob_detector()
+        m = max(60, n_frames // 10)
+        found = len(det.detect(frames[0]))
+        c0 = time.process_time()
+        for i in range(m):
+            det.detect(frames[i % len(frames)])
+        cpu_sbd = (time.process_time() - c0) / m * 1e3
         target = 1000 if name == "VGA" else 300
         print(f"{name} {w}x{h}, 36 circles, weighted: tracked {fps:.0f} frames/s wall, {cpu:.2f} ms CPU/frame "
               f"(target >= {target}/s; {poses}/{n} poses, {full} full searches, {nf} features); full search "
-              f"every frame {fps1:.0f} frames/s, {cpu1:.2f} ms CPU/frame: tracking {cpu1 / cpu:.1f}x less CPU",
+              f"every frame {fps1:.0f} frames/s, {cpu1:.2f} ms CPU/frame: tracking {cpu1 / cpu:.1f}x less CPU; "
+              f"SimpleBlobDetector on the same frames {1e3 / cpu_sbd:.0f} frames/s CPU, {cpu_sbd:.2f} ms CPU/frame "
+              f"({found} found): ours (extract + track + pose) / detector {cpu_sbd / cpu:.1f}x faster",
               flush=True)
 
 
