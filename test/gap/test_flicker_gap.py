@@ -1,33 +1,84 @@
-"""Illumination flicker in a recording of the second generator (a lamp at 100 Hz integrated
-over each exposure, its own model): centroids cannot identify it (a gain on plate and circles
-alike moves none), so the gap diagnosis never fits it; its screen reads the flicker from the
-frame levels and says so, with what would be needed."""
+"""Illumination flicker in recordings of the second generator (a lamp at 100 Hz integrated
+over each exposure, its own model): the §3.2.1 noise measurement removes each frame's gain
+(a flicker is not noise, and without it the measurement is unchanged to its own
+uncertainty); the frame levels read the flicker's depth, beat (its alias) and phase; and the
+gap diagnosis names it, fitted and held out, at a depth and beat it is not told."""
+import importlib
 import math
 import sys
 from pathlib import Path
 from types import SimpleNamespace
 
 import numpy as np
+import pytest
 
 sys.path.insert(0, str(Path(__file__).parent))
 from generator import Spec, generate  # noqa: E402
 
 from vps_analysis.bag import open_bag  # noqa: E402
-from vps_analysis.gap.measure import measure  # noqa: E402
+from vps_analysis.gap.baseline import make_baseline  # noqa: E402
+from vps_analysis.gap.diagnose import diagnose  # noqa: E402
 from vps_centroid.sim.effects import gap_model  # noqa: E402
 from vps_centroid.sim.effects.illumination_flicker import frame_gain_sine  # noqa: E402
 from vps_centroid.target import load_target  # noqa: E402
 
+gm = importlib.import_module("vps_analysis.gap.measure")      # the module (the package exports the function)
 
-def _measured(tmp_path, effects, seed):
-    p = tmp_path / "f.mcap"
-    truth = generate(Spec(effects=effects, frames=64, seed=seed, width=320, height=240, radius_px=8.0), p)
-    fr = [(f.stamp_ns * 1e-9, f.image) for f in open_bag(p).images()]
-    return measure(((t - fr[0][0], im) for t, im in fr), load_target()), truth
+#: the generator's noise: 0.7 gray at the plate (40), falling by 0.001 per gray (0.53 at 210),
+#: plus rounding (1/12 gray^2)
+PLATE_VAR = 0.7 ** 2 + 1 / 12
+CIRCLE_VAR = (0.7 - 0.001 * 170) ** 2 + 1 / 12
 
 
-def test_flicker_read_from_the_frame_levels_and_not_fitted(tmp_path):
-    rec, truth = _measured(tmp_path, {"illumination_flicker": {"modulation": 0.1, "exposure_s": 0.002}}, 5)
+def _recording(tmp_path, effects, seed, frames=64, fps=15.0):
+    p = tmp_path / f"f{seed}.mcap"
+    truth = generate(Spec(effects=effects, frames=frames, fps=fps, seed=seed, width=320, height=240,
+                          radius_px=8.0), p)
+    bag = open_bag(p)
+    fr = [(f.stamp_ns * 1e-9, f.image) for f in bag.images()]
+    return fr, bag.camera_info(), truth
+
+
+def _measured(fr):
+    return gm.measure(((t - fr[0][0], im) for t, im in fr), load_target())
+
+
+def _rel_se(nm, n_pix):
+    """Relative standard error of a mean per-pixel variance over n_pix independent pixels:
+    each pixel's variance over F frames has relative variance 2 / (F - 1)."""
+    return math.sqrt(2.0 / (nm.n_frames - 1) / n_pix)
+
+
+def test_noise_measurement_removes_the_frame_gain_and_is_unchanged_without_one(tmp_path, monkeypatch):
+    fr, _, truth = _recording(tmp_path, {"illumination_flicker": {"modulation": 0.1, "exposure_s": 0.002}}, 5)
+    new = _measured(fr).noise
+    monkeypatch.setattr(gm, "frame_gains", lambda p, c: np.ones(p.shape[0]))      # the plain §3.2.1 method
+    old = _measured(fr).noise
+    # the flicker's gain (depth 9.4 %) is 14 gray rms in the circles: the plain method counts it
+    assert old.var_circle > 100 * CIRCLE_VAR
+    # removed, the noise is the generator's (its circle pixels are few: ~2,600 of r < 0.6 x 8 px;
+    # the plate's 20,000 sampled); 6 standard errors of the mean variance, and the slope's spread
+    assert new.gain_std == pytest.approx(truth["catalogue_equivalent"]["illumination_flicker"]["depth"] / math.sqrt(2),
+                                         rel=0.1)
+    assert abs(new.var_plate / PLATE_VAR - 1) < 0.03
+    assert abs(new.var_circle / CIRCLE_VAR - 1) < 0.05
+    # steady light: with and without the gain removed, the same to far within its own uncertainty
+    fr, _, _ = _recording(tmp_path, {}, 6)
+    monkeypatch.undo()
+    new = _measured(fr).noise
+    monkeypatch.setattr(gm, "frame_gains", lambda p, c: np.ones(p.shape[0]))
+    old = _measured(fr).noise
+    # the removed gain carries the mean noise of the region's N pixels: it moves the mean
+    # per-pixel variance by O(1 / N) (by -(2 x/c - ...) / N, x/c = 1.24 in the circles: 2.4e-4
+    # of 2,600 pixels), below its own standard error sqrt(2 / (F - 1) / N) (3.5e-3 here)
+    for a, b, n_pix in ((new.var_plate, old.var_plate, 20000), (new.var_circle, old.var_circle, 2000)):
+        assert abs(a / b - 1) < 4.0 / n_pix < _rel_se(new, n_pix), (a, b)
+    assert new.gain_std < 1e-3
+
+
+def test_flicker_read_from_the_frame_levels_and_quiet_on_steady_light(tmp_path):
+    fr, _, truth = _recording(tmp_path, {"illumination_flicker": {"modulation": 0.1, "exposure_s": 0.002}}, 5)
+    rec = _measured(fr)
     want = truth["catalogue_equivalent"]["illumination_flicker"]       # depth 0.0935, beat 5 Hz at 15 fps
     m = frame_gain_sine(rec.t_s, rec.pix["plate_level"], rec.pix["circle_level"], rec.fps)
     # the levels are means over thousands of pixels (noise 0.7 gray / sqrt(n)): the gain's sine
@@ -35,18 +86,26 @@ def test_flicker_read_from_the_frame_levels_and_not_fitted(tmp_path):
     assert abs(m["depth"] / want["depth"] - 1) < 0.02, m
     assert abs(m["alias_hz"] - want["beat_hz"]) < 0.01 * want["beat_hz"], m
     g = gap_model("illumination_flicker")
+    assert g.screen({}, SimpleNamespace(rec=rec, fps=rec.fps)) == (True, "")
+    fr, _, _ = _recording(tmp_path, {}, 6)
+    rec = _measured(fr)
     ok, why = g.screen({}, SimpleNamespace(rec=rec, fps=rec.fps))
-    assert not ok
-    assert why.startswith("not identifiable from centroids") and "flicker-robust noise measurement" in why
-    assert f"+-{100 * m['depth']:.3g} %" in why and f"{m['alias_hz']:.3g} Hz" in why
-    # the centroids do not move with the gain: the common mode is as still as noise
-    cm = np.nanmean(rec.xy - np.nanmean(rec.xy, 0), 1)
-    assert np.abs(cm).max() < 0.01
-
-
-def test_flicker_screen_quiet_on_a_steady_light(tmp_path):
-    rec, _ = _measured(tmp_path, {}, 6)
-    ok, why = gap_model("illumination_flicker").screen({}, SimpleNamespace(rec=rec, fps=rec.fps))
     assert not ok and why.startswith("not fitted: no sign")
     m = frame_gain_sine(rec.t_s, rec.pix["plate_level"], rec.pix["circle_level"], rec.fps)
     assert m["depth"] < 1e-3 and math.isfinite(m["z"])
+
+
+def test_flicker_from_the_second_generator_is_named_fitted_and_held_out(tmp_path):
+    # 13 frames/s under 100 Hz light: the beat is |100 - 8 x 13| = 4 Hz; depth 0.08 sinc(0.3) = 0.0687
+    fr, cam, truth = _recording(tmp_path, {"illumination_flicker": {"modulation": 0.08, "exposure_s": 0.003}}, 44,
+                                frames=200, fps=13.0)
+    want = truth["catalogue_equivalent"]["illumination_flicker"]
+    rec = _measured(fr)
+    tgt = load_target()
+    d = diagnose(rec, make_baseline(rec, cam, tgt), cam, tgt, replicas=3, seed=12345)
+    assert d.diagnosis[0] == "illumination_flicker", d.verdict_text
+    fit = next(e for e in d.effects if e.name == "illumination_flicker").params
+    assert abs(fit["depth"] / want["depth"] - 1) < 0.2, fit
+    assert abs(fit["beat_hz"] / want["beat_hz"] - 1) < 0.2, fit
+    h = d.heldout
+    assert (h["gap_before"] - h["gap_after"]) / (h["gap_before"] - h["floor"]) >= 0.8, h

@@ -99,7 +99,7 @@ from vps_centroid.sim.effects import REGISTRY, gap_model
 from vps_centroid.target import Target
 
 from .baseline import Baseline, simulate
-from .measure import Observations
+from .measure import PIXEL_STATS, Observations
 from .modes import decompose, mode_sentence
 from .proxy import Proxy
 from .signal import WAVE_RANGE_HZ, SignalModel, estimate_wave
@@ -179,6 +179,7 @@ class GapSpace:
                  target: Target, rng: np.random.Generator, signal: SignalModel | None = None):
         self.rec, self.reps, self.proxies, self.sel = rec, reps, proxies, sel
         self.signal = signal
+        self._pix = {}            # pixel statistics of rendered replicas (GAP.pixel_proxy), by id
         self.camera, self.target = camera, target
         self.rec_stats = signature(rec, sel, camera, target)
         self.rep_base = [signature(r, sel, camera, target) for r in reps]
@@ -229,6 +230,7 @@ class GapSpace:
                     xy = mu + scale * (xy - mu) + disp
                     am = np.nanmean(rep.area, 0)
                     ar = am + scale * (rep.area - am) + darea
+                pix_rep = None
                 for name, params in mot:
                     xy += px.displacement(name, params)
                     # an effect that also changes the areas (its GAP.area_proxy: JPEG, a blur)
@@ -237,11 +239,18 @@ class GapSpace:
                         da = area_fn(px, params)
                         if da is not None:
                             ar = (rep.area.copy() if ar is None else ar) + da
+                    # a rendered replica's pixel statistics in place of the replica's (GAP.pixel_proxy)
+                    pfn = _gm(name).pixel_proxy
+                    pix_rep = (pfn(px, params) if pfn is not None else None) or pix_rep
                 # the pixel-domain statistics (and, without coherent_noise, the area's std)
                 # do not depend on xy: the replica's own (computed once) are exact
                 # the spatial statistics move only with a static, per-feature displacement
                 s = signature(rep, self.sel, self.camera, self.target, xy=xy, pixel=False, area=ar is not None,
                               area_arr=ar, spatial=any(_gm(n).static for n, _ in mot))
+                if pix_rep is not None:
+                    s.update(self._pix.get(id(pix_rep)) or self._pix.setdefault(id(pix_rep), {
+                        k: v for k, v in signature(pix_rep, self.sel, self.camera, self.target, spatial=False).items()
+                        if k in PIXEL_STATS}))
             else:
                 s = {}
             vals.append([s.get(k, base.get(k, np.nan)) + pdelta.get(k, 0.0) for k in self.names])

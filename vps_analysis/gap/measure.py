@@ -25,7 +25,9 @@ about 64 rows per frame, half the frames) for the coherent-interference estimate
 along the video lines); simulations of the baseline skip them (``keep_rows=False``).
 
 The §3.2.1 gray-noise measurement (per-pixel std over up to 100 images in those regions,
-its average, max and min) is kept in :class:`NoiseMeasurement` for the baseline.
+its average, max and min) is kept in :class:`NoiseMeasurement` for the baseline; each
+frame's gain (its circle-minus-plate contrast over the mean, common to every pixel: an
+illumination flicker) is removed first, so a flickering light is not measured as noise.
 
 References
 ----------
@@ -46,7 +48,7 @@ from vps_centroid.identify import identify
 from vps_centroid.sim.render import disc_coverage_stack
 from vps_centroid.target import Target
 
-__all__ = ["NoiseMeasurement", "Observations", "measure", "PIXEL_STATS"]
+__all__ = ["NoiseMeasurement", "Observations", "measure", "frame_gains", "PIXEL_STATS"]
 
 #: pixel statistics on frame pairs (n - 1, n) with n % PIXEL_STRIDE == 0 (levels on n - 1 too)
 PIXEL_STRIDE = 4
@@ -79,6 +81,9 @@ class NoiseMeasurement:
         noise must reproduce (:func:`vps_analysis.gap.baseline.latent_noise`).
     full_scale : float
         Largest value of the image type (255 or 65535): where the camera clipped.
+    gain_std : float
+        Std over the frames of each frame's gain (:func:`frame_gains`), removed before the
+        per-pixel std is taken (an illumination flicker is not noise).
     """
 
     plate_level: float
@@ -95,6 +100,7 @@ class NoiseMeasurement:
     var_plate: float = float("nan")
     var_circle: float = float("nan")
     full_scale: float = 255.0
+    gain_std: float = float("nan")
 
     def to_dict(self) -> dict:
         return {k: float(v) if isinstance(v, float) else v for k, v in self.__dict__.items()}
@@ -276,15 +282,36 @@ class _PixelProbe:
         return out
 
 
+def frame_gains(stack_plate, stack_circle) -> np.ndarray:
+    """(F,) gain of every frame from its region means: ``g_n = (C_n - P_n) / mean(C - P)``
+    (``P_n``, ``C_n`` the frame's mean over the plate and circle samples). A gain common to
+    every pixel of a frame (an illumination flicker, an auto-exposure step) scales the
+    contrast; an offset common to both regions cancels. All ones when the contrast is 0."""
+    P = stack_plate.astype(np.float64).mean(1)
+    C = stack_circle.astype(np.float64).mean(1)
+    c = C - P
+    m = float(c.mean())
+    return c / m if abs(m) > 0 else np.ones_like(c)
+
+
 def _noise_measurement(stack_plate, stack_circle, full_scale: float = 255.0) -> NoiseMeasurement:
-    vp = stack_plate.astype(np.float64).var(axis=0, ddof=1)
-    vc = stack_circle.astype(np.float64).var(axis=0, ddof=1)
+    """The §3.2.1 measurement, flicker-proof: each frame's gain (:func:`frame_gains`) is
+    removed from every pixel first (``x - (g_n - 1) mean_n(x)``, which keeps every pixel's
+    mean), so a gain varying from frame to frame is not counted as noise. Without one, the
+    correction changes the per-pixel variance by O(1 / pixels sampled): the estimated gains
+    carry the mean noise of ~20,000 pixels (see ``test_flicker_gap.py``)."""
+    sp64, sc64 = stack_plate.astype(np.float64), stack_circle.astype(np.float64)
+    g = frame_gains(sp64, sc64)[:, None] - 1.0
+    sp64 = sp64 - g * sp64.mean(0)
+    sc64 = sc64 - g * sc64.mean(0)
+    vp = sp64.var(axis=0, ddof=1)
+    vc = sc64.var(axis=0, ddof=1)
     sp, sc = np.sqrt(vp), np.sqrt(vc)
     return NoiseMeasurement(float(np.median(stack_plate)), float(np.median(stack_circle)), float(sp.mean()),
                             float(sc.mean()), float(sp.min()), float(sp.max()), float(sc.min()),
                             float(sc.max()), int(stack_plate.shape[0]), float(stack_plate.mean(dtype=np.float64)),
                             float(stack_circle.mean(dtype=np.float64)), float(vp.mean()), float(vc.mean()),
-                            float(full_scale))
+                            float(full_scale), float(np.std(g)))
 
 
 def measure(frames, target: Target, *, estimator: str = "weighted", polarity: str | None = None,

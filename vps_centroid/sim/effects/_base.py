@@ -152,7 +152,9 @@ class RenderedModel:
     each baseline replica is simulated again with the fitted effect (the same seed: the same
     gray-noise draws) and its change of positions and areas against the replica itself is
     the model. Cached per replica on its proxy's ``shared`` dict under ``name``, keyed by
-    ``key(params)``. ``proxy`` and ``area_proxy`` are a :class:`GapModel`'s."""
+    ``key(params)``. ``proxy``, ``area_proxy`` and ``pixel_proxy`` are a :class:`GapModel`'s
+    (``pixel_proxy``: the rendered replica itself, whose pixel statistics replace the
+    replica's own: JPEG's noise correlation along lines, a flicker's levels)."""
 
     def __init__(self, name: str, key: Callable):
         self.name, self.key = name, key
@@ -163,7 +165,7 @@ class RenderedModel:
             cache = px.shared.setdefault(self.name, {})
             if k not in cache:
                 obs = fc.simulate_replica(px.seed, (effect,))
-                cache[k] = (np.nan_to_num(obs.xy - rep.xy), np.nan_to_num(obs.area - rep.area))
+                cache[k] = (np.nan_to_num(obs.xy - rep.xy), np.nan_to_num(obs.area - rep.area), obs)
 
     def _rendered(self, px, params):
         return getattr(px, "shared", {}).get(self.name, {}).get(self.key(params))
@@ -177,6 +179,11 @@ class RenderedModel:
         """The replica's own change of the areas (None before the fit rendered it)."""
         d = self._rendered(px, params)
         return None if d is None else d[1]
+
+    def pixel_proxy(self, px, params):
+        """The rendered replica (its pixel statistics are the model's; None before the fit)."""
+        d = self._rendered(px, params)
+        return None if d is None else d[2]
 
 
 @dataclass(frozen=True)
@@ -225,6 +232,11 @@ class GapModel:
         The change of every feature's binary area in one replica (a centroid-kind effect that
         also changes the circles' size or edges: JPEG, a breathing blur); None: the areas are
         the replica's own.
+    pixel_proxy : callable(px, params) -> Observations or None, optional
+        A replica rendered with the effect (:class:`RenderedModel`), whose pixel-domain
+        statistics replace the replica's own in the model (an effect that changes the
+        pixels' statistics: JPEG's noise correlation, a flicker's frame levels); None: the
+        replica's own.
     """
 
     kind: str = "none"
@@ -241,3 +253,4 @@ class GapModel:
     not_fitted: str = ""
     words: Callable | None = None
     area_proxy: Callable | None = None
+    pixel_proxy: Callable | None = None

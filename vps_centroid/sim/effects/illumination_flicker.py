@@ -8,7 +8,7 @@ from typing import ClassVar
 
 import numpy as np
 
-from ._base import Effect, FitPlan, GapModel, LineContext, check
+from ._base import Effect, FitPlan, GapModel, LineContext, RenderedModel, check
 
 __all__ = ["IlluminationFlicker"]
 
@@ -25,9 +25,11 @@ class IlluminationFlicker(Effect):
     signal stage on the whole picture (volts), at the frame's start time ``t``; ``phi`` is
     random per recording unless ``phase_rad`` is given.
 
-    Moves: the plate and circle levels from frame to frame (their temporal std), and the
-    gray-level std measured over time (Fig. 3's method); centroids barely (the threshold sits
-    midway between the measured levels, and a gain moves neither edge), binary areas a little.
+    Moves: the plate and circle levels from frame to frame, the binary areas (a gain moves
+    each rim's crossing of a threshold that does not follow it: 4.5x the area repeatability
+    at 9 % depth, r = 8 px), weighted centroids barely; and the gray-level std measured over
+    time by Fig. 3's method, unless each frame's gain is removed first (as
+    :mod:`vps_analysis.gap.measure` does).
 
     Parameters
     ----------
@@ -60,7 +62,7 @@ class IlluminationFlicker(Effect):
 
 
 # -- gap diagnosis ------------------------------------------------------------------------
-#: flicker is reported when the frame gain's sine stands this many standard errors out (the
+#: flicker is a candidate when the frame gain's sine stands this many standard errors out (the
 #: largest of 100 frequencies on steady light: 2.9-4.2 on five recordings; 7,500 at 9 % depth)
 FLICKER_Z = 8.0
 
@@ -71,8 +73,10 @@ def frame_gain_sine(t_s: np.ndarray, plate: np.ndarray, circle: np.ndarray, fps:
     phi)`` over f in (0, fps / 2] (least squares on a grid of 0.005 fps, refined).
 
     Frame samples cannot tell f from ``k fps +- f``: the beat is identified only as its alias
-    in [0, fps / 2]. Returns dict ``depth``, ``alias_hz``, ``z`` (the amplitude over its
-    standard error from the residual scatter), ``n`` frames; None with fewer than 16 frames.
+    in [0, fps / 2] (with the phase that alias has at t = 0: the same gain at every frame).
+    Returns dict ``depth``, ``alias_hz``, ``phase_rad`` (``sin(2 pi f t + phase)``), ``z``
+    (the amplitude over its standard error from the residual scatter), ``n`` frames; None
+    with fewer than 16 frames.
     """
     c = np.asarray(circle, np.float64) - np.asarray(plate, np.float64)
     ok = np.isfinite(c)
@@ -94,42 +98,70 @@ def frame_gain_sine(t_s: np.ndarray, plate: np.ndarray, circle: np.ndarray, fps:
     e, co = fit(f)
     amp = float(math.hypot(co[0], co[1]))
     se = math.sqrt(e / max(t.size - 3, 1)) * math.sqrt(2.0 / t.size)
-    return {"depth": amp, "alias_hz": f, "z": amp / se if se > 0 else float("inf"), "n": int(t.size)}
+    return {"depth": amp, "alias_hz": f, "phase_rad": float(math.atan2(co[1], co[0])),
+            "z": amp / se if se > 0 else float("inf"), "n": int(t.size)}
+
+
+def _levels(fc, frames=None):
+    """The frame gain's sinusoid of the recording (of ``frames``, a boolean mask, only)."""
+    rec = fc.rec
+    pix = getattr(rec, "pix", {}) or {}
+    if "plate_level" not in pix or "circle_level" not in pix:
+        return None
+    p, c = pix["plate_level"], pix["circle_level"]
+    if frames is not None:
+        p, c = np.where(frames, p, np.nan), np.where(frames, c, np.nan)
+    return frame_gain_sine(rec.t_s, p, c, fc.fps)
 
 
 def _screen(zs, fc):
-    """Never fitted: reports the flicker the frame levels show and why centroids cannot
-    identify it (see the module's ``GAP``)."""
-    rec = fc.rec
-    pix = getattr(rec, "pix", {}) or {}
-    m = None
-    if "plate_level" in pix and "circle_level" in pix:
-        m = frame_gain_sine(rec.t_s, pix["plate_level"], pix["circle_level"], fc.fps)
-    nm = getattr(rec, "noise", None)
+    """A candidate when the frame levels show a flicker: the frame gain's sinusoid (from the
+    circle-minus-plate level of every frame that has levels) stands :data:`FLICKER_Z`
+    standard errors out."""
+    m = _levels(fc)
     if m is None or not m["z"] > FLICKER_Z:
         seen = "" if m is None else f" (frame gain steady: largest sine {100 * m['depth']:.2g} %, {m['z']:.1f} se)"
-        return False, (f"not fitted: no sign in this recording{seen}; a flicker moves no centroid (a gain on plate "
-                       f"and circles alike keeps every weighted and binary centroid), only the frame levels")
-    noise = ""
-    if nm is not None and "noise_circle" in pix and np.isfinite(pix["noise_circle"]).any():
-        noise = (f"; it inflates the baseline's gray noise, which the 3.2.1 method measures as each pixel's std "
-                 f"over time ({nm.sigma_circle:.3g} gray in the circles, against {np.nanmean(pix['noise_circle']):.3g} "
-                 f"frame to frame)")
-    fa = m["alias_hz"]
-    return False, (f"not identifiable from centroids: the frame levels show an illumination flicker, a gain of "
-                   f"+-{100 * m['depth']:.3g} % beating at {fa:.3g} Hz (or k x {fc.fps:.3g} +- {fa:.3g} Hz: frame "
-                   f"samples alias the beat), {m['z']:.0f} standard errors out; a gain on plate and circles alike "
-                   f"moves no centroid{noise}. Telling it in the gap needs a flicker-robust noise measurement "
-                   f"(each frame's region mean removed) or a steady light")
+        return False, (f"not fitted: no sign in this recording{seen}; a flicker moves no weighted centroid much "
+                       f"(a gain on plate and circles alike), only the frame levels and the binary areas")
+    return True, ""
 
 
-def _never(fc):                                   # pragma: no cover - the screen never passes
-    return FitPlan(np.zeros(1), lambda v: {}, method="none")
+def _key(params) -> tuple:
+    return tuple(round(float(params[k]), 9) for k in ("depth", "beat_hz", "phase_rad"))
+
+
+_RENDERED = RenderedModel("illumination_flicker", _key)
+
+
+def _fit(fc):
+    """Measured from the frame levels of the fit selection's frames, then simulated (method
+    ``none``): the frame gain's sinusoid (:func:`frame_gain_sine`) gives ``depth``,
+    ``beat_hz`` (its alias in [0, fps / 2]: frame samples cannot tell ``k fps +- f`` apart,
+    and the alias gives the same gain at every frame) and ``phase_rad``; all three are
+    identifiable (the levels are means over thousands of pixels). Each replica is then
+    rendered with that flicker (the same seed: the same gray noise), and its change of
+    positions, areas and pixel statistics is the model (a gain moves the binary areas: the
+    threshold stays where the first frame's levels put it)."""
+    t_fit = getattr(fc, "t", None)
+    frames = None if t_fit is None else np.isin(fc.rec.t_s, t_fit)
+    m = _levels(fc, frames)
+    params = {"depth": float(min(m["depth"], 0.99)), "beat_hz": float(m["alias_hz"]),
+              "phase_rad": float(m["phase_rad"])}
+    if fc.baseline is not None:
+        _RENDERED.render(fc, IlluminationFlicker(**params), params)
+    return FitPlan(np.zeros(1), lambda v: dict(params), method="none")
+
+
+def _words(p):
+    return (f"an illumination flicker: a frame gain of +-{100 * float(p['depth']):.3g} % beating at "
+            f"{float(p['beat_hz']):.3g} Hz (the beat's alias: frame samples cannot tell k x fps +- "
+            f"{float(p['beat_hz']):.3g} Hz apart), read from the frame levels")
 
 
 EFFECT = IlluminationFlicker
-#: screened only (never fitted): a gain moves no centroid; the frame levels show it, and the
-#: report says so with the depth and the beat's alias
-GAP = GapModel(kind="centroid", stats=("plate_level", "circle_level"), fit=_never, screen=_screen,
-               proxy=lambda px, params: np.zeros((px.t.size, len(px.ids), 2)),
-               not_fitted="not identifiable from centroids (a gain moves none); see the screen's text")
+#: measured (depth, beat alias, phase from the frame levels of the fit blocks) and simulated
+#: (the baseline rendered with it: areas, positions, pixel statistics); held out by time
+#: blocks: the held-out blocks test the sinusoid's continuation (its phase and beat)
+GAP = GapModel(kind="centroid", stats=("std_area", "plate_level", "circle_level"), split="time", fit=_fit,
+               proxy=_RENDERED.proxy, screen=_screen, words=_words, area_proxy=_RENDERED.area_proxy,
+               pixel_proxy=_RENDERED.pixel_proxy)
