@@ -159,12 +159,14 @@ class RenderedModel:
     def __init__(self, name: str, key: Callable):
         self.name, self.key = name, key
 
-    def render(self, fc, effect, params) -> None:
+    def render(self, fc, effect, params, extra=()) -> None:
+        """Render every replica with ``effect`` (after the ``extra`` effects: the noise a JPEG
+        quantized away) once per ``key(params)``."""
         k = self.key(params)
         for px, rep in zip(fc.proxies, fc.replicas):
             cache = px.shared.setdefault(self.name, {})
             if k not in cache:
-                obs = fc.simulate_replica(px.seed, (effect,))
+                obs = fc.simulate_replica(px.seed, tuple(extra) + (effect,))
                 cache[k] = (np.nan_to_num(obs.xy - rep.xy), np.nan_to_num(obs.area - rep.area), obs)
 
     def _rendered(self, px, params):

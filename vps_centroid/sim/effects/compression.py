@@ -110,12 +110,48 @@ def _key(params) -> int:
 _RENDERED = RenderedModel("compression", _key)
 
 
+#: bisection steps of the noise before JPEG (each a render of NOISE_FRAMES frames), and its range
+NOISE_STEPS = 10
+NOISE_FRAMES = 8
+NOISE_MAX = 8.0
+
+
+def noise_before_jpeg(fc, q: int):
+    """The gray noise the camera had before JPEG at quality ``q``: the baseline's noise is
+    measured (§3.2.1) on the decoded frames, in which JPEG has quantized most of it away
+    (0.7 gray at the plate reads 0.016 at q 55), so a replica rendered through JPEG with it
+    would be smoother than the recording. An extra :class:`~vps_centroid.sim.effects.GrayNoise`
+    (plate and circle std, linear in the level between them, as the baseline's) is found by
+    bisection, each region on its own, such that the baseline rendered with it and JPEG at
+    ``q`` (:data:`NOISE_FRAMES` frames, the first replica's seed) has the recording's measured
+    per-pixel variance in both regions. Returns that GrayNoise, or None (no measurement)."""
+    from .gray_noise import GrayNoise
+    nm, bl = fc.rec.noise, fc.baseline
+    if nm is None or bl is None:
+        return None
+    P, C = float(bl.scene.plate_level), float(bl.scene.circle_level)
+    want = np.array([nm.var_plate, nm.var_circle])
+    lo, hi = np.zeros(2), np.full(2, NOISE_MAX)
+
+    def extra(s):
+        slope = (s[1] - s[0]) / (C - P) if abs(C - P) > 1 else 0.0
+        return GrayNoise(sigma_gray=float(s[0]), slope_per_gray=float(slope), reference_gray=float(np.clip(P, 0, 255)))
+    for _ in range(NOISE_STEPS):
+        mid = 0.5 * (lo + hi)
+        m = fc.simulate_replica(fc.proxies[0].seed, (extra(mid), Compression(quality=q)), n_frames=NOISE_FRAMES).noise
+        got = np.array([m.var_plate, m.var_circle])
+        hi, lo = np.where(got > want, mid, hi), np.where(got > want, lo, mid)
+    return extra(0.5 * (lo + hi))
+
+
 def _fit(fc):
     """Measured, not fitted (method ``none``): the quality the recompression test finds; the
-    baseline replicas are rendered through JPEG at it once (``_RENDERED``)."""
+    gray noise before JPEG (:func:`noise_before_jpeg`); the baseline replicas are rendered
+    with that noise through JPEG at the quality once (``_RENDERED``)."""
     q = int(fc.rec.jpeg["quality"])
     if fc.baseline is not None:
-        _RENDERED.render(fc, Compression(quality=q), {"quality": q})
+        extra = noise_before_jpeg(fc, q)
+        _RENDERED.render(fc, Compression(quality=q), {"quality": q}, extra=() if extra is None else (extra,))
     return FitPlan(np.array([float(q)]), lambda v: {"quality": int(round(float(v[0])))}, method="none",
                    note="")
 
@@ -127,6 +163,9 @@ def _words(p):
 EFFECT = Compression
 #: measured (the quality, from the frames' pixels) and simulated (the baseline through JPEG):
 #: held out by time blocks (nothing is fitted; the held-out blocks test the rendered model);
-#: static: JPEG's 8 x 8 grid biases every circle by its own phase (the spatial statistics move)
+#: static: JPEG's 8 x 8 grid biases every circle by its own phase (the spatial statistics move);
+#: the rendered replicas' pixel statistics are the model's (JPEG correlates the plate's noise
+#: along lines and quantizes it: hcorr, line coherence, the noise itself)
 GAP = GapModel(kind="centroid", stats=("dif_std", "std_x", "std_y"), split="time", fit=_fit, proxy=_RENDERED.proxy,
-               screen=_screen, words=_words, static=True, area_proxy=_RENDERED.area_proxy)
+               screen=_screen, words=_words, static=True, area_proxy=_RENDERED.area_proxy,
+               pixel_proxy=_RENDERED.pixel_proxy)

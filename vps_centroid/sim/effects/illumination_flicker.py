@@ -65,6 +65,10 @@ class IlluminationFlicker(Effect):
 #: flicker is a candidate when the frame gain's sine stands this many standard errors out (the
 #: largest of 100 frequencies on steady light: 2.9-4.2 on five recordings; 7,500 at 9 % depth)
 FLICKER_Z = 8.0
+#: ... and its depth is at least this: a gain of 0.1 % moves a rim's threshold crossing by
+#: ~5e-4 px, a binary area (r = 8 px) by ~0.02 px^2, a fifth of its repeatability (JPEG's
+#: quantized frames gave a 0.03 % "flicker" at 9 se)
+FLICKER_MIN_DEPTH = 1e-3
 
 
 def frame_gain_sine(t_s: np.ndarray, plate: np.ndarray, circle: np.ndarray, fps: float) -> dict | None:
@@ -119,7 +123,7 @@ def _screen(zs, fc):
     circle-minus-plate level of every frame that has levels) stands :data:`FLICKER_Z`
     standard errors out."""
     m = _levels(fc)
-    if m is None or not m["z"] > FLICKER_Z:
+    if m is None or not (m["z"] > FLICKER_Z and m["depth"] >= FLICKER_MIN_DEPTH):
         seen = "" if m is None else f" (frame gain steady: largest sine {100 * m['depth']:.2g} %, {m['z']:.1f} se)"
         return False, (f"not fitted: no sign in this recording{seen}; a flicker moves no weighted centroid much "
                        f"(a gain on plate and circles alike), only the frame levels and the binary areas")
