@@ -46,11 +46,12 @@ and the effects of today's cameras, each in this generator's own image model:
 - ``compression``: each 8-bit frame through ``cv2.imencode('.jpg', quality)`` / ``imdecode``
   (what a compressed image transport delivers);
 - ``defocus``: a geometric defocus, a pillbox (uniform disc) PSF whose radius breathes,
-  ``radius_px + amplitude_px sin(2 pi t / period_s + phi)`` (not the catalogue's Gaussian; a
-  pillbox of radius R has the std R / 2 along each axis: the truth also gives the
-  catalogue-equivalent ``sigma_px`` and ``amplitude_px``, by std and by the area change of
-  a disc at the half-level threshold, ``area_equivalent``: the Gaussian std that shrinks the
-  disc as much, 1.15-1.2 times R / 2).
+  ``radius_px + amplitude_px sin(2 pi t / period_s + phi)`` (not the catalogue's Gaussian). The
+  truth gives the catalogue-equivalent ``sigma_px`` and ``amplitude_px`` in the catalogue's
+  convention, R / sqrt(3) (the Gaussian that moves a disc's half-level contour as much, to
+  first order), and also ``by_std`` (a pillbox of radius R has the std R / 2 along each axis)
+  and ``area_equivalent`` (found numerically: the Gaussian std that shrinks the disc's
+  half-level area as much, on a 0.1 px grid; within 4 % of R / sqrt(3)).
 
 Ground truth (what was put in) is returned to the test and written to a JSON sidecar,
 never into the recording's topics the tool reads.
@@ -285,8 +286,12 @@ def generate(spec: Spec, path) -> dict:
         df_phase = rng.uniform(0, 2 * math.pi)
         lo_, hi_ = (_area_equivalent_sigma(spec.radius_px, df["radius_px"] + sg * df["amplitude_px"])
                     for sg in (-1.0, 1.0))
-        extra_truth["defocus"] = {"sigma_px": df["radius_px"] / 2.0, "amplitude_px": df["amplitude_px"] / 2.0,
-                                  "period_s": df["period_s"],
+        # the catalogue's convention (vps_centroid.sim.effects.defocus): a pillbox of radius R is
+        # the Gaussian whose std moves the half-level contour as much, R / sqrt(3) (the second
+        # moment of the PSF along its central chord, R^2 / 3); its per-axis std is R / 2
+        extra_truth["defocus"] = {"sigma_px": df["radius_px"] / math.sqrt(3.0),
+                                  "amplitude_px": df["amplitude_px"] / math.sqrt(3.0), "period_s": df["period_s"],
+                                  "by_std": {"sigma_px": df["radius_px"] / 2.0, "amplitude_px": df["amplitude_px"] / 2.0},
                                   "area_equivalent": {"sigma_px": 0.5 * (hi_ + lo_), "amplitude_px": 0.5 * (hi_ - lo_)}}
     jpeg_q = spec.effects.get("compression", {}).get("quality")
     L = int(math.ceil(r + 4))
@@ -361,3 +366,24 @@ def generate(spec: Spec, path) -> dict:
         truth["catalogue_equivalent"] = extra_truth
     Path(str(path) + ".truth.json").write_text(json.dumps(truth, indent=1))
     return truth
+
+
+def diagnose_recording(path, *, replicas: int = 3, seed: int = 12345):
+    """The gap diagnosis of a recording written by :func:`generate`, in process, exactly as
+    ``vps_analysis gap PATH --replicas R`` runs it (no CLI start-up): the Diagnosis."""
+    from vps_analysis.bag import open_bag
+    from vps_analysis.gap.baseline import make_baseline
+    from vps_analysis.gap.diagnose import diagnose
+    from vps_analysis.gap.measure import measure
+    from vps_centroid.target import load_target
+    bag = open_bag(path)
+    cam, tgt = bag.camera_info(), load_target()
+    fr = [(f.stamp_ns, f.image) for f in bag.images()]
+    rec = measure((((t - fr[0][0]) * 1e-9, im) for t, im in fr), tgt)
+    return diagnose(rec, make_baseline(rec, cam, tgt), cam, tgt, replicas=replicas, seed=seed)
+
+
+def heldout_fall(d) -> float:
+    """The held-out gap's fall toward the floor: (before - after) / (before - floor)."""
+    h = d.heldout
+    return (h["gap_before"] - h["gap_after"]) / (h["gap_before"] - h["floor"])

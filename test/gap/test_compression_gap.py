@@ -1,8 +1,6 @@
 """The gap diagnosis names JPEG compression in recordings of the second generator (JPEG
 through cv2.imencode at a quality it is not told), alone and over line jitter; the
 recompression test against OpenCV's own round trip."""
-import json
-import subprocess
 import sys
 from pathlib import Path
 
@@ -10,11 +8,9 @@ import cv2
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).parent))
-from generator import Spec, generate  # noqa: E402
+from generator import Spec, diagnose_recording, generate, heldout_fall  # noqa: E402
 
 from vps_centroid.sim.effects.compression import jpeg_ghost  # noqa: E402
-
-ROOT = Path(__file__).resolve().parents[2]
 
 
 def _frame(seed=0):
@@ -35,30 +31,17 @@ def test_recompression_test_reads_the_quality_and_nothing_on_raw_frames():
         assert g["quality"] == q and g["err"] < 0.6 * g["neighbours"] and g["err"] < g["err_100"], g
 
 
-def _diagnose(tmp_path, effects, seed):
-    rec = tmp_path / "c.mcap"
-    generate(Spec(effects=effects, frames=200, seed=seed, width=320, height=240, radius_px=8.0), rec)
-    out = tmp_path / "c.json"
-    r = subprocess.run([sys.executable, "-m", "vps_analysis", "gap", str(rec), "--replicas", "3", "--json", str(out)],
-                       capture_output=True, text=True, cwd=ROOT, timeout=900)
-    assert r.returncode == 0, r.stderr[-2000:]
-    return json.loads(out.read_text())
-
-
-def _fall(d):
-    h = d["heldout"]
-    return (h["gap_before"] - h["gap_after"]) / (h["gap_before"] - h["floor"])
-
-
 def test_compression_over_line_jitter_from_the_second_generator_both_named(tmp_path):
-    d = _diagnose(tmp_path, {"compression": {"quality": 55},
-                             "line_jitter": {"sigma_px": 0.04, "correlation_lines": 0.0}}, 41)
-    assert set(d["diagnosis"]) == {"compression", "line_jitter"}, d["verdict_text"]
-    assert d["diagnosis"][0] == "compression"
-    fits = {e["name"]: e["params"] for e in d["effects"]}
+    rec = tmp_path / "c.mcap"
+    generate(Spec(effects={"compression": {"quality": 55}, "line_jitter": {"sigma_px": 0.04, "correlation_lines": 0.0}},
+                  frames=200, seed=41, width=320, height=240, radius_px=8.0), rec)
+    d = diagnose_recording(rec)
+    assert set(d.diagnosis) == {"compression", "line_jitter"}, d.verdict_text
+    assert d.diagnosis[0] == "compression"
+    fits = {e.name: e.params for e in d.effects}
     assert fits["compression"]["quality"] == 55
     assert abs(fits["line_jitter"]["white_equivalent_sigma_px"] / 0.04 - 1) < 0.2, fits["line_jitter"]
-    # the test set's criterion (run_testset.py): >= 50 % of the way to the floor (74 % here;
-    # what remains is the plate noise's correlation along lines, which JPEG raises: the model
-    # renders JPEG's centroid and area changes, not its pixel statistics)
-    assert _fall(d) >= 0.5
+    # the replicas rendered through JPEG with the noise the camera had before it (JPEG at q 55
+    # quantizes the plate's 0.7 gray to 0.016): their pixel statistics (the plate noise's
+    # correlation along lines, 0.875) are the model's too
+    assert heldout_fall(d) >= 0.8, d.heldout

@@ -13,11 +13,9 @@ import numpy as np
 import pytest
 
 sys.path.insert(0, str(Path(__file__).parent))
-from generator import Spec, generate  # noqa: E402
+from generator import Spec, diagnose_recording, generate, heldout_fall  # noqa: E402
 
 from vps_analysis.bag import open_bag  # noqa: E402
-from vps_analysis.gap.baseline import make_baseline  # noqa: E402
-from vps_analysis.gap.diagnose import diagnose  # noqa: E402
 from vps_centroid.sim.effects import gap_model  # noqa: E402
 from vps_centroid.sim.effects.illumination_flicker import frame_gain_sine  # noqa: E402
 from vps_centroid.target import load_target  # noqa: E402
@@ -97,15 +95,13 @@ def test_flicker_read_from_the_frame_levels_and_quiet_on_steady_light(tmp_path):
 
 def test_flicker_from_the_second_generator_is_named_fitted_and_held_out(tmp_path):
     # 13 frames/s under 100 Hz light: the beat is |100 - 8 x 13| = 4 Hz; depth 0.08 sinc(0.3) = 0.0687
-    fr, cam, truth = _recording(tmp_path, {"illumination_flicker": {"modulation": 0.08, "exposure_s": 0.003}}, 44,
-                                frames=200, fps=13.0)
+    rec = tmp_path / "fl.mcap"
+    truth = generate(Spec(effects={"illumination_flicker": {"modulation": 0.08, "exposure_s": 0.003}}, frames=200,
+                          fps=13.0, seed=44, width=320, height=240, radius_px=8.0), rec)
     want = truth["catalogue_equivalent"]["illumination_flicker"]
-    rec = _measured(fr)
-    tgt = load_target()
-    d = diagnose(rec, make_baseline(rec, cam, tgt), cam, tgt, replicas=3, seed=12345)
+    d = diagnose_recording(rec)
     assert d.diagnosis[0] == "illumination_flicker", d.verdict_text
     fit = next(e for e in d.effects if e.name == "illumination_flicker").params
     assert abs(fit["depth"] / want["depth"] - 1) < 0.2, fit
     assert abs(fit["beat_hz"] / want["beat_hz"] - 1) < 0.2, fit
-    h = d.heldout
-    assert (h["gap_before"] - h["gap_after"]) / (h["gap_before"] - h["floor"]) >= 0.8, h
+    assert heldout_fall(d) >= 0.8, d.heldout

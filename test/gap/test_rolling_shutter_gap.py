@@ -1,9 +1,7 @@
 """The gap diagnosis names a rolling shutter over mount vibration in a recording of the second
 generator (its own per-row sampling of the motion, not vps_centroid.sim), at magnitudes it is
 not told; and its direct estimate against the arithmetic on synthetic positions."""
-import json
 import math
-import subprocess
 import sys
 from pathlib import Path
 
@@ -11,11 +9,9 @@ import numpy as np
 from scipy import signal
 
 sys.path.insert(0, str(Path(__file__).parent))
-from generator import Spec, generate  # noqa: E402
+from generator import Spec, diagnose_recording, generate, heldout_fall  # noqa: E402
 
 from vps_centroid.sim.effects.rolling_shutter import motion_rate, shutter_regression  # noqa: E402
-
-ROOT = Path(__file__).resolve().parents[2]
 
 
 def _positions(lt, F=200, fps=15.0, noise=0.003, seed=2):
@@ -62,17 +58,12 @@ def test_rolling_shutter_over_vibration_from_the_second_generator_both_named(tmp
              "rolling_shutter": {"line_time_s": 1e-4}}
     rec = tmp_path / "rs.mcap"
     generate(Spec(effects=truth, frames=200, seed=41, width=320, height=240, radius_px=8.0), rec)
-    out = tmp_path / "rs.json"
-    r = subprocess.run([sys.executable, "-m", "vps_analysis", "gap", str(rec), "--replicas", "3", "--json", str(out)],
-                       capture_output=True, text=True, cwd=ROOT, timeout=900)
-    assert r.returncode == 0, r.stderr[-2000:]
-    d = json.loads(out.read_text())
-    assert set(d["diagnosis"]) == {"vibration", "rolling_shutter"}, d["verdict_text"]
+    d = diagnose_recording(rec)
+    assert set(d.diagnosis) == {"vibration", "rolling_shutter"}, d.verdict_text
     # "partly explained": the generator's 4th-order band-pass vibration has no power above
     # 3 Hz, the catalogue's (white + Ornstein-Uhlenbeck) vibration does; that residual is the
     # vibration model's, not the shutter's
-    assert d["verdict"] in ("explained", "partly explained"), d["verdict_text"]
-    fit = next(e for e in d["effects"] if e["name"] == "rolling_shutter")["params"]
+    assert d.verdict in ("explained", "partly explained"), d.verdict_text
+    fit = next(e for e in d.effects if e.name == "rolling_shutter").params
     assert abs(fit["line_time_s"] / 1e-4 - 1) < 0.2, fit
-    h = d["heldout"]
-    assert (h["gap_before"] - h["gap_after"]) / (h["gap_before"] - h["floor"]) >= 0.8
+    assert heldout_fall(d) >= 0.8, d.heldout

@@ -10,7 +10,7 @@ import numpy as np
 
 from ._base import Effect, FitPlan, GapModel, LineContext, RenderedModel, check
 
-__all__ = ["Defocus"]
+__all__ = ["Defocus", "pillbox_sigma_px"]
 
 
 @dataclass(frozen=True)
@@ -24,6 +24,15 @@ class Defocus(Effect):
     Moves: the edge width of every circle (along and across the lines alike, unlike a cable
     low-pass) from frame to frame; weighted centroids barely (a symmetric blur keeps the
     centre), binary areas through the threshold's crossing, and the gray-level std near edges.
+
+    Convention: ``sigma_px`` is the std of a *Gaussian* PSF, and the gap diagnosis reads it
+    from the binary areas, i.e. from how far the half-level contour of a circle of radius
+    ``r`` moves in: by ``<y^2> / 2r`` to first order in blur / r, ``<y^2>`` the PSF's second
+    moment along its central chord (tangent to the rim). For a Gaussian that is ``sigma^2``;
+    for a geometric defocus, a pillbox (uniform disc) of radius ``R``, it is ``R^2 / 3``. So a
+    pillbox of radius ``R`` (per-axis std ``R / 2``) is this effect's ``sigma_px = R / sqrt(3)``
+    (:func:`pillbox_sigma_px`, 1.155 x its std), and a breathing radius ``R0 +- dR`` is
+    ``sigma_px = R0 / sqrt(3)``, ``amplitude_px = dR / sqrt(3)``.
 
     Parameters
     ----------
@@ -62,6 +71,13 @@ class Defocus(Effect):
         k = 2 * int(math.ceil(4.0 * s)) + 1
         return cv2.GaussianBlur(np.ascontiguousarray(volts, dtype=np.float64), (k, k), s, sigmaY=s,
                                 borderType=cv2.BORDER_REPLICATE)
+
+
+def pillbox_sigma_px(radius_px):
+    """The ``sigma_px`` of a pillbox PSF (a uniform disc, geometric defocus) of ``radius_px``:
+    the Gaussian std that moves a circle's half-level contour as much, ``R / sqrt(3)`` (see
+    :class:`Defocus`, "Convention"; to first order in blur / circle radius)."""
+    return np.asarray(radius_px, np.float64) / math.sqrt(3.0)
 
 
 # -- gap diagnosis ------------------------------------------------------------------------
