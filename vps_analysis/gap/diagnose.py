@@ -567,12 +567,14 @@ class FitContext:
         """The :class:`~vps_analysis.gap.baseline.Baseline` the replicas simulate."""
         return getattr(self._ctx, "baseline", None)
 
-    def simulate_replica(self, seed: int, effects=(), n_frames: int | None = None) -> Observations:
+    def simulate_replica(self, seed: int, effects=(), n_frames: int | None = None,
+                         phase_jitter: bool = True) -> Observations:
         """One baseline replica again with ``effects`` added (same seed: the same gray-noise
-        draws; ``n_frames`` its first frames only), measured like the replicas and aligned to
-        the recording's features."""
-        return _align(simulate(self._ctx.baseline, seed=int(seed), effects=tuple(effects), n_frames=n_frames),
-                      self.rec.ids)
+        draws; ``n_frames`` its first frames only; ``phase_jitter=False``: at the fitted pose,
+        the recording's own sub-pixel phases), measured like the replicas and aligned to the
+        recording's features."""
+        return _align(simulate(self._ctx.baseline, seed=int(seed), effects=tuple(effects), n_frames=n_frames,
+                               phase_jitter=phase_jitter), self.rec.ids)
 
     @property
     def proxies(self):

@@ -156,8 +156,11 @@ class RenderedModel:
     (``pixel_proxy``: the rendered replica itself, whose pixel statistics replace the
     replica's own: JPEG's noise correlation along lines, a flicker's levels)."""
 
-    def __init__(self, name: str, key: Callable):
-        self.name, self.key = name, key
+    def __init__(self, name: str, key: Callable, own_phase: bool = False):
+        #: own_phase: render at the fitted pose, the recording's own sub-pixel phases (an effect
+        #: whose centroid shift depends on each circle's phase against the pixels and moves in
+        #: time: a breathing blur), not the replica's random offset
+        self.name, self.key, self.own_phase = name, key, own_phase
 
     def render(self, fc, effect, params, extra=()) -> None:
         """Render every replica with ``effect`` (after the ``extra`` effects: the noise a JPEG
@@ -166,8 +169,13 @@ class RenderedModel:
         for px, rep in zip(fc.proxies, fc.replicas):
             cache = px.shared.setdefault(self.name, {})
             if k not in cache:
-                obs = fc.simulate_replica(px.seed, tuple(extra) + (effect,))
-                cache[k] = (np.nan_to_num(obs.xy - rep.xy), np.nan_to_num(obs.area - rep.area), obs)
+                obs = fc.simulate_replica(px.seed, tuple(extra) + (effect,), **(
+                    {"phase_jitter": False} if self.own_phase else {}))
+                dxy = obs.xy - rep.xy
+                if self.own_phase:
+                    # the static part is the two phases' quantization bias, not the effect's
+                    dxy = dxy - np.nanmean(dxy, 0)
+                cache[k] = (np.nan_to_num(dxy), np.nan_to_num(obs.area - rep.area), obs)
 
     def _rendered(self, px, params):
         return getattr(px, "shared", {}).get(self.name, {}).get(self.key(params))

@@ -138,7 +138,7 @@ def _key(params) -> tuple:
     return tuple(round(float(params[k]), 9) for k in ("sigma_px", "amplitude_px", "period_s", "phase_rad"))
 
 
-_RENDERED = RenderedModel("defocus", _key)
+_RENDERED = RenderedModel("defocus", _key, own_phase=True)
 
 
 def _fit(fc):
