@@ -297,13 +297,15 @@ def frame_gains(stack_plate, stack_circle) -> np.ndarray:
 def _noise_measurement(stack_plate, stack_circle, full_scale: float = 255.0) -> NoiseMeasurement:
     """The §3.2.1 measurement, flicker-proof: each frame's gain (:func:`frame_gains`) is
     removed from every pixel first (``x - (g_n - 1) mean_n(x)``, which keeps every pixel's
-    mean), so a gain varying from frame to frame is not counted as noise. Without one, the
+    mean; a pixel constant over the frames, clipped, is kept), so a gain varying from frame
+    to frame is not counted as noise. Without one, the
     correction changes the per-pixel variance by O(1 / pixels sampled): the estimated gains
     carry the mean noise of ~20,000 pixels (see ``test_flicker_gap.py``)."""
     sp64, sc64 = stack_plate.astype(np.float64), stack_circle.astype(np.float64)
     g = frame_gains(sp64, sc64)[:, None] - 1.0
-    sp64 = sp64 - g * sp64.mean(0)
-    sc64 = sc64 - g * sc64.mean(0)
+    # a pixel that never changes (clipped at full scale or 0) saw no gain: kept as it is
+    sp64 = np.where(np.ptp(sp64, 0) > 0, sp64 - g * sp64.mean(0), sp64)
+    sc64 = np.where(np.ptp(sc64, 0) > 0, sc64 - g * sc64.mean(0), sc64)
     vp = sp64.var(axis=0, ddof=1)
     vc = sc64.var(axis=0, ddof=1)
     sp, sc = np.sqrt(vp), np.sqrt(vc)
