@@ -124,7 +124,8 @@ def noise_before_jpeg(fc, q: int):
     (plate and circle std, linear in the level between them, as the baseline's) is found by
     bisection, each region on its own, such that the baseline rendered with it and JPEG at
     ``q`` (:data:`NOISE_FRAMES` frames, the first replica's seed) has the recording's measured
-    per-pixel variance in both regions. Returns that GrayNoise, or None (no measurement)."""
+    per-pixel variance in both regions (the smallest such noise: below JPEG's dead zone any
+    noise gives 0). Returns that GrayNoise, or None (no measurement)."""
     from .gray_noise import GrayNoise
     nm, bl = fc.rec.noise, fc.baseline
     if nm is None or bl is None:
@@ -140,7 +141,9 @@ def noise_before_jpeg(fc, q: int):
         mid = 0.5 * (lo + hi)
         m = fc.simulate_replica(fc.proxies[0].seed, (extra(mid), Compression(quality=q)), n_frames=NOISE_FRAMES).noise
         got = np.array([m.var_plate, m.var_circle])
-        hi, lo = np.where(got > want, mid, hi), np.where(got > want, lo, mid)
+        # ">=": where JPEG quantizes a region's noise away entirely (0 at q 40 on the plate),
+        # every noise below its dead zone gives the recording's 0: the smallest is kept
+        hi, lo = np.where(got >= want, mid, hi), np.where(got >= want, lo, mid)
     return extra(0.5 * (lo + hi))
 
 
