@@ -152,18 +152,30 @@ class RenderedModel:
     each baseline replica is simulated again with the fitted effect (the same seed: the same
     gray-noise draws) and its change of positions and areas against the replica itself is
     the model. Cached per replica on its proxy's ``shared`` dict under ``name``, keyed by
-    ``key(params)``. ``proxy`` and ``area_proxy`` are a :class:`GapModel`'s."""
+    ``key(params)``. ``proxy``, ``area_proxy`` and ``pixel_proxy`` are a :class:`GapModel`'s
+    (``pixel_proxy``: the rendered replica itself, whose pixel statistics replace the
+    replica's own: JPEG's noise correlation along lines, a flicker's levels)."""
 
-    def __init__(self, name: str, key: Callable):
-        self.name, self.key = name, key
+    def __init__(self, name: str, key: Callable, own_phase: bool = False):
+        #: own_phase: render at the fitted pose, the recording's own sub-pixel phases (an effect
+        #: whose centroid shift depends on each circle's phase against the pixels and moves in
+        #: time: a breathing blur), not the replica's random offset
+        self.name, self.key, self.own_phase = name, key, own_phase
 
-    def render(self, fc, effect, params) -> None:
+    def render(self, fc, effect, params, extra=()) -> None:
+        """Render every replica with ``effect`` (after the ``extra`` effects: the noise a JPEG
+        quantized away) once per ``key(params)``."""
         k = self.key(params)
         for px, rep in zip(fc.proxies, fc.replicas):
             cache = px.shared.setdefault(self.name, {})
             if k not in cache:
-                obs = fc.simulate_replica(px.seed, (effect,))
-                cache[k] = (np.nan_to_num(obs.xy - rep.xy), np.nan_to_num(obs.area - rep.area))
+                obs = fc.simulate_replica(px.seed, tuple(extra) + (effect,), **(
+                    {"phase_jitter": False} if self.own_phase else {}))
+                dxy = obs.xy - rep.xy
+                if self.own_phase:
+                    # the static part is the two phases' quantization bias, not the effect's
+                    dxy = dxy - np.nanmean(dxy, 0)
+                cache[k] = (np.nan_to_num(dxy), np.nan_to_num(obs.area - rep.area), obs)
 
     def _rendered(self, px, params):
         return getattr(px, "shared", {}).get(self.name, {}).get(self.key(params))
@@ -177,6 +189,11 @@ class RenderedModel:
         """The replica's own change of the areas (None before the fit rendered it)."""
         d = self._rendered(px, params)
         return None if d is None else d[1]
+
+    def pixel_proxy(self, px, params):
+        """The rendered replica (its pixel statistics are the model's; None before the fit)."""
+        d = self._rendered(px, params)
+        return None if d is None else d[2]
 
 
 @dataclass(frozen=True)
@@ -225,6 +242,11 @@ class GapModel:
         The change of every feature's binary area in one replica (a centroid-kind effect that
         also changes the circles' size or edges: JPEG, a breathing blur); None: the areas are
         the replica's own.
+    pixel_proxy : callable(px, params) -> Observations or None, optional
+        A replica rendered with the effect (:class:`RenderedModel`), whose pixel-domain
+        statistics replace the replica's own in the model (an effect that changes the
+        pixels' statistics: JPEG's noise correlation, a flicker's frame levels); None: the
+        replica's own.
     """
 
     kind: str = "none"
@@ -241,3 +263,4 @@ class GapModel:
     not_fitted: str = ""
     words: Callable | None = None
     area_proxy: Callable | None = None
+    pixel_proxy: Callable | None = None
