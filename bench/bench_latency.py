@@ -186,10 +186,11 @@ def run_source(size: str, rate_hz: float, seconds: float, node_pid: int = 0) -> 
     info = camera_info_msg(camera, 0, "camera")
     rss: list[int] = []
     next_rss = 0.0
-    # warm-up: one second, not counted
+    # warm-up, not counted: one second after the node's first answer (a node still importing
+    # when its subscription matched would otherwise be measured starting up), at most 60 s
     period = 1.0 / rate_hz
     sent = 0
-    for phase, duration in (("warm", 1.0), ("run", seconds)):
+    for phase, duration in (("start", 60.0), ("warm", 1.0), ("run", seconds)):
         if phase == "run":
             lat.clear()
             arrival.clear()
@@ -199,7 +200,7 @@ def run_source(size: str, rate_hz: float, seconds: float, node_pid: int = 0) -> 
             cpu0 = _cpu_s(node_pid) if node_pid else float("nan")
         t_next = time.monotonic()
         t_end = t_next + duration
-        while time.monotonic() < t_end:
+        while time.monotonic() < t_end and not (phase == "start" and lat):
             now_ns = time.time_ns()
             msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(now_ns, 1_000_000_000)
             info.header.stamp = msg.header.stamp

@@ -20,8 +20,10 @@ reliable depth-10 QoS (DESIGN.md):
 ``/diagnostics``        DiagnosticArray: rate, latency, features, frames dropped (superseded in the
                         node and missing from the stamps), rejected input and reasons for no pose
 
-Frames are never queued without bound: the image callback keeps the latest ``frame_queue``
-frames (default 1: only the latest) and a worker thread processes them in order; a frame pushed
+Frames are never queued without bound: the node's input thread takes the images and
+CameraInfos itself (a wait set of those two subscriptions only: the executor spins the timer and
+the services) and keeps the latest ``frame_queue`` frames (default 1: only the latest); a worker
+thread processes them in order; a frame pushed
 out before it was processed is dropped and counted (``frames_dropped_node``); frames lost
 before they reached the node (DDS, the driver) are counted from gaps in the header stamps
 (``frames_missing_stamps``). Bad input (an image the
@@ -36,11 +38,14 @@ block averaging). Parameters: :data:`vps_centroid.ros.params.CENTROID_PARAMETERS
 from __future__ import annotations
 
 import collections
+import contextlib
 import threading
 import time
 
 import numpy as np
 from rcl_interfaces.msg import SetParametersResult
+from rclpy.callback_groups import CallbackGroup
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import CameraInfo, Image
@@ -103,6 +108,23 @@ class _Stats:
         self.done_times = collections.deque(maxlen=300)
 
 
+_TAKE_WAIT_NS = 100_000_000      # the input thread looks at ``close()`` at least this often (0.1 s)
+
+
+class _TakenByTheNode(CallbackGroup):
+    """The callback group of the node's input subscriptions and their QoS event handlers: no
+    executor waits on or runs them; the node's input thread does (:meth:`CentroidNode._take`)."""
+
+    def can_execute(self, entity) -> bool:
+        return False
+
+    def beginning_execution(self, entity) -> bool:
+        return False
+
+    def ending_execution(self, entity) -> None:
+        pass
+
+
 # ---- the node --------------------------------------------------------------------------
 class CentroidNode(Node):
     """See the module docstring. ``close()`` (or ``destroy_node()``) stops the worker."""
@@ -135,15 +157,19 @@ class CentroidNode(Node):
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", OUTPUT_QOS)
         self.outputs = NodeOutputs(self)     # ~/overlay, markers, target_transform (+ TF)
         self._messages = convert.FrameMessages()   # centroids and pose, refilled each frame
-        self.create_subscription(CameraInfo, "camera/camera_info", self._on_camera_info,
-                                 image_qos(p("image_reliability").value, 1))
+        taken = _TakenByTheNode()             # the input subscriptions: no executor runs them (_take)
+        self._info_sub = self.create_subscription(CameraInfo, "camera/camera_info", self._on_camera_info,
+                                                  image_qos(p("image_reliability").value, 1),
+                                                  callback_group=taken)
         self._compressed = p("image_transport").value == "compressed"
         if self._compressed:
             from sensor_msgs.msg import CompressedImage
 
-            self.create_subscription(CompressedImage, "camera/image_raw/compressed", self._on_image, qos)
+            self._image_sub = self.create_subscription(CompressedImage, "camera/image_raw/compressed",
+                                                       self._on_image, qos, callback_group=taken)
         else:
-            self.create_subscription(Image, "camera/image_raw", self._on_image, qos)
+            self._image_sub = self.create_subscription(Image, "camera/image_raw", self._on_image, qos,
+                                                       callback_group=taken)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self._diag_period_s = float(p("diagnostics_period_s").value)
         self._diag_last = (time.monotonic(), 0)
@@ -151,6 +177,8 @@ class CentroidNode(Node):
         self._tracker_for(self._config)       # built now: its imports and tables off the first frame
         self._worker = threading.Thread(target=self._work, name="centroid_node_worker", daemon=True)
         self._worker.start()
+        self._taker = threading.Thread(target=self._take, name="centroid_node_input", daemon=True)
+        self._taker.start()
         self.get_logger().info(
             f"centroid_node: {self._config.extract.estimator} centroids of a {self._config.target.rows} x "
             f"{self._config.target.cols} target, blocks of {self._config.block_size}, image QoS "
@@ -198,6 +226,58 @@ class CentroidNode(Node):
                     self.stats.superseded += 1          # the oldest waiting frame is pushed out
             self._pending.append(msg)
             self._cv.notify()
+
+    def _take(self) -> None:
+        """The input thread: wait on the camera_info and image subscriptions (and their QoS
+        events: the incompatible-QoS warning) alone, take what is ready and hand it to the
+        callbacks above. On rclpy's executor each message cost 2 rebuilds in Python of a wait
+        set of every entity of the node (7 services, the timer, 22 QoS event handlers; the
+        second one a wake-up by the reader's events with nothing to take): about 1 ms of CPU
+        per message, two messages a frame (image, CameraInfo)."""
+        subs = (self._info_sub, self._image_sub)
+        callbacks = (self._on_camera_info, self._on_image)
+        events = [h for sub in subs for h in sub.event_handlers]
+        try:
+            wait_set = _rclpy.WaitSet(len(subs), 0, 0, 0, 0, len(events), self.context.handle)
+        except Exception:  # noqa: BLE001 - the context is gone (shut down while starting)
+            return
+        while not self._stop:
+            try:
+                with contextlib.ExitStack() as held:      # none destroyed while waited on
+                    for entity in (self.context.handle, *(sub.handle for sub in subs), *events):
+                        held.enter_context(entity)
+                    wait_set.clear_entities()
+                    for sub in subs:
+                        wait_set.add_subscription(sub.handle)
+                    for handler in events:
+                        handler.add_to_wait_set(wait_set)
+                    wait_set.wait(_TAKE_WAIT_NS)        # the GIL is released while waiting
+                    ready = wait_set.get_ready_entities("subscription")
+                    taken = [sub.handle.take_message(sub.msg_type, sub.raw) if sub.handle.pointer in ready
+                             else None for sub in subs]
+                    happened = [(h.callback, h.take_data()) for h in events if h.is_ready(wait_set)]
+            except Exception as exc:  # noqa: BLE001 - destroyed or shut down under us (InvalidHandle, RCLError)
+                if self._stop or not self.context.ok():
+                    return
+                with self.stats.lock:       # a take that failed (rmw): said, and the input goes on
+                    self.stats.rejected_images += 1
+                    self.stats.last_image_error = f"taking a message failed: {type(exc).__name__}: {exc}"
+                self.get_logger().error(self.stats.last_image_error)
+                time.sleep(_TAKE_WAIT_NS * 1e-9)
+                continue
+            for callback, event in happened:
+                if callback is not None and event:
+                    callback(event)                 # rclpy's default: a warning in the log
+            for callback, msg_info in zip(callbacks, taken):
+                if msg_info is None:
+                    continue
+                try:
+                    callback(msg_info[0])
+                except Exception as exc:  # noqa: BLE001 - a bad message must never stop the input
+                    with self.stats.lock:
+                        self.stats.rejected_images += 1
+                        self.stats.last_image_error = f"internal error on a message: {type(exc).__name__}: {exc}"
+                    self.get_logger().error(self.stats.last_image_error)
 
     def _work(self) -> None:
         while True:
@@ -400,8 +480,9 @@ class CentroidNode(Node):
         with self._cv:
             self._stop = True
             self._cv.notify_all()
-        if self._worker.is_alive() and threading.current_thread() is not self._worker:
-            self._worker.join(timeout=5.0)
+        for thread in (self._taker, self._worker):
+            if thread.is_alive() and threading.current_thread() is not thread:
+                thread.join(timeout=5.0)
 
     def destroy_node(self):
         self.close()
