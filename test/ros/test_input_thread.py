@@ -1,0 +1,85 @@
+"""centroid_node's input thread: images and CameraInfos are taken from the node's own wait set,
+not by the executor, and what arrives over DDS, garbage included, never stops it."""
+import random
+import time
+
+import numpy as np
+import pytest
+
+rclpy = pytest.importorskip("rclpy")
+
+from rclpy.executors import SingleThreadedExecutor  # noqa: E402
+from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
+from rclpy.serialization import serialize_message  # noqa: E402
+
+from vps_centroid.ros import convert  # noqa: E402
+from vps_centroid.ros.centroid_node import CentroidNode  # noqa: E402
+from vps_centroid.sim import Scene, Simulator  # noqa: E402
+
+
+def _wait(predicate, timeout_s=10.0):
+    end = time.monotonic() + timeout_s
+    while not predicate() and time.monotonic() < end:
+        time.sleep(0.02)
+    return predicate()
+
+
+@pytest.fixture
+def rig(context):
+    from sensor_msgs.msg import CameraInfo, Image
+
+    node = CentroidNode(context=context)
+    src = rclpy.create_node("input_source", context=context)
+    qos = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
+    pub = src.create_publisher(Image, "camera/image_raw", qos)
+    info = src.create_publisher(CameraInfo, "camera/camera_info", qos)
+    assert _wait(lambda: pub.get_subscription_count() >= 1 and info.get_subscription_count() >= 1)
+    yield node, pub, info
+    node.destroy_node()
+    src.destroy_node()
+
+
+def test_frames_are_taken_and_processed_with_no_executor_spinning(rig):
+    node, pub, info = rig
+    executor = SingleThreadedExecutor(context=node.context)
+    executor.add_node(node)
+    # the executor never waits on the input subscriptions nor their QoS events
+    assert not executor.can_execute(node._image_sub) and not executor.can_execute(node._info_sub)
+    assert all(not executor.can_execute(h) for s in (node._image_sub, node._info_sub) for h in s.event_handlers)
+    scene = Scene.stationary(radius_px=15.0, width=640, height=480)
+    frame = next(Simulator(scene, seed=0).run(1))
+    for k in range(1, 40):                       # nobody spins: the node's own thread takes them
+        info.publish(convert.camera_info_msg(scene.camera, k, "camera"))
+        pub.publish(convert.image_msg_from_gray(frame.image, k, "camera"))
+        time.sleep(0.03)
+        if node.stats.poses >= 3:
+            break
+    assert _wait(lambda: node.stats.poses >= 3), vars(node.stats)
+    assert node.stats.rejected_images == 0 and node.stats.rejected_info == 0
+    assert node.stats.last_identified == 36
+    node.close()
+    assert not node._taker.is_alive() and not node._worker.is_alive()
+
+
+def test_garbage_bytes_on_the_image_topic_never_stop_the_input(rig):
+    node, pub, _ = rig
+    good = serialize_message(convert.image_msg_from_gray(np.zeros((48, 64), np.uint8), 1, "camera"))
+    rng = random.Random(5)
+    garbage = [b"", b"\x00\x01\x00\x00", good[:10], good[:40], good[:-100],
+               bytes(rng.getrandbits(8) for _ in range(300)),
+               good[:4] + b"\xff\xff\xff\x7f" + good[8:],          # a frame_id longer than the message
+               good[:20] + b"\xff\xff\xff\xff" + good[24:]]        # a height of 4 G rows
+    garbage += [bytes(rng.getrandbits(8) for _ in range(rng.randrange(4, 4000))) for _ in range(30)]
+    for blob in garbage:
+        pub.publish(blob)                        # serialized bytes, as a broken driver would send
+        time.sleep(0.01)
+    time.sleep(0.3)
+    before = node.stats.processed
+    assert node._taker.is_alive() and node._worker.is_alive()
+    for _ in range(20):                          # valid frames after the garbage are processed
+        pub.publish(good)
+        time.sleep(0.03)
+        if node.stats.processed > before:
+            break
+    assert _wait(lambda: node.stats.processed > before), vars(node.stats)
+    assert node._taker.is_alive()
