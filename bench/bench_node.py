@@ -7,8 +7,7 @@ the core (``FeatureTracker.update`` + ``PoseTracker.process``), the message conv
 publishers (no subscribers but the ones DDS finds), the centroid averager, the clock, the
 other outputs; "node's own" is the handler's total minus the core, measured in the same run.
 Also the per-call cost of ``_publish_diagnostics`` (the timer's thread, not the frame's) and of
-``deserialize_message`` of one Image (what an executor's take pays per received frame) beside
-``convert.image_msg_from_cdr`` + gray (what the node's raw image subscription pays).
+``deserialize_message`` of one Image (what the executor pays per received frame).
 
     .venv/bin/python bench/bench_node.py [--frames 600] [--json FILE]
 """
@@ -90,10 +89,6 @@ def measure(n_frames: int, log=print) -> dict:
             for _ in range(100):
                 deserialize_message(raw, Image)
             rows["deserialize_message(Image), per frame received"] = (time.process_time() - t) / 100 * 1e3
-            t = time.process_time()
-            for _ in range(100):
-                convert.gray_from_image_msg(convert.image_msg_from_cdr(raw))
-            rows["image_msg_from_cdr + gray (the node's raw path)"] = (time.process_time() - t) / 100 * 1e3
             node.destroy_node()
             # unwrap the module functions for the next size
             for fn in ("gray_from_image_msg", "pose_with_covariance_msg"):
