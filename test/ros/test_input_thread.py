@@ -1,6 +1,5 @@
 """centroid_node's input thread: images and CameraInfos are taken from the node's own wait set,
-not by the executor, and what arrives over DDS, garbage included, never stops it (the image
-subscription is raw: its bytes are read by convert.image_msg_from_cdr, test_image_cdr.py)."""
+not by the executor, and what arrives over DDS, garbage included, never stops it."""
 import random
 import time
 
@@ -77,9 +76,6 @@ def test_garbage_bytes_on_the_image_topic_never_stop_the_input(rig):
     time.sleep(0.3)
     before = node.stats.processed
     assert node._taker.is_alive() and node._worker.is_alive()
-    # the raw subscription hands the bytes to convert.image_msg_from_cdr: rejected and counted
-    assert node.stats.rejected_images >= 20, vars(node.stats)
-    assert "malformed serialized Image" in node.stats.last_image_error
     for _ in range(20):                          # valid frames after the garbage are processed
         pub.publish(good)
         time.sleep(0.03)

@@ -169,7 +169,7 @@ class CentroidNode(Node):
                                                        self._on_image, qos, callback_group=taken)
         else:
             self._image_sub = self.create_subscription(Image, "camera/image_raw", self._on_image, qos,
-                                                       callback_group=taken, raw=True)   # image_msg_from_cdr
+                                                       callback_group=taken)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self._diag_period_s = float(p("diagnostics_period_s").value)
         self._diag_last = (time.monotonic(), 0)
@@ -217,16 +217,6 @@ class CentroidNode(Node):
             self.stats.last_info_error = ""
 
     def _on_image(self, msg) -> None:
-        if isinstance(msg, bytes):              # the raw subscription: header and a view of the pixels
-            try:
-                msg = convert.image_msg_from_cdr(msg)
-            except VpsError as exc:
-                with self.stats.lock:
-                    self.stats.received += 1
-                    self.stats.rejected_images += 1
-                    self.stats.last_image_error = f"image rejected: {exc}"
-                    self.stats.last_ok = False
-                return
         with self.stats.lock:
             self.stats.received += 1
             self.stats.gaps.add(convert.stamp_ns(msg))

@@ -8,8 +8,6 @@ assigning a numpy array goes element by element, about 100x slower at 1080p).
 """
 from __future__ import annotations
 
-import struct
-
 import numpy as np
 
 from vps_centroid.camera import CameraModel
@@ -33,8 +31,7 @@ __all__ = ["stamp_ns", "time_msg", "header_msg", "gray_from_image_msg", "image_m
            "camera_model_from_info", "camera_info_msg", "pointcloud2_msg", "centroids_from_pointcloud2",
            "pose_stamped_msg", "pose_with_covariance_msg", "diagnostic_array_msg", "TypeHashText",
            "type_hash_text", "qos_profile_yaml_of", "OK", "WARN", "ERROR", "STALE", "image_msg_from_bgr",
-           "transform_stamped_msg", "marker_array_msg", "MARKER_NS", "FrameMessages", "image_msg_from_cdr",
-           "SerializedImage"]
+           "transform_stamped_msg", "marker_array_msg", "MARKER_NS", "FrameMessages"]
 
 def stamp_ns(msg_or_header) -> int:
     """Integer nanoseconds of a message's header stamp (or of a Header / Time)."""
@@ -71,99 +68,6 @@ def gray_from_image_msg(msg) -> np.ndarray:
         raise InvalidImageError(f"empty image ({msg.width}x{msg.height} {msg.encoding!r}, no data)")
     return image_from_buffer(data, width=int(msg.width), height=int(msg.height), encoding=str(msg.encoding),
                              step=int(msg.step), is_bigendian=bool(msg.is_bigendian))
-
-
-class _Stamp:
-    __slots__ = ("sec", "nanosec")
-
-    def __init__(self, sec: int, nanosec: int):
-        self.sec, self.nanosec = sec, nanosec
-
-
-class _Header:
-    __slots__ = ("stamp", "frame_id")
-
-    def __init__(self, stamp: _Stamp, frame_id: str):
-        self.stamp, self.frame_id = stamp, frame_id
-
-
-class SerializedImage:
-    """A sensor_msgs/Image read from its serialized (CDR) bytes by :func:`image_msg_from_cdr`:
-    the fields the node reads (``header.stamp``, ``header.frame_id``, ``height``, ``width``,
-    ``encoding``, ``is_bigendian``, ``step``) and ``data``, a view of the pixels in the bytes
-    (no copy: rclpy's deserialization copies them into a Python array, 0.45 ms per 1080p frame)."""
-
-    __slots__ = ("header", "height", "width", "encoding", "is_bigendian", "step", "data")
-
-
-_CDR_LE = b"\x00\x01"        # encapsulation: plain CDR, little endian (what rmw_fastrtps writes)
-
-
-def _cdr_string(buf: bytes, off: int, what: str) -> tuple[str, int]:
-    (n,) = _U32.unpack_from(buf, off)
-    off += 4
-    if n == 0:                      # rmw writes the NUL even of "" (length 1); 0 read as ""
-        return "", off
-    if off + n > len(buf) or buf[off + n - 1] != 0:
-        raise InvalidImageError(f"malformed serialized Image: {what} of {n} bytes at byte {off} "
-                                f"(message of {len(buf)} bytes)")
-    try:
-        return buf[off:off + n - 1].split(b"\x00", 1)[0].decode(), off + n     # a C string, as rclpy reads it
-    except UnicodeDecodeError as exc:
-        raise InvalidImageError(f"malformed serialized Image: {what} is not UTF-8 ({exc.reason})") from None
-
-
-def image_msg_from_cdr(buf: bytes):
-    """Serialized sensor_msgs/Image bytes (a raw subscription's message) -> :class:`SerializedImage`;
-    another encapsulation than little-endian CDR goes through ``deserialize_message``.
-
-    Layout (CDR, aligned from the end of the 4-byte encapsulation): stamp (int32 sec, uint32
-    nanosec), frame_id (uint32 length with the NUL, bytes), height, width (uint32), encoding
-    (string), is_bigendian (uint8), step (uint32), data (uint32 length, bytes).
-
-    Raises
-    ------
-    InvalidImageError
-        Bytes that are not a whole Image (the message says which field and where).
-    """
-    buf = bytes(buf) if not isinstance(buf, bytes) else buf
-    if len(buf) < 4 or buf[:2] != _CDR_LE:
-        if len(buf) >= 4 and buf[:2] == b"\x00\x00":              # big-endian CDR: rclpy reads it
-            from rclpy.serialization import deserialize_message
-            from sensor_msgs.msg import Image
-
-            try:
-                return deserialize_message(buf, Image)
-            except Exception as exc:  # noqa: BLE001 - rclpy raises what Fast-CDR threw
-                raise InvalidImageError(f"malformed serialized Image: {exc}") from None
-        raise InvalidImageError(f"malformed serialized Image: {len(buf)} bytes, encapsulation "
-                                f"{buf[:4].hex() or 'missing'} (expected 0001 0000, little-endian CDR)")
-    try:
-        sec, nanosec = _STAMP.unpack_from(buf, 4)
-        frame_id, off = _cdr_string(buf, 12, "frame_id")
-        off += -(off - 4) % 4
-        height, width = _U32X2.unpack_from(buf, off)
-        encoding, off = _cdr_string(buf, off + 8, "encoding")
-        is_bigendian = buf[off]
-        off += 1
-        off += -(off - 4) % 4
-        step, n = _U32X2.unpack_from(buf, off)
-    except (struct.error, IndexError):
-        raise InvalidImageError(f"malformed serialized Image: it ends early ({len(buf)} bytes)") from None
-    off += 8
-    if off + n > len(buf):
-        raise InvalidImageError(f"malformed serialized Image: data of {n} bytes at byte {off}, message of "
-                                f"{len(buf)} bytes")
-    img = SerializedImage()
-    img.header = _Header(_Stamp(sec, nanosec), frame_id)
-    img.height, img.width, img.encoding, img.is_bigendian, img.step = height, width, encoding, is_bigendian, step
-    img.data = memoryview(buf)[off:off + n]
-    return img
-
-
-_STAMP = struct.Struct("<iI")
-_U32 = struct.Struct("<I")
-_U32X2 = struct.Struct("<II")
 
 
 def compressed_msg_from_gray(gray, stamp_ns_: int, frame_id: str = "camera", fmt: str = "png",
