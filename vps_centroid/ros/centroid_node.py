@@ -127,7 +127,7 @@ class _TakenByTheNode(CallbackGroup):
 
 # ---- the node --------------------------------------------------------------------------
 class CentroidNode(Node):
-    """See the module docstring. ``close()`` (or ``destroy_node()``) stops the worker."""
+    """See the module docstring. ``close()`` (or ``destroy_node()``) stops the worker and the input thread."""
 
     def __init__(self, **kwargs):
         super().__init__("centroid_node", **kwargs)
@@ -265,14 +265,11 @@ class CentroidNode(Node):
                 self.get_logger().error(self.stats.last_image_error)
                 time.sleep(_TAKE_WAIT_NS * 1e-9)
                 continue
-            for callback, event in happened:
-                if callback is not None and event:
-                    callback(event)                 # rclpy's default: a warning in the log
-            for callback, msg_info in zip(callbacks, taken):
-                if msg_info is None:
-                    continue
+            calls = [(callback, event) for callback, event in happened if callback is not None and event]
+            calls += [(callback, msg_info[0]) for callback, msg_info in zip(callbacks, taken) if msg_info is not None]
+            for callback, arg in calls:       # QoS events first (rclpy's default: a warning), then messages
                 try:
-                    callback(msg_info[0])
+                    callback(arg)
                 except Exception as exc:  # noqa: BLE001 - a bad message must never stop the input
                     with self.stats.lock:
                         self.stats.rejected_images += 1
