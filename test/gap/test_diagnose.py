@@ -10,8 +10,10 @@ from vps_analysis.gap.diagnose import (
     DRIFT_MIN_S,
     TIE_Z,
     WOBBLE_MAX_S,
+    Y_H2_MAX,
     EffectFit,
     _cannot_tell,
+    _harmonics,
     _line_coherence,
     _periodic_choice,
     _periodic_physics,
@@ -19,6 +21,7 @@ from vps_analysis.gap.diagnose import (
     _tie,
     _tie_items,
     _wave_alias,
+    _wobble_waveform,
 )
 from vps_analysis.gap.signature import Selection
 from vps_analysis.gap.verdict import decide, parse, sentence
@@ -181,8 +184,9 @@ def _ctx_with(shift, fixed_disp, n=750):
 
 
 def test_the_physics_reads_the_common_mode_without_the_other_chosen_effects():
-    # a 21 s triangle in x and a dropout's -1 px step in y: before the dropout is removed its
-    # step reads as a y component (a wobble); with it removed the triangle's 3rd harmonic says drift
+    # a 21 s triangle in x and a dropout's -1 px step in y: the triangle's 3rd harmonic says
+    # drift whether the dropout is removed or not (the waveform is read first, and a step in y
+    # is no wobble's y motion)
     n = 750
     t = np.arange(n) / FPS
     step = np.zeros((n, 36, 2))
@@ -192,11 +196,54 @@ def test_the_physics_reads_the_common_mode_without_the_other_chosen_effects():
     def shift(t_):
         return tri(t_) + step[:, 0, :]
     ctx = _ctx_with(shift, step, n)
-    assert _periodic_physics(ctx, 21.0) == "wobble"
+    assert _periodic_physics(ctx, 21.0) == "drift"
     assert _periodic_physics(ctx, 21.0, [("dropout", {})]) == "drift"
+    # a sine in x beside the unremoved step: the step makes no wobble, and nothing decides
+    ctx = _ctx_with(lambda t_: _sine(21.0, 0.06)(t_) + step[:, 0, :], step, n)
+    assert _periodic_physics(ctx, 21.0) == ""
+    # a sine in y removed with the other chosen effects (their common mode is not the
+    # periodic component's): with it, y says wobble; without it, nothing decides
+    ysine = np.zeros((n, 36, 2))
+    ysine[:, :, 1] = 0.05 * np.sin(2 * math.pi * t / 21.0)[:, None]
+    ctx = _ctx_with(lambda t_: _sine(21.0, 0.06)(t_) + ysine[:, 0, :], ysine, n)
+    assert _periodic_physics(ctx, 21.0) == "wobble"
+    assert _periodic_physics(ctx, 21.0, [("dropout", {})]) == ""
     # a pure sinusoid between the ranges in x: the physics cannot decide
     ctx = _ctx_with(_sine(21.0, 0.06), np.zeros((n, 36, 2)), n)
     assert _periodic_physics(ctx, 21.0, [("dropout", {})]) == ""
+
+
+def test_a_leftover_step_in_y_is_no_wobble():
+    # pair_drift_dropout: the dropout fit fell 24 % short (-0.76 px for -1), so with it removed
+    # the common mode still holds a -0.24 px step in y (27-35 s) beside the 21 s triangle in x.
+    # The step reads at 21 s as a y fundamental 1.3x x's, but with a 2nd harmonic 0.54 of it:
+    # a step, not a sine; the triangle's 3rd harmonic (1/9) decides: a drift
+    n = 750
+    t = np.arange(n) / FPS
+    left = np.zeros((n, 2))
+    left[(t >= 27.0) & (t < 35.0), 1] = -0.24
+    tri = _triangle(21.0, 0.06)
+    ctx = _ctx_with(lambda t_: tri(t_) + left, np.zeros((n, 36, 2)), n)
+    hx, hy, se = _harmonics(ctx, 21.0)
+    assert hy[0] > 0.3 * hx[0] and hy[1] > Y_H2_MAX * hy[0]        # what fired the y test before
+    assert not _wobble_waveform(hy, se)
+    assert _periodic_physics(ctx, 21.0) == "drift"
+    # with a sine in x the step alone no longer makes a wobble: the physics cannot decide
+    ctx = _ctx_with(lambda t_: _sine(21.0, 0.06)(t_) + left, np.zeros((n, 36, 2)), n)
+    assert _periodic_physics(ctx, 21.0) == ""
+    # a 10 s step (5-15 s) has a 3rd harmonic instead (0.29 of its fundamental): no wobble either
+    left[:] = 0.0
+    left[(t >= 5.0) & (t < 15.0), 1] = -0.24
+    ctx = _ctx_with(lambda t_: _sine(21.0, 0.06)(t_) + left, np.zeros((n, 36, 2)), n)
+    assert _periodic_physics(ctx, 21.0) == ""
+    # a wobble's y, a sine with the second generator's 30 % 2nd harmonic, is one
+    def wob(t_):
+        w = 2 * math.pi * t_ / 21.0
+        y = 0.03 * (np.sin(w) + 0.3 * np.sin(2 * w + 0.7))
+        return np.stack([0.06 * np.sin(w), y], 1)
+    ctx = _ctx_with(wob, np.zeros((n, 36, 2)), n)
+    assert _wobble_waveform(*_harmonics(ctx, 21.0)[1:])
+    assert _periodic_physics(ctx, 21.0) == "wobble"
 
 
 def test_a_tie_the_physics_cannot_decide_is_cannot_tell_with_the_length():

@@ -35,9 +35,10 @@ white part plus a correlated (Ornstein-Uhlenbeck) part (``white_fraction`` of th
 a chain can have both. A periodic common mode is fitted both as ``sync_wobble`` (x and y
 amplitudes) and as ``slow_drift`` (horizontal only); on a sinusoid in x they fit alike, so
 physics names it, not the ranking (``_periodic_choice``): periods below 15 s are a sync
-wobble, above 30 s a drift, and between them a component in y makes a wobble and a waveform
-with a 3rd harmonic stronger than the 2nd (a triangle) a drift; the harmonics are read after
-the other chosen effects are removed from the common mode. A sync wobble must be a spectral
+wobble, above 30 s a drift, and between them a waveform in x with a 3rd harmonic stronger
+than the 2nd (a triangle) a drift, else a sinusoidal component in y a wobble (a step in y is
+not one); the harmonics are read after the other chosen effects are removed from the common
+mode. A sync wobble must be a spectral
 line (``_line_coherence``: its phase holds over the held-out segments; the strongest bin of a
 band-limited vibration's does not). Any two candidates whose held-out gaps (odd blocks x
 held-out features, data neither fit saw) differ by less than ``TIE_Z`` standard errors of the
@@ -728,11 +729,12 @@ def _periodic_choice(best: EffectFit, usable: list, ctx: _Ctx, fixed=()) -> Effe
 
     - period: below ``DRIFT_MIN_S`` it is a sync wobble (seconds), above ``WOBBLE_MAX_S`` a
       drift (minutes);
-    - axes: a drift is horizontal only; a component in y (significant, and >= 30 % of x) is
-      a wobble;
-    - waveform: a wobble is a sinusoid (a harmonic of it, e.g. the 2nd, is allowed); a drift
-      of a tape transport is not one: a 3rd harmonic stronger than the 2nd (a triangle has
-      1/9) makes it a drift.
+    - waveform (read first): a wobble is a sinusoid (a harmonic of it, e.g. the 2nd, is
+      allowed); a drift of a tape transport is not one: a 3rd harmonic in x stronger than the
+      2nd (a triangle has 1/9) makes it a drift;
+    - axes: a drift is horizontal only; a component in y (significant, >= 30 % of x, and
+      itself a wobble's waveform, :func:`_wobble_waveform`: a step left by a dropout fit that
+      falls short is not) is a wobble.
 
     Between the two period limits with neither sign, the period decides against the geometric
     midpoint of the two limits, unless the two fit equally (:func:`_tie`): then the physics
@@ -757,13 +759,33 @@ def _periodic_physics(ctx, P: float, fixed=()) -> str:
     if P < DRIFT_MIN_S:
         return "wobble"
     hx, hy, se = _harmonics(ctx, P, fixed)
-    if hy[0] > HARMONIC_Z * se and hy[0] >= 0.3 * hx[0]:
+    # the waveform first: a triangle in x is a drift's, whatever else moves y (a dropout fit
+    # that falls short leaves a step in y, which is no wobble)
+    if P <= WOBBLE_MAX_S and hx[2] > HARMONIC_Z * se and hx[2] >= HARMONIC_FRACTION * hx[0] and hx[2] > hx[1]:
+        return "drift"
+    if hy[0] > HARMONIC_Z * se and hy[0] >= 0.3 * hx[0] and _wobble_waveform(hy, se):
         return "wobble"
     if P > WOBBLE_MAX_S:
         return "drift"
-    if hx[2] > HARMONIC_Z * se and hx[2] >= HARMONIC_FRACTION * hx[0] and hx[2] > hx[1]:
-        return "drift"
     return ""
+
+
+#: a y component is a wobble's only when its waveform is one: a sine, with a 2nd harmonic of at
+#: most this fraction of the fundamental (the second generator's wobble has 0.3) ...
+Y_H2_MAX = 0.45
+#: ... and no 3rd harmonic above this fraction (a sine plus a 2nd harmonic has none; a step
+#: read at a period has both: 0.54 / 0.02 for an 8 s step in a 21 s fit, 0.08 / 0.29 for 10 s)
+Y_H3_MAX = 0.15
+
+
+def _wobble_waveform(h: np.ndarray, se: float) -> bool:
+    """Is a component with harmonic amplitudes ``h`` (3,) (standard error ``se``) a sync
+    wobble's waveform: a sine, its 2nd harmonic at most ``Y_H2_MAX`` and its 3rd at most
+    ``Y_H3_MAX`` of the fundamental (a harmonic within ``HARMONIC_Z`` standard errors of 0
+    does not count)?"""
+    def strong(k, frac):
+        return h[k] > HARMONIC_Z * se and h[k] > frac * h[0]
+    return not (strong(1, Y_H2_MAX) or strong(2, Y_H3_MAX))
 
 
 #: segments of at least this length (s, and one period) for the spectral-line test
