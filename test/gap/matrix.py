@@ -354,6 +354,11 @@ def run_one(s: dict, out: Path, replicas: int) -> dict:
     return r
 
 
+def _median(v) -> float:
+    v = [float(x) for x in v if x is not None and math.isfinite(float(x))]
+    return float(np.median(v)) if v else float("nan")
+
+
 def summary(rows: list[dict]) -> dict:
     def frac(key, sel=lambda r: True):
         v = [r[key] for r in rows if key in r and sel(r)]
@@ -361,6 +366,8 @@ def summary(rows: list[dict]) -> dict:
     expl = [r for r in rows if r["verdict"] == "explained" and r["spec"]["kind"] in ("single", "pair")
             and math.isfinite(r.get("heldout_fall_toward_floor", float("nan")))]
     pr = [p for r in rows for p in r["params"]]
+    ok = [r for r in rows if r["verdict"] != "error"]
+    vga = [r for r in ok if r["spec"]["res"] == "VGA" and r["spec"]["frames"] == 1500]
     return {"recordings": len(rows),
             "false_claims_clean_own_preset": frac("false_claim"),
             "single_right_first_all_magnitudes": frac("right_first"),
@@ -374,11 +381,12 @@ def summary(rows: list[dict]) -> dict:
             "consistency_ok": {"n": len(rows), "fraction": (sum(not r["consistency_problems"] for r in rows) / len(rows))
                                if rows else None},
             "verdicts": {v: sum(r["verdict"] == v for r in rows) for v in sorted({r["verdict"] for r in rows})},
-            "median_runtime_s_vga_1500": float(np.median([r["runtime_s"] for r in rows if r["spec"]["res"] == "VGA"
-                                                          and r["spec"]["frames"] == 1500] or [float("nan")])),
-            "median_cpu_s_vga_1500": float(np.median([r.get("cpu_s", float("nan")) for r in rows
-                                                      if r["spec"]["res"] == "VGA" and r["spec"]["frames"] == 1500]
-                                                     or [float("nan")])),
+            "errors": sum(r["verdict"] == "error" for r in rows),
+            "consistency_ok_diagnosed": {"n": len(ok), "fraction": (sum(not r["consistency_problems"] for r in ok)
+                                                                     / len(ok)) if ok else None},
+            "median_runtime_s_vga_1500": _median([r["runtime_s"] for r in vga]),
+            "median_cpu_s_vga_1500": _median([r.get("cpu_s", float("nan")) for r in vga]),
+            "n_vga_1500": len(vga),
             "runtime_s_and_cpu_s_and_load": [(r["spec"]["id"], r["spec"]["frames"], r["spec"]["res"],
                                               r["runtime_s"], r.get("cpu_s"), r.get("load_1min")) for r in rows]}
 
@@ -448,6 +456,8 @@ def main(argv=None):
     ap.add_argument("--summary", metavar="RESULTS", help="print the must-show numbers of a results file")
     ap.add_argument("--limit", type=int, help="stop after this many recordings")
     ap.add_argument("--plot", metavar="PNG", help="with --summary: the power curves")
+    ap.add_argument("--write-limits", action="store_true", help="with --summary: write the detection limits "
+                    "of these rows into vps_analysis/gap/limits.py (what gap --help prints)")
     ap.add_argument("--short-first", action="store_true", help="run the shortest recordings first (useful "
                     "partial results on a loaded machine)")
     a = ap.parse_args(argv)
@@ -458,6 +468,14 @@ def main(argv=None):
         out = summary(rows)
         out["detection_limits"] = limits(rows, Path(a.plot) if a.plot else None)
         print(json.dumps(out, indent=1))
+        if a.write_limits:
+            from vps_analysis.gap import limits as lim
+            cmd = (json.loads(p.read_text()).get("command", "") if p.suffix == ".json" else "") or \
+                "test/gap/matrix.py"
+            cmd = cmd.split(" (")[0].replace(".venv/bin/python ", "")
+            cmd = " ".join(w for w in cmd.split() if not w.startswith("/") and w != "--out")
+            print(f"wrote {lim.write(lim.table(out['detection_limits']), lim.source_text(rows, cmd))}",
+                  file=sys.stderr)
         return 0
     if not (a.sample or a.full):
         ap.error("give --sample N or --full")

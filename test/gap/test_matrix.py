@@ -56,3 +56,26 @@ def test_second_generator_line_jitter_first(results):
     r = results["gen2_line_jitter"]
     assert r["right_first"], (r["diagnosis"], r["verdict_text"])
     assert all(p["ok"] for p in r["params"]), r["params"]
+
+
+def test_detection_limits_are_written_from_whatever_rows_exist(tmp_path):
+    # two line_jitter magnitudes: 1 of 2 named at the smallest, 2 of 2 at the next; one error row
+    def row(m, named, verdict="explained"):
+        return {"spec": {"kind": "single", "what": ["line_jitter", m], "magnitude": [m], "frames": 300, "res": "VGA"},
+                "verdict": verdict, "diagnosis": ["line_jitter"] if named else []}
+    rows = [row(0, True), row(0, False), row(1, True), row(1, True), row(2, False, "error")]
+    curves = matrix.limits(rows)
+    assert curves["line_jitter"]["detection_limit"] == matrix.MAGNITUDES["line_jitter"][1]["sigma_px"]
+    from vps_analysis.gap import limits as lim
+    entries = lim.table(curves)
+    assert entries["line_jitter"] == ("sigma_px", 0.035, "named at 0.012: 1/2, 0.035: 2/2")
+    assert entries["slow_drift"][1] is None and "no single-effect" in entries["slow_drift"][2]
+    src = lim.source_text(rows, "matrix.py --sample 4")
+    assert src == "matrix.py --sample 4: 5 recordings (300-300 frames; VGA), 2-2 per magnitude"
+    p = tmp_path / "limits.py"
+    p.write_text(Path(lim.__file__).read_text())
+    lim.write(entries, src, p)
+    ns: dict = {}
+    exec(compile(p.read_text(), str(p), "exec"), ns)
+    assert ns["DETECTION_LIMITS"] == entries and ns["SOURCE"] == src
+    assert "0.035" in ns["help_text"]() and src in ns["help_text"]()
