@@ -2,7 +2,12 @@
 issue 18; it was <= 10 min in issue 7). The machine's load (1-min average, before and after)
 is printed with the times: on a shared machine the time depends on it.
 
-    .venv/bin/python bench/bench_gap.py [--frames 1500] [--replicas 6] [--signal]
+    .venv/bin/python bench/bench_gap.py [--frames 1500] [--replicas 6] [--signal] [--blas-threads N]
+
+The recording is the size of the gap matrix's median recording (``test/gap/matrix.py``:
+VGA, 1,500 frames, the 6 x 6 target at 15 px; most of its recordings are 300-1,500 frames).
+``--blas-threads N`` pins OpenBLAS to N threads (set before numpy loads; a threaded BLAS
+spin-waits on a loaded machine) to compare against the default.
 
 ``--signal`` records the wobble with the signal-stage effects instead of the jitter (a
 2.5 MHz cable, 15 mV of coherent pulses), so their fits (renders through the simulator) are
@@ -17,6 +22,9 @@ from __future__ import annotations
 import argparse
 import os
 import sys
+
+if "--blas-threads" in sys.argv:                 # before numpy loads: OpenBLAS reads it once
+    os.environ["OPENBLAS_NUM_THREADS"] = sys.argv[sys.argv.index("--blas-threads") + 1]
 import tempfile
 import time
 from pathlib import Path
@@ -38,6 +46,7 @@ def main(argv=None):
     ap.add_argument("--frames", type=int, default=1500)
     ap.add_argument("--replicas", type=int, default=6)
     ap.add_argument("--signal", action="store_true", help="add lowpass and coherent_noise to the recording")
+    ap.add_argument("--blas-threads", type=int, help="OpenBLAS threads (default: the library's, one per core)")
     a = ap.parse_args(argv)
     effects = {"sync_wobble": {"amplitude_x_px": 0.012, "amplitude_y_px": 0.006, "period_s": 6.0},
                "line_jitter": {"sigma_px": 0.04}}
@@ -67,11 +76,12 @@ def main(argv=None):
         total = time.perf_counter() - t0
         cpu = time.process_time() - c0
     load1 = os.getloadavg()[0]
-    print(f"frames {a.frames} (640x480, 36 circles r=15), replicas {a.replicas}, effects {sorted(effects)}")
+    print(f"the matrix's median recording: frames {a.frames} (640x480, 36 circles r=15), replicas {a.replicas}, "
+          f"effects {sorted(effects)}, OpenBLAS threads {os.environ.get('OPENBLAS_NUM_THREADS', 'default')}")
     print(f"load average (1 min) {load0:.1f} before, {load1:.1f} after, on {os.cpu_count()} cores")
     print(f"one measurement pass: {t_measure:.1f} s ({a.frames / t_measure:.0f} frames/s)")
-    print(f"whole gap diagnosis: {total:.1f} s = {total / 60:.2f} min (target <= 3 min) = "
-          f"{total / t_measure:.1f}x one measurement pass")
+    print(f"whole gap diagnosis (measure + baseline + replicas + fits): {total:.1f} s = {total / 60:.2f} min "
+          f"(target <= 3 min) = {total / t_measure:.1f}x one measurement pass")
     print(f"CPU time of this process: {cpu:.1f} s ({cpu / total:.0%} of the wall time: the rest went to the "
           f"machine's other load)")
     print(f"verdict: {d_.verdict_text}; gap {d_.gap:.3g} -> {d_.gap_after:.3g}, floor {d_.floor:.3g}")

@@ -182,9 +182,11 @@ def band_periods_s(n: int, fps: float) -> list[tuple[float, float]]:
     return [(1.0 / e[k + 1], 1.0 / e[k]) for k in range(N_BANDS)]
 
 
-def _adev(v: np.ndarray, m: int) -> np.ndarray:
-    """Overlapping Allan deviation of columns of v (F, C) at tau = m frames."""
-    c = np.concatenate([np.zeros((1, v.shape[1])), np.cumsum(v, 0)])
+def _adev(v: np.ndarray, m: int, c: np.ndarray | None = None) -> np.ndarray:
+    """Overlapping Allan deviation of columns of v (F, C) at tau = m frames (``c``: the
+    cumulative sums of v with a leading zero row, when already computed)."""
+    if c is None:
+        c = np.concatenate([np.zeros((1, v.shape[1])), np.cumsum(v, 0)])
     avg = (c[m:] - c[:-m]) / m
     d = avg[m:] - avg[:-m]
     return np.sqrt(0.5 * np.mean(d * d, 0))
@@ -260,9 +262,8 @@ def signature(obs: Observations, sel: Selection, camera: CameraModel, target: Ta
     apart = dy[iu] > 2.5 * rad
     means = []
     for a, b in sel.blocks:
-        idx = np.arange(a, b)
-        if resample is not None:
-            idx = a + resample(b - a)
+        # a slice (a view) unless resampled: the same values, one copy fewer
+        idx = slice(a, b) if resample is None else a + resample(b - a)
         xyb = xy_all[idx][:, fe]
         # (np.nan_to_num and np.nanmean were most of a fit's time; positions hold no inf)
         nanm = np.isnan(xyb)
@@ -297,9 +298,10 @@ def signature(obs: Observations, sel: Selection, camera: CameraModel, target: Ta
             s("corr_shared_x", []).append(float(cc[iu][shared].mean()))
         if apart.any():
             s("corr_apart_x", []).append(float(cc[iu][apart].mean()))
+        ccm = np.concatenate([np.zeros((1, 2)), np.cumsum(cm, 0)])
         for m in ADEV_TAUS:
             if 4 * m <= n:
-                ad = _adev(cm, m)
+                ad = _adev(cm, m, ccm)
                 s(f"adev_x_{m}", []).append(flog("adev", ad[0]))
                 s(f"adev_y_{m}", []).append(flog("adev", ad[1]))
         lags = [L for L in ACF_LAGS if L < n // 4]
@@ -323,7 +325,7 @@ def signature(obs: Observations, sel: Selection, camera: CameraModel, target: Ta
             s("psd_peak_y", []).append(flog("psd_peak_y", float(pk[1])))
         w = max(2, int(round(STEP_WINDOW_S * fps)))
         if n > 3 * w:
-            c = np.concatenate([np.zeros((1, 2)), np.cumsum(cm, 0)])
+            c = ccm
             mv = (c[w:] - c[:-w]) / w
             d = np.abs(mv[w:] - mv[:-w]).max(0)
             s("step_x", []).append(flog("step_x", d[0]))
