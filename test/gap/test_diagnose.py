@@ -15,6 +15,7 @@ from vps_analysis.gap.diagnose import (
     _cannot_tell,
     _harmonics,
     _line_coherence,
+    _line_first,
     _periodic_choice,
     _periodic_physics,
     _reduction,
@@ -296,3 +297,42 @@ def test_held_out_data_without_the_effect_tells_nothing():
     ctx.spaces = {"both_held": _held({"sync_wobble": rec, "slow_drift": rec}, rec, base_z=0.3)}
     tie, d, s, need = _tie(_fit("sync_wobble", 21.0), _fit("slow_drift", 21.0), [], ctx)
     assert not tie and d == 0.0 and math.isnan(need)
+
+
+def test_a_wobble_soaked_up_by_a_vibration_is_refitted_line_first():
+    # camera_sync at 1,500 frames: the vibration, chosen first, stretched its correlation time
+    # to 3.1 s and carried the 5 s wobble's y; refitted line first, the wobble takes the line
+    def ef(name, params, gap):
+        return EffectFit(name, params, 0.0, gap, 0.0, 0.0, "time")
+    vib = ef("vibration", {"sigma_y_px": 0.0154, "correlation_time_s": 3.1}, 38.0)
+    lj = ef("line_jitter", {"sigma_px": 0.025}, 38.0)
+    wob = ef("sync_wobble", {"amplitude_y_px": 0.0, "period_s": 5.0}, 26.0)
+    chosen = [vib, lj, wob]
+    selected = [(e.name, e.params) for e in chosen]
+    refit = {"sync_wobble": {"amplitude_y_px": 0.0125, "period_s": 5.0},
+             "vibration": {"sigma_y_px": 0.008, "correlation_time_s": 0.0}}
+
+    def gap_of(effects):
+        d = dict(effects)
+        ay = d.get("sync_wobble", {}).get("amplitude_y_px")
+        return 3.0 if ay == 0.0125 and "vibration" in d else 27.0 if ay == 0.001 else 26.0
+    calls = []
+
+    def fit_eval(name, fixed, before):
+        calls.append((name, [n for n, _ in fixed]))
+        return ef(name, refit[name], gap_of(fixed + [(name, refit[name])]))
+    sp = SimpleNamespace(gap=gap_of)
+    ctx = SimpleNamespace(spaces={"time_held": sp})
+    fits = {}
+    out, combo, g = _line_first(chosen, selected, 26.0, fit_eval, lambda e: False, sp, ctx, fits)
+    # the wobble without the vibration first, then the vibration given it
+    assert calls == [("sync_wobble", ["line_jitter"]), ("vibration", ["line_jitter", "sync_wobble"])]
+    assert [e.name for e in out] == ["vibration", "line_jitter", "sync_wobble"] and g == 3.0
+    assert dict(combo)["sync_wobble"]["amplitude_y_px"] == 0.0125 and not wob.selected and out[2].selected
+    # when the line-first order fits worse, the chosen order stands
+    refit["sync_wobble"] = {"amplitude_y_px": 0.001, "period_s": 5.0}
+    chosen2 = [vib, lj, wob]
+    out, combo, g = _line_first(chosen2, selected, 26.0, fit_eval, lambda e: False, sp, ctx, {})
+    assert out is chosen2 and combo is selected and g == 26.0
+    # no vibration chosen: nothing to do
+    assert _line_first([lj, wob], selected[1:], 26.0, fit_eval, lambda e: False, sp, ctx, {})[2] == 26.0

@@ -967,6 +967,41 @@ def _tie_items(ties, selected_names, fps, n_frames) -> list:
     return out
 
 
+def _line_first(chosen, selected, cur, fit_eval, flagged, s_all, ctx, fits):
+    """When a wobble and a ``vibration`` are both chosen, refit them line first: the wobble
+    given the other chosen effects without the vibration, then the vibration given the
+    wobble; kept when the gap and the held-out gap are no higher than the chosen order's
+    (the vibration fitted first may have stretched its correlation time to carry the line)."""
+    names = [n for n, _ in selected]
+    wob = next((n for n in names if _role(n) == "wobble"), None)
+    if wob is None or "vibration" not in names:
+        return chosen, selected, cur
+    rest = [x for x in selected if x[0] not in (wob, "vibration")]
+    w2 = fit_eval(wob, rest, s_all.gap(rest))
+    if flagged(w2):
+        return chosen, selected, cur
+    v2 = fit_eval("vibration", rest + [(w2.name, w2.params)], w2.gap_after)
+    new = {wob: w2, "vibration": v2}
+    combo = [(new[n].name, new[n].params) if n in new else x for n, x in zip(names, selected)]
+    g = s_all.gap(combo)
+    held = ctx.spaces["time_held"]
+    if not (g <= cur and held.gap(combo) <= held.gap(selected)):
+        return chosen, selected, cur
+    out = []
+    for e in chosen:
+        if e.name in new:
+            e.selected = False
+            e2 = new[e.name]
+            e2.selected = True
+            e2.note = (e2.note + "; " if e2.note else "") + "refitted with the spectral line first (the wobble before " \
+                "the vibration)"
+            fits[e2.name] = e2
+            out.append(e2)
+        else:
+            out.append(e)
+    return out, combo, g
+
+
 def diagnose(rec: Observations, baseline: Baseline, camera: CameraModel, target: Target, *,
              replicas: int = 6, n_blocks: int | None = None, seed: int = 12345, progress=None,
              max_effects: int = 3) -> Diagnosis:
@@ -1162,6 +1197,11 @@ def diagnose(rec: Observations, baseline: Baseline, camera: CameraModel, target:
                     for e in chosen:
                         fits[e.name] = e
                     break
+    # a spectral line is a wobble's: a correlated vibration chosen before the wobble may have
+    # soaked up the line (its correlation time stretched towards the period, the wobble fitted
+    # small); refit the wobble without the vibration, then the vibration given it, and keep
+    # that order when the combination fits at least as well
+    chosen, selected, cur = _line_first(chosen, selected, cur, fit_eval, flagged, s_all, ctx, fits)
     # physics re-check of a chosen periodic effect against the other role, given the other
     # chosen effects (in the round it was chosen, a dropout's step in y not yet fitted can read
     # as a y component): when the two fit equally, the physics decides, or nothing does
