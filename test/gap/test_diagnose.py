@@ -325,8 +325,9 @@ def test_a_wobble_soaked_up_by_a_vibration_is_refitted_line_first():
     ctx = SimpleNamespace(spaces={"time_held": sp})
     fits = {}
     out, combo, g = _line_first(chosen, selected, 26.0, fit_eval, lambda e: False, sp, ctx, fits)
-    # the wobble without the vibration first, then the vibration given it
-    assert calls == [("sync_wobble", ["line_jitter"]), ("vibration", ["line_jitter", "sync_wobble"])]
+    # the wobble without the vibration first, then the vibration given it, then the wobble again
+    assert calls == [("sync_wobble", ["line_jitter"]), ("vibration", ["line_jitter", "sync_wobble"]),
+                     ("sync_wobble", ["line_jitter", "vibration"])]
     assert [e.name for e in out] == ["vibration", "line_jitter", "sync_wobble"] and g == 3.0
     assert dict(combo)["sync_wobble"]["amplitude_y_px"] == 0.0125 and not wob.selected and out[2].selected
     # when the line-first order fits worse, the chosen order stands

@@ -970,8 +970,9 @@ def _tie_items(ties, selected_names, fps, n_frames) -> list:
 def _line_first(chosen, selected, cur, fit_eval, flagged, s_all, ctx, fits):
     """When a wobble and a ``vibration`` are both chosen, refit them line first: the wobble
     given the other chosen effects without the vibration, then the vibration given the
-    wobble; kept when the gap and the held-out gap are no higher than the chosen order's
-    (the vibration fitted first may have stretched its correlation time to carry the line)."""
+    wobble, then the wobble again given that vibration (when it fits better); kept when the
+    gap and the held-out gap are no higher than the chosen order's (the vibration fitted
+    first may have stretched its correlation time to carry the line)."""
     names = [n for n, _ in selected]
     wob = next((n for n in names if _role(n) == "wobble"), None)
     if wob is None or "vibration" not in names:
@@ -981,6 +982,11 @@ def _line_first(chosen, selected, cur, fit_eval, flagged, s_all, ctx, fits):
     if flagged(w2):
         return chosen, selected, cur
     v2 = fit_eval("vibration", rest + [(w2.name, w2.params)], w2.gap_after)
+    # and the wobble once more given that vibration (fitted alone it also took the
+    # vibration's share of the motion)
+    w3 = fit_eval(wob, rest + [(v2.name, v2.params)], v2.gap_after)
+    if not flagged(w3) and w3.gap_after <= v2.gap_after:
+        w2 = w3
     new = {wob: w2, "vibration": v2}
     combo = [(new[n].name, new[n].params) if n in new else x for n, x in zip(names, selected)]
     g = s_all.gap(combo)
