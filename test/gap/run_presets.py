@@ -69,7 +69,7 @@ def run(preset: str, frames: int, seed: int, out: Path, profile: Path | None, re
     if r.returncode != 0:
         return {"preset": preset, "error": r.stderr.strip().splitlines()[-1:], "commands": [sim_cmd, gap_cmd]}
     res = json.loads(js.read_text())
-    disp = ["vps_analysis " + " ".join(c[2:]) for c in (sim_cmd, [py] + gap_cmd[gap_cmd.index("-m"):])]
+    disp = [" ".join(c[c.index("vps_analysis"):]) for c in (sim_cmd, gap_cmd)]
     return {"preset": preset, "frames": frames, "seed": seed, "commands": disp, "verdict": res["verdict"],
             "verdict_text": res["verdict_text"], "cli": r.stdout.strip().splitlines(), "gap": res["gap"],
             "gap_after": res["gap_after"], "heldout": res["heldout"], "effects": res["effects"],
