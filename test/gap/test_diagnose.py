@@ -10,15 +10,19 @@ from vps_analysis.gap.diagnose import (
     DRIFT_MIN_S,
     TIE_Z,
     WOBBLE_MAX_S,
+    Y_H2_MAX,
     EffectFit,
     _cannot_tell,
+    _harmonics,
     _line_coherence,
+    _line_first,
     _periodic_choice,
     _periodic_physics,
     _reduction,
     _tie,
     _tie_items,
     _wave_alias,
+    _wobble_waveform,
 )
 from vps_analysis.gap.signature import Selection
 from vps_analysis.gap.verdict import decide, parse, sentence
@@ -181,8 +185,9 @@ def _ctx_with(shift, fixed_disp, n=750):
 
 
 def test_the_physics_reads_the_common_mode_without_the_other_chosen_effects():
-    # a 21 s triangle in x and a dropout's -1 px step in y: before the dropout is removed its
-    # step reads as a y component (a wobble); with it removed the triangle's 3rd harmonic says drift
+    # a 21 s triangle in x and a dropout's -1 px step in y: the triangle's 3rd harmonic says
+    # drift whether the dropout is removed or not (the waveform is read first, and a step in y
+    # is no wobble's y motion)
     n = 750
     t = np.arange(n) / FPS
     step = np.zeros((n, 36, 2))
@@ -192,11 +197,54 @@ def test_the_physics_reads_the_common_mode_without_the_other_chosen_effects():
     def shift(t_):
         return tri(t_) + step[:, 0, :]
     ctx = _ctx_with(shift, step, n)
-    assert _periodic_physics(ctx, 21.0) == "wobble"
+    assert _periodic_physics(ctx, 21.0) == "drift"
     assert _periodic_physics(ctx, 21.0, [("dropout", {})]) == "drift"
+    # a sine in x beside the unremoved step: the step makes no wobble, and nothing decides
+    ctx = _ctx_with(lambda t_: _sine(21.0, 0.06)(t_) + step[:, 0, :], step, n)
+    assert _periodic_physics(ctx, 21.0) == ""
+    # a sine in y removed with the other chosen effects (their common mode is not the
+    # periodic component's): with it, y says wobble; without it, nothing decides
+    ysine = np.zeros((n, 36, 2))
+    ysine[:, :, 1] = 0.05 * np.sin(2 * math.pi * t / 21.0)[:, None]
+    ctx = _ctx_with(lambda t_: _sine(21.0, 0.06)(t_) + ysine[:, 0, :], ysine, n)
+    assert _periodic_physics(ctx, 21.0) == "wobble"
+    assert _periodic_physics(ctx, 21.0, [("dropout", {})]) == ""
     # a pure sinusoid between the ranges in x: the physics cannot decide
     ctx = _ctx_with(_sine(21.0, 0.06), np.zeros((n, 36, 2)), n)
     assert _periodic_physics(ctx, 21.0, [("dropout", {})]) == ""
+
+
+def test_a_leftover_step_in_y_is_no_wobble():
+    # pair_drift_dropout: the dropout fit fell 24 % short (-0.76 px for -1), so with it removed
+    # the common mode still holds a -0.24 px step in y (27-35 s) beside the 21 s triangle in x.
+    # The step reads at 21 s as a y fundamental 1.3x x's, but with a 2nd harmonic 0.54 of it:
+    # a step, not a sine; the triangle's 3rd harmonic (1/9) decides: a drift
+    n = 750
+    t = np.arange(n) / FPS
+    left = np.zeros((n, 2))
+    left[(t >= 27.0) & (t < 35.0), 1] = -0.24
+    tri = _triangle(21.0, 0.06)
+    ctx = _ctx_with(lambda t_: tri(t_) + left, np.zeros((n, 36, 2)), n)
+    hx, hy, se = _harmonics(ctx, 21.0)
+    assert hy[0] > 0.3 * hx[0] and hy[1] > Y_H2_MAX * hy[0]        # what fired the y test before
+    assert not _wobble_waveform(hy, se)
+    assert _periodic_physics(ctx, 21.0) == "drift"
+    # with a sine in x the step alone no longer makes a wobble: the physics cannot decide
+    ctx = _ctx_with(lambda t_: _sine(21.0, 0.06)(t_) + left, np.zeros((n, 36, 2)), n)
+    assert _periodic_physics(ctx, 21.0) == ""
+    # a 10 s step (5-15 s) has a 3rd harmonic instead (0.29 of its fundamental): no wobble either
+    left[:] = 0.0
+    left[(t >= 5.0) & (t < 15.0), 1] = -0.24
+    ctx = _ctx_with(lambda t_: _sine(21.0, 0.06)(t_) + left, np.zeros((n, 36, 2)), n)
+    assert _periodic_physics(ctx, 21.0) == ""
+    # a wobble's y, a sine with the second generator's 30 % 2nd harmonic, is one
+    def wob(t_):
+        w = 2 * math.pi * t_ / 21.0
+        y = 0.03 * (np.sin(w) + 0.3 * np.sin(2 * w + 0.7))
+        return np.stack([0.06 * np.sin(w), y], 1)
+    ctx = _ctx_with(wob, np.zeros((n, 36, 2)), n)
+    assert _wobble_waveform(*_harmonics(ctx, 21.0)[1:])
+    assert _periodic_physics(ctx, 21.0) == "wobble"
 
 
 def test_a_tie_the_physics_cannot_decide_is_cannot_tell_with_the_length():
@@ -249,3 +297,43 @@ def test_held_out_data_without_the_effect_tells_nothing():
     ctx.spaces = {"both_held": _held({"sync_wobble": rec, "slow_drift": rec}, rec, base_z=0.3)}
     tie, d, s, need = _tie(_fit("sync_wobble", 21.0), _fit("slow_drift", 21.0), [], ctx)
     assert not tie and d == 0.0 and math.isnan(need)
+
+
+def test_a_wobble_soaked_up_by_a_vibration_is_refitted_line_first():
+    # camera_sync at 1,500 frames: the vibration, chosen first, stretched its correlation time
+    # to 3.1 s and carried the 5 s wobble's y; refitted line first, the wobble takes the line
+    def ef(name, params, gap):
+        return EffectFit(name, params, 0.0, gap, 0.0, 0.0, "time")
+    vib = ef("vibration", {"sigma_y_px": 0.0154, "correlation_time_s": 3.1}, 38.0)
+    lj = ef("line_jitter", {"sigma_px": 0.025}, 38.0)
+    wob = ef("sync_wobble", {"amplitude_y_px": 0.0, "period_s": 5.0}, 26.0)
+    chosen = [vib, lj, wob]
+    selected = [(e.name, e.params) for e in chosen]
+    refit = {"sync_wobble": {"amplitude_y_px": 0.0125, "period_s": 5.0},
+             "vibration": {"sigma_y_px": 0.008, "correlation_time_s": 0.0}}
+
+    def gap_of(effects):
+        d = dict(effects)
+        ay = d.get("sync_wobble", {}).get("amplitude_y_px")
+        return 3.0 if ay == 0.0125 and "vibration" in d else 27.0 if ay == 0.001 else 26.0
+    calls = []
+
+    def fit_eval(name, fixed, before):
+        calls.append((name, [n for n, _ in fixed]))
+        return ef(name, refit[name], gap_of(fixed + [(name, refit[name])]))
+    sp = SimpleNamespace(gap=gap_of)
+    ctx = SimpleNamespace(spaces={"time_held": sp})
+    fits = {}
+    out, combo, g = _line_first(chosen, selected, 26.0, fit_eval, lambda e: False, sp, ctx, fits)
+    # the wobble without the vibration first, then the vibration given it, then the wobble again
+    assert calls == [("sync_wobble", ["line_jitter"]), ("vibration", ["line_jitter", "sync_wobble"]),
+                     ("sync_wobble", ["line_jitter", "vibration"])]
+    assert [e.name for e in out] == ["vibration", "line_jitter", "sync_wobble"] and g == 3.0
+    assert dict(combo)["sync_wobble"]["amplitude_y_px"] == 0.0125 and not wob.selected and out[2].selected
+    # when the line-first order fits worse, the chosen order stands
+    refit["sync_wobble"] = {"amplitude_y_px": 0.001, "period_s": 5.0}
+    chosen2 = [vib, lj, wob]
+    out, combo, g = _line_first(chosen2, selected, 26.0, fit_eval, lambda e: False, sp, ctx, {})
+    assert out is chosen2 and combo is selected and g == 26.0
+    # no vibration chosen: nothing to do
+    assert _line_first([lj, wob], selected[1:], 26.0, fit_eval, lambda e: False, sp, ctx, {})[2] == 26.0
