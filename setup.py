@@ -31,6 +31,7 @@ setup(
         "tqdm>=4.60",
         "pyarrow>=14",
         "numba>=0.60",
+        "threadpoolctl>=3.1",
     ],
     extras_require={
         # The ROS 2 Jazzy wheels, for machines without an apt-installed ROS. `colcon build`
@@ -38,9 +39,7 @@ setup(
         "ros": ["ros-jazzy-rclpy[fastrtps]", "ros-jazzy-common-interfaces"],
         "test": ["pytest>=7", "ruff>=0.6", "duckdb>=1.0"],
         # `vps_analysis batch` (fleet analysis on Dask): the engine, the table, remote paths.
-        # threadpoolctl: every analysis task runs with one BLAS thread, in the workers (where Dask's
-        # nanny sets it) and in a serial run alike, so both give the same bits and neither spins.
-        "batch": ["dask[distributed]>=2024.1", "pyarrow>=14", "fsspec>=2023.1", "threadpoolctl>=3.1"],
+        "batch": ["dask[distributed]>=2024.1", "pyarrow>=14", "fsspec>=2023.1"],
     },
     zip_safe=True,
     maintainer="vps_centroid developers",

@@ -104,10 +104,16 @@ def main() -> int:
     ap.add_argument("--track", action="store_true", help="also the in-process extract + track + pose bench")
     ap.add_argument("--only-track", action="store_true", help="only that bench")
     ap.add_argument("--frames", type=int, default=600, help="frames per tracked measurement (default 600)")
+    ap.add_argument("--blas-per-core", action="store_true",
+                    help="numpy's default BLAS threads (one per core) instead of one, as the node runs")
     args = ap.parse_args()
     if args.frames < 10:
         print("ERROR: --frames must be >= 10", file=sys.stderr)
         return 2
+    if not args.blas_per_core:
+        from vps_centroid.blas import pin_one_blas_thread
+        pin_one_blas_thread()                        # as every node does (vps_centroid/ros/spin.py)
+    print("BLAS threads:", "numpy's default" if args.blas_per_core else "one (as the node)")
     if args.track or args.only_track:
         track_bench(args.frames)
         if args.only_track:

@@ -21,7 +21,7 @@ CORE = ROOT / "vps_centroid"
 SHELLS = CORE / "ros"
 #: third-party libraries the package depends on (setup.py install_requires)
 THIRD_PARTY = {"numpy", "cv2", "scipy", "yaml", "mcap", "mcap_ros2", "rosbags", "matplotlib", "statsmodels",
-               "allantools", "tqdm", "numba"}
+               "allantools", "tqdm", "numba", "threadpoolctl"}
 #: ROS packages a shell may import besides the message packages (*_msgs, *_interfaces)
 ROS = {"rclpy", "tf2_ros", "launch", "launch_ros"}
 

@@ -159,7 +159,7 @@ def test_every_task_runs_with_one_blas_thread():
     would otherwise use one per core and sum in another order), and the process's own setting
     is restored after the task."""
     threadpoolctl = pytest.importorskip("threadpoolctl")
-    from vps_analysis.batch.tasks import one_blas_thread
+    from vps_centroid.blas import one_blas_thread
 
     def blas_threads():
         return {i["num_threads"] for i in threadpoolctl.threadpool_info() if i["user_api"] == "blas"}

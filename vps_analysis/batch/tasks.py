@@ -205,6 +205,8 @@ def analyse(url: str, name: str, options: str, sha256: str, pages: bool = True) 
     figure, no page), returned as bytes so that a worker on another machine needs
     no access to the client's output directory.
     """
+    from vps_centroid.blas import one_blas_thread
+
     from . import results
 
     t0, c0 = time.perf_counter(), time.process_time()
@@ -238,25 +240,6 @@ def analyse(url: str, name: str, options: str, sha256: str, pages: bool = True) 
     rec["pid"] = os.getpid()
     rec["peak_rss_mb"] = _peak_rss_mb()
     return rec
-
-
-@contextlib.contextmanager
-def one_blas_thread():
-    """Run the body with one BLAS thread (threadpoolctl), whatever the process started with.
-
-    Dask's nanny starts its workers with ``OPENBLAS_NUM_THREADS=1``; a serial run would
-    otherwise use one BLAS thread per core. A different thread count sums in a different order,
-    so the same task gave results that differ in the last bits between a serial run and the
-    batch, and a second BLAS thread spin-waits on a core another task needs. Without threadpoolctl
-    (an older install) the body runs as the process is.
-    """
-    try:
-        from threadpoolctl import threadpool_limits
-    except ImportError:                              # pragma: no cover - batch extra not installed
-        yield
-        return
-    with threadpool_limits(limits=1, user_api="blas"):
-        yield
 
 
 def _peak_rss_mb() -> float | None:

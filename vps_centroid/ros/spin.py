@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import sys
 
+from vps_centroid.blas import pin_one_blas_thread
 from vps_centroid.errors import VpsError
 
 from .params import check_startup_args, help_text
@@ -73,6 +74,7 @@ def spin_node(make_node, args=None, *, name: str = "", specs=(), description: st
     code, warnings = startup(args, name, specs, description)
     if code is not None:
         return code
+    pin_one_blas_thread()                           # no spinning BLAS threads (vps_centroid.blas)
     try:
         rclpy.init(args=args)
     except _rclpy.RCLError as err:                 # e.g. a params file rcl cannot parse
