@@ -37,8 +37,6 @@
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-statsmodels</exec_depend>
   <exec_depend>python3-tqdm</exec_depend>
-  <exec_depend>python3-numba</exec_depend>
-  <exec_depend>python3-threadpoolctl</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 
