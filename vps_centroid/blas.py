@@ -5,7 +5,7 @@ gain nothing from a second thread, while OpenBLAS's idle threads spin-wait on th
 node's own threads (DDS, the worker, OpenCV) need; the gap diagnosis's larger products showed
 that spinning on this project's loaded 2-core machine (session notes). For the tracked frame it
 is inside the run-to-run scatter: `bench/bench_extract.py --only-track`, quiet, VGA 241-381
-frames/s with either setting over 6 runs. What it settles for sure: a different thread count
+frames/s with either setting over 7 runs. What it settles for sure: a different thread count
 sums large products in another order, so a serial run and Dask's workers (whose nanny starts
 them with one BLAS thread) gave results differing in the last bits; with one thread everywhere
 they are identical (test/batch).
