@@ -154,8 +154,14 @@ def _connect(scheduler: str, workers, memory_limit, dashboard: bool):
         # the dashboard needs bokeh; on 127.0.0.1 (a free port) like the scheduler and workers
         dash = "127.0.0.1:0" if dashboard and importlib.util.find_spec("bokeh") else None
         has_dashboard = dash is not None
-        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, memory_limit=limit,
-                               host="127.0.0.1", dashboard_address=dash, silence_logs=logging.ERROR)
+        import dask
+
+        # the workers' statistical profiler samples the running task's stack every 10 ms: on
+        # our Python-heavy tasks that is CPU and GIL taken from the task (the dashboard's
+        # profile page is empty without it; everything else is kept)
+        with dask.config.set({"distributed.worker.profile.enabled": False}):
+            cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, memory_limit=limit,
+                                   host="127.0.0.1", dashboard_address=dash, silence_logs=logging.ERROR)
         client = Client(cluster)
         desc = f"LocalCluster of {n} worker processes, {limit / 1e9:.1f} GB each"
 
