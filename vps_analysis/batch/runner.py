@@ -23,7 +23,7 @@ from .tasks import ANALYSES, analyse, analysis_namespace, one_line, options_key,
 
 #: Dask priority of each analysis (higher starts first): the longest tasks first, so the short
 #: ones fill the workers at the end instead of one long gap diagnosis running alone (a gap
-#: diagnosis takes about 3x a report here; see bench/bench_batch.py)
+#: diagnosis took 4-6x a report in bench/bench_batch.py: 16-24 s against 3-6 s)
 _PRIORITY = {"gap": 2, "pose": 1, "report": 0}
 
 __all__ = ["BatchSummary", "run_batch", "find_recordings", "local_cluster_size"]
