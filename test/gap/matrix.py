@@ -460,6 +460,8 @@ def main(argv=None):
                     "of these rows into vps_analysis/gap/limits.py (what gap --help prints)")
     ap.add_argument("--short-first", action="store_true", help="run the shortest recordings first (useful "
                     "partial results on a loaded machine)")
+    ap.add_argument("--ids", nargs="+", type=int, metavar="N", help="run only these spec ids of the plan (the "
+                    "plan itself is unchanged: re-running a row of a results file)")
     a = ap.parse_args(argv)
     if a.summary:
         p = Path(a.summary)
@@ -480,6 +482,12 @@ def main(argv=None):
     if not (a.sample or a.full):
         ap.error("give --sample N or --full")
     specs = plan(None if a.full else a.sample, a.seed)
+    if a.ids:
+        unknown = sorted(set(a.ids) - {s["id"] for s in specs})
+        if unknown:
+            ap.error(f"no spec ids {unknown} in this plan (0-{len(specs) - 1})")
+        order = {i: k for k, i in enumerate(a.ids)}
+        specs = sorted((s for s in specs if s["id"] in order), key=lambda s: order[s["id"]])
     if a.only_kind:
         specs = [s for s in specs if s["kind"] in a.only_kind]
     if a.max_frames:

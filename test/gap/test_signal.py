@@ -138,3 +138,24 @@ def test_coherent_centroid_table_matches_simulated_displacements(wave_rec):
     assert abs(np.sum(true_a * dA) / np.sum(dA * dA) - 1) < 0.06
     # the wave inflates the measured gray noise; the model scales the replicas' scatter back
     assert 0.5 < scale < 0.95
+
+
+def test_coherent_centroid_table_of_a_twenty_level_scene():
+    """A scene of 20 gray levels (the matrix's low contrast, the extraction's min_contrast):
+    the table's noise-free 16-bit renders read the levels 19.98 apart from their 16-value
+    histogram bins and were refused ("the target was identified in too few frames"); they
+    pass the recording's own gate now, and the table moves the centroids as the wave does."""
+    scene = Scene.stationary(radius_px=15.0, offset_px=(0.27, -0.13), plate_level=100, circle_level=120)
+    n = 24
+    fx = [GrayNoise(sigma_gray=0.3)]
+    wave = CoherentNoise(amplitude_mv=30.0, frequency_hz=31371.0, duty=0.12)
+    rec = _obs(_images(fx + [wave], n, 3, scene), scene)
+    ref = _obs(_images(fx + [Gain()], n, 3, scene), scene)
+    w = estimate_wave(rec)
+    assert w is not None
+    bl = make_baseline(rec, scene.camera, scene.target)
+    D, dA, _ = SignalModel(rec, bl, w).centroid({"amplitude_mv": 30.0, "frequency_hz": w.frequency_hz,
+                                                "duty": w.duty})
+    assert D.shape == rec.xy.shape and np.isfinite(D).all() and np.abs(D[..., 0]).max() > 0.01
+    true_d = rec.xy - ref.xy
+    assert np.corrcoef(true_d[..., 0].ravel(), D[..., 0].ravel())[0, 1] > 0.8

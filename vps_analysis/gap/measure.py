@@ -318,7 +318,8 @@ def _noise_measurement(stack_plate, stack_circle, full_scale: float = 255.0) -> 
 
 def measure(frames, target: Target, *, estimator: str = "weighted", polarity: str | None = None,
             n_frames: int | None = None, noise_frames: int = 100, progress=None,
-            rng: np.random.Generator | None = None, keep_rows: bool = True) -> Observations:
+            rng: np.random.Generator | None = None, keep_rows: bool = True,
+            min_contrast: float | None = None) -> Observations:
     """Measure a stream of images.
 
     Parameters
@@ -339,6 +340,11 @@ def measure(frames, target: Target, *, estimator: str = "weighted", polarity: st
         Picks the pixels sampled for the noise measurement (default seeded 0).
     keep_rows : bool
         Keep the plate rows of the pair frames (``Observations.plate_rows``).
+    min_contrast : float, optional
+        The extraction's ``min_contrast`` (8-bit gray levels; default the extraction's own,
+        which is what a recording is measured with). A model's own noise-free renders of a
+        scene of about that contrast pass a lower one: their 16-bit histogram's bins of 16
+        values read the levels up to 0.06 gray apart from the scene's.
 
     Returns
     -------
@@ -350,7 +356,8 @@ def measure(frames, target: Target, *, estimator: str = "weighted", polarity: st
         No image, or the target is not identified in the first usable images.
     """
     pol = polarity or target.polarity
-    opts = ExtractOptions(estimator=estimator, polarity=pol)
+    opts = ExtractOptions(estimator=estimator, polarity=pol) if min_contrast is None else \
+        ExtractOptions(estimator=estimator, polarity=pol, min_contrast=float(min_contrast))
     rng = rng or np.random.default_rng(0)
     ts, xys, areas = [], [], []
     pix_rows: list[dict] = []

@@ -471,10 +471,13 @@ class SignalModel:
                                   frame_phases=tuple(float(x) for x in uq / 512.0), fps=sc.fps)
         tgt = sc.target
         fx = Simulator(sc, [eff], seed=self.seed)
+        # the recording passed the extraction's contrast gate at its own levels; these renders
+        # of those levels must too (a 20-level scene read from a 16-bit histogram is 19.98)
+        mc = min(ExtractOptions().min_contrast, 0.5 * abs(sc.circle_level - sc.plate_level))
         o1 = measure(((k / sc.fps, fr.image) for k, fr in enumerate(fx.run(uq.size))), tgt,
-                     estimator=self.baseline.estimator, keep_rows=False)
+                     estimator=self.baseline.estimator, keep_rows=False, min_contrast=mc)
         o0 = measure(((k / sc.fps, fr.image) for k, fr in enumerate(Simulator(sc, [Gain()], seed=self.seed).run(3))),
-                     tgt, estimator=self.baseline.estimator, keep_rows=False)
+                     tgt, estimator=self.baseline.estimator, keep_rows=False, min_contrast=mc)
         rid = self.rec.ids
         N = rid.size
         D = np.zeros((uq.size, N, 2))
