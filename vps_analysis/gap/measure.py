@@ -12,12 +12,12 @@ difference over what independent pixels would give: 1 for white noise, large for
 interference along the video line), ``hcorr`` (correlation of horizontally adjacent plate
 differences), ``edge_ratio`` (width of the circles' left/right edges over their top/bottom
 edges: the mean of 4 p (1 - p), p the pixel's covered fraction, over the pixels within 5 px
-of each rim on its left/right arcs (35 deg either side of x), over the same on its top/bottom
-arcs, each normalised by the same quantity of the ideal area-sampled disc at the measured
-centre, since a sampled edge's width depends on its sub-pixel phase: 1 for an isotropic
-system, > 1 when the signal is low-passed along lines), kept per
-circle as well (``fuzz_h``, ``fuzz_v``: (F, N) in ``Observations.fuzz``) so that a selection of
-features has its own edge ratio (the held-out split of ``lowpass`` is by features).
+of each rim on its left/right arcs (35 deg either side of x), less the part the gray noise
+gives pixels wholly outside or inside the rim, over the same on its top/bottom arcs, each
+normalised by the same quantity of the ideal area-sampled disc at the measured centre, since
+a sampled edge's width depends on its sub-pixel phase: 1 for an isotropic system, > 1 when
+the signal is low-passed along lines), kept per circle as well (``fuzz_h``, ``fuzz_v``: (F, N)
+in ``Observations.fuzz``) so that a selection of features has its own edge ratio (the held-out split of ``lowpass`` is by features).
 
 The raw plate rows of the frames the pair statistics use are kept (``Observations.plate_rows``,
 about 64 rows per frame, half the frames) for the coherent-interference estimate of
@@ -37,7 +37,7 @@ Seed paper sections 3.2.1 (gray-level noise), 3.2.2 (repeatability of stationary
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -209,6 +209,7 @@ class _PixelProbe:
         # (within 30 deg of y); along an arc the rim crosses the pixels at every sub-pixel phase
         # (a sampled edge's width depends on its phase), the same for both classes
         idx_h, idx_v, lab_h, lab_v, which, ideal_h, ideal_v = [], [], [], [], [], [], []
+        side_h, side_v = [], []
         L = int(math.ceil(float(np.nanmax(radii)))) + 6
         for k, ((cx, cy), r) in enumerate(zip(centres, radii)):
             ci, ri = int(round(cx)), int(round(cy))
@@ -231,6 +232,9 @@ class _PixelProbe:
             which.append(k)
             ideal_h.append(float(ideal[hx].mean()))
             ideal_v.append(float(ideal[vy].mean()))
+            # pixels of each arc wholly outside / inside the rim: their fuzz is the noise's own
+            side_h.append(((cov[hx] == 0.0).sum(), (cov[hx] == 1.0).sum()))
+            side_v.append(((cov[vy] == 0.0).sum(), (cov[vy] == 1.0).sum()))
             idx_h.append((yy_[hx] * w + xx_[hx]).ravel())
             idx_v.append((yy_[vy] * w + xx_[vy]).ravel())
             lab_h.append(np.full(int(hx.sum()), j))
@@ -241,23 +245,37 @@ class _PixelProbe:
             self.lab_h, self.lab_v = np.concatenate(lab_h), np.concatenate(lab_v)
             self.cnt_h = np.bincount(self.lab_h).astype(np.float64) * np.array(ideal_h)
             self.cnt_v = np.bincount(self.lab_v).astype(np.float64) * np.array(ideal_v)
+            self.side_h = np.array(side_h, dtype=np.float64)
+            self.side_v = np.array(side_v, dtype=np.float64)
         #: ids of the circles whose edges are measured (in the order of the fuzz arrays)
         self.edge_ids = self.ids[np.array(which, int)]
         self.sign = 1.0 if polarity == "bright" else -1.0
 
-    def _fuzz(self, img, idx, lab, cnt):
-        """(C,) edge fuzz of each circle's arcs: mean of 4 p (1 - p) over their pixels, over the
-        same of the ideal area-sampled disc at the measured centre (1: a sharp edge)."""
-        p = np.clip((img.ravel()[idx] - self.bg) / (self.fg - self.bg), 0.0, 1.0)
-        return np.bincount(lab, weights=4.0 * p * (1.0 - p), minlength=cnt.size) / cnt
+    def _p(self, v):
+        return np.clip((v - self.bg) / (self.fg - self.bg), 0.0, 1.0)
+
+    def _fuzz(self, img, idx, lab, cnt, side, noise):
+        """(C,) edge fuzz of each circle's arcs: mean of 4 p (1 - p) over their pixels less the
+        noise's own (``noise``: the mean 4 p (1 - p) of plate and circle-interior pixels, for
+        the arc's pixels wholly outside and inside the rim), over the same of the ideal
+        area-sampled disc at the measured centre (1: a sharp edge). The noise's part is what
+        a noisy pixel of no coverage (or full) reads, clipped to [0, 1]: at 20 gray levels of
+        contrast and 0.9 of noise it is about as large as a sharp edge's fuzz, and left in it
+        pulled every edge ratio towards 1 (a 3 MHz cable at 320 px: +4.6 % at 20 levels against
+        +11.6 % at 190; without it +9.9 % and +12.8 %)."""
+        p = self._p(img.ravel()[idx])
+        f = np.bincount(lab, weights=4.0 * p * (1.0 - p), minlength=cnt.size)
+        return (f - side @ noise) / cnt
 
     def frame(self, img, prev) -> dict:
         f = img.ravel()
         pv = f[self.plate_idx].astype(np.float64)
         out = {"plate_level": float(pv.mean()), "circle_level": float(f[self.circle_idx].mean())}
         if self.idx_h is not None:
-            fh = self._fuzz(img, self.idx_h, self.lab_h, self.cnt_h)
-            fv = self._fuzz(img, self.idx_v, self.lab_v, self.cnt_v)
+            q = [self._p(f[i].astype(np.float64)) for i in (self.plate_idx, self.circle_idx)]
+            noise = np.array([float(np.mean(4.0 * v * (1.0 - v))) if v.size else 0.0 for v in q])
+            fh = self._fuzz(img, self.idx_h, self.lab_h, self.cnt_h, self.side_h, noise)
+            fv = self._fuzz(img, self.idx_v, self.lab_v, self.cnt_v, self.side_v, noise)
             fy = float(fv.mean())
             out["edge_ratio"] = float(fh.mean()) / fy if fy > 0 else float("nan")
             out["fuzz_h"], out["fuzz_v"] = fh, fv
@@ -344,7 +362,10 @@ def measure(frames, target: Target, *, estimator: str = "weighted", polarity: st
         The extraction's ``min_contrast`` (8-bit gray levels; default the extraction's own,
         which is what a recording is measured with). A model's own noise-free renders of a
         scene of about that contrast pass a lower one: their 16-bit histogram's bins of 16
-        values read the levels up to 0.06 gray apart from the scene's.
+        values read the levels up to 0.06 gray apart from the scene's. Either way, once the
+        target is found at less than twice the gate, a frame refused for "no contrast" is
+        extracted again at half the found contrast (a noisy 16-bit frame's histogram modes
+        read a 20-level target 18.7-20.7 apart: 3 frames in 4 refused at the gate of 20).
 
     Returns
     -------
@@ -369,6 +390,7 @@ def measure(frames, target: Target, *, estimator: str = "weighted", polarity: st
     kept_frames, kept_rows = [], []
     jpeg_frames = []
     levels = (float("nan"), float("nan"))
+    low_opts = None
     spacing = float("nan")
     n = 0
     for t, img in frames:
@@ -381,6 +403,8 @@ def measure(frames, target: Target, *, estimator: str = "weighted", polarity: st
         if keep_rows and n <= JPEG_FRAMES and img.dtype == np.uint8:
             jpeg_frames.append(np.array(img, copy=True))
         feats = extract(img, opts)
+        if low_opts is not None and not len(feats) and (feats.reason or "").startswith("no contrast"):
+            feats = extract(img, low_opts)
         cur = np.full((target.count, 2), np.nan)
         car = np.full(target.count, np.nan)
         if len(feats):
@@ -408,6 +432,13 @@ def measure(frames, target: Target, *, estimator: str = "weighted", polarity: st
             lv = gray_levels(img, polarity=pol)
             if lv is not None:
                 levels = (float(lv.background), float(lv.foreground))
+                # a target of little more contrast than the extraction's gate: the gray-level
+                # histogram's modes (of a 16-bit image, sampled, in bins of 16) read each frame's
+                # contrast a gray level or two either side of it, and frames the target is in
+                # would be refused as holding none; once it is found, half its contrast is the gate
+                c8 = abs(levels[1] - levels[0]) / gray_scale
+                if c8 < 2.0 * opts.min_contrast:
+                    low_opts = replace(opts, min_contrast=0.5 * c8)
                 vis = np.isfinite(cur[:, 0])
                 rad = np.sqrt(np.where(np.isfinite(car[vis]), car[vis], np.nanmedian(car[vis])) / math.pi)
                 probe = _PixelProbe(img.shape, cur[vis], rad, levels, pol, ids=np.flatnonzero(vis))
