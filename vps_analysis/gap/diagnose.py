@@ -921,7 +921,7 @@ CYCLES_PER_BLOCK = 2.0
 TAU_PER_BLOCK = 0.1
 
 
-def _cannot_tell(chosen, effects, ctx, fps, n_blocks, zs, candidates, above_floor) -> list:
+def _cannot_tell(chosen, effects, ctx, fps, n_blocks, zs, candidates, above_floor, zs_left=None) -> list:
     """What this recording is too short (or has too few features) to tell apart.
 
     Each item: ``effects`` (the candidates it cannot tell apart), ``reason`` (words),
@@ -930,7 +930,9 @@ def _cannot_tell(chosen, effects, ctx, fps, n_blocks, zs, candidates, above_floo
     catalogue's models, not the fit's ranking: a periodic common mode needs
     ``CYCLES_PER_BLOCK`` cycles in each time block to be a period rather than slow random
     motion; a random motion's correlation time must be well inside a block), and a pattern
-    between features needs enough features for the spatial split (``min_features_per_split``).
+    between features needs enough features for the spatial split (``min_features_per_split``)
+    when its statistics still stand out after the chosen effects (``zs_left``; a dropout's
+    step explained is no pattern left between features).
     """
     out = []
     T = ctx.rec.n_frames / fps
@@ -951,7 +953,8 @@ def _cannot_tell(chosen, effects, ctx, fps, n_blocks, zs, candidates, above_floo
         if not n or g.fit is None:
             continue
         few = len(ctx.A) < n or len(ctx.rec.ids) - len(ctx.A) < n
-        if above_floor and few and max((abs(zs.get(k, 0.0)) for k in g.stats), default=0.0) > 3.0:
+        zl = zs if zs_left is None else zs_left
+        if above_floor and few and max((abs(zl.get(k, 0.0)) for k in g.stats), default=0.0) > 3.0:
             what = "a static pattern in the mean positions" if g.static else "a pattern between features"
             out.append({"effects": [name], "reason": f"{what}, but too few features for a held-out spatial split "
                         f"(>= {2 * n} needed)", "frames_needed": float("nan"), "seconds_needed": float("nan")})
@@ -1275,7 +1278,8 @@ def diagnose(rec: Observations, baseline: Baseline, camera: CameraModel, target:
                                "intrinsics, target-model error or an unmodelled lens (unexplained)")
     where = _where(s_all, s_all.base_vec, fps, ctx.sel["all"].block_len)
     cannot = _tie_items(ties, [n for n, _ in selected], fps, rec.n_frames) + \
-        _cannot_tell(chosen, effects, ctx, fps, n_blocks, zs, candidates, gap0 > floor_hi)
+        _cannot_tell(chosen, effects, ctx, fps, n_blocks, zs, candidates, gap0 > floor_hi,
+                     zs_left=dict(zip(s_all.names, s_all.z(s_all.model_vec(selected)))))
     verdict = decide(selected, hb, ha, held.floor_hi, cannot, heldout_floor=held.floor, remaining=remaining_z)
     unexplained = verdict in ("unexplained", "partly explained")
     modes, mode_text = {}, ""
