@@ -1123,11 +1123,19 @@ def diagnose(rec: Observations, baseline: Baseline, camera: CameraModel, target:
         return EffectFit(name, params, before, s_all.gap(fixed + [(name, params)]), held.gap(fixed),
                          held.gap(fixed + [(name, params)]), _split(name), note=note)
 
+    def standing():
+        # signal-stage candidates whose own statistic (one of ~100) still stands out of the
+        # model: the mean z^2 of the rest can sit under floor_hi with a cable's edge ratio at z = 5
+        zl = dict(zip(s_all.names, s_all.z(s_all.model_vec(selected))))
+        return [n for n in candidates if _kind(n) == "signal" and n not in [m for m, _ in selected]
+                and max((zl.get(k, 0.0) for k in _gm(n).stats), default=0.0) > SCREEN_Z]
+
     for rnd in range(max_effects):
-        if cur <= floor_hi:
+        left = standing() if cur <= floor_hi else None
+        if left == []:
             break
         round_fits = []
-        for name in candidates:
+        for name in (candidates if left is None else left):
             if name in [n for n, _ in selected]:
                 continue
             ef = fit_eval(name, selected, cur)
