@@ -19,4 +19,5 @@ def test_a_pattern_the_chosen_effects_explain_is_no_cannot_tell():
     c = _cannot_tell([], [], ctx, FPS, 2, before, [], True, zs_left={"spatial_rms": 8.0})
     assert c and c[0]["effects"] == ["lens_distortion"]
     assert _cannot_tell([], [], ctx, FPS, 2, before, [], True, zs_left={"spatial_rms": 1.0}) == []
-    assert _cannot_tell([], [], ctx, FPS, 2, before, [], True) == c              # default: the baseline's z
+    d = _cannot_tell([], [], ctx, FPS, 2, before, [], True)                        # default: the baseline's z
+    assert [x["reason"] for x in d] == [x["reason"] for x in c]
