@@ -171,3 +171,32 @@ def test_every_task_runs_with_one_blas_thread():
             assert blas_threads() == {1}
         assert blas_threads() == {2}
     assert blas_threads() == before
+
+
+def test_workers_run_without_the_profiler_and_with_glibcs_own_malloc_trim():
+    """The LocalCluster's workers run without Dask's statistical profiler and without Dask's
+    MALLOC_TRIM_THRESHOLD_=65536 (which turns off glibc's dynamic mmap threshold: +19 % CPU on a
+    gap task, 1.0 M page faults against 28-70 k); config/dask_workers.yaml, for the `dask worker`
+    processes of a user's own cluster, holds the same settings."""
+    import os
+
+    import dask
+    import yaml
+
+    from vps_analysis.batch.runner import WORKER_DASK_CONFIG, _connect
+
+    def flat(d, prefix=""):
+        out = {}
+        for k, v in d.items():
+            out.update(flat(v, f"{prefix}{k}.") if isinstance(v, dict) else {prefix + k: v})
+        return out
+
+    shipped = yaml.safe_load((Path(__file__).parents[2] / "config" / "dask_workers.yaml").read_text())
+    assert flat(shipped) == WORKER_DASK_CONFIG
+    client, _, _, close = _connect("local", 1, "1GB", False)
+    try:
+        got = client.run(lambda: (os.environ.get("MALLOC_TRIM_THRESHOLD_"),
+                                  dask.config.get("distributed.worker.profile.enabled")))
+    finally:
+        close()
+    assert list(got.values()) == [(None, False)]

@@ -26,6 +26,20 @@ from .tasks import ANALYSES, analyse, analysis_namespace, one_line, options_key,
 #: diagnosis took 4-6x a report in bench/bench_batch.py: 16-24 s against 3-6 s)
 _PRIORITY = {"gap": 2, "pose": 1, "report": 0}
 
+#: Dask configuration of the LocalCluster's workers (``config/dask_workers.yaml`` holds the same
+#: for ``dask worker`` processes of your own cluster: ``DASK_CONFIG=config/dask_workers.yaml``)
+WORKER_DASK_CONFIG = {
+    # the statistical profiler samples the running task's stack every 10 ms: CPU and GIL taken
+    # from our Python-heavy tasks (the dashboard's profile page is empty without it)
+    "distributed.worker.profile.enabled": False,
+    # Dask's nanny starts each worker with MALLOC_TRIM_THRESHOLD_=65536, which also turns off
+    # glibc's dynamic mmap threshold: every array above 128 kB is then a fresh mmap, faulted in
+    # page by page. On a gap task (160 x 120, 300 frames, one process, load 3-8): 1.0 M minor
+    # page faults and 3.0-3.6 s system CPU against 28-70 k and 0.1-0.4 s without it, +19 % CPU
+    # in all; peak RSS stays that of the serial run (bench/bench_batch.py). None unsets it.
+    "distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None,
+}
+
 __all__ = ["BatchSummary", "run_batch", "find_recordings", "local_cluster_size"]
 
 
@@ -156,10 +170,7 @@ def _connect(scheduler: str, workers, memory_limit, dashboard: bool):
         has_dashboard = dash is not None
         import dask
 
-        # the workers' statistical profiler samples the running task's stack every 10 ms: on
-        # our Python-heavy tasks that is CPU and GIL taken from the task (the dashboard's
-        # profile page is empty without it; everything else is kept)
-        with dask.config.set({"distributed.worker.profile.enabled": False}):
+        with dask.config.set(WORKER_DASK_CONFIG):
             cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, memory_limit=limit,
                                    host="127.0.0.1", dashboard_address=dash, silence_logs=logging.ERROR)
         client = Client(cluster)
