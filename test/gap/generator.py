@@ -368,19 +368,26 @@ def generate(spec: Spec, path) -> dict:
     return truth
 
 
-def diagnose_recording(path, *, replicas: int = 3, seed: int = 12345):
+def diagnose_recording(path, *, replicas: int = 3, seed: int = 12345, effects=()):
     """The gap diagnosis of a recording written by :func:`generate`, in process, exactly as
-    ``vps_analysis gap PATH --replicas R`` runs it (no CLI start-up): the Diagnosis."""
+    ``vps_analysis gap PATH --replicas R`` runs it (no CLI start-up): the Diagnosis.
+    ``effects``: the baseline's own chain, as ``gap --baseline sim.yaml`` gives it."""
     from vps_analysis.bag import open_bag
     from vps_analysis.gap.baseline import make_baseline
     from vps_analysis.gap.diagnose import diagnose
     from vps_analysis.gap.measure import measure
+    from vps_centroid.blas import one_blas_thread
     from vps_centroid.target import load_target
     bag = open_bag(path)
     cam, tgt = bag.camera_info(), load_target()
     fr = [(f.stamp_ns, f.image) for f in bag.images()]
-    rec = measure((((t - fr[0][0]) * 1e-9, im) for t, im in fr), tgt)
-    return diagnose(rec, make_baseline(rec, cam, tgt), cam, tgt, replicas=replicas, seed=seed)
+    # one BLAS thread, as the batch's workers and the nodes run (vps_centroid.blas): the fits'
+    # many small products gain nothing from a second thread, and on a loaded 2-core machine
+    # OpenBLAS's spinning threads made a (200, 240) @ (240, 36) product 55x slower (18 ms)
+    with one_blas_thread():
+        rec = measure((((t - fr[0][0]) * 1e-9, im) for t, im in fr), tgt)
+        bl = make_baseline(rec, cam, tgt, effects=effects)
+        return diagnose(rec, bl, cam, tgt, replicas=replicas, seed=seed)
 
 
 def heldout_fall(d) -> float:

@@ -37,6 +37,18 @@ def _recording(tmp_path, effects, seed, frames=64, fps=15.0):
     return fr, bag.camera_info(), truth
 
 
+#: the two short recordings both measurement tests read: a 100 Hz lamp at 10 % modulation and
+#: 2 ms exposure (frame gain depth 9.4 %, beat 5 Hz at 15 frames/s), and steady light
+FLICKER = {"illumination_flicker": {"modulation": 0.1, "exposure_s": 0.002}}
+
+
+@pytest.fixture(scope="module")
+def recordings(tmp_path_factory):
+    """Generated once for the module (each test measures them its own way)."""
+    d = tmp_path_factory.mktemp("flicker")
+    return {"flicker": _recording(d, FLICKER, 5), "steady": _recording(d, {}, 6)}
+
+
 def _measured(fr):
     return gm.measure(((t - fr[0][0], im) for t, im in fr), load_target())
 
@@ -47,8 +59,8 @@ def _rel_se(nm, n_pix):
     return math.sqrt(2.0 / (nm.n_frames - 1) / n_pix)
 
 
-def test_noise_measurement_removes_the_frame_gain_and_is_unchanged_without_one(tmp_path, monkeypatch):
-    fr, _, truth = _recording(tmp_path, {"illumination_flicker": {"modulation": 0.1, "exposure_s": 0.002}}, 5)
+def test_noise_measurement_removes_the_frame_gain_and_is_unchanged_without_one(recordings, monkeypatch):
+    fr, _, truth = recordings["flicker"]
     new = _measured(fr).noise
     monkeypatch.setattr(gm, "frame_gains", lambda p, c: np.ones(p.shape[0]))      # the plain §3.2.1 method
     old = _measured(fr).noise
@@ -61,7 +73,7 @@ def test_noise_measurement_removes_the_frame_gain_and_is_unchanged_without_one(t
     assert abs(new.var_plate / PLATE_VAR - 1) < 0.03
     assert abs(new.var_circle / CIRCLE_VAR - 1) < 0.05
     # steady light: with and without the gain removed, the same to far within its own uncertainty
-    fr, _, _ = _recording(tmp_path, {}, 6)
+    fr, _, _ = recordings["steady"]
     monkeypatch.undo()
     new = _measured(fr).noise
     monkeypatch.setattr(gm, "frame_gains", lambda p, c: np.ones(p.shape[0]))
@@ -74,8 +86,8 @@ def test_noise_measurement_removes_the_frame_gain_and_is_unchanged_without_one(t
     assert new.gain_std < 1e-3
 
 
-def test_flicker_read_from_the_frame_levels_and_quiet_on_steady_light(tmp_path):
-    fr, _, truth = _recording(tmp_path, {"illumination_flicker": {"modulation": 0.1, "exposure_s": 0.002}}, 5)
+def test_flicker_read_from_the_frame_levels_and_quiet_on_steady_light(recordings):
+    fr, _, truth = recordings["flicker"]
     rec = _measured(fr)
     want = truth["catalogue_equivalent"]["illumination_flicker"]       # depth 0.0935, beat 5 Hz at 15 fps
     m = frame_gain_sine(rec.t_s, rec.pix["plate_level"], rec.pix["circle_level"], rec.fps)
@@ -85,7 +97,7 @@ def test_flicker_read_from_the_frame_levels_and_quiet_on_steady_light(tmp_path):
     assert abs(m["alias_hz"] - want["beat_hz"]) < 0.01 * want["beat_hz"], m
     g = gap_model("illumination_flicker")
     assert g.screen({}, SimpleNamespace(rec=rec, fps=rec.fps)) == (True, "")
-    fr, _, _ = _recording(tmp_path, {}, 6)
+    fr, _, _ = recordings["steady"]
     rec = _measured(fr)
     ok, why = g.screen({}, SimpleNamespace(rec=rec, fps=rec.fps))
     assert not ok and why.startswith("not fitted: no sign")

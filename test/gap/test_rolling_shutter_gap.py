@@ -6,6 +6,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import pytest
 from scipy import signal
 
 sys.path.insert(0, str(Path(__file__).parent))
@@ -53,12 +54,56 @@ def test_shutter_regression_reads_the_line_time_and_is_null_without_one():
     assert abs(r0["z"]) < 4, r0["z"]
 
 
-def test_rolling_shutter_over_vibration_from_the_second_generator_both_named(tmp_path):
-    truth = {"vibration": {"sigma_x_px": 0.1, "sigma_y_px": 0.06, "band_hz": (0.5, 3.0)},
-             "rolling_shutter": {"line_time_s": 1e-4}}
-    rec = tmp_path / "rs.mcap"
-    generate(Spec(effects=truth, frames=200, seed=41, width=320, height=240, radius_px=8.0), rec)
-    d = diagnose_recording(rec)
+TRUTH = {"vibration": {"sigma_x_px": 0.1, "sigma_y_px": 0.06, "band_hz": (0.5, 3.0)},
+         "rolling_shutter": {"line_time_s": 1e-4}}
+
+
+@pytest.fixture(scope="module")
+def recording(tmp_path_factory):
+    """A rolling shutter (100 us per row) over a band-pass mount vibration (0.5-3 Hz), one
+    recording for both diagnoses."""
+    rec = tmp_path_factory.mktemp("rs") / "rs.mcap"
+    generate(Spec(effects=TRUTH, frames=200, seed=41, width=320, height=240, radius_px=8.0), rec)
+    return rec
+
+
+def measured_mount_vibration(rec):
+    """The vibration an engineer would put into the baseline from the recording's own motion
+    (not the generator's truth): each axis's std of the whole-frame motion, and its band where
+    the summed Welch spectrum (64-frame segments) stands above a tenth of its peak."""
+    from vps_analysis.bag import open_bag
+    from vps_analysis.gap.measure import measure
+    from vps_centroid.sim import make_effect
+    from vps_centroid.sim.effects.rolling_shutter import common_motion
+    from vps_centroid.target import load_target
+    bag = open_bag(rec)
+    fr = [(f.stamp_ns, f.image) for f in bag.images()]
+    obs = measure((((t - fr[0][0]) * 1e-9, im) for t, im in fr), load_target())
+    v = common_motion(obs.xy)
+    f, p = signal.welch(v, fs=obs.fps, nperseg=64, axis=0)
+    band = f[p.sum(1) >= 0.1 * p.sum(1).max()]
+    sx, sy = v.std(0)
+    return make_effect("vibration", sigma_x_px=float(sx), sigma_y_px=float(sy), band_low_hz=float(band.min()),
+                       band_high_hz=float(band.max()))
+
+
+def test_rolling_shutter_against_a_baseline_with_the_mounts_vibration_named_first(recording):
+    """An engineer who knows the mount vibrates simulates it (``gap --baseline sim.yaml`` with
+    a band-limited ``vibration``): what the simulator then lacks is the shutter alone."""
+    vib = measured_mount_vibration(recording)
+    # measured: std 0.099 / 0.060 px, band 0.47-3.05 Hz (the truth 0.1 / 0.06, 0.5-3 Hz)
+    assert abs(vib.sigma_x_px / 0.1 - 1) < 0.2 and 0.2 < vib.band_low_hz < 1.0 < 2.5 < vib.band_high_hz < 4.0, vib
+    d = diagnose_recording(recording, effects=(vib,))
+    assert d.diagnosis[0] == "rolling_shutter", d.verdict_text
+    fit = next(e for e in d.effects if e.name == "rolling_shutter").params
+    assert abs(fit["line_time_s"] / 1e-4 - 1) < 0.2, fit
+    assert heldout_fall(d) >= 0.8, d.heldout
+
+
+def test_rolling_shutter_over_vibration_from_the_second_generator_both_named(recording):
+    # against the ideal baseline (no motion): the vibration is an unmodelled effect too, and
+    # the larger share of the gap, so it is named first (the ordering rule: rolling_shutter.py)
+    d = diagnose_recording(recording)
     assert set(d.diagnosis) == {"vibration", "rolling_shutter"}, d.verdict_text
     # "partly explained": the generator's 4th-order band-pass vibration has no power above
     # 3 Hz, the catalogue's (white + Ornstein-Uhlenbeck) vibration does; that residual is the

@@ -1,18 +1,15 @@
 """The gap diagnosis names a thermal scale drift in a recording of the second generator
 (its own projection, not vps_centroid.sim), at magnitudes it is not told."""
 import json
-import subprocess
 import sys
 from pathlib import Path
 
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).parent))
-from generator import Spec, generate  # noqa: E402
+from generator import Spec, diagnose_recording, generate  # noqa: E402
 
 from vps_centroid.sim.effects.scale_drift import scale_series  # noqa: E402
-
-ROOT = Path(__file__).resolve().parents[2]
 
 
 def test_scale_series_reads_a_scale_about_any_point():
@@ -33,11 +30,9 @@ def test_scale_drift_from_the_second_generator_is_named_and_fitted(tmp_path):
     truth = {"amplitude_ppm": 1800.0, "time_constant_s": 5.0}
     rec = tmp_path / "sd.mcap"
     generate(Spec(effects={"scale_drift": truth}, frames=200, seed=31, width=320, height=240, radius_px=8.0), rec)
-    out = tmp_path / "sd.json"
-    r = subprocess.run([sys.executable, "-m", "vps_analysis", "gap", str(rec), "--replicas", "3", "--json", str(out)],
-                       capture_output=True, text=True, cwd=ROOT, timeout=900)
-    assert r.returncode == 0, r.stderr[-2000:]
-    d = json.loads(out.read_text())
+    # in process, as `gap PATH --replicas 3 --json` runs it (the CLI itself: test_gap.py);
+    # its JSON is the Diagnosis's to_dict
+    d = json.loads(json.dumps(diagnose_recording(rec).to_dict()))
     assert d["verdict"] in ("explained", "partly explained"), d["verdict_text"]
     assert d["diagnosis"][0] == "scale_drift"
     fit = next(e for e in d["effects"] if e["name"] == "scale_drift")["params"]

@@ -72,6 +72,36 @@ def test_vibration_is_an_ou_process_with_its_correlation_time():
     assert abs(r1 - math.exp(-1 / 15.0 / 0.5)) < 0.02
 
 
+def test_band_limited_vibration_has_its_std_and_no_power_outside_the_band():
+    from scipy import signal
+    t = np.arange(20000) / 15.0
+    v = E.Vibration(sigma_x_px=0.1, sigma_y_px=0.06, band_low_hz=0.5, band_high_hz=3.0)
+    d = v.frame_shifts(t, np.random.default_rng(1))
+    # a 2.5 Hz band at 15 frames/s: ~ 20000 x 2 x 2.5 / 15 = 6,700 independent samples, the
+    # std's relative standard error 1 / sqrt(2 x 6,700) = 0.9 %; 4 se
+    assert abs(d[:, 0].std() / 0.1 - 1) < 0.035 and abs(d[:, 1].std() / 0.06 - 1) < 0.035, d.std(0)
+    # the first frames are as stationary as the rest (the warm-up): no start transient
+    assert abs(np.abs(d[:200]).mean(0) / np.abs(d).mean(0) - 1).max() < 0.3
+    f, p = signal.welch(d[:, 0], fs=15.0, nperseg=1024)
+    out = (p[(f > 6.0) | (f < 0.2)].sum()) / p.sum()
+    # a 4th-order Butterworth band-pass: power gain 1 / (1 + (f / f_edge)^8) an octave out,
+    # below 0.4 % (1e-5 measured); the OU vibration of the same std (tau 0.1 s): 6.8 % above 6 Hz
+    assert out < 0.01, out
+    ou = E.Vibration(sigma_x_px=0.1, sigma_y_px=0.06, correlation_time_s=0.1).frame_shifts(t, np.random.default_rng(1))
+    f, p = signal.welch(ou[:, 0], fs=15.0, nperseg=1024)
+    assert p[f > 6.0].sum() / p.sum() > 0.05
+    lp = E.Vibration(sigma_x_px=0.1, sigma_y_px=0.1, band_high_hz=1.0).frame_shifts(t, np.random.default_rng(2))
+    assert abs(lp[:, 0].std() / 0.1 - 1) < 0.06                   # a low-pass (band_low_hz = 0)
+    with pytest.raises(ParameterError, match="band_low_hz must be < band_high_hz"):
+        E.Vibration(band_low_hz=3.0, band_high_hz=1.0)
+    with pytest.raises(ParameterError, match="needs band_high_hz"):
+        E.Vibration(band_low_hz=3.0)
+    with pytest.raises(ParameterError, match="correlation_time_s must be 0"):
+        E.Vibration(correlation_time_s=0.3, band_high_hz=2.0)
+    with pytest.raises(ParameterError, match="below half the frame rate"):
+        E.Vibration(band_high_hz=8.0).frame_shifts(t, np.random.default_rng(1))
+
+
 def test_periodic_drifts_and_the_dropout_window():
     t = np.arange(3000) / 15.0
     rng = np.random.default_rng(2)

@@ -130,6 +130,12 @@ def noise_before_jpeg(fc, q: int):
     nm, bl = fc.rec.noise, fc.baseline
     if nm is None or bl is None:
         return None
+    # the same for every fit of one diagnosis (the recording's noise, the baseline, the first
+    # replica's seed, q): found once, kept on the first replica's proxy helper
+    cache = fc.proxies[0].shared.setdefault("compression_noise", {})
+    key = (int(q), fc.proxies[0].seed)
+    if key in cache:
+        return cache[key]
     P, C = float(bl.scene.plate_level), float(bl.scene.circle_level)
     want = np.array([nm.var_plate, nm.var_circle])
     lo, hi = np.zeros(2), np.full(2, NOISE_MAX)
@@ -144,7 +150,8 @@ def noise_before_jpeg(fc, q: int):
         # ">=": where JPEG quantizes a region's noise away entirely (0 at q 40 on the plate),
         # every noise below its dead zone gives the recording's 0: the smallest is kept
         hi, lo = np.where(got >= want, mid, hi), np.where(got >= want, lo, mid)
-    return extra(0.5 * (lo + hi))
+    cache[key] = extra(0.5 * (lo + hi))
+    return cache[key]
 
 
 def _fit(fc):

@@ -126,12 +126,18 @@ def _calibrate(fc):
     """(sigmas, mean area) of the baseline rendered at each of :data:`CALIBRATION_SIGMAS` (a
     steady blur, the first replica's seed, a few frames): area against blur for this scene."""
     seed = fc.proxies[0].seed
+    # the same for every fit of one diagnosis (the baseline and the first replica's seed):
+    # rendered once, kept on the first replica's proxy helper (each greedy round fits again)
+    cache = fc.proxies[0].shared.setdefault("defocus_calibration", {})
+    if seed in cache:
+        return cache[seed]
     out = []
     for s_ in CALIBRATION_SIGMAS:
         fx = (Defocus(sigma_px=s_, amplitude_px=0.0, period_s=1.0, phase_rad=0.0),) if s_ > 0 else ()
         obs = fc.simulate_replica(seed, fx, n_frames=CALIBRATION_FRAMES)
         out.append(float(np.nanmean(obs.area)))
-    return np.array(CALIBRATION_SIGMAS), np.array(out)
+    cache[seed] = (np.array(CALIBRATION_SIGMAS), np.array(out))
+    return cache[seed]
 
 
 def _key(params) -> tuple:

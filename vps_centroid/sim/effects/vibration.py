@@ -7,11 +7,16 @@ from dataclasses import dataclass
 from typing import ClassVar
 
 import numpy as np
-from scipy.signal import lfilter
+from scipy.signal import butter, lfilter, sosfilt
 
+from ...errors import ParameterError
 from ._base import Effect, FitPlan, GapModel, check
 
 __all__ = ['Vibration']
+
+#: the band-limited option: Butterworth order, and its warm-up (cycles of the lowest frequency)
+BAND_ORDER = 4
+BAND_WARMUP_CYCLES = 20
 
 
 @dataclass(frozen=True)
@@ -22,6 +27,15 @@ class Vibration(Effect):
     ``d_n = a d_{n-1} + sqrt(1 - a^2) sigma e_n``, ``a = exp(-dt / tau)``; ``tau = 0`` is white.
     Started in its stationary state; clipped at 6 sigma (so the regions can be sized).
 
+    Band-limited option (off by default: ``band_high_hz = 0`` keeps the process above, draw
+    for draw): with ``band_high_hz > 0`` the motion is white noise through a 4th-order
+    Butterworth band-pass ``[band_low_hz, band_high_hz]`` (a low-pass when ``band_low_hz =
+    0``), run causally from a warm-up of :data:`BAND_WARMUP_CYCLES` cycles of its lowest
+    frequency (so it starts stationary) and scaled so that ``sigma`` is its stationary std
+    (the filter's impulse-response energy, not the draw's own std). A mount's resonance, a
+    robot's servo band: a motion with no power outside a band, which the white +
+    Ornstein-Uhlenbeck form (power at every frequency) cannot be.
+
     Moves: std of x and y (sigma), an exponential autocorrelation ``exp(-lag dt / tau)``
     and so how much block averaging helps (Fig. 7); binary area through the sub-pixel phase.
 
@@ -30,7 +44,10 @@ class Vibration(Effect):
     sigma_x_px, sigma_y_px : float
         Stationary std per axis (px), >= 0.
     correlation_time_s : float
-        tau (s), >= 0.
+        tau (s), >= 0; must be 0 with the band-limited option.
+    band_low_hz, band_high_hz : float
+        The band-limited option's pass band (Hz), ``0 <= band_low_hz < band_high_hz``, below
+        half the frame rate; ``band_high_hz = 0`` (the default) is off.
     """
 
     name: ClassVar[str] = "vibration"
@@ -38,18 +55,53 @@ class Vibration(Effect):
     sigma_x_px: float = 0.01
     sigma_y_px: float = 0.01
     correlation_time_s: float = 0.0
+    band_low_hz: float = 0.0
+    band_high_hz: float = 0.0
 
     def __post_init__(self):
         check("vibration.sigma_x_px", self.sigma_x_px, lo=0.0)
         check("vibration.sigma_y_px", self.sigma_y_px, lo=0.0)
         check("vibration.correlation_time_s", self.correlation_time_s, lo=0.0)
+        check("vibration.band_low_hz", self.band_low_hz, lo=0.0)
+        check("vibration.band_high_hz", self.band_high_hz, lo=0.0)
+        if self.band_high_hz > 0 and not self.band_low_hz < self.band_high_hz:
+            raise ParameterError(f"vibration.band_low_hz must be < band_high_hz, got {self.band_low_hz!r} "
+                                 f">= {self.band_high_hz!r}")
+        if self.band_high_hz == 0 and self.band_low_hz > 0:
+            raise ParameterError(f"vibration.band_low_hz needs band_high_hz > 0 (the band-limited option), "
+                                 f"got band_low_hz={self.band_low_hz!r} with band_high_hz=0")
+        if self.band_high_hz > 0 and self.correlation_time_s > 0:
+            raise ParameterError("vibration.correlation_time_s must be 0 with the band-limited option "
+                                 f"(band_high_hz={self.band_high_hz!r}): the band sets the spectrum")
 
     @property
     def max_shift_px(self) -> float:
         return 6.0 * max(self.sigma_x_px, self.sigma_y_px)
 
+    def band_filter(self, fps: float):
+        """The band-limited option's filter at ``fps`` (second-order sections) and its output's
+        stationary std for unit white input."""
+        nyq = fps / 2.0
+        if not self.band_high_hz < nyq:
+            raise ParameterError(f"vibration.band_high_hz must be below half the frame rate ({nyq:.6g} Hz), "
+                                 f"got {self.band_high_hz!r}")
+        if self.band_low_hz > 0:
+            sos = butter(BAND_ORDER, [self.band_low_hz / nyq, self.band_high_hz / nyq], btype="band", output="sos")
+        else:
+            sos = butter(BAND_ORDER, self.band_high_hz / nyq, btype="low", output="sos")
+        n = self._warmup(fps)
+        imp = np.zeros(8 * n)
+        imp[0] = 1.0
+        return sos, float(np.sqrt(np.sum(sosfilt(sos, imp) ** 2)))
+
+    def _warmup(self, fps: float) -> int:
+        f0 = self.band_low_hz if self.band_low_hz > 0 else self.band_high_hz
+        return int(math.ceil(BAND_WARMUP_CYCLES * fps / f0))
+
     def frame_shifts(self, t_s: np.ndarray, rng: np.random.Generator) -> np.ndarray:
         t = np.asarray(t_s, dtype=np.float64)
+        if self.band_high_hz > 0:
+            return self._band_shifts(t, rng)
         e = rng.standard_normal((t.size, 2))
         if self.correlation_time_s > 0 and t.size > 1:
             dt = float(np.median(np.diff(t)))
@@ -58,6 +110,15 @@ class Vibration(Effect):
             if c > 0:
                 e[0] /= c                                   # start in the stationary state
                 e = lfilter([c], [1.0, -a], e, axis=0)
+        m = self.max_shift_px
+        return np.clip(e * np.array([self.sigma_x_px, self.sigma_y_px]), -m, m)
+
+    def _band_shifts(self, t: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        dt = float(np.median(np.diff(t))) if t.size > 1 else 1.0 / 15.0
+        fps = 1.0 / dt
+        sos, gain = self.band_filter(fps)
+        n0 = self._warmup(fps)
+        e = sosfilt(sos, rng.standard_normal((n0 + t.size, 2)), axis=0)[n0:] / gain
         m = self.max_shift_px
         return np.clip(e * np.array([self.sigma_x_px, self.sigma_y_px]), -m, m)
 
