@@ -22,7 +22,9 @@ def test_pillbox_convention_moves_the_area_as_the_generators_numerical_equivalen
 
 def test_breathing_defocus_from_the_second_generator_is_named_and_fitted(tmp_path):
     rec = tmp_path / "d.mcap"
-    truth = generate(Spec(effects={"defocus": {"radius_px": 1.6, "amplitude_px": 0.8, "period_s": 4.0}}, frames=200,
+    # 140 frames (9.3 s, 2.3 periods): sigma -4.2 %, amplitude +10.9 %, period -0.1 %, fall 96.7 %
+    # (200 frames: -4.2 %, +9.8 %, -0.03 %, 99.3 %)
+    truth = generate(Spec(effects={"defocus": {"radius_px": 1.6, "amplitude_px": 0.8, "period_s": 4.0}}, frames=140,
                           seed=41, width=320, height=240, radius_px=8.0), rec)
     # the catalogue's convention: a pillbox of radius R is sigma_px = R / sqrt(3) (0.924 +- 0.462 px)
     want = truth["catalogue_equivalent"]["defocus"]

@@ -108,7 +108,8 @@ def test_flicker_read_from_the_frame_levels_and_quiet_on_steady_light(recordings
 def test_flicker_from_the_second_generator_is_named_fitted_and_held_out(tmp_path):
     # 13 frames/s under 100 Hz light: the beat is |100 - 8 x 13| = 4 Hz; depth 0.08 sinc(0.3) = 0.0687
     rec = tmp_path / "fl.mcap"
-    truth = generate(Spec(effects={"illumination_flicker": {"modulation": 0.08, "exposure_s": 0.003}}, frames=200,
+    # 140 frames (10.8 s, 43 beats): depth +0.05 %, beat exact, fall 99.6 % (200 frames: -0.2 %, 98.8 %)
+    truth = generate(Spec(effects={"illumination_flicker": {"modulation": 0.08, "exposure_s": 0.003}}, frames=140,
                           fps=13.0, seed=44, width=320, height=240, radius_px=8.0), rec)
     want = truth["catalogue_equivalent"]["illumination_flicker"]
     d = diagnose_recording(rec)

@@ -61,9 +61,10 @@ TRUTH = {"vibration": {"sigma_x_px": 0.1, "sigma_y_px": 0.06, "band_hz": (0.5, 3
 @pytest.fixture(scope="module")
 def recording(tmp_path_factory):
     """A rolling shutter (100 us per row) over a band-pass mount vibration (0.5-3 Hz), one
-    recording for both diagnoses."""
+    recording for both diagnoses; 140 frames (against the mount's vibration: line time +1.7 %,
+    fall 94 %, `explained by rolling_shutter`; against the ideal baseline: +1.7 %, 97.5 %)."""
     rec = tmp_path_factory.mktemp("rs") / "rs.mcap"
-    generate(Spec(effects=TRUTH, frames=200, seed=41, width=320, height=240, radius_px=8.0), rec)
+    generate(Spec(effects=TRUTH, frames=140, seed=41, width=320, height=240, radius_px=8.0), rec)
     return rec
 
 
@@ -91,7 +92,7 @@ def test_rolling_shutter_against_a_baseline_with_the_mounts_vibration_named_firs
     """An engineer who knows the mount vibrates simulates it (``gap --baseline sim.yaml`` with
     a band-limited ``vibration``): what the simulator then lacks is the shutter alone."""
     vib = measured_mount_vibration(recording)
-    # measured: std 0.099 / 0.060 px, band 0.47-3.05 Hz (the truth 0.1 / 0.06, 0.5-3 Hz)
+    # measured: std 0.100 / 0.059 px, band 0.47-3.05 Hz (the truth 0.1 / 0.06, 0.5-3 Hz)
     assert abs(vib.sigma_x_px / 0.1 - 1) < 0.2 and 0.2 < vib.band_low_hz < 1.0 < 2.5 < vib.band_high_hz < 4.0, vib
     d = diagnose_recording(recording, effects=(vib,))
     assert d.diagnosis[0] == "rolling_shutter", d.verdict_text

@@ -40,6 +40,16 @@ class RollingShutter(Effect):
     rolling shutter, byte for byte. The scene's own pose motion is not resampled per row
     (poses are per frame).
 
+    Its place in a diagnosis: the shutter is the effect, a whole-frame motion its input, and
+    the gap model takes that input from the recording (its measured motion). The diagnosis
+    orders the effects it names by their share of the gap. Against a baseline without the
+    motion, the motion is itself unmodelled and the larger share (a 0.1 px vibration against
+    the ~0.005 px row lag of 100 us), so it is named first (``vibration, rolling_shutter``):
+    the order tells what to model first, and the shutter cannot be modelled without the
+    motion. Against a baseline that has the motion (``gap --baseline sim.yaml`` with the
+    mount's vibration; ``vibration``'s band-limited option for a mount's resonance) the
+    shutter is what is left, and it is named first (test/gap/test_rolling_shutter_gap.py).
+
     Moves: a feature's motion is delayed by ``line_time_s`` times its centre row, so
     features on different rows move with a phase lag ``2 pi f dr line_time_s`` at motion
     frequency ``f`` (their difference is a row-dependent shear); a shift during the frame
