@@ -44,10 +44,10 @@ class Vibration(Effect):
     sigma_x_px, sigma_y_px : float
         Stationary std per axis (px), >= 0.
     correlation_time_s : float
-        tau (s), >= 0; must be 0 with the band-limited option.
+        tau (s), >= 0; 0 with the band-limited option.
     band_low_hz, band_high_hz : float
-        The band-limited option's pass band (Hz), ``0 <= band_low_hz < band_high_hz``, below
-        half the frame rate; ``band_high_hz = 0`` (the default) is off.
+        The band-limited option's pass band (Hz), >= 0; band_low_hz < band_high_hz, below half
+        the frame rate; band_high_hz = 0 (the default) is off.
     """
 
     name: ClassVar[str] = "vibration"
