@@ -92,6 +92,9 @@ def test_band_limited_vibration_has_its_std_and_no_power_outside_the_band():
     assert p[f > 6.0].sum() / p.sum() > 0.05
     lp = E.Vibration(sigma_x_px=0.1, sigma_y_px=0.1, band_high_hz=1.0).frame_shifts(t, np.random.default_rng(2))
     assert abs(lp[:, 0].std() / 0.1 - 1) < 0.06                   # a low-pass (band_low_hz = 0)
+    # off, the option leaves the configuration a recording carries as it was (bags/ unchanged)
+    assert set(E.Vibration(0.01, 0.02, 0.3).to_dict()) == {"name", "sigma_x_px", "sigma_y_px", "correlation_time_s"}
+    assert v.to_dict()["band_high_hz"] == 3.0 and make_effect(**v.to_dict()) == v
     with pytest.raises(ParameterError, match="band_low_hz must be < band_high_hz"):
         E.Vibration(band_low_hz=3.0, band_high_hz=1.0)
     with pytest.raises(ParameterError, match="needs band_high_hz"):

@@ -78,6 +78,14 @@ class Vibration(Effect):
     def max_shift_px(self) -> float:
         return 6.0 * max(self.sigma_x_px, self.sigma_y_px)
 
+    def to_dict(self) -> dict:
+        """The fields, without the band-limited option's when it is off: a recording's
+        ``/ground_truth/config`` (and ``bags/``) stays byte-identical to before the option."""
+        d = super().to_dict()
+        if self.band_high_hz == 0 and self.band_low_hz == 0:
+            del d["band_low_hz"], d["band_high_hz"]
+        return d
+
     def band_filter(self, fps: float):
         """The band-limited option's filter at ``fps`` (second-order sections) and its output's
         stationary std for unit white input."""
