@@ -150,3 +150,23 @@ def test_bad_parameters_give_one_error_line(tmp_path, target_file, capsys, args,
     rc = main(base + args)
     err = capsys.readouterr().err.strip().splitlines()
     assert rc == 2 and len(err) == 1 and err[0].startswith("ERROR: ") and match in err[0]
+
+
+@pytest.mark.parametrize("preset", ["ideal", "camera_sync"])
+def test_the_committed_bags_come_back_from_their_command(tmp_path, preset):
+    """bags/README.md's command writes the committed recording again, record for record; the one
+    difference is the data section's CRC, which the writer fills in since after they were made."""
+    from mcap.records import DataEnd
+    from mcap.stream_reader import StreamReader
+
+    committed = Path(__file__).parents[2] / "bags" / f"{preset}.mcap"
+    again = tmp_path / f"{preset}.mcap"
+    assert main(["simulate", "--preset", preset, "--frames", "15", "--seed", "1", "--out", str(again)]) == 0
+
+    def records(p):
+        with open(p, "rb") as f:
+            return [r for r in StreamReader(f, skip_magic=False).records if not isinstance(r, DataEnd)]
+
+    old, new = records(committed), records(again)
+    assert len(old) == len(new) > 80 and all(a == b for a, b in zip(old, new))
+    assert committed.stat().st_size == again.stat().st_size

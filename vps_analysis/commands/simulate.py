@@ -129,7 +129,8 @@ def config_dict(args, sim: Simulator, preset: str) -> dict:
         "target": s.target.to_dict(),
         "fps": s.fps,
         "levels_8bit": list(s.levels),
-        "blur_sigma_px": s.blur_sigma_px,
+        # written only when there is a blur, so recordings without one (bags/) keep their bytes
+        **({"blur_sigma_px": s.blur_sigma_px} if s.blur_sigma_px else {}),
         "encoding": args.encoding,
         "start_ns": START_NS,
         "topics": {TOPIC_IMAGE: "sensor_msgs/msg/Image", TOPIC_INFO: "sensor_msgs/msg/CameraInfo",
