@@ -25,7 +25,8 @@ import time
 import numba
 import numpy as np
 
-__all__ = ["cut_strip", "cut_windows", "measure_level", "outlines", "own_levels", "warm_up"]
+__all__ = ["cut_strip", "cut_windows", "measure_level", "outlines", "own_levels", "pose_rounds", "refine_lm",
+           "warm_up"]
 
 
 def _jit(fn):
@@ -396,4 +397,322 @@ def warm_up() -> float:
         cut_strip(g, 2, 10, 100, True, rects)
         own_levels(g, rects[0], 6, 100, True)
     outlines(np.zeros((4, 2), np.int32), np.array([4], np.int64))
+    g = np.arange(4.0)
+    obj = np.stack([g % 2 * 0.1, g // 2 * 0.1, 0 * g], axis=1)
+    rot, t = np.eye(3), np.array([0.0, 0.0, 1.0])
+    ideal = obj[:, :2] * 500.0 + 100.0
+    pose_rounds(500.0, 500.0, 100.0, 100.0, rot, t, obj, ideal, 0.01, True, True, 10, 1e-7, 1e-7)
     return time.perf_counter() - t0
+
+
+# ---------------------------------------------------------------------------------------
+# The pose round (no lens distortion): pinhole projection, the tilt bias, the Jacobian and
+# Levenberg-Marquardt, for vps_centroid.pose. Written by hand: OpenCV's solvePnPRefineLM
+# is the library solver, but one call per round plus the numpy tilt bias, Jacobian and
+# normal matrix around it cost ~1 ms of Python call overhead per frame for 36 points.
+# Unlike the extraction kernels above these are float computations in another order than
+# the numpy/OpenCV code they replace, so they agree with it to the solver's stopping rule,
+# not to the bit (test/core/test_pose_kernel.py).
+
+@_jit
+def _project(fx, fy, cx, cy, rot, t, obj, out):
+    """Ideal pinhole pixels of the target points ``obj`` (N, 3) at (rot, t) into ``out`` (N, 2)."""
+    for k in range(obj.shape[0]):
+        px, py, pz = obj[k, 0], obj[k, 1], obj[k, 2]
+        x = rot[0, 0] * px + rot[0, 1] * py + rot[0, 2] * pz + t[0]
+        y = rot[1, 0] * px + rot[1, 1] * py + rot[1, 2] * pz + t[1]
+        z = rot[2, 0] * px + rot[2, 1] * py + rot[2, 2] * pz + t[2]
+        out[k, 0] = fx * x / z + cx
+        out[k, 1] = fy * y / z + cy
+
+
+@_jit
+def _tilt(fx, fy, rot, t, obj, radius, out):
+    """:func:`vps_centroid.tilt.tilt_bias_px` into ``out`` (N, 2): with ``H = K [r1 r2 tc]``
+    (tc = R c + t) the conic's centre is ``H (d * H[2, :])``, d = (1, 1, -1 / r^2) (the dual
+    conic applied to the line at infinity), i.e. the projection of ``X0 = r1 r1z + r2 r2z -
+    tc tcz / r^2``, less the projection of tc (cx, cy cancel)."""
+    ir2 = 1.0 / (radius * radius)
+    for k in range(obj.shape[0]):
+        px, py, pz = obj[k, 0], obj[k, 1], obj[k, 2]
+        x = rot[0, 0] * px + rot[0, 1] * py + rot[0, 2] * pz + t[0]
+        y = rot[1, 0] * px + rot[1, 1] * py + rot[1, 2] * pz + t[1]
+        z = rot[2, 0] * px + rot[2, 1] * py + rot[2, 2] * pz + t[2]
+        a, b, s = rot[2, 0], rot[2, 1], -z * ir2
+        x0 = rot[0, 0] * a + rot[0, 1] * b + x * s
+        y0 = rot[1, 0] * a + rot[1, 1] * b + y * s
+        z0 = rot[2, 0] * a + rot[2, 1] * b + z * s
+        out[k, 0] = fx * (x0 / z0 - x / z)
+        out[k, 1] = fy * (y0 / z0 - y / z)
+
+
+@_jit
+def _jacobian(fx, fy, rot, t, obj, jac):
+    """:func:`vps_centroid.pose.pose_jacobian` into ``jac`` (N, 2, 6): d(ideal px)/d(dt, dtheta),
+    ``R' = exp([dtheta]x) R``, ``t' = t + dt``; d(R X)/d(dtheta) = -[R X]x."""
+    for k in range(obj.shape[0]):
+        px, py, pz = obj[k, 0], obj[k, 1], obj[k, 2]
+        rx = rot[0, 0] * px + rot[0, 1] * py + rot[0, 2] * pz
+        ry = rot[1, 0] * px + rot[1, 1] * py + rot[1, 2] * pz
+        rz = rot[2, 0] * px + rot[2, 1] * py + rot[2, 2] * pz
+        x, y, z = rx + t[0], ry + t[1], rz + t[2]
+        a, c = fx / z, -fx * x / (z * z)          # row 0: (a, 0, c)
+        b, e = fy / z, -fy * y / (z * z)          # row 1: (0, b, e)
+        jac[k, 0, 0], jac[k, 0, 1], jac[k, 0, 2] = a, 0.0, c
+        jac[k, 1, 0], jac[k, 1, 1], jac[k, 1, 2] = 0.0, b, e
+        # dproj @ -[r]x, -[r]x = [[0, rz, -ry], [-rz, 0, rx], [ry, -rx, 0]]
+        jac[k, 0, 3] = c * ry
+        jac[k, 0, 4] = a * rz - c * rx
+        jac[k, 0, 5] = -a * ry
+        jac[k, 1, 3] = -b * rz + e * ry
+        jac[k, 1, 4] = -e * rx
+        jac[k, 1, 5] = b * rx
+
+
+@_jit
+def _normal(jac, res, nm, g):
+    """``nm = A^T A`` (6, 6) and ``g = A^T res`` (6,) for A = jac (N, 2, 6) as (2N, 6)."""
+    for i in range(6):
+        g[i] = 0.0
+        for j in range(6):
+            nm[i, j] = 0.0
+    for k in range(jac.shape[0]):
+        for a in range(2):
+            r = res[k, a]
+            for i in range(6):
+                ji = jac[k, a, i]
+                g[i] += ji * r
+                for j in range(i, 6):
+                    nm[i, j] += ji * jac[k, a, j]
+    for i in range(6):
+        for j in range(i):
+            nm[i, j] = nm[j, i]
+
+
+@_jit
+def _cholesky(nm, lam, low):
+    """Cholesky factor of ``nm + lam diag(nm)`` into ``low``; False when not positive definite."""
+    for i in range(6):
+        for j in range(i + 1):
+            s = nm[i, j] + (lam * nm[i, i] if i == j else 0.0)
+            for m in range(j):
+                s -= low[i, m] * low[j, m]
+            if i == j:
+                if not s > 0.0:
+                    return False
+                low[i, i] = math.sqrt(s)
+            else:
+                low[i, j] = s / low[j, j]
+        for j in range(i + 1, 6):
+            low[i, j] = 0.0
+    return True
+
+
+@_jit
+def _solve(low, b, x):
+    """x = (L L^T)^-1 b."""
+    for i in range(6):
+        s = b[i]
+        for m in range(i):
+            s -= low[i, m] * x[m]
+        x[i] = s / low[i, i]
+    for i in range(5, -1, -1):
+        s = x[i]
+        for m in range(i + 1, 6):
+            s -= low[m, i] * x[m]
+        x[i] = s / low[i, i]
+
+
+@_jit
+def _rotate(rot, w, out):
+    """``out = exp([w]x) rot`` (Rodrigues' formula)."""
+    th = math.sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2])
+    if th < 1e-300:
+        for i in range(3):
+            for j in range(3):
+                out[i, j] = rot[i, j]
+        return
+    kx, ky, kz = w[0] / th, w[1] / th, w[2] / th
+    s, c = math.sin(th), math.cos(th)
+    v = 1.0 - c
+    e = np.empty((3, 3))
+    e[0, 0], e[0, 1], e[0, 2] = c + kx * kx * v, kx * ky * v - kz * s, kx * kz * v + ky * s
+    e[1, 0], e[1, 1], e[1, 2] = ky * kx * v + kz * s, c + ky * ky * v, ky * kz * v - kx * s
+    e[2, 0], e[2, 1], e[2, 2] = kz * kx * v - ky * s, kz * ky * v + kx * s, c + kz * kz * v
+    for i in range(3):
+        for j in range(3):
+            out[i, j] = e[i, 0] * rot[0, j] + e[i, 1] * rot[1, j] + e[i, 2] * rot[2, j]
+
+
+@_jit
+def _cost(fx, fy, cx, cy, rot, t, obj, target, proj, res):
+    """Sum of squared residuals ``target - projection`` (res, proj (N, 2) filled)."""
+    _project(fx, fy, cx, cy, rot, t, obj, proj)
+    s = 0.0
+    for k in range(obj.shape[0]):
+        for a in range(2):
+            r = target[k, a] - proj[k, a]
+            res[k, a] = r
+            s += r * r
+    return s
+
+
+@_jit
+def refine_lm(fx, fy, cx, cy, rot, t, obj, target, max_steps):
+    """Levenberg-Marquardt on the reprojection error of ``target`` (N, 2 ideal px) from (rot,
+    t), in the Jacobian's parameters (dt, dtheta): the minimum ``solvePnPRefineLM`` finds, in
+    place. Gauss-Newton steps (lambda = 0) while they lower the cost; a step that raises it is
+    retried with damping lambda diag(A^T A). Stops when a step moves the pose by less than
+    1e-13 (m and rad: the float64 floor of a pose ~1 m away) or after ``max_steps``.
+    Returns the number of steps taken, -1 when no step could be taken (singular)."""
+    n = obj.shape[0]
+    proj = np.empty((n, 2))
+    res = np.empty((n, 2))
+    jac = np.empty((n, 2, 6))
+    nm = np.empty((6, 6))
+    g = np.empty(6)
+    low = np.empty((6, 6))
+    d = np.empty(6)
+    r2 = np.empty((3, 3))
+    t2 = np.empty(3)
+    cost = _cost(fx, fy, cx, cy, rot, t, obj, target, proj, res)
+    lam = 0.0
+    steps = 0
+    while steps < max_steps:
+        _jacobian(fx, fy, rot, t, obj, jac)
+        _normal(jac, res, nm, g)
+        done = False
+        while True:
+            if not _cholesky(nm, lam, low):
+                if lam == 0.0:
+                    lam = 1e-9
+                    continue
+                return -1
+            _solve(low, g, d)
+            t2[0], t2[1], t2[2] = t[0] + d[0], t[1] + d[1], t[2] + d[2]
+            _rotate(rot, d[3:], r2)
+            small = (math.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]) < 1e-13
+                     and math.sqrt(d[3] * d[3] + d[4] * d[4] + d[5] * d[5]) < 1e-13)
+            c2 = _cost(fx, fy, cx, cy, r2, t2, obj, target, proj, res)
+            if c2 <= cost:
+                cost = c2                  # res now holds this pose's residuals
+                for i in range(3):
+                    t[i] = t2[i]
+                    for j in range(3):
+                        rot[i, j] = r2[i, j]
+                lam = 0.0 if lam <= 1e-9 else 0.1 * lam
+                done = small
+                break
+            if small:                      # a step at the float floor that does not lower the cost
+                done = True
+                break
+            lam = 1e-9 if lam == 0.0 else 10.0 * lam
+            if lam > 1e9:
+                done = True
+                break
+        steps += 1
+        if done:
+            break
+    return steps
+
+
+@_jit
+def _angle(a, b):
+    s = 0.0
+    for i in range(3):
+        for j in range(3):
+            s += a[i, j] * b[i, j]
+    return math.acos(min(max((s - 1.0) / 2.0, -1.0), 1.0))
+
+
+@_jit
+def pose_rounds(fx, fy, cx, cy, rot, t, obj, ideal, radius, tilt, refine_first, max_iterations,
+                tol_m, tol_rad):
+    """:func:`vps_centroid.pose._rounds` without distortion, in one call: the rounds of
+    refinement (``refine_lm``) on ``ideal - tilt bias`` and of the bias recomputed at the new
+    pose, with ``_rounds``' stopping rule (a pose change under the tolerance, or a predicted
+    next step under half of it). ``rot`` (3, 3), ``t`` (3,) the start, updated in place.
+
+    Returns (status, rounds, converged, corrected (N, 2), b_t (N, 2), residuals (N, 2), rms,
+    jac (N, 2, 6) and (A^T A)^-1 (6, 6) at the final pose). status: 0 ok, 1 non-finite,
+    2 singular normal matrix, 3 diverged (non-finite pose), 4 behind the camera."""
+    n = obj.shape[0]
+    b_t = np.zeros((n, 2))
+    corrected = ideal.copy()
+    c2 = np.empty((n, 2))
+    bt2 = np.empty((n, 2))
+    jac = np.empty((n, 2, 6))
+    nm = np.empty((6, 6))
+    g = np.empty(6)
+    low = np.empty((6, 6))
+    step = np.empty(6)
+    ninv = np.full((6, 6), np.nan)
+    res = np.empty((n, 2))
+    r_old = np.empty((3, 3))
+    it = 1
+    converged = not tilt
+    if refine_first:
+        refine_lm(fx, fy, cx, cy, rot, t, obj, ideal, 50)
+        if not (np.all(np.isfinite(rot)) and np.all(np.isfinite(t))):
+            return 3, it, False, corrected, b_t, res, np.nan, jac, ninv
+    if not converged and it < max_iterations and t[2] > 0:
+        _tilt(fx, fy, rot, t, obj, radius, b_t)
+        for k in range(n):
+            corrected[k, 0] = ideal[k, 0] - b_t[k, 0]
+            corrected[k, 1] = ideal[k, 1] - b_t[k, 1]
+    while not converged and it < max_iterations:
+        if t[2] <= 0:
+            break
+        r_old[:] = rot
+        t0, t1, t2 = t[0], t[1], t[2]
+        refine_lm(fx, fy, cx, cy, rot, t, obj, corrected, 50)
+        if not (np.all(np.isfinite(rot)) and np.all(np.isfinite(t)) and np.all(np.isfinite(corrected))):
+            return 1, it, False, corrected, b_t, res, np.nan, jac, ninv
+        dr = _angle(rot, r_old)
+        dt = math.sqrt((t[0] - t0) ** 2 + (t[1] - t1) ** 2 + (t[2] - t2) ** 2)
+        it += 1
+        converged = dr < tol_rad and dt < tol_m
+        if converged or it >= max_iterations or t[2] <= 0:
+            break
+        _tilt(fx, fy, rot, t, obj, radius, bt2)
+        for k in range(n):
+            c2[k, 0] = ideal[k, 0] - bt2[k, 0]
+            c2[k, 1] = ideal[k, 1] - bt2[k, 1]
+        if not np.all(np.isfinite(c2)):
+            return 1, it, False, corrected, b_t, res, np.nan, jac, ninv
+        # the next refinement's step to first order: (A^T A)^-1 A^T (c2 - corrected)
+        _jacobian(fx, fy, rot, t, obj, jac)
+        for k in range(n):
+            res[k, 0] = c2[k, 0] - corrected[k, 0]
+            res[k, 1] = c2[k, 1] - corrected[k, 1]
+        _normal(jac, res, nm, g)
+        if not _cholesky(nm, 0.0, low):
+            return 2, it, False, corrected, b_t, res, np.nan, jac, ninv
+        _solve(low, g, step)
+        corrected[:] = c2
+        b_t[:] = bt2
+        converged = (math.sqrt(step[3] ** 2 + step[4] ** 2 + step[5] ** 2) < 0.5 * tol_rad
+                     and math.sqrt(step[0] ** 2 + step[1] ** 2 + step[2] ** 2) < 0.5 * tol_m)
+    if not (np.all(np.isfinite(rot)) and np.all(np.isfinite(t))):
+        return 3, it, False, corrected, b_t, res, np.nan, jac, ninv
+    if t[2] <= 0:
+        return 4, it, False, corrected, b_t, res, np.nan, jac, ninv
+    proj = np.empty((n, 2))
+    chi2 = _cost(fx, fy, cx, cy, rot, t, obj, corrected, proj, res)
+    _jacobian(fx, fy, rot, t, obj, jac)
+    _normal(jac, res, nm, g)
+    if _cholesky(nm, 0.0, low):
+        e = np.zeros(6)
+        col = np.empty(6)
+        for j in range(6):
+            e[:] = 0.0
+            e[j] = 1.0
+            _solve(low, e, col)
+            for i in range(6):
+                ninv[i, j] = col[i]
+        for i in range(6):                 # exactly symmetric, as np.linalg.inv of A^T A nearly is
+            for j in range(i):
+                v = 0.5 * (ninv[i, j] + ninv[j, i])
+                ninv[i, j] = v
+                ninv[j, i] = v
+    return 0, it, converged, corrected, b_t, res, math.sqrt(chi2 / n), jac, ninv

@@ -388,7 +388,10 @@ def estimate_pose(identification, target: Target, camera: CameraModel | None,
     obj = obj_all.reshape(-1, 1, 3)
     compensate = opts.compensate_tilt or (opts.compensate_distortion and distorted)
     result = None
-    if initial is not None and np.all(np.isfinite(initial.translation_m)) and initial.translation_m[2] > 0:
+    if not distorted:
+        # no lens distortion: the whole round in one compiled call (vps_centroid._kernels)
+        result = _rounds_ideal(initial, ideal, obj, obj_all, K, camera, target, opts)
+    elif initial is not None and np.all(np.isfinite(initial.translation_m)) and initial.translation_m[2] > 0:
         # warm start (tracking): the pose-and-correction rounds start at the last pose (its
         # corrections, one refinement per round); kept when it lands on the points
         r0 = initial.rvec.reshape(3, 1)
@@ -399,7 +402,7 @@ def estimate_pose(identification, target: Target, camera: CameraModel | None,
                          opts, compensate, distorted)
         if isinstance(result, str) or not result[5] <= 1.0:
             result = None
-    if result is None:
+    if result is None and distorted:
         start = _initial_pose(obj, ideal.reshape(-1, 1, 2), K)
         if isinstance(start, str):
             return PoseEstimate.failed(start, ids)
@@ -467,6 +470,58 @@ def estimate_pose(identification, target: Target, camera: CameraModel | None,
     cov = 0.5 * (cov + cov.T)
     return PoseEstimate(pose, cov, rms, sigma, source, ids, corrected, res, it, bool(converged), None,
                         b_t, b_d, 0.5 * (floor + floor.T), sq)
+
+
+_ROUND_FAILED = {1: "pose and correction did not converge (non-finite)",
+                 2: "pose is unobservable from these features (singular normal matrix)",
+                 3: "PnP refinement diverged", 4: "PnP put the target behind the camera"}
+
+
+def _frozen_pose(rot: np.ndarray, t: np.ndarray) -> Pose:
+    """A Pose of a rotation matrix the solver built (products of exact rotations: Pose's own
+    checks cannot fail, skipped on the per-frame path)."""
+    rot.setflags(write=False)
+    t.setflags(write=False)
+    pose = object.__new__(Pose)
+    object.__setattr__(pose, "rotation", rot)
+    object.__setattr__(pose, "translation_m", t)
+    return pose
+
+
+def _rounds_ideal(initial, ideal, obj, obj_all, K, camera, target, opts):
+    """``_rounds`` for a camera without distortion, in one call of the compiled kernel
+    (:func:`vps_centroid._kernels.pose_rounds`: Levenberg-Marquardt, the tilt bias, the
+    Jacobian and the normal matrix, in place of ``solvePnPRefineLM`` + ``tilt_bias_px`` +
+    ``pose_jacobian`` + ``_project_ideal``). From ``initial`` (a warm start, kept when it
+    ends within 1 px RMS of the points) or else IPPE's pose: ``_rounds``' result, or a
+    string saying why there is none."""
+    from . import _kernels
+
+    fx, fy, cx, cy = camera.fx, camera.fy, camera.cx, camera.cy
+    tilt = bool(opts.compensate_tilt)
+    starts = []
+    if initial is not None and np.all(np.isfinite(initial.translation_m)) and initial.translation_m[2] > 0:
+        starts.append((initial.rotation, initial.translation_m, not tilt, True))
+    starts.append((None, None, True, False))
+    for rot0, t0, refine_first, warm in starts:
+        if rot0 is None:
+            start = _initial_pose(obj, ideal.reshape(-1, 1, 2), K)
+            if isinstance(start, str):
+                return start
+            rot0, t0 = cv2.Rodrigues(start[0].reshape(3))[0], start[1].reshape(3)
+        rot = np.array(rot0, np.float64)
+        t = np.array(t0, np.float64).reshape(3)
+        status, it, converged, corrected, b_t, res, rms, jac, ninv = _kernels.pose_rounds(
+            fx, fy, cx, cy, rot, t, obj_all, ideal, float(target.radius_m), tilt, refine_first,
+            opts.max_iterations, float(opts.tolerance_m), float(opts.tolerance_rad))
+        if warm and (status != 0 or not rms <= 1.0):
+            continue
+        if status != 0:
+            return _ROUND_FAILED[status]
+        pose = _frozen_pose(rot, t)
+        at = (pose, jac, ninv) if np.all(np.isfinite(ninv)) else None
+        return pose, corrected, b_t, np.zeros_like(b_t), res, rms, it, bool(converged), at
+    return "PnP found no pose"
 
 
 def _rounds(rvec, tvec, pose, raw, ideal, obj, obj_all, K, camera, target, opts, compensate, distorted):
