@@ -25,8 +25,8 @@ import time
 import numba
 import numpy as np
 
-__all__ = ["cut_strip", "cut_windows", "measure_level", "outlines", "own_levels", "pose_rounds", "refine_lm",
-           "warm_up"]
+__all__ = ["circle_areas", "cut_strip", "cut_windows", "measure_level", "median_nn_distance", "nearest",
+           "outlines", "own_levels", "pose_rounds", "refine_lm", "warm_up"]
 
 
 def _jit(fn):
@@ -402,6 +402,9 @@ def warm_up() -> float:
     rot, t = np.eye(3), np.array([0.0, 0.0, 1.0])
     ideal = obj[:, :2] * 500.0 + 100.0
     pose_rounds(500.0, 500.0, 100.0, 100.0, rot, t, obj, ideal, 0.01, True, True, 10, 1e-7, 1e-7)
+    nearest(ideal, ideal)
+    median_nn_distance(ideal)
+    circle_areas(500.0, 500.0, 100.0, 100.0, rot, t, obj, obj)
     return time.perf_counter() - t0
 
 
@@ -716,3 +719,84 @@ def pose_rounds(fx, fy, cx, cy, rot, t, obj, ideal, radius, tilt, refine_first, 
                 ninv[i, j] = v
                 ninv[j, i] = v
     return 0, it, converged, corrected, b_t, res, math.sqrt(chi2 / n), jac, ninv
+
+
+# ---------------------------------------------------------------------------------------
+# Per-frame checks of the tracked pose (identify.reidentify, consistency.check_pose): the
+# numpy code built (K, N, 2) difference arrays and reduced them; these loops do the same
+# IEEE operations per pair (dx * dx + dy * dy, first minimum kept as np.argmin does, numpy's
+# median of the sorted values), so their results are numpy's to the bit.
+
+@_jit
+def nearest(a, b):
+    """For each row of ``a`` (K, 2) the index of the nearest row of ``b`` (N, 2) (the first
+    of equals, as ``np.argmin``) and the squared distance: (j (K,) int64, d2 (K,))."""
+    k, n = a.shape[0], b.shape[0]
+    j = np.empty(k, np.int64)
+    d2 = np.empty(k)
+    for i in range(k):
+        best = np.inf
+        arg = 0
+        for m in range(n):
+            dx = a[i, 0] - b[m, 0]
+            dy = a[i, 1] - b[m, 1]
+            d = dx * dx + dy * dy
+            if d < best:
+                best = d
+                arg = m
+        j[i] = arg
+        d2[i] = best
+    return j, d2
+
+
+@_jit
+def median_nn_distance(p):
+    """``np.median`` of each point's distance to its nearest other point, ``p`` (N >= 2, 2)."""
+    n = p.shape[0]
+    nn = np.empty(n)
+    for i in range(n):
+        best = np.inf
+        for m in range(n):
+            if m == i:
+                continue
+            dx = p[i, 0] - p[m, 0]
+            dy = p[i, 1] - p[m, 1]
+            d = dx * dx + dy * dy
+            if d < best:
+                best = d
+        nn[i] = math.sqrt(best)
+    nn.sort()
+    h = n // 2
+    if n % 2:
+        return nn[h]
+    return (nn[h - 1] + nn[h]) / 2.0
+
+
+@_jit
+def circle_areas(fx, fy, cx, cy, rot, t, centres, ring):
+    """:func:`vps_centroid.consistency.projected_circle_areas_px` without distortion: each
+    circle's boundary (``centres`` (K, 3) + ``ring`` (n, 3)) projected through the pinhole, its
+    polygon area (px^2); all NaN when a point is not in front of the camera."""
+    k, n = centres.shape[0], ring.shape[0]
+    out = np.empty(k)
+    xs = np.empty(n)
+    ys = np.empty(n)
+    for c in range(k):
+        for m in range(n):
+            px = centres[c, 0] + ring[m, 0]
+            py = centres[c, 1] + ring[m, 1]
+            pz = centres[c, 2] + ring[m, 2]
+            x = rot[0, 0] * px + rot[0, 1] * py + rot[0, 2] * pz + t[0]
+            y = rot[1, 0] * px + rot[1, 1] * py + rot[1, 2] * pz + t[1]
+            z = rot[2, 0] * px + rot[2, 1] * py + rot[2, 2] * pz + t[2]
+            if not z > 0:
+                out[:] = np.nan
+                return out
+            xs[m] = x / z * fx + cx
+            ys[m] = y / z * fy + cy
+        s = 0.0
+        for m in range(n):
+            m1 = m + 1 if m + 1 < n else 0
+            s += xs[m] * ys[m1] - xs[m1] * ys[m]
+        out[c] = 0.5 * abs(s)
+    return out

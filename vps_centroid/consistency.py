@@ -79,6 +79,13 @@ def projected_circle_areas_px(camera, pose, centres_m: np.ndarray, radius_m: flo
     """(K,) areas (raw px^2) of the target's circles as the camera sees them: each
     circle's boundary (``n`` points, in the target plane) projected through the lens."""
     c = np.asarray(centres_m, np.float64).reshape(-1, 3)
+    if not camera.has_distortion:       # the pinhole: one compiled call (the same sums, in a loop)
+        from . import _kernels
+
+        return _kernels.circle_areas(camera.fx, camera.fy, camera.cx, camera.cy,
+                                     np.ascontiguousarray(pose.rotation, np.float64),
+                                     np.ascontiguousarray(pose.translation_m, np.float64),
+                                     np.ascontiguousarray(c), _ring(float(radius_m), int(n)))
     pts = (c[:, None, :] + _ring(float(radius_m), int(n))[None]).reshape(-1, 3)
     cam_pts = pts @ pose.rotation.T + pose.translation_m
     if not np.all(cam_pts[:, 2] > 0):

@@ -830,11 +830,10 @@ def reidentify(features, previous: Identification, *, tolerance: float = 0.25) -
     if n_in > 400:
         d, j = cKDTree(pts).query(previous.image_xy, k=1)
         d2 = d * d
-    else:       # a target's worth of points: all pairs at once (cheaper than building a tree)
-        diff = previous.image_xy[:, None, :] - pts[None, :, :]
-        dd = np.einsum("kna,kna->kn", diff, diff)
-        j = np.argmin(dd, axis=1)
-        d2 = dd[np.arange(k), j]
+    else:       # a target's worth of points: all pairs, compiled (cheaper than building a tree)
+        from . import _kernels
+
+        j, d2 = _kernels.nearest(np.ascontiguousarray(previous.image_xy, np.float64), np.ascontiguousarray(pts))
     if not np.all(d2 <= (tolerance * previous.spacing_px) ** 2) or len(np.unique(j)) != k:
         return None
     if hollow is not None and len(hollow) == n_in and np.any(np.asarray(hollow, bool)[j]):
@@ -847,9 +846,8 @@ def reidentify(features, previous: Identification, *, tolerance: float = 0.25) -
     elif len(p) > 400:
         spacing = float(np.median(cKDTree(p).query(p, k=2)[0][:, 1]))
     else:       # the median distance to each point's nearest neighbour
-        diff = p[:, None, :] - p[None, :, :]
-        dd = np.einsum("kna,kna->kn", diff, diff)
-        np.fill_diagonal(dd, np.inf)
-        spacing = float(np.median(np.sqrt(dd.min(axis=1))))
+        from . import _kernels
+
+        spacing = float(_kernels.median_nn_distance(np.ascontiguousarray(p)))
     return Identification(previous.ids, pts[j], j, None, previous.resolved_by, spacing, n_in - k, (),
                           previous.markers)

@@ -137,3 +137,40 @@ def test_kernel_failures_give_reasons():
     nan = raw.copy()
     nan[:] = np.nan
     assert estimate_pose(IDS, T, CAM, image_xy=nan).reason.startswith("only 0 identified")
+
+
+def test_reidentify_kernels_equal_numpy_to_the_bit():
+    rng = np.random.default_rng(3)
+    for n in (2, 3, 36, 37, 120):
+        p = rng.uniform(0, 640, (n, 2))
+        p[n // 2] = p[0]                                      # a tie: the first is kept
+        q = p[rng.permutation(n)[: max(1, n - 3)]] + rng.normal(0, 0.5, (max(1, n - 3), 2))
+        diff = q[:, None, :] - p[None, :, :]
+        dd = np.einsum("kna,kna->kn", diff, diff)
+        j, d2 = _kernels.nearest(q, p)
+        assert np.array_equal(j, np.argmin(dd, axis=1)) and np.array_equal(d2, dd[np.arange(len(q)), j])
+        diff = p[:, None, :] - p[None, :, :]
+        dd = np.einsum("kna,kna->kn", diff, diff)
+        np.fill_diagonal(dd, np.inf)
+        assert _kernels.median_nn_distance(p) == float(np.median(np.sqrt(dd.min(axis=1))))
+
+
+@pytest.mark.parametrize("n", [16, 64])
+def test_circle_areas_kernel_equals_numpy(n):
+    from vps_centroid.consistency import _ring
+
+    truth, _ = _view(50, 0)
+    c = T.points()
+    pts = (c[:, None, :] + _ring(T.radius_m, n)[None]).reshape(-1, 3)
+    cam_pts = pts @ truth.rotation.T + truth.translation_m
+    px = (cam_pts[:, :2] / cam_pts[:, 2:3] * (CAM.fx, CAM.fy) + (CAM.cx, CAM.cy)).reshape(len(c), n, 2)
+    x, y = px[..., 0], px[..., 1]
+    want = 0.5 * np.abs(np.sum(x * np.roll(y, -1, axis=1) - np.roll(x, -1, axis=1) * y, axis=1))
+    got = _kernels.circle_areas(CAM.fx, CAM.fy, CAM.cx, CAM.cy, truth.rotation, truth.translation_m, c,
+                                _ring(T.radius_m, n))
+    # a sum of n cross products of ~1e3 px coordinates (~1e6 each, cancelling to the ~1e3 px^2
+    # area) in another order: n x eps x 1e6 ~ 1e-8 px^2 of ~1e3, 1e-10 relative
+    assert np.allclose(got, want, rtol=1e-10, atol=0)
+    behind = _kernels.circle_areas(CAM.fx, CAM.fy, CAM.cx, CAM.cy, truth.rotation, -truth.translation_m, c,
+                                   _ring(T.radius_m, n))
+    assert np.all(np.isnan(behind))
