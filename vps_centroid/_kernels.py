@@ -26,7 +26,7 @@ import numba
 import numpy as np
 
 __all__ = ["circle_areas", "cut_strip", "cut_windows", "measure_level", "median_nn_distance", "nearest",
-           "outlines", "own_levels", "pose_rounds", "refine_lm", "warm_up"]
+           "outlines", "own_levels", "pose_rounds", "quantization_sandwich", "refine_lm", "warm_up"]
 
 
 def _jit(fn):
@@ -405,6 +405,7 @@ def warm_up() -> float:
     nearest(ideal, ideal)
     median_nn_distance(ideal)
     circle_areas(500.0, 500.0, 100.0, 100.0, rot, t, obj, obj)
+    quantization_sandwich(np.zeros((2, 2, 16)), 4, ideal, np.zeros((6, 8)))
     return time.perf_counter() - t0
 
 
@@ -799,4 +800,33 @@ def circle_areas(fx, fy, cx, cy, rot, t, centres, ring):
             m1 = m + 1 if m + 1 < n else 0
             s += xs[m] * ys[m1] - xs[m1] * ys[m]
         out[c] = 0.5 * abs(s)
+    return out
+
+
+@_jit
+def quantization_sandwich(ac, n, xy, g):
+    """``g Q g^T`` (6, 6) for the quantization covariance Q (2K, 2K) of
+    :func:`vps_centroid.quantization.quantization_covariance` (table ``ac`` (2, 2, n * n),
+    circles ``xy`` (K, 2)) and ``g`` (6, 2K), without building Q: ``Q[2k + a, 2l + b] =
+    ac[a, b, iy n + ix]`` with ``ix = rint((x_l - x_k) n) mod n`` (likewise iy)."""
+    k = xy.shape[0]
+    m = g.shape[0]
+    tmp = np.zeros((2 * k, m))           # Q g^T
+    for p in range(k):
+        for q in range(k):
+            ix = np.int64(np.rint((xy[q, 0] - xy[p, 0]) * n)) % n
+            iy = np.int64(np.rint((xy[q, 1] - xy[p, 1]) * n)) % n
+            idx = iy * n + ix
+            for a in range(2):
+                for b in range(2):
+                    v = ac[a, b, idx]
+                    for j in range(m):
+                        tmp[2 * p + a, j] += v * g[j, 2 * q + b]
+    out = np.zeros((m, m))
+    for i in range(m):
+        for j in range(m):
+            s = 0.0
+            for r in range(2 * k):
+                s += g[i, r] * tmp[r, j]
+            out[i, j] = s
     return out

@@ -445,13 +445,11 @@ def estimate_pose(identification, target: Target, camera: CameraModel | None,
     floor = np.zeros((6, 6))
     sq = 0.0
     if opts.quantization_floor and quantization is not None:
-        from .quantization import quantization_covariance
+        from .quantization import quantization_floor
 
         q_est, q_r, q_c = quantization
-        qcov = quantization_covariance(q_est, q_r, raw, q_c)                     # (2N, 2N) raw px^2
-        sq = float(np.sqrt(np.mean(np.diag(qcov))))
-        g = ninv @ h
-        floor = g @ qcov @ g.T
+        # g Q g^T for the (2N, 2N) raw px^2 quantization covariance Q (quantization_covariance)
+        floor, sq = quantization_floor(q_est, q_r, raw, ninv @ h, q_c)
     if opts.target_tolerance_m > 0:
         # circle k off by dX (in the target plane) moves its ideal point by J_X dX, J_X = d/dt R[:, :2];
         # the weighted least squares maps that through G = N^-1 A^T W

@@ -25,7 +25,7 @@ from .errors import ParameterError
 from .extract import ESTIMATORS, estimate_windows
 from .sim.render import RENDER_MODES, disc_coverage_stack
 
-__all__ = ["quantization_errors", "sigma_q_px", "subpixel_offsets", "quantization_covariance", "prefetch",
+__all__ = ["quantization_floor", "quantization_errors", "sigma_q_px", "subpixel_offsets", "quantization_covariance", "prefetch",
            "warm_up"]
 
 
@@ -165,6 +165,27 @@ def quantization_covariance(estimator: str, radius_px: float, xy_px, contrast_le
     k = len(xy)
     out = ac.reshape(2, 2, n * n)[:, :, (iy * n + ix).ravel()].reshape(2, 2, k, k)    # [a, b, k, l]
     return out.transpose(2, 0, 3, 1).reshape(2 * k, 2 * k)
+
+
+def quantization_floor(estimator: str, radius_px: float, xy_px, g: np.ndarray, contrast_levels: float | None = None
+                       ) -> tuple[np.ndarray, float]:
+    """``(g Q g^T, sigma_q)`` for Q = :func:`quantization_covariance` (same arguments) and a
+    linear map ``g`` (m, 2K) of the centroids (the pose's least squares), in one compiled call
+    that does not build the (2K, 2K) Q; sigma_q is the rms of Q's diagonal (all equal:
+    the table at zero offset)."""
+    from . import _kernels
+
+    if estimator not in ESTIMATORS:
+        raise ParameterError(f"estimator must be one of {ESTIMATORS}, got {estimator!r}")
+    r = float(radius_px)
+    if not (math.isfinite(r) and 0.5 <= r <= 500):
+        raise ParameterError(f"radius must be in [0.5, 500] px, got {radius_px!r}")
+    c = None if contrast_levels is None else max(1, int(round(abs(float(contrast_levels)))))
+    ac = _autocorrelation(estimator, round(r * 4) / 4, c)
+    n = ac.shape[-1]
+    xy = np.ascontiguousarray(xy_px, np.float64).reshape(-1, 2)
+    floor = _kernels.quantization_sandwich(ac.reshape(2, 2, n * n), n, xy, np.ascontiguousarray(g, np.float64))
+    return floor, math.sqrt(0.5 * (float(ac[0, 0, 0, 0]) + float(ac[1, 1, 0, 0])))
 
 
 # ---- off the hot path -------------------------------------------------------------------

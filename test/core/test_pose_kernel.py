@@ -174,3 +174,20 @@ def test_circle_areas_kernel_equals_numpy(n):
     behind = _kernels.circle_areas(CAM.fx, CAM.fy, CAM.cx, CAM.cy, truth.rotation, -truth.translation_m, c,
                                    _ring(T.radius_m, n))
     assert np.all(np.isnan(behind))
+
+
+@pytest.mark.parametrize("estimator,contrast", [("binary", None), ("weighted", 180.0)])
+def test_quantization_floor_equals_the_covariance_sandwich(estimator, contrast):
+    from vps_centroid.quantization import quantization_covariance, quantization_floor
+
+    _, raw = _view(30, 2)
+    g = np.random.default_rng(5).normal(0, 1e-3, (6, 2 * len(raw)))
+    q = quantization_covariance(estimator, 12.3, raw, contrast)
+    floor, sq = quantization_floor(estimator, 12.3, raw, g, contrast)
+    want = g @ q @ g.T
+    # the same products summed in another order: 72^2 terms of either sign, eps x 72 relative
+    # to the largest term's magnitude
+    scale = np.abs(g).max() ** 2 * np.abs(q).max() * q.shape[0] ** 2
+    assert np.abs(floor - want).max() <= 1e-14 * scale
+    assert np.abs(want).max() > 1e-3 * scale                # a real floor, not cancelled to 0
+    assert sq == pytest.approx(float(np.sqrt(np.mean(np.diag(q)))), rel=1e-14)
