@@ -5,18 +5,23 @@ statistics of a centroid series, each beside a peer measured in the same run.
    (radius 15 px, gray noise, 16 distinct frames cycled) is written by a child process;
    this process then streams it through :func:`vps_analysis.series.series_from_recording`
    (tracked binary re-extraction) and reports frames/s and peak RSS (target, issue 14: >= 1,500
-   frames/s, <= 300 MB). Peer: full ``extract`` on every frame (``exact=True``) over the
-   first 2,000 frames.
+   frames/s, <= 300 MB). Then the same recording split over ``--workers`` processes
+   (``series_from_recording(workers=N)``, in a child process so that its peak RSS, the
+   largest of it and its workers, is its own), with its frames/s, that RSS and whether its
+   table equals the serial one bit for bit. Peer: full ``extract`` on every frame
+   (``exact=True``) over the first 2,000 frames.
 2. Series: a 25,000-frame, 36-feature centroid series through :func:`vps_analysis.stats.analyse`
    (everything section 3.2.2 computes; target <= 1 s). Peer: the naive per-feature loop of
    statsmodels ``acf`` + allantools ``oadev`` + ``acorr_ljungbox`` alone.
 
-Run: .venv/bin/python bench/bench_analysis.py [--frames 25000] [--keep DIR]
+Run: .venv/bin/python bench/bench_analysis.py [--frames 25000] [--keep DIR] [--workers 2]
 Prints numbers and ratios, no pass/fail.
 """
 from __future__ import annotations
 
 import argparse
+import json
+import os
 import resource
 import subprocess
 import sys
@@ -50,7 +55,22 @@ def rss_mb() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
 
-def bench_images(n: int, keep: str | None) -> None:
+def split_run(path: str, workers: int, out: str) -> None:
+    """The split re-extraction (child process): times it, saves its table to ``out`` (.npz)
+    and prints one JSON line (frames, seconds, peak RSS of this process and of its workers)."""
+    from vps_analysis.series import series_from_recording
+    from vps_centroid import _kernels
+
+    _kernels.warm_up()                      # as the serial run's tracker does before it is timed
+    t = time.perf_counter()
+    fs = series_from_recording(path, estimator="binary", progress=False, workers=workers)
+    dt = time.perf_counter() - t
+    np.savez(out, x=fs.x, y=fs.y, area=fs.area, ids=fs.ids, stamps=fs.stamps_ns)
+    print(json.dumps({"frames": fs.n_frames, "seconds": dt, "anchors": fs.anchors, "rss_mb": rss_mb(),
+                      "workers_rss_mb": resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024.0}))
+
+
+def bench_images(n: int, keep: str | None, workers: int) -> None:
     from vps_analysis.series import series_from_recording
 
     d = Path(keep or tempfile.mkdtemp(prefix="bench_analysis_"))
@@ -73,6 +93,20 @@ def bench_images(n: int, keep: str | None) -> None:
     print(f"images, tracked binary re-extraction: {fs.n_frames} frames in {dt:.1f} s = {fps:.0f} frames/s "
           f"(target >= 1,500); anchors {fs.anchors}; peak RSS {rss_mb():.0f} MB (before: {rss0:.0f} MB; "
           f"target <= 300)")
+    out = str(d / "split_table.npz")
+    res = subprocess.run([sys.executable, __file__, "--split", str(path), "--workers", str(workers), "--out", out],
+                         check=True, capture_output=True, text=True)
+    r = json.loads(res.stdout.strip().splitlines()[-1])
+    tab = np.load(out)
+    equal = (np.array_equal(tab["x"], fs.x, equal_nan=True) and np.array_equal(tab["y"], fs.y, equal_nan=True)
+             and np.array_equal(tab["area"], fs.area, equal_nan=True) and np.array_equal(tab["ids"], fs.ids)
+             and np.array_equal(tab["stamps"], fs.stamps_ns))
+    os.unlink(out)
+    sfps = r["frames"] / r["seconds"]
+    print(f"images, split over {workers} processes: {r['frames']} frames in {r['seconds']:.1f} s = {sfps:.0f} frames/s "
+          f"(target >= 1,500); split / serial {sfps / fps:.2f}x; anchors {r['anchors']}; peak RSS, max over "
+          f"processes {max(r['rss_mb'], r['workers_rss_mb']):.0f} MB (parent {r['rss_mb']:.0f}, largest worker "
+          f"{r['workers_rss_mb']:.0f}; target <= 300); table equal to the serial one bit for bit: {equal}")
     m = min(2000, n)
     t = time.perf_counter()
     ex = series_from_recording(path, estimator="binary", exact=True, max_frames=m, progress=False)
@@ -130,12 +164,21 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--frames", type=int, default=25_000)
     p.add_argument("--keep", metavar="DIR", help="keep (and reuse) the recording in DIR")
+    p.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1),
+                   help="processes of the split re-extraction (default: 2, or the CPUs if fewer)")
     p.add_argument("--write", metavar="FILE", help=argparse.SUPPRESS)
+    p.add_argument("--split", metavar="FILE", help=argparse.SUPPRESS)
+    p.add_argument("--out", metavar="FILE", help=argparse.SUPPRESS)
     args = p.parse_args(argv)
+    if args.frames < 1 or args.workers < 1:
+        p.error("--frames and --workers must be >= 1")
     if args.write:
         write_recording(args.write, args.frames)
         return 0
-    bench_images(args.frames, args.keep)  # first: its peak RSS is the streaming one
+    if args.split:
+        split_run(args.split, args.workers, args.out)
+        return 0
+    bench_images(args.frames, args.keep, args.workers)  # first: its peak RSS is the streaming one
     bench_series()
     return 0
 

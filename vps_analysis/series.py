@@ -179,6 +179,66 @@ def _ids_for(first_xy, first_area, target, image_size) -> tuple[np.ndarray, np.n
     return order, np.arange(len(order)), ""
 
 
+class _Rows:
+    """The per-frame half of :func:`series_from_images`: each frame's blobs (extract's
+    ``xy``, ``area``) matched to the features, one row each. One implementation for the
+    serial loop and the split one (:func:`_split_features`), which hand it the same blobs."""
+
+    def __init__(self, target):
+        self.target = target
+        self.stamps: list = []
+        self.X = self.Y = self.A = None
+        self.matcher = None
+        self.ids = None
+        self.warn: list = []
+        self.empty = 0
+        self.nfeat = 0
+
+    def add(self, stamp_ns: int, xy: np.ndarray, area: np.ndarray, shape) -> None:
+        if len(xy) == 0:
+            self.empty += 1
+            if self.matcher is None:
+                self.stamps.append(int(stamp_ns))
+                return
+            rowx = rowy = rowa = np.full(self.nfeat, np.nan)
+        else:
+            if self.matcher is None:
+                perm, self.ids, w = _ids_for(xy, area, self.target, shape[::-1])
+                if w:
+                    self.warn.append(w)
+                self.nfeat = len(perm)
+                self.matcher = _Matcher(xy[perm])
+                self.X, self.Y, self.A = _Grow(self.nfeat), _Grow(self.nfeat), _Grow(self.nfeat)
+                for _ in self.stamps:  # frames before the first with features
+                    self.X.add(np.nan), self.Y.add(np.nan), self.A.add(np.nan)
+            j = self.matcher.match(xy)
+            ok = j >= 0
+            jj = np.maximum(j, 0)
+            rowx = np.where(ok, xy[jj, 0], np.nan)
+            rowy = np.where(ok, xy[jj, 1], np.nan)
+            rowa = np.where(ok, area[jj], np.nan)
+        self.stamps.append(int(stamp_ns))
+        self.X.add(rowx), self.Y.add(rowy), self.A.add(rowa)
+
+    def result(self, source, estimator, polarity, anchors) -> FeatureSeries:
+        if self.matcher is None:
+            raise RecordingError(f"no circles found in any of {len(self.stamps)} frame(s) "
+                                 f"(estimator {estimator}, polarity {polarity})")
+        warn = list(self.warn)
+        if self.empty:
+            warn.append(f"{self.empty} frame(s) without any circle")
+        return FeatureSeries(np.asarray(self.ids, np.int64), np.asarray(self.stamps, np.int64), self.X.get(),
+                             self.Y.get(), self.A.get(), source, estimator, False, "", self.empty, anchors,
+                             tuple(warn))
+
+
+def _extract_options(estimator, polarity, options):
+    if estimator not in ESTIMATORS:
+        raise ParameterError(f"estimator must be one of {ESTIMATORS}, got {estimator!r}")
+    opts = options or ExtractOptions()
+    return ExtractOptions(**{**opts.__dict__, "estimator": estimator, "polarity": polarity})
+
+
 def series_from_images(frames, *, estimator: str = "binary", polarity: str = "bright",
                        options: ExtractOptions | None = None, target=None, exact: bool = False,
                        anchor_every: int = 500, progress: bool = False, total: int | None = None,
@@ -196,64 +256,79 @@ def series_from_images(frames, *, estimator: str = "binary", polarity: str = "br
     anchor_every : int, frames between forced full extractions in tracked mode
     progress : bool, tqdm progress bar on stderr
     """
-    if estimator not in ESTIMATORS:
-        raise ParameterError(f"estimator must be one of {ESTIMATORS}, got {estimator!r}")
-    opts = options or ExtractOptions()
-    opts = ExtractOptions(**{**opts.__dict__, "estimator": estimator, "polarity": polarity})
+    opts = _extract_options(estimator, polarity, options)
     ftrack = FeatureTracker(opts, TrackOptions(full_every=1 if exact else max(1, int(anchor_every))))
-    stamps, X, Y, A = [], None, None, None
-    matcher = None
-    ids = None
-    perm = None
-    warn = []
-    empty = 0
+    rows = _Rows(target)
     bar = None
     if progress:
         from tqdm import tqdm
         bar = tqdm(total=total, unit="frame", file=sys.stderr, desc="extract", mininterval=1.0)
-    nfeat = 0
     try:
         for fr in frames:
             img = fr.image
             f = ftrack.update(img)           # extract's result, tracked between full searches
-            if len(f) == 0:
-                empty += 1
-                if matcher is None:
-                    stamps.append(int(fr.stamp_ns))
-                    if bar is not None:
-                        bar.update(1)
-                    continue
-                rowx = rowy = rowa = np.full(nfeat, np.nan)
-            else:
-                if matcher is None:
-                    perm, ids, w = _ids_for(f.xy, f.area, target, img.shape[::-1])
-                    if w:
-                        warn.append(w)
-                    nfeat = len(perm)
-                    matcher = _Matcher(f.xy[perm])
-                    X, Y, A = _Grow(nfeat), _Grow(nfeat), _Grow(nfeat)
-                    for _ in stamps:  # frames before the first with features
-                        X.add(np.nan), Y.add(np.nan), A.add(np.nan)
-                j = matcher.match(f.xy)
-                ok = j >= 0
-                rowx = np.where(ok, f.xy[np.maximum(j, 0), 0], np.nan)
-                rowy = np.where(ok, f.xy[np.maximum(j, 0), 1], np.nan)
-                rowa = np.where(ok, f.area[np.maximum(j, 0)], np.nan)
-            stamps.append(int(fr.stamp_ns))
-            X.add(rowx), Y.add(rowy), A.add(rowa)
+            rows.add(fr.stamp_ns, f.xy, f.area, img.shape)
             if bar is not None:
                 bar.update(1)
     finally:
         if bar is not None:
             bar.close()
-    anchors = ftrack.full_searches
-    if matcher is None:
-        raise RecordingError(f"no circles found in any of {len(stamps)} frame(s) "
-                             f"(estimator {estimator}, polarity {polarity})")
-    if empty:
-        warn.append(f"{empty} frame(s) without any circle")
-    return FeatureSeries(np.asarray(ids, np.int64), np.asarray(stamps, np.int64), X.get(), Y.get(), A.get(),
-                         source, estimator, False, "", empty, anchors, tuple(warn))
+    return rows.result(source, estimator, polarity, ftrack.full_searches)
+
+
+def _chunk_features(path, topic, start_ns, stop_ns, opts, full_every):
+    """One process's part of a split re-extraction: the frames of ``path`` with log times in
+    [start_ns, stop_ns), each one's blobs (the tracker's, so extract's: its first frame is a
+    full search). Returns (stamps (n,), counts (n,), xy (M, 2), area (M,), first image shape,
+    full searches)."""
+    from .bag import open_bag
+
+    ftrack = FeatureTracker(opts, TrackOptions(full_every=full_every))
+    stamps, counts, xys, areas = [], [], [], []
+    shape = None
+    for fr in _prefetch(open_bag(path).images(topic, start_ns=start_ns, stop_ns=stop_ns)):
+        f = ftrack.update(fr.image)
+        if shape is None:
+            shape = fr.image.shape
+        stamps.append(int(fr.stamp_ns))
+        counts.append(len(f.xy))
+        xys.append(np.asarray(f.xy, np.float64).reshape(-1, 2))
+        areas.append(np.asarray(f.area, np.float64).reshape(-1))
+    xy = np.concatenate(xys) if xys else np.zeros((0, 2))
+    area = np.concatenate(areas) if areas else np.zeros(0)
+    return np.asarray(stamps, np.int64), np.asarray(counts, np.int64), xy, area, shape, ftrack.full_searches
+
+
+def _split_spans(bag, workers: int):
+    """Log-time spans [start, stop) splitting the (single, indexed) file's chunks into
+    ``workers`` parts of about equal chunk counts; None when it cannot be split."""
+    if len(bag._files) != 1 or bag.truncated:
+        return None
+    f = bag._files[0]
+    if f.summary is None or len(f.summary.chunk_indexes) < 2 * workers:
+        return None
+    starts = sorted(ci.message_start_time for ci in f.summary.chunk_indexes)
+    cuts = sorted({starts[(k * len(starts)) // workers] for k in range(1, workers)})
+    edges = [None] + cuts + [None]
+    return list(zip(edges[:-1], edges[1:]))
+
+
+def _split_features(path, bag, topic, opts, full_every, workers):
+    """The blobs of every frame, the recording split by log time over ``workers`` processes
+    (:func:`_chunk_features`), in frame order; None when the recording cannot be split."""
+    import multiprocessing as mp
+    import threading
+
+    spans = _split_spans(bag, workers)
+    if spans is None:
+        return None
+    # fork (Linux) when no other thread runs: the children inherit the imports and the
+    # compiled kernels; else spawn
+    method = "fork" if "fork" in mp.get_all_start_methods() and threading.active_count() == 1 else "spawn"
+    ctx = mp.get_context(method)
+    with ctx.Pool(len(spans)) as pool:
+        jobs = [pool.apply_async(_chunk_features, (str(path), topic, a, b, opts, full_every)) for a, b in spans]
+        return [j.get() for j in jobs]
 
 
 def series_from_centroids(clouds, *, source: str = "centroids") -> FeatureSeries:
@@ -301,7 +376,7 @@ def series_from_recording(path, *, source: str = "auto", estimator: str | None =
                           polarity: str = "bright", image_topic: str | None = None,
                           centroids_topic: str = "centroids", target=None, exact: bool = False,
                           max_frames: int | None = None, progress: bool = True,
-                          salvage: bool = False) -> FeatureSeries:
+                          salvage: bool = False, workers: int = 1) -> FeatureSeries:
     """Open a recording and build its per-feature series.
 
     Parameters
@@ -315,6 +390,14 @@ def series_from_recording(path, *, source: str = "auto", estimator: str | None =
     salvage : bool
         Skip damaged chunks (each one in ``warnings``) instead of raising
         :class:`~vps_analysis.bag.DamagedChunkError`.
+    workers : int
+        Processes re-extracting the images (1: this one). With more, a single indexed,
+        complete file is split by log time into that many parts, each re-extracted by its
+        own tracker (whose first frame is a full search: the tracker's blobs are extract's,
+        so every frame's blobs are the serial run's), and the blobs are matched to features
+        here in frame order: the same table as ``workers=1``, bit for bit (only ``anchors``
+        counts the parts' first frames too). Other recordings, ``max_frames`` and
+        ``salvage`` are read serially.
 
     Raises
     ------
@@ -365,6 +448,12 @@ def series_from_recording(path, *, source: str = "auto", estimator: str | None =
     if max_frames:
         it = _limit(it, max_frames)
         total = min(total, max_frames) if total else max_frames
+    if source == "images" and int(workers) > 1 and not max_frames and not salvage:
+        fs = _split_series(path, bag, name, estimator or "binary", polarity, target, exact, int(workers))
+        if fs is not None:
+            w = list(bag.notes) + list(fs.warnings)
+            return FeatureSeries(fs.ids, fs.stamps_ns, fs.x, fs.y, fs.area, fs.source, fs.estimator, False, "",
+                                 fs.frames_without_features, fs.anchors, tuple(w))
     guard = _Guard(it)
     try:
         if source == "centroids":
@@ -387,6 +476,25 @@ def series_from_recording(path, *, source: str = "auto", estimator: str | None =
     return FeatureSeries(fs.ids, fs.stamps_ns, fs.x, fs.y, fs.area, fs.source, fs.estimator,
                          bool(bag.truncated or guard.error), bag.stop_reason or guard.error,
                          fs.frames_without_features, fs.anchors, tuple(w))
+
+
+def _split_series(path, bag, name, estimator, polarity, target, exact, workers):
+    """:func:`series_from_recording`'s image series with the re-extraction split over
+    ``workers`` processes; None when the recording cannot be split (or a part failed: the
+    serial path then reads it and reports what it finds)."""
+    opts = _extract_options(estimator, polarity, None)
+    try:
+        parts = _split_features(path, bag, name, opts, 1 if exact else 500, workers)
+    except Exception:  # noqa: BLE001 - the serial path reads the recording again and says what is wrong
+        return None
+    if parts is None:
+        return None
+    rows = _Rows(target)
+    for stamps, counts, xy, area, shape, _ in parts:
+        off = np.concatenate([[0], np.cumsum(counts)])
+        for k in range(len(stamps)):
+            rows.add(stamps[k], xy[off[k]:off[k + 1]], area[off[k]:off[k + 1]], shape)
+    return rows.result(f"images {name}", estimator, polarity, sum(p[5] for p in parts))
 
 
 def _progress(it, show: bool, total: int | None, what: str):

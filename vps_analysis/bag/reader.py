@@ -383,16 +383,24 @@ class _McapFile:
                         if channel_filter is None or rec.channel_id in channel_filter:
                             yield rec
 
-    def messages(self, channel_ids):
+    def messages(self, channel_ids, start_ns=None, stop_ns=None):
         """Yield mcap Message records of the channels, in log-time order when indexed
-        (ties: file order, as the mcap library orders them)."""
+        (ties: file order, as the mcap library orders them); with ``start_ns`` / ``stop_ns``
+        (indexed files only) those with ``start_ns <= log_time < stop_ns``, chunks outside
+        that span not read."""
         if self.summary is None:
+            if start_ns is not None or stop_ns is not None:
+                raise ValueError("a log-time span needs an indexed file")
             yield from self._records(self.readable_bytes, channel_ids)
             return
+        lo = -1 if start_ns is None else int(start_ns)
+        hi = 1 << 64 if stop_ns is None else int(stop_ns)
         wanted = set(channel_ids)
         tie = itertools.count()
         heap = []
         for ci in self.summary.chunk_indexes:
+            if ci.message_end_time < lo or ci.message_start_time >= hi:
+                continue
             if not ci.message_index_offsets or wanted & set(ci.message_index_offsets):
                 heapq.heappush(heap, (ci.message_start_time, ci.chunk_start_offset, -1, next(tie), ci))
         from mcap.records import Message
@@ -411,7 +419,7 @@ class _McapFile:
                         self._damaged(f, off, str(d), item)
                     continue
                 for i, rec in enumerate(records):
-                    if isinstance(rec, Message) and rec.channel_id in wanted:
+                    if isinstance(rec, Message) and rec.channel_id in wanted and lo <= rec.log_time < hi:
                         heapq.heappush(heap, (rec.log_time, off, i, next(tie), rec))
 
 
@@ -561,11 +569,12 @@ class BagReader:
             self._decoders[key] = dec
         return self._decoders[key]
 
-    def messages(self, topics=None):
+    def messages(self, topics=None, *, start_ns=None, stop_ns=None):
         """Yield :class:`Record` (topic, log_time_ns, decoded msg, msgtype), file by file,
         in log-time order within an indexed file and in file order within a truncated one.
 
         ``topics`` : iterable of names (with or without the leading ``/``) or None for all.
+        ``start_ns``, ``stop_ns`` : only log times in [start_ns, stop_ns) (indexed files).
         """
         wanted = None if topics is None else {self._resolve(t) for t in ([topics] if isinstance(topics, str)
                                                                          else topics)}
@@ -573,7 +582,8 @@ class BagReader:
             ids = {cid for cid, ch in f.channels.items() if wanted is None or ch.topic in wanted}
             if not ids and f.summary is not None:
                 continue
-            for msg in f.messages(ids if f.summary is not None or wanted is not None else None):
+            span = {} if start_ns is None and stop_ns is None else {"start_ns": start_ns, "stop_ns": stop_ns}
+            for msg in f.messages(ids if f.summary is not None or wanted is not None else None, **span):
                 ch = f.channels.get(msg.channel_id)
                 if ch is None or (wanted is not None and ch.topic not in wanted):
                     continue
@@ -586,7 +596,7 @@ class BagReader:
                                          f"log time {msg.log_time}: {err}") from None
                 yield Record(ch.topic, int(msg.log_time), decoded, ch.msgtype)
 
-    def images(self, topic: str | None = None):
+    def images(self, topic: str | None = None, *, start_ns=None, stop_ns=None):
         """Yield :class:`Frame` of the image topic (found by type unless given; a recording with
         only ``sensor_msgs/CompressedImage`` (jpeg, png) is read from that, decoded by OpenCV).
 
@@ -602,7 +612,7 @@ class BagReader:
         else:
             name = self.topic_of_type(IMAGE_TYPE, topic)
         compressed = self.topics.get(name) == COMPRESSED_IMAGE_TYPE
-        for rec in self.messages([name]):
+        for rec in self.messages([name], start_ns=start_ns, stop_ns=stop_ns):
             m = rec.msg
             try:
                 if compressed:
