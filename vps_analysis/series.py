@@ -136,7 +136,13 @@ class _Matcher:
         out = np.full(len(self.last), -1)
         if len(xy) == 0:
             return out
-        d, j = cKDTree(xy).query(self.last, k=1)
+        if len(xy) <= 400:      # a target's worth of blobs: all pairs, compiled (cheaper than a tree)
+            from vps_centroid import _kernels
+
+            j, d2 = _kernels.nearest(self.last, np.ascontiguousarray(xy, np.float64))
+            d = np.sqrt(d2)
+        else:
+            d, j = cKDTree(xy).query(self.last, k=1)
         ok = d <= self.max_d
         # one blob for one feature: keep the nearest claimant (the first of equally near ones),
         # all blobs at once: the claimants sorted by blob, then distance (stable: feature order)

@@ -29,6 +29,8 @@ def add_recording_arguments(p) -> None:
     p.add_argument("--exact", action="store_true",
                    help="full extraction on every frame instead of tracked windows")
     p.add_argument("--max-frames", type=int, help="analyse only the first N frames")
+    p.add_argument("--workers", type=int, default=1, metavar="N",
+                   help="processes re-extracting the images (default 1); the table is the same for any N")
     p.add_argument("--frame-period", type=float, metavar="S",
                    help="nominal frame period (s); default: median stamp difference")
     add_salvage_option(p)
@@ -54,11 +56,14 @@ def load_series(args):
     # the package's default target unless told: identification gives row-major ids when
     # the recording shows that grid, and falls back to reading order otherwise
     target = load_target(getattr(args, "target", None) or None)
+    workers = getattr(args, "workers", 1)
+    if workers < 1:
+        raise CliError(f"--workers must be >= 1, got {workers}")
     return series_from_recording(args.recording, source=args.source, estimator=args.estimator,
                                  polarity=args.polarity, image_topic=args.image_topic,
                                  centroids_topic=args.centroids_topic, target=target,
                                  exact=args.exact, max_frames=args.max_frames,
-                                 progress=sys.stderr.isatty(), salvage=salvage_of(args))
+                                 progress=sys.stderr.isatty(), salvage=salvage_of(args), workers=workers)
 
 
 def analyse_series(fs, args):
