@@ -310,12 +310,14 @@ def test_a_wobble_soaked_up_by_a_vibration_is_refitted_line_first():
     chosen = [vib, lj, wob]
     selected = [(e.name, e.params) for e in chosen]
     refit = {"sync_wobble": {"amplitude_y_px": 0.0125, "period_s": 5.0},
-             "vibration": {"sigma_y_px": 0.008, "correlation_time_s": 0.0}}
+             "vibration": {"sigma_y_px": 0.008, "correlation_time_s": 0.0},
+             "line_jitter": {"sigma_px": 0.03}}
 
     def gap_of(effects):
         d = dict(effects)
         ay = d.get("sync_wobble", {}).get("amplitude_y_px")
-        return 3.0 if ay == 0.0125 and "vibration" in d else 27.0 if ay == 0.001 else 26.0
+        lj_ = 0.5 if d.get("line_jitter", {}).get("sigma_px") == 0.03 else 0.0
+        return 3.0 - lj_ if ay == 0.0125 and "vibration" in d else 27.0 if ay == 0.001 else 26.0
     calls = []
 
     def fit_eval(name, fixed, before):
@@ -325,11 +327,20 @@ def test_a_wobble_soaked_up_by_a_vibration_is_refitted_line_first():
     ctx = SimpleNamespace(spaces={"time_held": sp})
     fits = {}
     out, combo, g = _line_first(chosen, selected, 26.0, fit_eval, lambda e: False, sp, ctx, fits)
-    # the wobble without the vibration first, then the vibration given it, then the wobble again
+    # the wobble without the vibration first, then the vibration given it, then the wobble
+    # again, then the line jitter once given the new pair (it was fitted beside the stretched
+    # vibration: 0.025 against 0.03)
     assert calls == [("sync_wobble", ["line_jitter"]), ("vibration", ["line_jitter", "sync_wobble"]),
-                     ("sync_wobble", ["line_jitter", "vibration"])]
-    assert [e.name for e in out] == ["vibration", "line_jitter", "sync_wobble"] and g == 3.0
+                     ("sync_wobble", ["line_jitter", "vibration"]), ("line_jitter", ["vibration", "sync_wobble"])]
+    assert [e.name for e in out] == ["vibration", "line_jitter", "sync_wobble"] and g == 2.5
     assert dict(combo)["sync_wobble"]["amplitude_y_px"] == 0.0125 and not wob.selected and out[2].selected
+    assert dict(combo)["line_jitter"]["sigma_px"] == 0.03 and out[1].selected and not lj.selected
+    assert "after the spectral line first" in out[1].note
+    # a refit of the others that fits worse is not kept
+    refit["line_jitter"] = {"sigma_px": 0.02}
+    lj.selected = True
+    out, combo, g = _line_first([vib, lj, wob], selected, 26.0, fit_eval, lambda e: False, sp, ctx, {})
+    assert out[1] is lj and dict(combo)["line_jitter"]["sigma_px"] == 0.025 and g == 3.0
     # when the line-first order fits worse, the chosen order stands
     refit["sync_wobble"] = {"amplitude_y_px": 0.001, "period_s": 5.0}
     chosen2 = [vib, lj, wob]

@@ -95,6 +95,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy import optimize
 
+from vps_centroid.blas import one_blas_thread
 from vps_centroid.camera import CameraModel
 from vps_centroid.sim.effects import REGISTRY, gap_model
 from vps_centroid.target import Target
@@ -223,7 +224,7 @@ class GapSpace:
         vals = []
         for rep, px, base in zip(self.reps, self.proxies, self.rep_base):
             if mot or cd is not None:
-                xy = rep.xy.copy()
+                xy = rep.xy           # the replica's own until the first displacement (no copy)
                 ar = None
                 if cd is not None:
                     disp, darea, scale = cd
@@ -233,7 +234,11 @@ class GapSpace:
                     ar = am + scale * (rep.area - am) + darea
                 pix_rep = None
                 for name, params in mot:
-                    xy += px.displacement(name, params)
+                    d = px.displacement(name, params)
+                    if xy is rep.xy:
+                        xy = xy + d
+                    else:
+                        xy += d
                     # an effect that also changes the areas (its GAP.area_proxy: JPEG, a blur)
                     area_fn = _gm(name).area_proxy
                     if area_fn is not None:
@@ -983,7 +988,9 @@ def _line_first(chosen, selected, cur, fit_eval, flagged, s_all, ctx, fits):
     given the other chosen effects without the vibration, then the vibration given the
     wobble, then the wobble again given that vibration (when it fits better); kept when the
     gap and the held-out gap are no higher than the chosen order's (the vibration fitted
-    first may have stretched its correlation time to carry the line)."""
+    first may have stretched its correlation time to carry the line). Then each other chosen
+    effect is refitted once given the new pair (one coordinate pass: it was fitted beside the
+    stretched vibration), kept when the gap falls and its own held-out gap does not rise."""
     names = [n for n, _ in selected]
     wob = next((n for n in names if _role(n) == "wobble"), None)
     if wob is None or "vibration" not in names:
@@ -1004,14 +1011,30 @@ def _line_first(chosen, selected, cur, fit_eval, flagged, s_all, ctx, fits):
     held = ctx.spaces["time_held"]
     if not (g <= cur and held.gap(combo) <= held.gap(selected)):
         return chosen, selected, cur
+    for e2 in new.values():
+        e2.note = (e2.note + "; " if e2.note else "") + "refitted with the spectral line first (the wobble before " \
+            "the vibration)"
+    # one coordinate pass: the other chosen effects were fitted while the vibration still
+    # carried the line (camera_sync's line jitter came out 17 % short); each is refitted once
+    # given the new pair and kept when the gap falls and its held-out gap does not rise
+    for n in names:
+        if n in new:
+            continue
+        fixed = [y for y in combo if y[0] != n]
+        e3 = fit_eval(n, fixed, g)
+        held_n = ctx.spaces[f"{_split(n)}_held"]
+        if flagged(e3) or not (e3.gap_after < g and e3.heldout_gap_after <= held_n.gap(combo)):
+            continue
+        e3.note = (e3.note + "; " if e3.note else "") + "refitted after the spectral line first"
+        new[n] = e3
+        combo = [(n, e3.params) if y[0] == n else y for y in combo]
+        g = e3.gap_after
     out = []
     for e in chosen:
         if e.name in new:
             e.selected = False
             e2 = new[e.name]
             e2.selected = True
-            e2.note = (e2.note + "; " if e2.note else "") + "refitted with the spectral line first (the wobble before " \
-                "the vibration)"
             fits[e2.name] = e2
             out.append(e2)
         else:
@@ -1039,7 +1062,17 @@ def diagnose(rec: Observations, baseline: Baseline, camera: CameraModel, target:
     Returns
     -------
     Diagnosis
+
+    Runs with one BLAS thread (:func:`vps_centroid.blas.one_blas_thread`), as the batch's
+    workers do: the same sums in the same order, so a serial run and a batch run agree to the
+    last bit, and no idle BLAS thread spin-waits on a loaded machine.
     """
+    with one_blas_thread():
+        return _diagnose(rec, baseline, camera, target, replicas=replicas, n_blocks=n_blocks, seed=seed,
+                         progress=progress, max_effects=max_effects)
+
+
+def _diagnose(rec, baseline, camera, target, *, replicas, n_blocks, seed, progress, max_effects) -> Diagnosis:
     if n_blocks is None:
         n_blocks = 4 if rec.n_frames / rec.fps >= 60.0 else 2
     reps = []

@@ -47,6 +47,7 @@ from vps_centroid.extract import ExtractOptions, extract, gray_levels
 from vps_centroid.identify import identify
 from vps_centroid.sim.render import disc_coverage_stack
 from vps_centroid.target import Target
+from vps_centroid.track import FeatureTracker, TrackOptions
 
 __all__ = ["NoiseMeasurement", "Observations", "measure", "frame_gains", "PIXEL_STATS"]
 
@@ -318,7 +319,7 @@ def _noise_measurement(stack_plate, stack_circle, full_scale: float = 255.0) -> 
 
 def measure(frames, target: Target, *, estimator: str = "weighted", polarity: str | None = None,
             n_frames: int | None = None, noise_frames: int = 100, progress=None,
-            rng: np.random.Generator | None = None, keep_rows: bool = True) -> Observations:
+            rng: np.random.Generator | None = None, keep_rows: bool = True, tracked: bool = True) -> Observations:
     """Measure a stream of images.
 
     Parameters
@@ -339,6 +340,11 @@ def measure(frames, target: Target, *, estimator: str = "weighted", polarity: st
         Picks the pixels sampled for the noise measurement (default seeded 0).
     keep_rows : bool
         Keep the plate rows of the pair frames (``Observations.plate_rows``).
+    tracked : bool
+        Extract through the core's :class:`vps_centroid.track.FeatureTracker` (default):
+        ``extract``'s features to the last bit (test/core/test_track.py), found in windows
+        around the last frame's circles, with a full search when one is lost; False: a full
+        search of every frame.
 
     Returns
     -------
@@ -351,6 +357,7 @@ def measure(frames, target: Target, *, estimator: str = "weighted", polarity: st
     """
     pol = polarity or target.polarity
     opts = ExtractOptions(estimator=estimator, polarity=pol)
+    tracker = FeatureTracker(opts, TrackOptions()) if tracked else None
     rng = rng or np.random.default_rng(0)
     ts, xys, areas = [], [], []
     pix_rows: list[dict] = []
@@ -373,7 +380,7 @@ def measure(frames, target: Target, *, estimator: str = "weighted", polarity: st
             gray_scale = 1.0 if img.dtype == np.uint8 else 257.0
         if keep_rows and n <= JPEG_FRAMES and img.dtype == np.uint8:
             jpeg_frames.append(np.array(img, copy=True))
-        feats = extract(img, opts)
+        feats = tracker.update(img) if tracker is not None else extract(img, opts)
         cur = np.full((target.count, 2), np.nan)
         car = np.full(target.count, np.nan)
         if len(feats):
