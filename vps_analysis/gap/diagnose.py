@@ -139,6 +139,10 @@ N_BOOT = 16
 MODE_SHARE_MIN = 0.5
 #: explained when the gap is below this factor times the largest leave-one-out floor value
 FLOOR_HI_FACTOR = 2.0
+#: replicas whose change with an effect a fit's objective evaluates (of the diagnosis's R; the
+#: uncertainties, the floor and every gap a decision reads use all R): each evaluation costs a
+#: signature per replica, and the fits' evaluations were half of a diagnosis's time
+FIT_REPLICAS = 3
 #: static residuals below this (px) are not resolved: the replicas' quantization-phase spread
 #: and the recording's averaged noise live there, and no lens error that matters is smaller
 SPATIAL_TOL_PX = 0.002
@@ -213,16 +217,23 @@ class GapSpace:
         self.floor = float(np.mean(loo))
         self.floor_hi = float(max(loo) * FLOOR_HI_FACTOR)
 
-    def model_vec(self, effects: list[tuple[str, dict]]) -> np.ndarray:
+    def model_vec(self, effects: list[tuple[str, dict]], n_reps: int | None = None) -> np.ndarray:
+        """The model's statistics: the mean over the replicas of each replica with the effects
+        added. ``n_reps`` (a fit's objective, ``FIT_REPLICAS``): the effects' change is taken
+        from the first ``n_reps`` replicas only (common random numbers: each replica with and
+        without the effects) and added to the mean of all of them, so a model without effects
+        is the baseline itself and only the effect's share carries the smaller sample."""
         if not effects:
             return self.base_vec
+        part = n_reps is not None and n_reps < len(self.reps)
+        reps = self.reps[:n_reps] if part else self.reps
         sig = [(n, p) for n, p in effects if _kind(n) == "signal"]
         mot = [(n, p) for n, p in effects if _kind(n) != "signal"]
         # signal-stage effects: pixel statistics through short renders of the simulator
         pdelta = self.signal.pixel_delta(sig, self.sel) if sig and self.signal is not None else {}
         cd = self.signal.centroid_of(sig) if sig and self.signal is not None else None
         vals = []
-        for rep, px, base in zip(self.reps, self.proxies, self.rep_base):
+        for rep, px, base in zip(reps, self.proxies, self.rep_base):
             if mot or cd is not None:
                 xy = rep.xy           # the replica's own until the first displacement (no copy)
                 ar = None
@@ -260,13 +271,15 @@ class GapSpace:
             else:
                 s = {}
             vals.append([s.get(k, base.get(k, np.nan)) + pdelta.get(k, 0.0) for k in self.names])
+        if part:
+            return self.base_vec + np.nanmean(np.array(vals) - self.rep_vecs[:len(reps)], 0)
         return np.nanmean(np.array(vals), 0)
 
     def z(self, model_vec) -> np.ndarray:
         return (self.rec_vec - model_vec) / self.u
 
-    def gap(self, effects) -> float:
-        z = self.z(self.model_vec(effects))
+    def gap(self, effects, n_reps: int | None = None) -> float:
+        z = self.z(self.model_vec(effects, n_reps))
         z = np.where(np.isfinite(z), z, 10.0)
         return float(np.mean(z * z))
 
@@ -640,7 +653,7 @@ def _fit_effect(name, ctx: _Ctx, fixed, rec: Observations, fps, progress):
     x0, unpack = np.asarray(plan.x0, dtype=np.float64), plan.unpack
 
     def obj(v):
-        return sp_fit.gap(fixed + [(name, unpack(v))])
+        return sp_fit.gap(fixed + [(name, unpack(v))], FIT_REPLICAS)
 
     if progress:
         progress(f"fit {name}")
