@@ -348,3 +348,42 @@ def test_a_wobble_soaked_up_by_a_vibration_is_refitted_line_first():
     assert out is chosen2 and combo is selected and g == 26.0
     # no vibration chosen: nothing to do
     assert _line_first([lj, wob], selected[1:], 26.0, fit_eval, lambda e: False, sp, ctx, {})[2] == 26.0
+
+
+def test_a_fits_objective_takes_the_effects_change_from_fewer_replicas(monkeypatch):
+    # model_vec(effects, n_reps): the effect's change over the first n_reps replicas (each with
+    # and without it: common random numbers), added to the mean of all R replicas
+    import sys
+    dg = sys.modules[EffectFit.__module__]           # the module (the package exports the function)
+    R, F = 6, 4
+    rng = np.random.default_rng(1)
+    reps = [SimpleNamespace(xy=rng.normal(size=(F, 2, 2)), area=None) for _ in range(R)]
+    sc = 1.0 + np.arange(R)                                   # replica k's displacement (k + 1) * 0.1
+
+    class Px:
+        def __init__(self, k):
+            self.k = k
+
+        def displacement(self, name, params):
+            return np.full((F, 2, 2), params["sigma_px"] * sc[self.k])
+
+    def sig(obs, sel, camera, target, xy=None, **kw):
+        v = obs.xy if xy is None else xy
+        return {"m": float(v.mean()), "s": float(v.std())}
+    monkeypatch.setattr(dg, "signature", sig)
+    sp = object.__new__(dg.GapSpace)
+    sp.reps, sp.proxies, sp.signal, sp.sel, sp.camera, sp.target = reps, [Px(k) for k in range(R)], None, None, None, None
+    sp.rep_base = [sig(r, None, None, None) for r in reps]
+    sp.names = ["m", "s"]
+    sp.rep_vecs = np.array([[b["m"], b["s"]] for b in sp.rep_base])
+    sp.base_vec = sp.rep_vecs.mean(0)
+    eff = [("line_jitter", {"sigma_px": 0.1})]
+    full = sp.model_vec(eff)
+    assert np.allclose(full, [np.mean([b["m"] + 0.1 * sc[k] for k, b in enumerate(sp.rep_base)]), sp.base_vec[1]],
+                       rtol=0, atol=1e-12)
+    assert np.allclose(sp.model_vec(eff, R), full, rtol=0, atol=1e-12)
+    three = sp.model_vec(eff, 3)
+    # the mean of the first three displacements (0.1 x 2), the baseline's own mean of all six
+    assert math.isclose(three[0], sp.base_vec[0] + 0.2, abs_tol=1e-12)
+    assert math.isclose(three[1], sp.base_vec[1], abs_tol=1e-12) and not math.isclose(three[0], full[0], abs_tol=1e-3)
+    assert sp.model_vec([], 3) is sp.base_vec
