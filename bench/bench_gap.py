@@ -7,7 +7,13 @@ is printed with the times: on a shared machine the time depends on it.
 The recording is the size of the gap matrix's median recording (``test/gap/matrix.py``:
 VGA, 1,500 frames, the 6 x 6 target at 15 px; most of its recordings are 300-1,500 frames).
 ``--blas-threads N`` pins OpenBLAS to N threads (set before numpy loads; a threaded BLAS
-spin-waits on a loaded machine) to compare against the default.
+spin-waits on a loaded machine) for the measurement pass; the diagnosis itself runs with one
+BLAS thread whatever it is (``diagnose``: as the batch's workers).
+
+The CPU time of the process is printed too: on this shared machine the wall time is mostly
+the others' load (the process gets a fraction of a core), while the CPU time is what the
+diagnosis costs; the diagnosis is single-threaded, so on an idle core its wall time is about
+its CPU time.
 
 ``--signal`` records the wobble with the signal-stage effects instead of the jitter (a
 2.5 MHz cable, 15 mV of coherent pulses), so their fits (renders through the simulator) are
@@ -82,8 +88,8 @@ def main(argv=None):
     print(f"one measurement pass: {t_measure:.1f} s ({a.frames / t_measure:.0f} frames/s)")
     print(f"whole gap diagnosis (measure + baseline + replicas + fits): {total:.1f} s = {total / 60:.2f} min "
           f"(target <= 3 min) = {total / t_measure:.1f}x one measurement pass")
-    print(f"CPU time of this process: {cpu:.1f} s ({cpu / total:.0%} of the wall time: the rest went to the "
-          f"machine's other load)")
+    print(f"CPU time of this process: {cpu:.1f} s = {cpu / 60:.2f} min ({cpu / total:.0%} of the wall time: the "
+          f"rest went to the machine's other load; single-threaded, so about the wall time on an idle core)")
     print(f"verdict: {d_.verdict_text}; gap {d_.gap:.3g} -> {d_.gap_after:.3g}, floor {d_.floor:.3g}")
     return 0 if total <= 180 else 1
 
