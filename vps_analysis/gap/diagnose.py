@@ -25,7 +25,9 @@ Each centroid-moving catalogue effect whose statistics stand out of the baseline
 (its module's
 ``GAP.stats``, |z| > 3; the others are reported as showing no sign) is fitted (direct
 estimate from the recording's common mode, then Nelder-Mead on the gap of its fit selection
-through the proxies of :mod:`vps_analysis.gap.proxy`, common random numbers) and ranked by
+through the proxies of :mod:`vps_analysis.gap.proxy`, common random numbers; the objective
+takes the effect's change from ``FIT_REPLICAS`` of the replicas, added to the mean of all of
+them, while every gap a decision reads uses all of them) and ranked by
 how much it lowers the gap. Greedy forward selection adds the best effect while the gap is
 above ``floor_hi`` and the effect removes at least 30 % of the excess over the floor and
 lowers its own held-out gap; when the round's best does not, the effects already chosen are
