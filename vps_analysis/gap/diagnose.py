@@ -25,9 +25,8 @@ Each centroid-moving catalogue effect whose statistics stand out of the baseline
 (its module's
 ``GAP.stats``, |z| > 3; the others are reported as showing no sign) is fitted (direct
 estimate from the recording's common mode, then Nelder-Mead on the gap of its fit selection
-through the proxies of :mod:`vps_analysis.gap.proxy`, common random numbers; the objective
-takes the effect's change from ``FIT_REPLICAS`` of the replicas, added to the mean of all of
-them, while every gap a decision reads uses all of them) and ranked by
+through the proxies of :mod:`vps_analysis.gap.proxy`, common random numbers; ``FIT_REPLICAS``
+can make the objective take the effect's change from fewer replicas, default all) and ranked by
 how much it lowers the gap. Greedy forward selection adds the best effect while the gap is
 above ``floor_hi`` and the effect removes at least 30 % of the excess over the floor and
 lowers its own held-out gap; when the round's best does not, the effects already chosen are
@@ -142,9 +141,12 @@ MODE_SHARE_MIN = 0.5
 #: explained when the gap is below this factor times the largest leave-one-out floor value
 FLOOR_HI_FACTOR = 2.0
 #: replicas whose change with an effect a fit's objective evaluates (of the diagnosis's R; the
-#: uncertainties, the floor and every gap a decision reads use all R): each evaluation costs a
-#: signature per replica, and the fits' evaluations were half of a diagnosis's time
-FIT_REPLICAS = 3
+#: uncertainties, the floor and every gap a decision reads use all R); None: all R. Each
+#: evaluation costs a signature per replica (the fits were half of a diagnosis's time), but 3
+#: moved board_sync's correlated vibration time (1.2 s in the preset) from 1.73 to 2.61 s at
+#: 1,500 frames, past the cannot-tell rule's tenth of a block (2.5 s): its verdict went from
+#: `explained` to `cannot tell` (the 14-case test set kept every verdict), so all are used
+FIT_REPLICAS: int | None = None
 #: static residuals below this (px) are not resolved: the replicas' quantization-phase spread
 #: and the recording's averaged noise live there, and no lens error that matters is smaller
 SPATIAL_TOL_PX = 0.002
