@@ -310,12 +310,14 @@ def test_a_wobble_soaked_up_by_a_vibration_is_refitted_line_first():
     chosen = [vib, lj, wob]
     selected = [(e.name, e.params) for e in chosen]
     refit = {"sync_wobble": {"amplitude_y_px": 0.0125, "period_s": 5.0},
-             "vibration": {"sigma_y_px": 0.008, "correlation_time_s": 0.0}}
+             "vibration": {"sigma_y_px": 0.008, "correlation_time_s": 0.0},
+             "line_jitter": {"sigma_px": 0.03}}
 
     def gap_of(effects):
         d = dict(effects)
         ay = d.get("sync_wobble", {}).get("amplitude_y_px")
-        return 3.0 if ay == 0.0125 and "vibration" in d else 27.0 if ay == 0.001 else 26.0
+        lj_ = 0.5 if d.get("line_jitter", {}).get("sigma_px") == 0.03 else 0.0
+        return 3.0 - lj_ if ay == 0.0125 and "vibration" in d else 27.0 if ay == 0.001 else 26.0
     calls = []
 
     def fit_eval(name, fixed, before):
@@ -325,11 +327,20 @@ def test_a_wobble_soaked_up_by_a_vibration_is_refitted_line_first():
     ctx = SimpleNamespace(spaces={"time_held": sp})
     fits = {}
     out, combo, g = _line_first(chosen, selected, 26.0, fit_eval, lambda e: False, sp, ctx, fits)
-    # the wobble without the vibration first, then the vibration given it, then the wobble again
+    # the wobble without the vibration first, then the vibration given it, then the wobble
+    # again, then the line jitter once given the new pair (it was fitted beside the stretched
+    # vibration: 0.025 against 0.03)
     assert calls == [("sync_wobble", ["line_jitter"]), ("vibration", ["line_jitter", "sync_wobble"]),
-                     ("sync_wobble", ["line_jitter", "vibration"])]
-    assert [e.name for e in out] == ["vibration", "line_jitter", "sync_wobble"] and g == 3.0
+                     ("sync_wobble", ["line_jitter", "vibration"]), ("line_jitter", ["vibration", "sync_wobble"])]
+    assert [e.name for e in out] == ["vibration", "line_jitter", "sync_wobble"] and g == 2.5
     assert dict(combo)["sync_wobble"]["amplitude_y_px"] == 0.0125 and not wob.selected and out[2].selected
+    assert dict(combo)["line_jitter"]["sigma_px"] == 0.03 and out[1].selected and not lj.selected
+    assert "after the spectral line first" in out[1].note
+    # a refit of the others that fits worse is not kept
+    refit["line_jitter"] = {"sigma_px": 0.02}
+    lj.selected = True
+    out, combo, g = _line_first([vib, lj, wob], selected, 26.0, fit_eval, lambda e: False, sp, ctx, {})
+    assert out[1] is lj and dict(combo)["line_jitter"]["sigma_px"] == 0.025 and g == 3.0
     # when the line-first order fits worse, the chosen order stands
     refit["sync_wobble"] = {"amplitude_y_px": 0.001, "period_s": 5.0}
     chosen2 = [vib, lj, wob]
@@ -337,3 +348,42 @@ def test_a_wobble_soaked_up_by_a_vibration_is_refitted_line_first():
     assert out is chosen2 and combo is selected and g == 26.0
     # no vibration chosen: nothing to do
     assert _line_first([lj, wob], selected[1:], 26.0, fit_eval, lambda e: False, sp, ctx, {})[2] == 26.0
+
+
+def test_a_fits_objective_takes_the_effects_change_from_fewer_replicas(monkeypatch):
+    # model_vec(effects, n_reps): the effect's change over the first n_reps replicas (each with
+    # and without it: common random numbers), added to the mean of all R replicas
+    import sys
+    dg = sys.modules[EffectFit.__module__]           # the module (the package exports the function)
+    R, F = 6, 4
+    rng = np.random.default_rng(1)
+    reps = [SimpleNamespace(xy=rng.normal(size=(F, 2, 2)), area=None) for _ in range(R)]
+    sc = 1.0 + np.arange(R)                                   # replica k's displacement (k + 1) * 0.1
+
+    class Px:
+        def __init__(self, k):
+            self.k = k
+
+        def displacement(self, name, params):
+            return np.full((F, 2, 2), params["sigma_px"] * sc[self.k])
+
+    def sig(obs, sel, camera, target, xy=None, **kw):
+        v = obs.xy if xy is None else xy
+        return {"m": float(v.mean()), "s": float(v.std())}
+    monkeypatch.setattr(dg, "signature", sig)
+    sp = object.__new__(dg.GapSpace)
+    sp.reps, sp.proxies, sp.signal, sp.sel, sp.camera, sp.target = reps, [Px(k) for k in range(R)], None, None, None, None
+    sp.rep_base = [sig(r, None, None, None) for r in reps]
+    sp.names = ["m", "s"]
+    sp.rep_vecs = np.array([[b["m"], b["s"]] for b in sp.rep_base])
+    sp.base_vec = sp.rep_vecs.mean(0)
+    eff = [("line_jitter", {"sigma_px": 0.1})]
+    full = sp.model_vec(eff)
+    assert np.allclose(full, [np.mean([b["m"] + 0.1 * sc[k] for k, b in enumerate(sp.rep_base)]), sp.base_vec[1]],
+                       rtol=0, atol=1e-12)
+    assert np.allclose(sp.model_vec(eff, R), full, rtol=0, atol=1e-12)
+    three = sp.model_vec(eff, 3)
+    # the mean of the first three displacements (0.1 x 2), the baseline's own mean of all six
+    assert math.isclose(three[0], sp.base_vec[0] + 0.2, abs_tol=1e-12)
+    assert math.isclose(three[1], sp.base_vec[1], abs_tol=1e-12) and not math.isclose(three[0], full[0], abs_tol=1e-3)
+    assert sp.model_vec([], 3) is sp.base_vec
