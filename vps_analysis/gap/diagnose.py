@@ -25,7 +25,8 @@ Each centroid-moving catalogue effect whose statistics stand out of the baseline
 (its module's
 ``GAP.stats``, |z| > 3; the others are reported as showing no sign) is fitted (direct
 estimate from the recording's common mode, then Nelder-Mead on the gap of its fit selection
-through the proxies of :mod:`vps_analysis.gap.proxy`, common random numbers) and ranked by
+through the proxies of :mod:`vps_analysis.gap.proxy`, common random numbers; ``FIT_REPLICAS``
+can make the objective take the effect's change from fewer replicas, default all) and ranked by
 how much it lowers the gap. Greedy forward selection adds the best effect while the gap is
 above ``floor_hi`` and the effect removes at least 30 % of the excess over the floor and
 lowers its own held-out gap; when the round's best does not, the effects already chosen are
@@ -95,6 +96,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy import optimize
 
+from vps_centroid.blas import one_blas_thread
 from vps_centroid.camera import CameraModel
 from vps_centroid.sim.effects import REGISTRY, gap_model
 from vps_centroid.target import Target
@@ -138,6 +140,13 @@ N_BOOT = 16
 MODE_SHARE_MIN = 0.5
 #: explained when the gap is below this factor times the largest leave-one-out floor value
 FLOOR_HI_FACTOR = 2.0
+#: replicas whose change with an effect a fit's objective evaluates (of the diagnosis's R; the
+#: uncertainties, the floor and every gap a decision reads use all R); None: all R. Each
+#: evaluation costs a signature per replica (the fits were half of a diagnosis's time), but 3
+#: moved board_sync's correlated vibration time (1.2 s in the preset) from 1.73 to 2.61 s at
+#: 1,500 frames, past the cannot-tell rule's tenth of a block (2.5 s): its verdict went from
+#: `explained` to `cannot tell` (the 14-case test set kept every verdict), so all are used
+FIT_REPLICAS: int | None = None
 #: static residuals below this (px) are not resolved: the replicas' quantization-phase spread
 #: and the recording's averaged noise live there, and no lens error that matters is smaller
 SPATIAL_TOL_PX = 0.002
@@ -212,18 +221,25 @@ class GapSpace:
         self.floor = float(np.mean(loo))
         self.floor_hi = float(max(loo) * FLOOR_HI_FACTOR)
 
-    def model_vec(self, effects: list[tuple[str, dict]]) -> np.ndarray:
+    def model_vec(self, effects: list[tuple[str, dict]], n_reps: int | None = None) -> np.ndarray:
+        """The model's statistics: the mean over the replicas of each replica with the effects
+        added. ``n_reps`` (a fit's objective, ``FIT_REPLICAS``): the effects' change is taken
+        from the first ``n_reps`` replicas only (common random numbers: each replica with and
+        without the effects) and added to the mean of all of them, so a model without effects
+        is the baseline itself and only the effect's share carries the smaller sample."""
         if not effects:
             return self.base_vec
+        part = n_reps is not None and n_reps < len(self.reps)
+        reps = self.reps[:n_reps] if part else self.reps
         sig = [(n, p) for n, p in effects if _kind(n) == "signal"]
         mot = [(n, p) for n, p in effects if _kind(n) != "signal"]
         # signal-stage effects: pixel statistics through short renders of the simulator
         pdelta = self.signal.pixel_delta(sig, self.sel) if sig and self.signal is not None else {}
         cd = self.signal.centroid_of(sig) if sig and self.signal is not None else None
         vals = []
-        for rep, px, base in zip(self.reps, self.proxies, self.rep_base):
+        for rep, px, base in zip(reps, self.proxies, self.rep_base):
             if mot or cd is not None:
-                xy = rep.xy.copy()
+                xy = rep.xy           # the replica's own until the first displacement (no copy)
                 ar = None
                 if cd is not None:
                     disp, darea, scale = cd
@@ -233,7 +249,11 @@ class GapSpace:
                     ar = am + scale * (rep.area - am) + darea
                 pix_rep = None
                 for name, params in mot:
-                    xy += px.displacement(name, params)
+                    d = px.displacement(name, params)
+                    if xy is rep.xy:
+                        xy = xy + d
+                    else:
+                        xy += d
                     # an effect that also changes the areas (its GAP.area_proxy: JPEG, a blur)
                     area_fn = _gm(name).area_proxy
                     if area_fn is not None:
@@ -255,13 +275,15 @@ class GapSpace:
             else:
                 s = {}
             vals.append([s.get(k, base.get(k, np.nan)) + pdelta.get(k, 0.0) for k in self.names])
+        if part:
+            return self.base_vec + np.nanmean(np.array(vals) - self.rep_vecs[:len(reps)], 0)
         return np.nanmean(np.array(vals), 0)
 
     def z(self, model_vec) -> np.ndarray:
         return (self.rec_vec - model_vec) / self.u
 
-    def gap(self, effects) -> float:
-        z = self.z(self.model_vec(effects))
+    def gap(self, effects, n_reps: int | None = None) -> float:
+        z = self.z(self.model_vec(effects, n_reps))
         z = np.where(np.isfinite(z), z, 10.0)
         return float(np.mean(z * z))
 
@@ -635,7 +657,7 @@ def _fit_effect(name, ctx: _Ctx, fixed, rec: Observations, fps, progress):
     x0, unpack = np.asarray(plan.x0, dtype=np.float64), plan.unpack
 
     def obj(v):
-        return sp_fit.gap(fixed + [(name, unpack(v))])
+        return sp_fit.gap(fixed + [(name, unpack(v))], FIT_REPLICAS)
 
     if progress:
         progress(f"fit {name}")
@@ -986,7 +1008,9 @@ def _line_first(chosen, selected, cur, fit_eval, flagged, s_all, ctx, fits):
     given the other chosen effects without the vibration, then the vibration given the
     wobble, then the wobble again given that vibration (when it fits better); kept when the
     gap and the held-out gap are no higher than the chosen order's (the vibration fitted
-    first may have stretched its correlation time to carry the line)."""
+    first may have stretched its correlation time to carry the line). Then each other chosen
+    effect is refitted once given the new pair (one coordinate pass: it was fitted beside the
+    stretched vibration), kept when the gap falls and its own held-out gap does not rise."""
     names = [n for n, _ in selected]
     wob = next((n for n in names if _role(n) == "wobble"), None)
     if wob is None or "vibration" not in names:
@@ -1007,14 +1031,30 @@ def _line_first(chosen, selected, cur, fit_eval, flagged, s_all, ctx, fits):
     held = ctx.spaces["time_held"]
     if not (g <= cur and held.gap(combo) <= held.gap(selected)):
         return chosen, selected, cur
+    for e2 in new.values():
+        e2.note = (e2.note + "; " if e2.note else "") + "refitted with the spectral line first (the wobble before " \
+            "the vibration)"
+    # one coordinate pass: the other chosen effects were fitted while the vibration still
+    # carried the line (camera_sync's line jitter came out 17 % short); each is refitted once
+    # given the new pair and kept when the gap falls and its held-out gap does not rise
+    for n in names:
+        if n in new:
+            continue
+        fixed = [y for y in combo if y[0] != n]
+        e3 = fit_eval(n, fixed, g)
+        held_n = ctx.spaces[f"{_split(n)}_held"]
+        if flagged(e3) or not (e3.gap_after < g and e3.heldout_gap_after <= held_n.gap(combo)):
+            continue
+        e3.note = (e3.note + "; " if e3.note else "") + "refitted after the spectral line first"
+        new[n] = e3
+        combo = [(n, e3.params) if y[0] == n else y for y in combo]
+        g = e3.gap_after
     out = []
     for e in chosen:
         if e.name in new:
             e.selected = False
             e2 = new[e.name]
             e2.selected = True
-            e2.note = (e2.note + "; " if e2.note else "") + "refitted with the spectral line first (the wobble before " \
-                "the vibration)"
             fits[e2.name] = e2
             out.append(e2)
         else:
@@ -1042,7 +1082,17 @@ def diagnose(rec: Observations, baseline: Baseline, camera: CameraModel, target:
     Returns
     -------
     Diagnosis
+
+    Runs with one BLAS thread (:func:`vps_centroid.blas.one_blas_thread`), as the batch's
+    workers do: the same sums in the same order, so a serial run and a batch run agree to the
+    last bit, and no idle BLAS thread spin-waits on a loaded machine.
     """
+    with one_blas_thread():
+        return _diagnose(rec, baseline, camera, target, replicas=replicas, n_blocks=n_blocks, seed=seed,
+                         progress=progress, max_effects=max_effects)
+
+
+def _diagnose(rec, baseline, camera, target, *, replicas, n_blocks, seed, progress, max_effects) -> Diagnosis:
     if n_blocks is None:
         n_blocks = 4 if rec.n_frames / rec.fps >= 60.0 else 2
     reps = []
