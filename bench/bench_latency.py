@@ -72,22 +72,30 @@ def run_echo() -> int:
     return 0
 
 
-def node_command(kind: str) -> list[str]:
+def node_command(kind: str) -> tuple[list[str], dict]:
+    """The node's command line and its extra environment. ``centroid[ARGS]``: centroid_node with
+    ARGS (``--centroid-args``): ``NAME=VALUE`` words go to its environment, the rest after
+    ``--ros-args``."""
     if kind == "echo":
-        return [sys.executable, str(Path(__file__).resolve()), "--serve-echo"]
-    if kind == "centroid":
-        return [sys.executable, "-m", "vps_centroid.ros.centroid_node", "--ros-args", "-p", "diagnostics_period_s:=0.5"]
+        return [sys.executable, str(Path(__file__).resolve()), "--serve-echo"], {}
+    if kind == "centroid" or kind.startswith("centroid[") and kind.endswith("]"):
+        words = kind[len("centroid["):-1].split() if kind != "centroid" else []
+        env = dict(w.split("=", 1) for w in words if "=" in w and ":=" not in w and not w.startswith("-"))
+        ros = [w for w in words if not ("=" in w and ":=" not in w and not w.startswith("-"))]
+        return [sys.executable, "-m", "vps_centroid.ros.centroid_node", "--ros-args", "-p",
+                "diagnostics_period_s:=0.5", *ros], env
     raise SystemExit(f"ERROR: unknown node {kind!r} (echo or centroid)")
 
 
 def measure(kind: str, size: str, rate_hz: float, seconds: float, shm: bool, *, raw: bool = False) -> dict:
     domain = random.SystemRandom().randint(60, 99)
+    command, extra_env = node_command(kind)
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
     env.pop("FASTRTPS_DEFAULT_PROFILES_FILE", None)
     if shm:
         env["FASTRTPS_DEFAULT_PROFILES_FILE"] = str(PROFILE)
     # the source/sink process must use the same profile: run it as a child too
-    proc = subprocess.Popen(node_command(kind), env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    proc = subprocess.Popen(command, env={**env, **extra_env}, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     sink = subprocess.run(
         [sys.executable, str(Path(__file__).resolve()), "--serve-source", size, str(rate_hz), str(seconds),
          str(proc.pid)], env=env, capture_output=True, text=True, timeout=seconds + 90)
@@ -103,11 +111,67 @@ def measure(kind: str, size: str, rate_hz: float, seconds: float, shm: bool, *, 
         return res
     lat_ms = np.array(res["lat"])
     n = len(lat_ms)
-    return {"sent": int(res["sent"]), "received": n, "rate": n / seconds,
-            "p50": float(np.percentile(lat_ms, 50)) if n else float("nan"),
-            "p99": float(np.percentile(lat_ms, 99)) if n else float("nan"),
-            "max": float(lat_ms.max()) if n else float("nan"),
-            "cpu_ms": res.get("cpu_s", float("nan")) / n * 1e3 if n else float("nan")}
+    out = {"sent": int(res["sent"]), "received": n, "rate": n / seconds,
+           "p50": float(np.percentile(lat_ms, 50)) if n else float("nan"),
+           "p99": float(np.percentile(lat_ms, 99)) if n else float("nan"),
+           "max": float(lat_ms.max()) if n else float("nan"),
+           "cpu_ms": res.get("cpu_s", float("nan")) / n * 1e3 if n else float("nan"),
+           "threads_cpu_ms": {k: v / n * 1e3 for k, v in res.get("threads_cpu_s", {}).items()} if n else {}}
+    stages = where_frames_went(res.get("diag_start", {}), res.get("diag", {}))
+    if stages:
+        out["stages"] = stages
+    return out
+
+
+STAGES = ("take", "handoff", "convert", "process", "publish")
+
+
+def where_frames_went(d0: dict, d1: dict) -> dict:
+    """centroid_node's own counts between two /diagnostics (the run's first and last): frames
+    sent, lost before the node (DDS: a depth-1 reader's sample replaced before the node took it),
+    superseded in the node's queue, processed, answered; per stage the mean wall and CPU ms per
+    frame (``_Stages`` in centroid_node.py) and the worker's busy fraction. {} without them."""
+    if "images_taken" not in d1 or "source_sent" not in d0:
+        return {}
+
+    def delta(key, cast=int):
+        return cast(d1.get(key, 0)) - cast(d0.get(key, 0))
+
+    sent, taken = delta("source_sent"), delta("images_taken")
+    processed = delta("frames_processed")
+    out = {"sent": sent, "taken": taken, "lost_before_node": sent - taken,
+           "superseded_in_node": delta("frames_dropped_node"), "processed": processed,
+           "rejected": delta("images_rejected"), "answered": delta("source_answered"),
+           "age_at_take_ms": delta("take_age_ms_total", float) / max(taken, 1)}
+    for name in STAGES:
+        per = taken if name == "take" else max(processed, 1)
+        out[f"{name}_ms"] = delta(f"{name}_ms_total", float) / max(per, 1)
+        if name != "handoff":
+            out[f"{name}_cpu_ms"] = delta(f"{name}_cpu_ms_total", float) / max(per, 1)
+    busy_ms = sum(delta(f"{name}_ms_total", float) for name in ("convert", "process", "publish"))
+    window_s = delta("source_time", float)
+    out["worker_busy"] = busy_ms / (1e3 * window_s) if window_s > 0 else float("nan")
+    return out
+
+
+def stages_text(st: dict, threads: dict) -> str:
+    """Two indented lines: where the frames went, and the stages' and threads' ms per frame."""
+    n = max(st["sent"], 1)
+    lines = [f"    frames: sent {st['sent']}, lost before the node {st['lost_before_node']} "
+             f"({st['lost_before_node'] / n:.1%}), superseded in the node {st['superseded_in_node']} "
+             f"({st['superseded_in_node'] / n:.1%}), processed {st['processed']}, rejected {st['rejected']}, "
+             f"answered {st['answered']}; age when taken {st['age_at_take_ms']:.2f} ms; "
+             f"worker busy {st['worker_busy']:.0%} (convert+process+publish wall / window)"]
+    parts = []
+    for name in STAGES:
+        cpu = st.get(f"{name}_cpu_ms")
+        parts.append(f"{name} {st[f'{name}_ms']:.2f}" + (f" ({cpu:.2f} cpu)" if cpu is not None else ""))
+    lines.append("    ms/frame wall (thread cpu): " + ", ".join(parts))
+    if threads:
+        top = sorted(threads.items(), key=lambda kv: -kv[1])[:8]
+        lines.append("    node threads (name/tid), cpu ms per answered frame: "
+                     + ", ".join(f"{k} {v:.2f}" for k, v in top if v >= 0.05))
+    return "\n".join(lines)
 
 
 def _cpu_s(pid: int) -> float:
@@ -117,6 +181,20 @@ def _cpu_s(pid: int) -> float:
         return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
     except (OSError, IndexError, ValueError):
         return float("nan")
+
+
+def _thread_cpu_s(pid: int) -> dict:
+    """CPU time (s) of each thread of a process so far, as ``{"name/tid": s}`` (name: ``comm``; a
+    thread a named one started without naming it, OpenCV's pool or a Python thread, inherits it)."""
+    out: dict = {}
+    for task in Path(f"/proc/{pid}/task").glob("*"):
+        try:
+            name = (task / "comm").read_text().strip()
+            fields = (task / "stat").read_text().rsplit(")", 1)[1].split()
+            out[f"{name}/{task.name}"] = (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+        except (OSError, IndexError, ValueError):
+            continue
+    return out
 
 
 def _rss_kb(pid: int) -> int:
@@ -159,16 +237,21 @@ def run_source(size: str, rate_hz: float, seconds: float, node_pid: int = 0) -> 
     diag: dict = {}
     t_run = [time.monotonic()]
 
+    totals = {"sent": 0, "answered": 0}     # over all phases: the counts at each /diagnostics
+
     def on_answer(msg):
         st = msg.header.stamp
         lat.append((time.time_ns() - (st.sec * 1_000_000_000 + st.nanosec)) / 1e6)
         arrival.append(time.monotonic() - t_run[0])
+        totals["answered"] += 1
 
     def on_diag(msg):
         for status in msg.status:
             if "centroid_node" in status.name:
                 diag.clear()
                 diag.update({kv.key: kv.value for kv in status.values})
+                diag.update({"source_sent": totals["sent"], "source_answered": totals["answered"],
+                             "source_time": time.monotonic()})
 
     node.create_subscription(DiagnosticArray, "/diagnostics", on_diag, 10)
 
@@ -198,6 +281,7 @@ def run_source(size: str, rate_hz: float, seconds: float, node_pid: int = 0) -> 
             t_run[0] = time.monotonic()
             diag_start = dict(diag)
             cpu0 = _cpu_s(node_pid) if node_pid else float("nan")
+            threads0 = _thread_cpu_s(node_pid) if node_pid else {}
         t_next = time.monotonic()
         t_end = t_next + duration
         while time.monotonic() < t_end and not (phase == "start" and lat):
@@ -207,6 +291,7 @@ def run_source(size: str, rate_hz: float, seconds: float, node_pid: int = 0) -> 
             info_pub.publish(info)
             pub.publish(msg)
             sent += 1
+            totals["sent"] += 1
             if phase == "run" and node_pid and time.monotonic() >= next_rss:
                 rss.append(_rss_kb(node_pid))
                 next_rss = time.monotonic() + 0.5
@@ -217,7 +302,10 @@ def run_source(size: str, rate_hz: float, seconds: float, node_pid: int = 0) -> 
     while time.monotonic() < t_end:
         ex.spin_once(timeout_sec=0.05)
     cpu = (_cpu_s(node_pid) - cpu0) if node_pid else float("nan")
-    print(json.dumps({"sent": sent, "cpu_s": cpu, "lat": [round(v, 3) for v in lat], "arrival": [round(v, 4) for v in arrival],
+    threads1 = _thread_cpu_s(node_pid) if node_pid else {}
+    threads = {k: round(v - threads0.get(k, 0.0), 3) for k, v in threads1.items() if v - threads0.get(k, 0.0) > 0}
+    print(json.dumps({"sent": sent, "cpu_s": cpu, "threads_cpu_s": threads, "lat": [round(v, 3) for v in lat],
+                      "arrival": [round(v, 4) for v in arrival],
                       "rss_kb": rss, "diag": diag, "diag_start": diag_start}))
     rclpy.try_shutdown()
     return 0
@@ -233,6 +321,10 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seconds", type=float, default=3.0, help="measured time per setting (s)")
     parser.add_argument("--node", action="append", choices=("echo", "centroid"), help="node(s) under test")
+    parser.add_argument("--centroid-args", action="append", metavar="ARGS", default=[],
+                        help="also measure centroid_node with these arguments (repeatable; in the same run): "
+                             "'-p NAME:=VALUE ...' after --ros-args, NAME=VALUE words in its environment, "
+                             "e.g. '-p full_search_every:=1' or 'OPENCV_FOR_THREADS_NUM=1'")
     parser.add_argument("--streams", nargs="+", metavar="SIZE@FPS",
                         help=f"streams to measure (default {' '.join(SHORT_STREAMS)}; sizes {', '.join(SIZES)})")
     parser.add_argument("--profiles", nargs="+", choices=("default", "shm"), default=None,
@@ -242,7 +334,7 @@ def main(argv=None) -> int:
                         help="centroid_node at 1080p at twice its capacity (latency, memory, drops)")
     parser.add_argument("--json", metavar="FILE", help="write every measurement to FILE")
     args = parser.parse_args(argv)
-    nodes = args.node or ["echo", "centroid"]
+    nodes = (args.node or ["echo", "centroid"]) + [f"centroid[{a.strip()}]" for a in args.centroid_args]
     os.environ.setdefault("AMENT_PREFIX_PATH", str(REPO / ".venv"))
     if args.seconds <= 0:
         print("ERROR: --seconds must be > 0", file=sys.stderr)
@@ -266,6 +358,10 @@ def main(argv=None) -> int:
     print(f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores; {args.seconds:g} s per setting", flush=True)
     print(f"{'node':9s} {'profile':8s} {'size':6s} {'fps':>5s} {'sent':>6s} {'recv':>6s} {'answd':>6s} {'out/s':>7s} "
           f"{'p50 ms':>8s} {'p99 ms':>8s} {'max ms':>8s} {'cpu ms/fr':>9s}")
+    label = {kind: kind if len(kind) <= 9 else f"centroid{i}" for i, kind in enumerate(nodes)}
+    for kind in nodes:
+        if label[kind] != kind:
+            print(f"  {label[kind]} = centroid_node with {kind[len('centroid['):-1]}", flush=True)
     rows = []
     for size, rate in parsed:
         for prof in profiles:
@@ -275,12 +371,14 @@ def main(argv=None) -> int:
                 res[kind] = r
                 rows.append({"node": kind, "profile": prof, "size": size, "fps": rate, **r})
                 frac = r["received"] / max(r["sent"], 1)
-                print(f"{kind:9s} {prof:8s} {size:6s} {rate:5.0f} {r['sent']:6d} {r['received']:6d} {frac:6.1%} "
+                print(f"{label[kind]:9s} {prof:8s} {size:6s} {rate:5.0f} {r['sent']:6d} {r['received']:6d} {frac:6.1%} "
                       f"{r['rate']:7.1f} {r['p50']:8.2f} {r['p99']:8.2f} {r['max']:8.2f} {r['cpu_ms']:9.2f}",
                       flush=True)
-            if "echo" in res and "centroid" in res:
-                print(f"  {size}@{rate:g} {prof}: centroid_node p99 / echo p99 = "
-                      f"{res['centroid']['p99'] / res['echo']['p99']:.2f}x", flush=True)
+                if "stages" in r:
+                    print(stages_text(r["stages"], r.get("threads_cpu_ms", {})), flush=True)
+            for kind in (k for k in res if k.startswith("centroid") and "echo" in res):
+                print(f"  {size}@{rate:g} {prof}: {label[kind]} p99 / echo p99 = "
+                      f"{res[kind]['p99'] / res['echo']['p99']:.2f}x", flush=True)
     if args.json:
         Path(args.json).write_text(json.dumps(rows, indent=1))
     return 0

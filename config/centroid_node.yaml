@@ -29,6 +29,7 @@
     target_frame: target         # child frame of target_transform / TF
     publish_tf: true             # also on /tf where tf2_ros is installed
     markers: true                # MarkerArray of the target on 'markers'
+    markers_rate_hz: 0.0         # 'markers' at most this often; 0: every frame with a pose
     # bounds (a frame outside them is refused with the reason and counted in /diagnostics)
     max_image_pixels: 5242880    # width x height (5 Mpx, 2560 x 2048)
     frame_budget_s: 1.0          # past it (checked between stages) a frame is abandoned and counted

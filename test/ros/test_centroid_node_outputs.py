@@ -79,25 +79,27 @@ def test_transform_markers_and_overlay_only_while_subscribed(mcontext):
 def test_overlay_rate_is_limited_and_camera_frame_can_be_named(mcontext):
     camera = SyntheticCamera(context=mcontext, parameter_overrides=[Parameter("fps", value=30.0)])
     node = CentroidNode(context=mcontext, parameter_overrides=[Parameter("overlay_rate_hz", value=2.0),
+                                                                Parameter("markers_rate_hz", value=2.0),
                                                                 Parameter("camera_frame", value="cam_optical")])
     probe = rclpy.create_node("independent_probe", context=mcontext)
-    overlays, tfs = [], []
+    overlays, tfs, markers = [], [], []
     probe.create_subscription(Image, "/centroid_node/overlay", overlays.append, 10)
     probe.create_subscription(TransformStamped, "target_transform", tfs.append, 100)
+    probe.create_subscription(MarkerArray, "markers", markers.append, 100)
     ex = SingleThreadedExecutor(context=mcontext)
     for n in (camera, node, probe):
         ex.add_node(n)
     try:
-        assert spin_until(ex, lambda: len(overlays) >= 1, 60)
-        n0, t0 = node.stats.processed, node.outputs.overlays
+        assert spin_until(ex, lambda: len(overlays) >= 1 and len(markers) >= 1, 60)
+        n0, t0, m0 = node.stats.processed, node.outputs.overlays, len(markers)
         spin_until(ex, lambda: False, 3.0)
-        frames, drawn = node.stats.processed - n0, node.outputs.overlays - t0
+        frames, drawn, marked = node.stats.processed - n0, node.outputs.overlays - t0, len(markers) - m0
     finally:
         ex.shutdown()
         for n in (camera, node, probe):
             n.destroy_node()
     # 2 Hz over 3 s: at most 7 (one more at each end), however many frames came
-    assert frames >= 8 and 1 <= drawn <= 7, (frames, drawn)
+    assert frames >= 8 and 1 <= drawn <= 7 and 1 <= marked <= 7, (frames, drawn, marked)
     assert tfs and {t.header.frame_id for t in tfs} == {"cam_optical"}
 
 

@@ -193,3 +193,19 @@ def test_reused_frame_messages_equal_the_built_ones():
         assert msgs.pose_stamped(pose, stamp, "cam") == convert.pose_stamped_msg(pose, stamp, "cam")
         assert (msgs.transform_stamped(pose, stamp, "cam", "target")
                 == convert.transform_stamped_msg(pose, stamp, "cam", "target"))
+
+
+def test_reused_markers_equal_the_built_ones_also_after_the_target_changes():
+    from pathlib import Path
+
+    from vps_centroid.target import load_target
+
+    config = Path(__file__).resolve().parents[2] / "config"
+    small, large = load_target(None), load_target(str(config / "target_robot_cal_tools_10x10.yaml"))
+    rng = np.random.default_rng(4)
+    msgs = convert.FrameMessages()
+    for target, stamp in ((small, 3), (small, 1_000_000_007), (large, 9_999_999_999), (small, 11)):
+        pose = Pose.from_rvec_tvec(rng.normal(size=3) * 0.3, rng.normal(size=3) + [0, 0, 2])
+        reused = msgs.markers(target, pose, stamp, f"cam{stamp}")
+        assert reused == convert.marker_array_msg(target, pose, stamp, f"cam{stamp}")
+        assert len(reused.markers[1].points) == target.count

@@ -58,7 +58,7 @@ def test_frames_are_taken_and_processed_with_no_executor_spinning(rig):
     assert node.stats.rejected_images == 0 and node.stats.rejected_info == 0
     assert node.stats.last_identified == 36
     node.close()
-    assert not node._taker.is_alive() and not node._worker.is_alive()
+    assert not node._taker.is_alive() and (node._worker is None or not node._worker.is_alive())
 
 
 def test_garbage_bytes_on_the_image_topic_never_stop_the_input(rig):
@@ -75,7 +75,7 @@ def test_garbage_bytes_on_the_image_topic_never_stop_the_input(rig):
         time.sleep(0.01)
     time.sleep(0.3)
     before = node.stats.processed
-    assert node._taker.is_alive() and node._worker.is_alive()
+    assert node._taker.is_alive() and (node._worker is None or node._worker.is_alive())
     for _ in range(20):                          # valid frames after the garbage are processed
         pub.publish(good)
         time.sleep(0.03)

@@ -39,6 +39,7 @@ from __future__ import annotations
 
 import collections
 import contextlib
+import os
 import threading
 import time
 
@@ -111,6 +112,44 @@ class _Stats:
 _TAKE_WAIT_NS = 100_000_000      # the input thread looks at ``close()`` at least this often (0.1 s)
 
 
+class _Stages:
+    """Where a frame's time goes, summed since start (s): per stage the wall-clock time and the
+    CPU time of the thread that ran it (``time.thread_time``; wall - CPU = waiting for the GIL or
+    for a core). ``take`` (the input thread: the take of the image and its CameraInfo, and the
+    hand-over to the queue), ``handoff`` (wall only: from the queue to the worker), ``convert``
+    (message -> array), ``process`` (the core: track/extract, identify, pose), ``publish``
+    (building and publishing the outputs); ``age`` (wall only): the image's age (now - its header
+    stamp, on the system clock) when the input thread took it. Each stage is written by one
+    thread; /diagnostics reads them (``*_ms_total``)."""
+
+    NAMES = ("take", "handoff", "convert", "process", "publish")
+
+    def __init__(self):
+        self.wall = dict.fromkeys(self.NAMES, 0.0)
+        self.cpu = dict.fromkeys(self.NAMES, 0.0)
+        self.age = 0.0
+        self.taken = 0                 # images taken by the input thread
+
+    def values(self) -> tuple:
+        out = [("images_taken", str(self.taken)), ("take_age_ms_total", f"{self.age * 1e3:.1f}")]
+        for name in self.NAMES:
+            out.append((f"{name}_ms_total", f"{self.wall[name] * 1e3:.1f}"))
+            if name != "handoff":
+                out.append((f"{name}_cpu_ms_total", f"{self.cpu[name] * 1e3:.1f}"))
+        return tuple(out)
+
+
+def _name_native_thread(name: str) -> None:
+    """Give the calling thread its name in the OS too (``top -H``, /proc/PID/task/*/comm; Linux,
+    15 characters); elsewhere nothing."""
+    try:
+        import ctypes
+
+        ctypes.CDLL(None).prctl(15, name[:15].encode(), 0, 0, 0)     # PR_SET_NAME
+    except (OSError, AttributeError):
+        pass
+
+
 class _TakenByTheNode(CallbackGroup):
     """The callback group of the node's input subscriptions and their QoS event handlers: no
     executor waits on or runs them; the node's input thread does (:meth:`CentroidNode._take`)."""
@@ -134,6 +173,7 @@ class CentroidNode(Node):
         declare_all(self, CENTROID_PARAMETERS)
         self._config: CentroidConfig = centroid_config_from_values(values_of(self, CENTROID_PARAMETERS))
         self.stats = _Stats()
+        self.stages = _Stages()
         self._camera = None
         self._info_key = None
         self._tracker: PoseTracker | None = None
@@ -143,6 +183,10 @@ class CentroidNode(Node):
         self._cv = threading.Condition()
         p = self.get_parameter
         self._pending: collections.deque = collections.deque(maxlen=int(p("frame_queue").value))
+        # frame_queue 1: the input thread processes each frame itself (no hand-off to a worker)
+        self._inline = self._pending.maxlen == 1 and os.environ.get("VPS_NODE_WORKER") != "1"
+        self._drain = int(p("image_depth").value) > 1     # inline: take every waiting image, keep the last
+        self._latest = None
         self._stop = False
         fix_mmap_threshold()                  # the C heap stays flat under odd input sizes (memory.py)
         qos = image_qos(p("image_reliability").value, p("image_depth").value)
@@ -175,8 +219,10 @@ class CentroidNode(Node):
         self._diag_last = (time.monotonic(), 0)
         self.create_timer(self._diag_period_s, self._publish_diagnostics)
         self._tracker_for(self._config)       # built now: its imports and tables off the first frame
-        self._worker = threading.Thread(target=self._work, name="centroid_node_worker", daemon=True)
-        self._worker.start()
+        self._worker = None
+        if not self._inline:
+            self._worker = threading.Thread(target=self._work, name="centroid_node_worker", daemon=True)
+            self._worker.start()
         self._taker = threading.Thread(target=self._take, name="centroid_node_input", daemon=True)
         self._taker.start()
         self.get_logger().info(
@@ -217,14 +263,20 @@ class CentroidNode(Node):
             self.stats.last_info_error = ""
 
     def _on_image(self, msg) -> None:
+        stamp = convert.stamp_ns(msg)
         with self.stats.lock:
             self.stats.received += 1
-            self.stats.gaps.add(convert.stamp_ns(msg))
+            self.stats.gaps.add(stamp)
+            if self._inline:
+                self.stats.superseded += self._latest is not None    # drained from a deeper reader
+        if self._inline:
+            self._latest = msg             # processed by the input thread after this take (_take)
+            return
         with self._cv:
             if len(self._pending) == self._pending.maxlen:
                 with self.stats.lock:
                     self.stats.superseded += 1          # the oldest waiting frame is pushed out
-            self._pending.append(msg)
+            self._pending.append((msg, time.perf_counter()))
             self._cv.notify()
 
     def _take(self) -> None:
@@ -234,9 +286,11 @@ class CentroidNode(Node):
         set of every entity of the node (7 services, the timer, 22 QoS event handlers; the
         second one a wake-up by the reader's events with nothing to take): about 1 ms of CPU
         per message, two messages a frame (image, CameraInfo)."""
+        _name_native_thread("vps_input")
         subs = (self._info_sub, self._image_sub)
         callbacks = (self._on_camera_info, self._on_image)
         events = [h for sub in subs for h in sub.event_handlers]
+        stages = self.stages
         try:
             wait_set = _rclpy.WaitSet(len(subs), 0, 0, 0, 0, len(events), self.context.handle)
         except Exception:  # noqa: BLE001 - the context is gone (shut down while starting)
@@ -252,9 +306,16 @@ class CentroidNode(Node):
                     for handler in events:
                         handler.add_to_wait_set(wait_set)
                     wait_set.wait(_TAKE_WAIT_NS)        # the GIL is released while waiting
+                    t0, c0 = time.perf_counter(), time.thread_time()
                     ready = wait_set.get_ready_entities("subscription")
                     taken = [sub.handle.take_message(sub.msg_type, sub.raw) if sub.handle.pointer in ready
                              else None for sub in subs]
+                    more = []                            # inline, image_depth > 1: the reader's backlog
+                    while self._drain and self._inline and taken[1] is not None:
+                        nxt = self._image_sub.handle.take_message(self._image_sub.msg_type, self._image_sub.raw)
+                        if nxt is None:
+                            break
+                        more.append(nxt[0])
                     happened = [(h.callback, h.take_data()) for h in events if h.is_ready(wait_set)]
             except Exception as exc:  # noqa: BLE001 - destroyed or shut down under us (InvalidHandle, RCLError)
                 if self._stop or not self.context.ok():
@@ -267,6 +328,7 @@ class CentroidNode(Node):
                 continue
             calls = [(callback, event) for callback, event in happened if callback is not None and event]
             calls += [(callback, msg_info[0]) for callback, msg_info in zip(callbacks, taken) if msg_info is not None]
+            calls += [(self._on_image, m) for m in more]
             for callback, arg in calls:       # QoS events first (rclpy's default: a warning), then messages
                 try:
                     callback(arg)
@@ -275,24 +337,41 @@ class CentroidNode(Node):
                         self.stats.rejected_images += 1
                         self.stats.last_image_error = f"internal error on a message: {type(exc).__name__}: {exc}"
                     self.get_logger().error(self.stats.last_image_error)
+            image = taken[1]
+            if image is not None:
+                stages.taken += 1 + len(more)
+                stages.age += max(0.0, time.time_ns() - convert.stamp_ns(image[0])) * 1e-9
+                stages.wall["take"] += time.perf_counter() - t0
+                stages.cpu["take"] += time.thread_time() - c0
+            msg, self._latest = self._latest, None
+            if msg is not None and not self._guarded_process(msg):
+                return
 
     def _work(self) -> None:
+        _name_native_thread("vps_worker")
         while True:
             with self._cv:
                 while not self._pending and not self._stop:
                     self._cv.wait(0.2)
                 if self._stop:
                     return
-                msg = self._pending.popleft()
-            try:
-                self._process(msg)
-            except Exception as exc:  # noqa: BLE001 - a bad frame must never stop the node
-                if not self.context.ok():
-                    return            # shutting down (SIGINT): the publishers are gone
-                with self.stats.lock:
-                    self.stats.rejected_images += 1
-                    self.stats.last_image_error = f"internal error on a frame: {type(exc).__name__}: {exc}"
-                self.get_logger().error(self.stats.last_image_error)
+                msg, queued = self._pending.popleft()
+            self.stages.wall["handoff"] += time.perf_counter() - queued
+            if not self._guarded_process(msg):
+                return
+
+    def _guarded_process(self, msg) -> bool:
+        """``_process`` that never raises: False when the node is shutting down."""
+        try:
+            self._process(msg)
+        except Exception as exc:  # noqa: BLE001 - a bad frame must never stop the node
+            if not self.context.ok():
+                return False      # shutting down (SIGINT): the publishers are gone
+            with self.stats.lock:
+                self.stats.rejected_images += 1
+                self.stats.last_image_error = f"internal error on a frame: {type(exc).__name__}: {exc}"
+            self.get_logger().error(self.stats.last_image_error)
+        return True
 
     def _tracker_for(self, cfg: CentroidConfig) -> PoseTracker:
         if self._tracker is None or self._tracker_config is not cfg:
@@ -313,7 +392,8 @@ class CentroidNode(Node):
             self.stats.last_ok = False
 
     def _process(self, msg) -> None:
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.thread_time()
+        stages = self.stages
         cfg = self._config
         stamp = convert.stamp_ns(msg)
         frame_id = msg.header.frame_id
@@ -334,6 +414,9 @@ class CentroidNode(Node):
                 self.stats.last_image_error = f"image rejected: {exc}"
                 self.stats.last_ok = False
             return
+        t1, c1 = time.perf_counter(), time.thread_time()
+        stages.wall["convert"] += t1 - t0
+        stages.cpu["convert"] += c1 - c0
         tracker = self._tracker_for(cfg)
         camera = self._camera
         size_note = ""
@@ -364,6 +447,9 @@ class CentroidNode(Node):
         if est:
             pos = np.searchsorted(ids, est.ids)
             corrected[pos] = est.corrected_xy
+        t2, c2 = time.perf_counter(), time.thread_time()
+        stages.wall["process"] += t2 - t1
+        stages.cpu["process"] += c2 - c1
         self.pub_centroids.publish(self._messages.centroids(ids, xy, area, corrected, stamp, frame_id))
         if est and self.pub_pose.get_subscription_count():     # built only for a listener
             self.pub_pose.publish(self._messages.pose_stamped(est.pose, stamp, frame_id))
@@ -380,6 +466,8 @@ class CentroidNode(Node):
                 self.pub_centroids_avg.publish(convert.pointcloud2_msg(
                     cavg.ids, cavg.xy, cavg.area, cavg.xy_corrected, stamp_ns_=cavg.stamp_ns, frame_id=frame_id,
                     n=cavg.n, std_xy=cavg.std_xy))
+        stages.wall["publish"] += time.perf_counter() - t2
+        stages.cpu["publish"] += time.thread_time() - c2
         done_ns = self.get_clock().now().nanoseconds
         reason = None
         if not est:
@@ -454,7 +542,7 @@ class CentroidNode(Node):
                 ("block_restarts", str(s.block_restarts)),
                 ("block_size", str(self._config.block_size)),
                 ("estimator", self._config.extract.estimator),
-            )
+            ) + self.stages.values()
             if s.last_image_error:
                 level, message = convert.ERROR, s.last_image_error
             elif s.processed == 0:
@@ -478,7 +566,7 @@ class CentroidNode(Node):
             self._stop = True
             self._cv.notify_all()
         for thread in (self._taker, self._worker):
-            if thread.is_alive() and threading.current_thread() is not thread:
+            if thread is not None and thread.is_alive() and threading.current_thread() is not thread:
                 thread.join(timeout=5.0)
 
     def destroy_node(self):

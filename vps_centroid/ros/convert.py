@@ -243,27 +243,26 @@ def marker_array_msg(target, pose, stamp_ns_: int, frame_id: str, *, lifetime_s:
 
     Both expire after ``lifetime_s`` (so a lost target disappears).
     """
+    return _fill_markers(_target_markers(target, lifetime_s, plate_thickness_m), pose, stamp_ns_, frame_id,
+                         plate_thickness_m)
+
+
+def _target_markers(target, lifetime_s: float, plate_thickness_m: float):
+    """:func:`marker_array_msg`'s parts that depend on the target alone (all but headers and poses)."""
     from builtin_interfaces.msg import Duration
     from geometry_msgs.msg import Point, Vector3
     from std_msgs.msg import ColorRGBA
     from visualization_msgs.msg import Marker, MarkerArray
 
-    base = _pose(pose)
     life = Duration(sec=int(lifetime_s), nanosec=int(round((lifetime_s % 1.0) * 1e9)))
     pts = np.asarray(target.points(), dtype=np.float64)
     span = pts.max(axis=0) - pts.min(axis=0) if len(pts) else np.zeros(3)
-    plate = Marker(header=header_msg(stamp_ns_, frame_id), ns=MARKER_NS, id=0, type=Marker.CUBE,
-                   action=Marker.ADD, lifetime=life)
-    plate.pose = _pose(pose)
-    # the cube is centred on its pose: shift it back by half its thickness along target z
-    centre = pose.apply(np.array([[0.0, 0.0, plate_thickness_m / 2]]))[0]
-    plate.pose.position = Point(x=float(centre[0]), y=float(centre[1]), z=float(centre[2]))
+    plate = Marker(ns=MARKER_NS, id=0, type=Marker.CUBE, action=Marker.ADD, lifetime=life)
     plate.scale = Vector3(x=float(span[0] + 2 * target.pitch_m), y=float(span[1] + 2 * target.pitch_m),
                           z=float(plate_thickness_m))
     bright = target.polarity == "bright"
     plate.color = ColorRGBA(r=0.1, g=0.1, b=0.1, a=1.0) if bright else ColorRGBA(r=0.9, g=0.9, b=0.9, a=1.0)
-    circles = Marker(header=header_msg(stamp_ns_, frame_id), ns=MARKER_NS, id=1, type=Marker.SPHERE_LIST,
-                     action=Marker.ADD, lifetime=life, pose=base)
+    circles = Marker(ns=MARKER_NS, id=1, type=Marker.SPHERE_LIST, action=Marker.ADD, lifetime=life)
     d = float(2 * target.radius_m)
     circles.scale = Vector3(x=d, y=d, z=d)
     circles.color = ColorRGBA(r=0.95, g=0.95, b=0.95, a=1.0) if bright else ColorRGBA(r=0.05, g=0.05, b=0.05, a=1.0)
@@ -271,11 +270,25 @@ def marker_array_msg(target, pose, stamp_ns_: int, frame_id: str, *, lifetime_s:
     return MarkerArray(markers=[plate, circles])
 
 
+def _fill_markers(msg, pose, stamp_ns_: int, frame_id: str, plate_thickness_m: float):
+    """Headers and poses of :func:`_target_markers`' message, in place; returns it."""
+    plate, circles = msg.markers
+    for marker in (plate, circles):
+        _set_header(marker.header, stamp_ns_, frame_id)
+    _set_pose(circles.pose.position, circles.pose.orientation, pose)
+    _set_pose(plate.pose.position, plate.pose.orientation, pose)
+    # the cube is centred on its pose: shift it back by half its thickness along target z
+    centre = pose.apply(np.array([[0.0, 0.0, plate_thickness_m / 2]]))[0]
+    plate.pose.position.x, plate.pose.position.y, plate.pose.position.z = (float(c) for c in centre)
+    return msg
+
+
 # ---- reused per-frame messages ---------------------------------------------------
 class FrameMessages:
     """The per-frame messages of ``centroid_node`` (PointCloud2 centroids, PoseStamped,
-    TransformStamped), built once and refilled each frame: the same messages as
-    :func:`pointcloud2_msg`, :func:`pose_stamped_msg` and :func:`transform_stamped_msg` give
+    TransformStamped, MarkerArray), built once and refilled each frame: the same messages as
+    :func:`pointcloud2_msg`, :func:`pose_stamped_msg`, :func:`transform_stamped_msg` and
+    :func:`marker_array_msg` give
     (tested field by field), without constructing a dozen message objects per frame. The cloud's
     points are packed into a preallocated structured buffer (grown when a frame has more).
 
@@ -297,6 +310,7 @@ class FrameMessages:
         self._points = np.zeros(64, centroid_dtype())
         self._pose = PoseStamped()
         self._transform = TransformStamped()
+        self._markers = None               # (target, MarkerArray): rebuilt when the target changes
 
     def centroids(self, ids, xy, area, xy_corrected, stamp_ns_: int, frame_id: str):
         """The per-frame cloud (:func:`pointcloud2_msg` without ``n``/``std_xy``)."""
@@ -317,6 +331,13 @@ class FrameMessages:
     def transform_stamped(self, pose, stamp_ns_: int, parent_frame: str, child_frame: str):
         """:func:`transform_stamped_msg`."""
         return _fill_transform_stamped(self._transform, pose, stamp_ns_, parent_frame, child_frame)
+
+    def markers(self, target, pose, stamp_ns_: int, frame_id: str):
+        """:func:`marker_array_msg` with its defaults; the target's part (the plate's size, the
+        circles' points) is built once per target."""
+        if self._markers is None or self._markers[0] is not target:
+            self._markers = (target, _target_markers(target, 1.0, 0.001))
+        return _fill_markers(self._markers[1], pose, stamp_ns_, frame_id, 0.001)
 
 
 def _fill_pose_stamped(msg, pose, stamp_ns_: int, frame_id: str):

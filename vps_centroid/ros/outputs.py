@@ -7,6 +7,8 @@
                        and drawn only while someone subscribes (``get_subscription_count``)
 ``markers``            visualization_msgs/MarkerArray: the plate and its circles in 3D
                        (:func:`vps_centroid.ros.convert.marker_array_msg`), every frame with a pose
+                       or at most ``markers_rate_hz``; built only while subscribed (the target's
+                       part once per target, the poses each time)
 ``target_transform``   geometry_msgs/TransformStamped: ``target_frame`` in ``camera_frame``,
                        every frame with a pose (built only while subscribed); also broadcast on
                        ``/tf`` where ``tf2_ros`` imports (an apt-installed ROS) and ``publish_tf`` is true
@@ -44,6 +46,7 @@ OUTPUT_PARAMETERS = (
     Spec("target_frame", "target", "TF child frame of target_transform (the target's frame)"),
     Spec("publish_tf", True, "also broadcast target_transform on /tf (where tf2_ros is installed)"),
     Spec("markers", True, "publish the target as a MarkerArray on 'markers'"),
+    Spec("markers_rate_hz", 0.0, "largest rate of 'markers' (Hz); 0: every frame with a pose", range=(0.0, 1000.0)),
 )
 _QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE)
 
@@ -75,12 +78,21 @@ class NodeOutputs:
         self.overlays = 0
         self.overlay_s = 0.0                 # CPU time spent drawing and publishing overlays
         self._last_overlay = -math.inf
+        self._last_markers = -math.inf
         self._messages = convert.FrameMessages()   # target_transform, refilled each frame
         self.reload()
 
     def reload(self, changes=()) -> None:
         """Take the (changed) parameter values."""
         self.values = values_of(self._node, OUTPUT_PARAMETERS, changes)
+
+    def _markers_due(self) -> bool:
+        rate = float(self.values["markers_rate_hz"])
+        now = time.monotonic()
+        if rate > 0 and now - self._last_markers < 1.0 / rate:
+            return False
+        self._last_markers = now
+        return True
 
     def wants_overlay(self) -> bool:
         """Someone subscribes to ~/overlay and the rate limit lets the next one through."""
@@ -102,8 +114,8 @@ class NodeOutputs:
                     self.pub_transform.publish(t)
                 if send_tf:
                     self.tf.sendTransform(t)
-            if v["markers"] and self.pub_markers.get_subscription_count() > 0:   # built only for a listener
-                self.pub_markers.publish(convert.marker_array_msg(target, pose, stamp_ns, cam_frame))
+            if v["markers"] and self.pub_markers.get_subscription_count() > 0 and self._markers_due():
+                self.pub_markers.publish(self._messages.markers(target, pose, stamp_ns, cam_frame))
         if self.wants_overlay():
             t0 = time.process_time()
             self._last_overlay = time.monotonic()
