@@ -9,12 +9,14 @@ import pytest
 rclpy = pytest.importorskip("rclpy")
 
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
+from rclpy.parameter import Parameter  # noqa: E402
 from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
 from rclpy.serialization import serialize_message  # noqa: E402
 
 from vps_centroid.ros import convert  # noqa: E402
 from vps_centroid.ros.centroid_node import CentroidNode  # noqa: E402
 from vps_centroid.sim import Scene, Simulator  # noqa: E402
+from vps_centroid.sim.fuzz import garbage_image_fields, noise_image, random_discs_image  # noqa: E402
 
 
 def _wait(predicate, timeout_s=10.0):
@@ -24,11 +26,13 @@ def _wait(predicate, timeout_s=10.0):
     return predicate()
 
 
-@pytest.fixture
-def rig(context):
+@pytest.fixture(params=[1, 2], ids=["frame_queue-1-inline", "frame_queue-2-worker"])
+def rig(context, request):
     from sensor_msgs.msg import CameraInfo, Image
 
-    node = CentroidNode(context=context)
+    node = CentroidNode(context=context, parameter_overrides=[Parameter("frame_queue", value=request.param)])
+    # frame_queue 1: the input thread processes each frame itself; more: a worker thread does
+    assert (node._worker is None) == (request.param == 1)
     src = rclpy.create_node("input_source", context=context)
     qos = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
     pub = src.create_publisher(Image, "camera/image_raw", qos)
@@ -83,3 +87,56 @@ def test_garbage_bytes_on_the_image_topic_never_stop_the_input(rig):
             break
     assert _wait(lambda: node.stats.processed > before), vars(node.stats)
     assert node._taker.is_alive()
+
+
+def test_bad_images_over_dds_are_each_rejected_or_answered_and_the_node_goes_on(rig):
+    """Images that deserialize but are wrong (sizes, steps, encodings, data lengths, noise, random
+    discs), published over DDS between valid frames: every image the node takes is processed or
+    rejected with a reason (or superseded, counted), the input goes on, and the valid frame after
+    them gives the target's 36 features and a pose."""
+    from sensor_msgs.msg import Image
+
+    node, pub, info = rig
+    scene = Scene.stationary(radius_px=15.0, width=640, height=480)
+    good = next(Simulator(scene, seed=0).run(1)).image
+    rng = np.random.default_rng(8)
+    stamp = 10 ** 9
+    for k in range(60):
+        stamp += 33_333_333
+        r = rng.random()
+        if r < 0.6:
+            g = garbage_image_fields(rng)
+            g.pop("kind")
+            msg = Image(width=g["width"], height=g["height"], encoding=g["encoding"], step=g["step"],
+                        is_bigendian=g["is_bigendian"])
+            msg.data = g["data"]
+        else:
+            img = (random_discs_image if r < 0.8 else noise_image)(rng, (480, 640))
+            msg = convert.image_msg_from_gray(img, stamp, "camera")
+        msg.header.stamp = convert.time_msg(stamp)
+        info.publish(convert.camera_info_msg(scene.camera, stamp, "camera"))
+        pub.publish(msg)
+        time.sleep(0.02)
+    assert node._taker.is_alive()
+    s = node.stats
+
+    def settled():
+        with s.lock:
+            return s.received == s.processed + s.rejected_images + s.superseded and not node._pending
+
+    assert _wait(settled, 30), vars(s)
+    bad = (s.received, s.rejected_images)
+    assert bad[0] >= 10 and bad[1] >= 5, bad          # most arrived; the broken ones were refused
+    before = s.poses
+    for _ in range(40):
+        stamp += 33_333_333
+        info.publish(convert.camera_info_msg(scene.camera, stamp, "camera"))
+        pub.publish(convert.image_msg_from_gray(good, stamp, "camera"))
+        time.sleep(0.03)
+        if s.poses > before:
+            break
+    assert _wait(lambda: s.poses > before), vars(s)
+    assert s.last_identified == 36 and node._taker.is_alive()
+    diag = dict(node.diagnostic_status().values)
+    assert int(diag["images_taken"]) == s.received and float(diag["take_age_ms_total"]) > 0
+    assert float(diag["process_ms_total"]) > 0 and float(diag["publish_cpu_ms_total"]) > 0
