@@ -101,7 +101,7 @@ def test_bad_images_over_dds_are_each_rejected_or_answered_and_the_node_goes_on(
     good = next(Simulator(scene, seed=0).run(1)).image
     rng = np.random.default_rng(8)
     stamp = 10 ** 9
-    for k in range(60):
+    for _ in range(60):
         stamp += 33_333_333
         r = rng.random()
         if r < 0.6:
