@@ -18,17 +18,29 @@ reliable depth-10 QoS (DESIGN.md):
 ``centroids_averaged``  PointCloud2 + (n, std_x, std_y) every ``block_size`` identified frames;
                         the block restarts when the target moves (pose or centroids)
 ``/diagnostics``        DiagnosticArray: rate, latency, features, frames dropped (superseded in the
-                        node and missing from the stamps), rejected input and reasons for no pose
+                        node and missing from the stamps), rejected input and reasons for no pose,
+                        and where the time goes (``*_ms_total``, below)
 
 Frames are never queued without bound: the node's input thread takes the images and
 CameraInfos itself (a wait set of those two subscriptions only: the executor spins the timer and
-the services) and keeps the latest ``frame_queue`` frames (default 1: only the latest); a worker
-thread processes them in order; a frame pushed
-out before it was processed is dropped and counted (``frames_dropped_node``); frames lost
+the services). With ``frame_queue`` 1 (the default: only the latest frame) the input thread
+processes each frame itself, and a frame that arrives meanwhile waits in the image
+subscription's reader (``image_depth`` deep; a newer one replaces it there, so with depth 1 a
+frame superseded while the node was busy is counted from the gap in the header stamps,
+``frames_missing_stamps``, not in ``frames_dropped_node``). With ``frame_queue`` N > 1 (a replay)
+the input thread keeps the latest N frames for a worker thread that processes them in order; a
+frame pushed out before it was processed is counted in ``frames_dropped_node``. Frames lost
 before they reached the node (DDS, the driver) are counted from gaps in the header stamps
-(``frames_missing_stamps``). Bad input (an image the
+(``frames_missing_stamps``); ``frames_dropped`` is the sum. Bad input (an image the
 package cannot read, a degenerate CameraInfo, an image without circles) is rejected with its
 reason, counted and reported; the node keeps running.
+
+Where a frame's time goes (:class:`_Stages`), summed since start in ms, in /diagnostics:
+``take`` (taking the image and its CameraInfo), ``handoff`` (queue to worker; 0 with
+``frame_queue`` 1), ``convert`` (message -> array), ``process`` (the core), ``publish`` (the
+outputs), each as wall time (``take_ms_total``, ...) and the thread's CPU time
+(``take_cpu_ms_total``, ...); ``images_taken`` and ``take_age_ms_total`` (the images' age when
+taken, from their stamps on the system clock). ``bench/bench_latency.py`` prints them per frame.
 
 The processing is the core's (one implementation, live and offline): ``extract`` (tracked between
 full searches: :class:`vps_centroid.track.FeatureTracker`, ``full_search_every``) ->
@@ -189,6 +201,10 @@ class CentroidNode(Node):
         self._latest = None
         self._stop = False
         fix_mmap_threshold()                  # the C heap stays flat under odd input sizes (memory.py)
+        if int(p("opencv_threads").value) > 0:
+            import cv2
+
+            cv2.setNumThreads(int(p("opencv_threads").value))     # process-wide: the node owns its process
         qos = image_qos(p("image_reliability").value, p("image_depth").value)
         from diagnostic_msgs.msg import DiagnosticArray
         from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped

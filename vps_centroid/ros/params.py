@@ -106,6 +106,9 @@ CENTROID_PARAMETERS = (
          "replay that must process every frame sets its burst; the oldest beyond it is dropped and counted",
          range=(1, 1000), read_only=True),
     Spec("diagnostics_period_s", 1.0, "period of /diagnostics (s)", range=(0.01, 60.0), read_only=True),
+    Spec("opencv_threads", 1, "OpenCV's threads in the node's process (cv2.setNumThreads at start); 0: OpenCV's "
+         "default, one per core. 1: tracked frames make few, short parallel calls, after each of which the pool's "
+         "threads spin (about 1 ms of CPU per VGA frame, measured)", range=(0, 256), read_only=True),
     # bounds (issue 19): a frame outside them is refused with the reason and counted
     Spec("max_image_pixels", 5_242_880, "largest image accepted, width x height (px; default 5 Mpx, 2560 x 2048)",
          range=(1, 1_000_000_000)),
