@@ -140,3 +140,19 @@ def test_bad_images_over_dds_are_each_rejected_or_answered_and_the_node_goes_on(
     diag = dict(node.diagnostic_status().values)
     assert int(diag["images_taken"]) == s.received and float(diag["take_age_ms_total"]) > 0
     assert float(diag["process_ms_total"]) > 0 and float(diag["publish_cpu_ms_total"]) > 0
+
+
+def test_opencv_threads_sets_the_process_pool_and_0_leaves_it(context):
+    import cv2
+
+    before = cv2.getNumThreads()
+    try:
+        cv2.setNumThreads(3)
+        node = CentroidNode(context=context, parameter_overrides=[Parameter("opencv_threads", value=0)])
+        assert cv2.getNumThreads() == 3
+        node.destroy_node()
+        node = CentroidNode(context=context)              # the default: one thread
+        assert cv2.getNumThreads() == 1
+        node.destroy_node()
+    finally:
+        cv2.setNumThreads(before)
