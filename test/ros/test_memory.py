@@ -46,3 +46,35 @@ def test_blocks_above_the_threshold_are_mapped_and_frames_are_not():
     del big
     assert _mallinfo().hblkhd - base < t                                    # and given back on free
     del frame
+
+
+def _faults_per_frame(frames: int = 30) -> float:
+    import resource
+
+    def faults():
+        return resource.getrusage(resource.RUSAGE_SELF).ru_minflt
+
+    frame_bytes = 1920 * 1080
+    np.ones(frame_bytes, np.uint8)                          # the first one may fault its pages in
+    before = faults()
+    for _ in range(frames):
+        np.ones(frame_bytes, np.uint8)                      # a frame's buffer, written, then freed
+    return (faults() - before) / frames
+
+
+def test_a_freed_frame_stays_on_the_heap_and_the_next_one_does_not_fault_its_pages_in():
+    """With the mmap threshold fixed, glibc's trim threshold is its 128 KiB default unless set:
+    each freed frame at the heap's top was given back and the next one faulted its 2 MB in
+    again (512 faults of 4 KiB pages: 1.4 ms per 1080p message taken, measured)."""
+    if memory.fix_mmap_threshold(1920 * 1080) == 0:
+        pytest.skip("not glibc")
+    kept = _faults_per_frame()
+    lib = memory._c_library()
+    try:
+        lib[1](memory.M_TRIM_THRESHOLD, 128 * 1024)          # glibc's default: the defect
+        given_back = _faults_per_frame()
+    finally:
+        lib[1](memory.M_TRIM_THRESHOLD, 2 * memory.fix_mmap_threshold(0))
+    pages = 1920 * 1080 / 4096
+    # here (4 KiB pages) 0 against 512 a frame; with transparent huge pages always on, fewer either way
+    assert kept < 0.1 * pages and given_back > kept, (kept, given_back)
