@@ -116,7 +116,8 @@ def measure(kind: str, size: str, rate_hz: float, seconds: float, shm: bool, *, 
            "p99": float(np.percentile(lat_ms, 99)) if n else float("nan"),
            "max": float(lat_ms.max()) if n else float("nan"),
            "cpu_ms": res.get("cpu_s", float("nan")) / n * 1e3 if n else float("nan"),
-           "threads_cpu_ms": {k: v / n * 1e3 for k, v in res.get("threads_cpu_s", {}).items()} if n else {}}
+           "threads_cpu_ms": {k: v / n * 1e3 for k, v in res.get("threads_cpu_s", {}).items()} if n else {},
+           "minor_faults_per_frame": res.get("minor_faults", -1) / n if n else float("nan")}
     stages = where_frames_went(res.get("diag_start", {}), res.get("diag", {}))
     if stages:
         out["stages"] = stages
@@ -154,7 +155,7 @@ def where_frames_went(d0: dict, d1: dict) -> dict:
     return out
 
 
-def stages_text(st: dict, threads: dict) -> str:
+def stages_text(st: dict, threads: dict, faults: float = float("nan")) -> str:
     """Two indented lines: where the frames went, and the stages' and threads' ms per frame."""
     n = max(st["sent"], 1)
     lines = [f"    frames: sent {st['sent']}, lost before the node {st['lost_before_node']} "
@@ -166,7 +167,8 @@ def stages_text(st: dict, threads: dict) -> str:
     for name in STAGES:
         cpu = st.get(f"{name}_cpu_ms")
         parts.append(f"{name} {st[f'{name}_ms']:.2f}" + (f" ({cpu:.2f} cpu)" if cpu is not None else ""))
-    lines.append("    ms/frame wall (thread cpu): " + ", ".join(parts))
+    lines.append("    ms/frame wall (thread cpu): " + ", ".join(parts) + f"; node's minor page faults per answered "
+                 f"frame {faults:.0f}")
     if threads:
         top = sorted(threads.items(), key=lambda kv: -kv[1])[:8]
         lines.append("    node threads (name/tid), cpu ms per answered frame: "
@@ -181,6 +183,14 @@ def _cpu_s(pid: int) -> float:
         return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
     except (OSError, IndexError, ValueError):
         return float("nan")
+
+
+def _minor_faults(pid: int) -> int:
+    """Minor page faults of a process so far (its threads included)."""
+    try:
+        return int(Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[7])
+    except (OSError, IndexError, ValueError):
+        return -1
 
 
 def _thread_cpu_s(pid: int) -> dict:
@@ -282,6 +292,7 @@ def run_source(size: str, rate_hz: float, seconds: float, node_pid: int = 0) -> 
             diag_start = dict(diag)
             cpu0 = _cpu_s(node_pid) if node_pid else float("nan")
             threads0 = _thread_cpu_s(node_pid) if node_pid else {}
+            faults0 = _minor_faults(node_pid) if node_pid else -1
         t_next = time.monotonic()
         t_end = t_next + duration
         while time.monotonic() < t_end and not (phase == "start" and lat):
@@ -303,8 +314,9 @@ def run_source(size: str, rate_hz: float, seconds: float, node_pid: int = 0) -> 
         ex.spin_once(timeout_sec=0.05)
     cpu = (_cpu_s(node_pid) - cpu0) if node_pid else float("nan")
     threads1 = _thread_cpu_s(node_pid) if node_pid else {}
+    faults = _minor_faults(node_pid) - faults0 if node_pid else -1
     threads = {k: round(v - threads0.get(k, 0.0), 3) for k, v in threads1.items() if v - threads0.get(k, 0.0) > 0}
-    print(json.dumps({"sent": sent, "cpu_s": cpu, "threads_cpu_s": threads, "lat": [round(v, 3) for v in lat],
+    print(json.dumps({"sent": sent, "cpu_s": cpu, "threads_cpu_s": threads, "minor_faults": faults, "lat": [round(v, 3) for v in lat],
                       "arrival": [round(v, 4) for v in arrival],
                       "rss_kb": rss, "diag": diag, "diag_start": diag_start}))
     rclpy.try_shutdown()
@@ -375,7 +387,8 @@ def main(argv=None) -> int:
                       f"{r['rate']:7.1f} {r['p50']:8.2f} {r['p99']:8.2f} {r['max']:8.2f} {r['cpu_ms']:9.2f}",
                       flush=True)
                 if "stages" in r:
-                    print(stages_text(r["stages"], r.get("threads_cpu_ms", {})), flush=True)
+                    print(stages_text(r["stages"], r.get("threads_cpu_ms", {}), r["minor_faults_per_frame"]),
+                          flush=True)
             for kind in (k for k in res if k.startswith("centroid") and "echo" in res):
                 print(f"  {size}@{rate:g} {prof}: {label[kind]} p99 / echo p99 = "
                       f"{res[kind]['p99'] / res['echo']['p99']:.2f}x", flush=True)

@@ -362,6 +362,7 @@ class CentroidNode(Node):
             msg, self._latest = self._latest, None
             if msg is not None and not self._guarded_process(msg):
                 return
+            msg = image = taken = more = calls = None     # freed before the next take, not after it
 
     def _work(self) -> None:
         _name_native_thread("vps_worker")
@@ -375,6 +376,7 @@ class CentroidNode(Node):
             self.stages.wall["handoff"] += time.perf_counter() - queued
             if not self._guarded_process(msg):
                 return
+            msg = None
 
     def _guarded_process(self, msg) -> bool:
         """``_process`` that never raises: False when the node is shutting down."""
