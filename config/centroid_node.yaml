@@ -1,7 +1,7 @@
 # centroid_node parameters (ros2 run vps_centroid centroid_node --ros-args --params-file THIS).
 # Every value here is the default; ranges and descriptions: `ros2 param describe /centroid_node NAME`.
 # Changeable at run time (`ros2 param set`): all but image_reliability, image_depth, frame_queue,
-# image_transport, diagnostics_period_s and opencv_threads. An invalid value is refused with the reason and the old one kept.
+# image_transport, inline_processing, diagnostics_period_s and opencv_threads. An invalid value is refused with the reason and the old one kept.
 /**:
   ros__parameters:
     estimator: weighted          # binary (the paper's method) | weighted | ellipse
@@ -20,6 +20,7 @@
     image_transport: raw         # raw (camera/image_raw) | compressed (camera/image_raw/compressed, jpeg/png)
     image_depth: 1               # KEEP_LAST depth of the image subscription
     frame_queue: 1               # frames the node holds for processing: 1 = only the latest (a replay: its burst)
+    inline_processing: true      # frame_queue 1: the input thread processes each frame (false: a worker thread)
     diagnostics_period_s: 1.0
     opencv_threads: 1            # cv2.setNumThreads at start; 0: OpenCV's default (one per core)
     # outputs for people and TF (README topic table)

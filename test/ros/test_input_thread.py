@@ -26,13 +26,16 @@ def _wait(predicate, timeout_s=10.0):
     return predicate()
 
 
-@pytest.fixture(params=[1, 2], ids=["frame_queue-1-inline", "frame_queue-2-worker"])
+@pytest.fixture(params=[(1, True), (1, False), (2, True)],
+                ids=["frame_queue-1-inline", "frame_queue-1-worker", "frame_queue-2-worker"])
 def rig(context, request):
     from sensor_msgs.msg import CameraInfo, Image
 
-    node = CentroidNode(context=context, parameter_overrides=[Parameter("frame_queue", value=request.param)])
-    # frame_queue 1: the input thread processes each frame itself; more: a worker thread does
-    assert (node._worker is None) == (request.param == 1)
+    queue, inline = request.param
+    node = CentroidNode(context=context, parameter_overrides=[Parameter("frame_queue", value=queue),
+                                                              Parameter("inline_processing", value=inline)])
+    # frame_queue 1 (inline_processing): the input thread processes each frame itself; else a worker does
+    assert (node._worker is None) == (queue == 1 and inline)
     src = rclpy.create_node("input_source", context=context)
     qos = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
     pub = src.create_publisher(Image, "camera/image_raw", qos)

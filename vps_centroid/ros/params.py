@@ -105,6 +105,9 @@ CENTROID_PARAMETERS = (
     Spec("frame_queue", 1, "frames held for processing: 1 keeps only the latest (live: the freshest answer); a "
          "replay that must process every frame sets its burst; the oldest beyond it is dropped and counted",
          range=(1, 1000), read_only=True),
+    Spec("inline_processing", True, "with frame_queue 1, the input thread processes each frame itself (no "
+         "hand-off to a worker thread; a frame arriving meanwhile waits in the subscription); false: a worker "
+         "thread processes, as with frame_queue > 1", read_only=True),
     Spec("diagnostics_period_s", 1.0, "period of /diagnostics (s)", range=(0.01, 60.0), read_only=True),
     Spec("opencv_threads", 1, "OpenCV's threads in the node's process (cv2.setNumThreads at start); 0: OpenCV's "
          "default, one per core. 1: tracked frames make few, short parallel calls, after each of which the pool's "
