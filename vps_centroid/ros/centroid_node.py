@@ -24,12 +24,14 @@ reliable depth-10 QoS (DESIGN.md):
 Frames are never queued without bound: the node's input thread takes the images and
 CameraInfos itself (a wait set of those two subscriptions only: the executor spins the timer and
 the services). With ``frame_queue`` 1 (the default: only the latest frame) and
-``inline_processing`` (default true) the input thread processes each frame itself, and a frame that arrives meanwhile waits in the image
-subscription's reader (``image_depth`` deep; a newer one replaces it there, so with depth 1 a
-frame superseded while the node was busy is counted from the gap in the header stamps,
-``frames_missing_stamps``, not in ``frames_dropped_node``). With ``frame_queue`` N > 1 (a replay;
-or 1 with ``inline_processing`` false) the input thread keeps the latest N frames for a worker thread that processes them in order; a
-frame pushed out before it was processed is counted in ``frames_dropped_node``. Frames lost
+``inline_processing`` (default true) the input thread processes each frame itself, and a frame
+that arrives meanwhile waits in the image subscription's reader (``image_depth`` deep; a newer
+one replaces it there, so with depth 1 a frame superseded while the node was busy is counted
+from the gap in the header stamps, ``frames_missing_stamps``, not in ``frames_dropped_node``;
+with more, the waiting ones but the newest are taken, counted there and skipped). With
+``frame_queue`` N > 1 (a replay; or 1 with ``inline_processing`` false) the input thread keeps
+the latest N frames for a worker thread that processes them in order; a frame pushed out before
+it was processed is counted in ``frames_dropped_node``. Frames lost
 before they reached the node (DDS, the driver) are counted from gaps in the header stamps
 (``frames_missing_stamps``); ``frames_dropped`` is the sum. Bad input (an image the
 package cannot read, a degenerate CameraInfo, an image without circles) is rejected with its
