@@ -48,33 +48,39 @@ def test_blocks_above_the_threshold_are_mapped_and_frames_are_not():
     del frame
 
 
-def _faults_per_frame(frames: int = 30) -> float:
-    import resource
+_FAULTS_SCRIPT = """
+import resource, sys
+import numpy as np
+from vps_centroid.ros import memory
 
-    def faults():
-        return resource.getrusage(resource.RUSAGE_SELF).ru_minflt
-
-    frame_bytes = 1920 * 1080
-    np.ones(frame_bytes, np.uint8)                          # the first one may fault its pages in
-    before = faults()
+def faults_per_frame(frames=30):
+    np.ones(1920 * 1080, np.uint8)                 # the first one may fault its pages in
+    before = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
     for _ in range(frames):
-        np.ones(frame_bytes, np.uint8)                      # a frame's buffer, written, then freed
-    return (faults() - before) / frames
+        np.ones(1920 * 1080, np.uint8)             # a 1080p frame's buffer, written, then freed
+    return (resource.getrusage(resource.RUSAGE_SELF).ru_minflt - before) / frames
+
+if memory.fix_mmap_threshold(1920 * 1080) == 0:
+    print("skip"); sys.exit()
+kept = faults_per_frame()
+memory._c_library()[1](memory.M_TRIM_THRESHOLD, 128 * 1024)    # glibc's default: the defect
+print(kept, faults_per_frame())
+"""
 
 
 def test_a_freed_frame_stays_on_the_heap_and_the_next_one_does_not_fault_its_pages_in():
     """With the mmap threshold fixed, glibc's trim threshold is its 128 KiB default unless set:
     each freed frame at the heap's top was given back and the next one faulted its 2 MB in
-    again (512 faults of 4 KiB pages: 1.4 ms per 1080p message taken, measured)."""
-    if memory.fix_mmap_threshold(1920 * 1080) == 0:
+    again (512 faults of 4 KiB pages: 1.4 ms per 1080p message taken, measured). In a fresh
+    interpreter, so that the frame is at the heap's top (earlier tests leave free blocks inside)."""
+    import subprocess
+    import sys
+
+    out = subprocess.run([sys.executable, "-c", _FAULTS_SCRIPT], capture_output=True, text=True, timeout=120,
+                         check=True).stdout.split()
+    if out == ["skip"]:
         pytest.skip("not glibc")
-    kept = _faults_per_frame()
-    lib = memory._c_library()
-    try:
-        lib[1](memory.M_TRIM_THRESHOLD, 128 * 1024)          # glibc's default: the defect
-        given_back = _faults_per_frame()
-    finally:
-        lib[1](memory.M_TRIM_THRESHOLD, 2 * memory.fix_mmap_threshold(0))
+    kept, given_back = (float(v) for v in out)
     pages = 1920 * 1080 / 4096
-    # here (4 KiB pages) 0 against 512 a frame; with transparent huge pages always on, fewer either way
+    # here (4 KiB pages) 0 against 474 a frame; with transparent huge pages always on, fewer either way
     assert kept < 0.1 * pages and given_back > kept, (kept, given_back)
