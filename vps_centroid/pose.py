@@ -283,14 +283,7 @@ def _collinear(target: Target, ids: np.ndarray) -> bool:
 def _pose(rvec, tvec) -> Pose:
     """``Pose.from_rvec_tvec`` for a finite rotation vector (cv2.Rodrigues gives a rotation
     matrix, so Pose's own checks cannot fail: skipped on the per-frame path)."""
-    r = cv2.Rodrigues(rvec.reshape(3))[0]
-    t = np.array(tvec, np.float64).reshape(3)
-    r.setflags(write=False)
-    t.setflags(write=False)
-    pose = object.__new__(Pose)
-    object.__setattr__(pose, "rotation", r)
-    object.__setattr__(pose, "translation_m", t)
-    return pose
+    return _frozen_pose(cv2.Rodrigues(rvec.reshape(3))[0], np.array(tvec, np.float64).reshape(3))
 
 
 def _angle(a: Pose, b: Pose) -> float:

@@ -108,13 +108,19 @@ def sigma_q_px(estimator: str, radius_px: float, contrast_levels: float | None =
 
     Cached on the radius rounded to 0.25 px and the contrast to a whole level.
     """
+    return _sigma_q(*_table_key(estimator, radius_px, contrast_levels))
+
+
+def _table_key(estimator: str, radius_px: float, contrast_levels) -> tuple:
+    """(estimator, radius rounded to 0.25 px, contrast rounded to a whole level or None): the
+    cache key of the quantization tables, after checking the arguments."""
     if estimator not in ESTIMATORS:
         raise ParameterError(f"estimator must be one of {ESTIMATORS}, got {estimator!r}")
     r = float(radius_px)
     if not (math.isfinite(r) and 0.5 <= r <= 500):
         raise ParameterError(f"radius must be in [0.5, 500] px, got {radius_px!r}")
     c = None if contrast_levels is None else max(1, int(round(abs(float(contrast_levels)))))
-    return _sigma_q(estimator, round(r * 4) / 4, c)
+    return estimator, round(r * 4) / 4, c
 
 
 @lru_cache(maxsize=256)
@@ -149,14 +155,7 @@ def quantization_covariance(estimator: str, radius_px: float, xy_px, contrast_le
     almost as one circle). ``R_ab(u_l - u_k)``, the periodic autocorrelation of e at the
     circles' relative sub-pixel offsets (0.05 px resolution). Its diagonal is sigma_q^2.
     """
-    if estimator not in ESTIMATORS:
-        raise ParameterError(f"estimator must be one of {ESTIMATORS}, got {estimator!r}")
-    r = float(radius_px)
-    if not (math.isfinite(r) and 0.5 <= r <= 500):
-        raise ParameterError(f"radius must be in [0.5, 500] px, got {radius_px!r}")
-    c = None if contrast_levels is None else max(1, int(round(abs(float(contrast_levels)))))
-    rq = round(r * 4) / 4
-    ac = _autocorrelation(estimator, rq, c)
+    ac = _autocorrelation(*_table_key(estimator, radius_px, contrast_levels))
     n = ac.shape[-1]
     xy = np.asarray(xy_px, np.float64).reshape(-1, 2)
     d = xy[None, :, :] - xy[:, None, :]                  # (K, K, 2): u_l - u_k
@@ -175,13 +174,7 @@ def quantization_floor(estimator: str, radius_px: float, xy_px, g: np.ndarray, c
     the table at zero offset)."""
     from . import _kernels
 
-    if estimator not in ESTIMATORS:
-        raise ParameterError(f"estimator must be one of {ESTIMATORS}, got {estimator!r}")
-    r = float(radius_px)
-    if not (math.isfinite(r) and 0.5 <= r <= 500):
-        raise ParameterError(f"radius must be in [0.5, 500] px, got {radius_px!r}")
-    c = None if contrast_levels is None else max(1, int(round(abs(float(contrast_levels)))))
-    ac = _autocorrelation(estimator, round(r * 4) / 4, c)
+    ac = _autocorrelation(*_table_key(estimator, radius_px, contrast_levels))
     n = ac.shape[-1]
     xy = np.ascontiguousarray(xy_px, np.float64).reshape(-1, 2)
     floor = _kernels.quantization_sandwich(ac.reshape(2, 2, n * n), n, xy, np.ascontiguousarray(g, np.float64))
