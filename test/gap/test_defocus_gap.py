@@ -5,6 +5,7 @@ pillbox (R / sqrt(3)) against the generator's numerical area equivalent."""
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 sys.path.insert(0, str(Path(__file__).parent))
@@ -35,3 +36,27 @@ def test_breathing_defocus_from_the_second_generator_is_named_and_fitted(tmp_pat
     assert abs(fit["amplitude_px"] / want["amplitude_px"] - 1) < 0.2, (fit, want)
     assert abs(fit["period_s"] / 4.0 - 1) < 0.05, fit
     assert heldout_fall(d) >= 0.8, d.heldout
+
+
+def test_calibration_ends_at_the_blur_that_loses_the_target():
+    """A blur at which the baseline's circles are no longer found ends the area-against-blur
+    curve (it was an error of the whole diagnosis: matrix row 70, 6.8 px circles, saturated);
+    a baseline that is not found without blur is still an error."""
+    from types import SimpleNamespace
+
+    from vps_centroid.errors import RecordingError
+    from vps_centroid.sim.effects import defocus
+
+    def fc_losing_at(sigma_lost):
+        def simulate_replica(seed, fx, n_frames):
+            s = fx[0].sigma_px if fx else 0.0
+            if s >= sigma_lost:
+                raise RecordingError("the target was identified in too few frames (0 of 6)")
+            return SimpleNamespace(area=np.full((n_frames, 4), 100.0 - 10.0 * s * s))
+        return SimpleNamespace(proxies=[SimpleNamespace(seed=3, shared={})], simulate_replica=simulate_replica)
+
+    sig, area = defocus._calibrate(fc_losing_at(2.0))
+    assert sig.tolist() == [0.0, 0.4, 0.8, 1.2, 1.6]
+    assert area == pytest.approx(100.0 - 10.0 * sig ** 2)
+    with pytest.raises(RecordingError):
+        defocus._calibrate(fc_losing_at(0.0))

@@ -8,6 +8,7 @@ from typing import ClassVar
 import cv2
 import numpy as np
 
+from ...errors import RecordingError
 from ._base import Effect, FitPlan, GapModel, LineContext, RenderedModel, check
 
 __all__ = ["Defocus", "pillbox_sigma_px"]
@@ -124,7 +125,9 @@ def _screen(zs, fc):
 
 def _calibrate(fc):
     """(sigmas, mean area) of the baseline rendered at each of :data:`CALIBRATION_SIGMAS` (a
-    steady blur, the first replica's seed, a few frames): area against blur for this scene."""
+    steady blur, the first replica's seed, a few frames): area against blur for this scene, up
+    to the largest blur at which the target is still found (a circle of a few px blurred by
+    2-3 px is lost: matrix row 70, r 6.8 px, saturated, was an error of the whole diagnosis)."""
     seed = fc.proxies[0].seed
     # the same for every fit of one diagnosis (the baseline and the first replica's seed):
     # rendered once, kept on the first replica's proxy helper (each greedy round fits again)
@@ -134,9 +137,14 @@ def _calibrate(fc):
     out = []
     for s_ in CALIBRATION_SIGMAS:
         fx = (Defocus(sigma_px=s_, amplitude_px=0.0, period_s=1.0, phase_rad=0.0),) if s_ > 0 else ()
-        obs = fc.simulate_replica(seed, fx, n_frames=CALIBRATION_FRAMES)
+        try:
+            obs = fc.simulate_replica(seed, fx, n_frames=CALIBRATION_FRAMES)
+        except RecordingError:
+            if not out:                              # the baseline itself: not a blur's doing
+                raise
+            break
         out.append(float(np.nanmean(obs.area)))
-    cache[seed] = (np.array(CALIBRATION_SIGMAS), np.array(out))
+    cache[seed] = (np.array(CALIBRATION_SIGMAS[:len(out)]), np.array(out))
     return cache[seed]
 
 
