@@ -159,3 +159,56 @@ def test_opencv_threads_sets_the_process_pool_and_0_leaves_it(context):
         node.destroy_node()
     finally:
         cv2.setNumThreads(before)
+
+
+def test_inline_with_a_deep_reader_takes_the_backlog_and_processes_only_the_newest(context):
+    """``image_depth`` > 1 with inline processing: frames that waited in the reader while the node
+    was busy are all taken at once, the newest is processed and the others are counted as
+    superseded (``frames_dropped_node``), never processed late. The backlog is made deterministic
+    by holding the first frame's processing until the later frames are in the reader."""
+    import threading
+
+    from sensor_msgs.msg import CameraInfo, Image
+
+    node = CentroidNode(context=context, parameter_overrides=[
+        Parameter("image_depth", value=8), Parameter("image_reliability", value="reliable")])
+    assert node._inline and node._drain
+    seen, release = [], threading.Event()
+    process = node._process
+
+    def held_process(msg):
+        seen.append(convert.stamp_ns(msg))
+        if len(seen) == 1:
+            release.wait(10.0)                   # busy on frame 1 until the backlog is in the reader
+        process(msg)
+
+    node._process = held_process
+    src = rclpy.create_node("backlog_source", context=context)
+    qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+    pub = src.create_publisher(Image, "camera/image_raw", qos)
+    info = src.create_publisher(CameraInfo, "camera/camera_info", qos)
+    try:
+        assert _wait(lambda: pub.get_subscription_count() >= 1 and info.get_subscription_count() >= 1)
+        scene = Scene.stationary(radius_px=15.0, width=640, height=480)
+        image = next(Simulator(scene, seed=0).run(1)).image
+        stamps = [10 ** 9 + k * 33_333_333 for k in range(6)]
+        info.publish(convert.camera_info_msg(scene.camera, stamps[0], "camera"))
+        time.sleep(0.2)
+        pub.publish(convert.image_msg_from_gray(image, stamps[0], "camera"))
+        assert _wait(lambda: len(seen) == 1)
+        for s in stamps[1:]:                      # 5 frames arrive while frame 1 is processed
+            pub.publish(convert.image_msg_from_gray(image, s, "camera"))
+        time.sleep(0.5)                           # delivered into the reliable depth-8 reader
+        release.set()
+        st = node.stats
+        assert _wait(lambda: st.received == 6 and st.processed + st.rejected_images == 2), vars(st)
+        time.sleep(0.3)
+        assert seen == [stamps[0], stamps[-1]], [(s - stamps[0]) // 33_333_333 for s in seen]
+        assert st.superseded == 4 and st.received == 6, vars(st)
+        assert st.poses == 2 and st.last_identified == 36, vars(st)
+        diag = dict(node.diagnostic_status().values)
+        assert int(diag["images_taken"]) == 6 and int(diag["frames_dropped_node"]) == 4
+    finally:
+        release.set()
+        node.destroy_node()
+        src.destroy_node()
