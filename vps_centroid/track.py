@@ -36,15 +36,14 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from . import _kernels
+from . import _kernels, _track_kernels
 from .errors import ParameterError
 from .extract import (
     _ROUND,
     ExtractOptions,
     Features,
+    GrayLevels,
     _cut,
-    _histogram,
-    _levels_from_histogram,
     _measure,
     extract,
 )
@@ -111,7 +110,9 @@ class FeatureTracker:
         self._since = 0
         self._want_full = "first frame"
         self._strip = 0
-        _kernels.warm_up()          # compiled (or loaded) now, not on the first frame
+        self._pts = None                # the tracked outlines' points (_track_kernels.window_blobs)
+        _kernels.warm_up()
+        _track_kernels.warm_up()          # compiled (or loaded) now, not on the first frame
 
     def reset(self, why: str = "requested") -> None:
         """Make the next frame a full search."""
@@ -164,6 +165,9 @@ class FeatureTracker:
         self._half = 0.5 * (bb[:, 2:].max(axis=0) - 1)           # (x, y) half size of the largest box
         self._state = (centre, prev_xy, hh, ww, gray.shape, feats.polarity, m)
         self._strip = 0
+        n_pts = len(bb) * 8 * (hh + ww)                          # outline points: far more than a circle's
+        if self._pts is None or len(self._pts) < n_pts:
+            self._pts = np.empty((n_pts, 2), np.int32)
 
     def _sweep(self, gray: np.ndarray, feats: Features) -> str:
         """This frame's strip of the safety-net search: "" when it holds nothing new, else
@@ -227,63 +231,32 @@ class FeatureTracker:
             return None, "a window reaches the image border"
         k = len(x0)
         core = self._cores(pred)
-        # the frame's levels exactly as extract finds them
-        levels = _levels_from_histogram(*_histogram(gray), polarity)
-        if levels is None:
+        # the frame's levels exactly as extract finds them (extract._levels_from_histogram of
+        # extract._histogram, compiled: _track_kernels.frame_levels)
+        bright = polarity == "bright"
+        ok, bg, fg, thr = _track_kernels.frame_levels(gray, bright)
+        if not ok:
             return None, "image is uniform"
+        levels = GrayLevels(background=bg, foreground=fg, threshold=thr)
         scale = 1.0 if gray.dtype == np.uint8 else 257.0
         if abs(levels.foreground - levels.background) < opts.min_contrast * scale:
             return None, "no contrast"
         t = levels.threshold if opts.threshold == "auto" else float(opts.threshold)
-        bright = polarity == "bright"
-        # windows stacked into one image, a blank row between them, cut at the threshold; each
-        # window sees its neighbours' blobs too where windows overlap: those pixels (the
-        # neighbours' predicted boxes grown by motion_px, outside this circle's own) are left
-        # out of the search for this window's one blob (each neighbour's own window sees them).
         # Integer images: v >= t <=> v >= ceil(t); v <= t <=> v <= floor(t) (extract._cut).
-        step = hh + 1
         tv = math.ceil(t) if bright else math.floor(t)
-        binary = _kernels.cut_windows(gray, x0, y0, hh, ww, tv, bright, core)
-        contours, hier = cv2.findContours(binary, cv2.RETR_CCOMP, cv2.CHAIN_APPROX_NONE)
-        if not contours:
-            return None, "lost: no blob in the windows"
-        hier = hier[0]
-        outer = np.nonzero(hier[:, 3] < 0)[0]
-        if len(outer) != k:
-            return None, f"lost: {len(outer)} blobs in {k} windows"
-        # every outline's box, area and length at once, from the outlines' points end to end
-        # (OpenCV's boundingRect, contourArea and arcLength to the last bit: module _Outlines)
-        lines = _Outlines(contours)
-        rects = lines.rects[outer]
-        win = rects[:, 1] // step
-        top = rects[:, 1] - win * step
-        if (np.bincount(win, minlength=k) != 1).any():
-            return None, "lost: a window without its one blob"
-        if ((rects[:, 0] == 0) | (top == 0) | (rects[:, 0] + rects[:, 2] >= ww)
-                | (top + rects[:, 3] >= hh)).any():
-            return None, "lost: a blob reaches its window's edge (moved beyond it)"
-        holes = np.zeros(len(contours))
-        inner = np.nonzero(hier[:, 3] >= 0)[0]
-        if inner.size:
-            np.add.at(holes, hier[inner, 3], lines.areas[inner])
-        # outlines into image coordinates: each outer outline by its window's offset
-        off = np.zeros((len(contours), 2), np.int64)
-        off[outer, 0] = x0[win]
-        off[outer, 1] = y0[win] - win * step
-        img = lines.moved(off, outer)
-        rects = rects + np.concatenate([off[outer], np.zeros((k, 2), np.int64)], axis=1)
+        blobs = _window_blobs(gray, x0, y0, hh, ww, tv, bright, core, opts, self._pts)
+        if blobs is None:                          # a blob with a hole: OpenCV's outlines measure it
+            blobs = _window_blobs_cv(gray, x0, y0, hh, ww, tv, bright, core, opts)
+        if isinstance(blobs, str):
+            return None, blobs
+        img, holes, rects, roundish = blobs
+        keep = list(range(k))
         rejected = {"area": 0, "border": 0, "shape": 0}
-        keep, roundish = _candidates_of(rects, lines.areas[outer], lines.lengths[outer], w_img, h_img, opts,
-                                        rejected)
-        if len(keep) != k:
-            return None, "lost: a blob failed the area/shape filters"
-        all_rects = rects
 
         def window(ya, yb, xa, xb):
             return _cut(np.ascontiguousarray(gray[ya:yb, xa:xb]), t, bright)
 
-        feats = _measure(gray, window, img, holes[outer], keep, all_rects, roundish, opts, polarity,
-                         levels, None, rejected)
+        feats = _measure(gray, window, img, holes, keep, rects, roundish, opts, polarity, levels, None, rejected)
         if len(feats) != k:
             return None, "lost: a blob failed the shape filters"
         # this frame's windows -> next frame's, with each circle's velocity
@@ -295,6 +268,92 @@ class FeatureTracker:
         self._frame = (t, bright, levels)
         return feats, ""
 
+
+
+def _window_blobs(gray, x0, y0, hh: int, ww: int, tv: int, bright: bool, core, opts: ExtractOptions, pts):
+    """The one blob in each tracked window, compiled (``_track_kernels.window_blobs``: the same
+    outlines as :func:`_window_blobs_cv`, point for point): (outlines in image px, hole areas,
+    boxes, roundish), why a circle is lost (str), or None for a blob with a hole (the caller
+    takes the OpenCV path, which measures the hole)."""
+    k = len(x0)
+    status, count, rects, areas, lengths, roundish, lens = _track_kernels.window_blobs(
+        gray, x0, y0, hh, ww, tv, bright, core, float(opts.min_area_px), float(opts.max_area_px),
+        float(opts.min_circularity), _ROUND, bool(opts.reject_border), pts)
+    if status == _track_kernels.OK:
+        # in cv2.findContours' order: the last window's outline first
+        ends = np.cumsum(lens)[::-1]
+        return _Points(pts, ends - lens[::-1], ends), np.zeros(k), rects[::-1], roundish[::-1].tolist()
+    if status == _track_kernels.FALLBACK:
+        return None
+    return _lost(status, count, k)
+
+
+def _lost(status: int, count: int, k: int) -> str:
+    """The reason for a lost circle, by ``_track_kernels``' status code."""
+    return {_track_kernels.NO_BLOB: "lost: no blob in the windows",
+            _track_kernels.COUNT: f"lost: {count} blobs in {k} windows",
+            _track_kernels.WINDOW: "lost: a window without its one blob",
+            _track_kernels.EDGE: "lost: a blob reaches its window's edge (moved beyond it)",
+            _track_kernels.FILTER: "lost: a blob failed the area/shape filters"}[status]
+
+
+def _window_blobs_cv(gray, x0, y0, hh: int, ww: int, tv: int, bright: bool, core, opts: ExtractOptions):
+    """:func:`_window_blobs` by OpenCV: ``cv2.findContours`` on the windows stacked into one
+    image, a blank row between them, cut at the threshold; each window sees its neighbours'
+    blobs too where windows overlap: those pixels (the neighbours' predicted boxes grown by
+    motion_px, outside this circle's own) are left out of the search for this window's one
+    blob (each neighbour's own window sees them)."""
+    k = len(x0)
+    h_img, w_img = gray.shape
+    step = hh + 1
+    binary = _kernels.cut_windows(gray, x0, y0, hh, ww, tv, bright, core)
+    contours, hier = cv2.findContours(binary, cv2.RETR_CCOMP, cv2.CHAIN_APPROX_NONE)
+    if not contours:
+        return _lost(_track_kernels.NO_BLOB, 0, k)
+    hier = hier[0]
+    outer = np.nonzero(hier[:, 3] < 0)[0]
+    if len(outer) != k:
+        return _lost(_track_kernels.COUNT, len(outer), k)
+    # every outline's box, area and length at once, from the outlines' points end to end
+    # (OpenCV's boundingRect, contourArea and arcLength to the last bit: module _Outlines)
+    lines = _Outlines(contours)
+    rects = lines.rects[outer]
+    win = rects[:, 1] // step
+    top = rects[:, 1] - win * step
+    if (np.bincount(win, minlength=k) != 1).any():
+        return _lost(_track_kernels.WINDOW, k, k)
+    if ((rects[:, 0] == 0) | (top == 0) | (rects[:, 0] + rects[:, 2] >= ww)
+            | (top + rects[:, 3] >= hh)).any():
+        return _lost(_track_kernels.EDGE, k, k)
+    holes = np.zeros(len(contours))
+    inner = np.nonzero(hier[:, 3] >= 0)[0]
+    if inner.size:
+        np.add.at(holes, hier[inner, 3], lines.areas[inner])
+    # outlines into image coordinates: each outer outline by its window's offset
+    off = np.zeros((len(contours), 2), np.int64)
+    off[outer, 0] = x0[win]
+    off[outer, 1] = y0[win] - win * step
+    img = lines.moved(off, outer)
+    rects = rects + np.concatenate([off[outer], np.zeros((k, 2), np.int64)], axis=1)
+    keep, roundish = _candidates_of(rects, lines.areas[outer], lines.lengths[outer], w_img, h_img, opts,
+                                    dict.fromkeys(("area", "border", "shape"), 0))
+    if len(keep) != k:
+        return _lost(_track_kernels.FILTER, k, k)
+    return img, holes[outer], rects, roundish
+
+
+class _Points:
+    """Outlines end to end (``pts`` (P, 2) int32, outline ``i`` the rows ``starts[i]:ends[i]``):
+    outline ``i`` as cv2's (n, 1, 2) int32 array, made when asked for."""
+
+    def __init__(self, pts: np.ndarray, starts: np.ndarray, ends: np.ndarray):
+        self.pts, self.starts, self.ends = pts, starts, ends
+
+    def __len__(self) -> int:
+        return len(self.starts)
+
+    def __getitem__(self, i):
+        return self.pts[self.starts[i]:self.ends[i]].reshape(-1, 1, 2)
 
 
 class _Outlines:
