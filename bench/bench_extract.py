@@ -72,16 +72,16 @@ def track_bench(n_frames: int) -> None:
                 pt.process(ft.update(img), searched=ft.last_full)
             n = n_frames if every > 1 else max(60, n_frames // 10)
             poses = 0
-            c0, w0 = time.process_time(), time.perf_counter()
+            c0, w0, m0 = time.process_time(), time.perf_counter(), time.thread_time()
             for i in range(n):
                 f = ft.update(frames[i % len(frames)])
                 step = pt.process(f, searched=ft.last_full)
                 poses += bool(step.estimate)
                 if not step.estimate:
                     ft.reset()
-            wall, cpu = time.perf_counter() - w0, time.process_time() - c0
-            res[every] = (n / wall, cpu / n * 1e3, poses, n, ft.full_searches, len(f))
-        (fps, cpu, poses, n, full, nf), (fps1, cpu1, *_rest) = res[30], res[1]
+            wall, cpu, main = time.perf_counter() - w0, time.process_time() - c0, time.thread_time() - m0
+            res[every] = (n / wall, cpu / n * 1e3, poses, n, ft.full_searches, len(f), main / n * 1e3)
+        (fps, cpu, poses, n, full, nf, main), (fps1, cpu1, *_rest) = res[30], res[1]
         # the peer on the same frames: OpenCV's SimpleBlobDetector (detection only, no pose)
         det = blob_detector()
         m = max(60, n_frames // 10)
@@ -92,7 +92,9 @@ def track_bench(n_frames: int) -> None:
         cpu_sbd = (time.process_time() - c0) / m * 1e3
         target = 1000 if name == "VGA" else 300
         print(f"{name} {w}x{h}, 36 circles, weighted: tracked {fps:.0f} frames/s wall, {cpu:.2f} ms CPU/frame "
-              f"(target >= {target}/s; {poses}/{n} poses, {full} full searches, {nf} features); full search "
+              f"({main:.2f} ms of it on the frames' thread, the rest the quantization prefetch thread; "
+              f"{1e3 / main:.0f} frames/s by that thread's CPU; target >= {target}/s; {poses}/{n} poses, "
+              f"{full} full searches, {nf} features); full search "
               f"every frame {fps1:.0f} frames/s, {cpu1:.2f} ms CPU/frame: tracking {cpu1 / cpu:.1f}x less CPU; "
               f"SimpleBlobDetector on the same frames {1e3 / cpu_sbd:.0f} frames/s CPU, {cpu_sbd:.2f} ms CPU/frame "
               f"({found} found): ours (extract + track + pose) / detector {cpu_sbd / cpu:.1f}x faster",

@@ -15,8 +15,10 @@ Written by hand because no library does these in one pass over small windows:
   same start pixel, the same search order, the same stopping rule, so the same points in the
   same order), its box, polygon area and closed length as ``cv2.boundingRect``,
   ``cv2.contourArea`` and ``cv2.arcLength`` give them (``_kernels.outlines``' arithmetic),
-  and ``extract._candidates``' area and shape rules. A blob with a hole (the Euler number of
-  its box, Gray's bit quads) is left to the OpenCV path, which measures the hole's area.
+  and ``extract._candidates``' area and shape rules. The blobs are found as runs of pixels
+  in each row joined to the touching runs of the row above (union-find); a blob's holes are
+  the cycles of that graph (joins - runs + blobs), and a blob with a hole is left to the
+  OpenCV path, which measures the hole's area.
 
 The tests hold both against the OpenCV/numpy code (``test/core/test_track_kernels.py``).
 """
@@ -198,19 +200,34 @@ def window_blobs(gray, x0, y0, hh, ww, tv, bright, core, min_area, max_area, min
     counts = np.zeros(k, np.int64)
     first = np.zeros((k, 2), np.int64)
     box = np.zeros((k, 4), np.int64)            # the window's one blob: x0, y0, x1, y1 (inclusive), window px
-    bw = np.zeros((hh, ww), np.uint8)
-    lab = np.zeros((hh, ww), np.uint8)
-    stack = np.empty((hh * ww, 2), np.int64)
+    bws = np.empty((k, hh, ww), np.uint8)
+    cap = hh * (ww // 2 + 1)                    # runs of pixels in a window, at most
+    rs = np.empty(cap, np.int64)
+    re = np.empty(cap, np.int64)
+    rrow = np.empty(cap, np.int64)
+    parent = np.empty(cap, np.int64)
+    # the level in the image's own type (a comparison of like integers): bright v >= tv with tv
+    # <= 0 holds for every pixel as v >= 0 does; dark v <= tv with tv >= the top as v <= top
+    top = np.int64(np.iinfo(gray.dtype).max)
+    if (bright and tv > top) or (not bright and tv < 0):
+        return FALLBACK, 0, rects, areas, lengths, roundish, lens
+    tq = gray[0, 0]
+    tq = type(tq)(min(max(tv, 0), top))
+    holes = np.zeros(k, np.int64)
     total = 0
     edge = False
-    bws = np.zeros((k, hh, ww), np.uint8)
     for n in range(k):
+        bw = bws[n]
         ya, xa = y0[n], x0[n]
         for i in range(hh):
-            row = gray[ya + i]
-            for j in range(ww):
-                v = row[xa + j]
-                bw[i, j] = (v >= tv) if bright else (v <= tv)
+            row = gray[ya + i, xa:xa + ww]
+            dst = bw[i]
+            if bright:
+                for j in range(ww):
+                    dst[j] = row[j] >= tq
+            else:
+                for j in range(ww):
+                    dst[j] = row[j] <= tq
         ox0, oy0 = core[n, 0] - xa, core[n, 1] - ya
         ox1, oy1 = core[n, 2] - xa, core[n, 3] - ya
         for m in range(k):
@@ -227,47 +244,60 @@ def window_blobs(gray, x0, y0, hh, ww, tv, bright, core, min_area, max_area, min
                 for j in range(a0, a1):
                     if not (inside_y and ox0 <= j < ox1):
                         bw[i, j] = 0
-        # the 8-connected blobs: a flood fill from each unlabelled pixel, in raster order
-        lab[:, :] = 0
-        c = 0
+        # the 8-connected blobs: runs of pixels in each row, joined to the runs of the row above
+        # that touch them (overlap, or meet at a corner), by union-find
+        nr = 0
+        joins = 0
+        pa = pb = 0
         for i in range(hh):
-            for j in range(ww):
-                if bw[i, j] == 0 or lab[i, j] != 0:
+            ca = nr
+            p = pa
+            j = 0
+            while j < ww:
+                if bw[i, j] == 0:
+                    j += 1
                     continue
+                st = j
+                while j < ww and bw[i, j] != 0:
+                    j += 1
+                en = j - 1
+                rs[nr], re[nr], rrow[nr], parent[nr] = st, en, i, nr
+                while p < pb and re[p] < st - 1:
+                    p += 1
+                q = p
+                while q < pb and rs[q] <= en + 1:
+                    ra = q
+                    while parent[ra] != ra:
+                        ra = parent[ra]
+                    rb = nr
+                    while parent[rb] != rb:
+                        rb = parent[rb]
+                    if ra != rb:
+                        parent[max(ra, rb)] = min(ra, rb)
+                    q += 1
+                    joins += 1
+                nr += 1
+            pa, pb = ca, nr
+        c = 0
+        for r in range(nr):
+            ra = r
+            while parent[ra] != ra:
+                ra = parent[ra]
+            parent[r] = ra
+            if ra == r:
                 c += 1
-                if c == 1:
-                    first[n, 0], first[n, 1] = i, j
-                    bx0 = bx1 = j
-                    by0 = by1 = i
-                lab[i, j] = 1
-                top = 0
-                stack[0, 0], stack[0, 1] = i, j
-                top = 1
-                while top > 0:
-                    top -= 1
-                    pi, pj = stack[top, 0], stack[top, 1]
-                    if c == 1:
-                        bx0, bx1 = min(bx0, pj), max(bx1, pj)
-                        by0, by1 = min(by0, pi), max(by1, pi)
-                    for di in range(-1, 2):
-                        qi = pi + di
-                        if qi < 0 or qi >= hh:
-                            continue
-                        for dj in range(-1, 2):
-                            qj = pj + dj
-                            if qj < 0 or qj >= ww:
-                                continue
-                            if bw[qi, qj] != 0 and lab[qi, qj] == 0:
-                                lab[qi, qj] = 1
-                                stack[top, 0], stack[top, 1] = qi, qj
-                                top += 1
         counts[n] = c
         total += c
+        holes[n] = joins - nr + c
         if c == 1:
+            bx0, bx1 = rs[0], re[0]
+            for r in range(1, nr):
+                bx0, bx1 = min(bx0, rs[r]), max(bx1, re[r])
+            by0, by1 = rrow[0], rrow[nr - 1]
+            first[n, 0], first[n, 1] = by0, rs[0]
             box[n, 0], box[n, 1], box[n, 2], box[n, 3] = bx0, by0, bx1, by1
             if bx0 == 0 or by0 == 0 or bx1 >= ww - 1 or by1 >= hh - 1:
                 edge = True
-        bws[n] = bw
     if total == 0:
         return NO_BLOB, total, rects, areas, lengths, roundish, lens
     if total != k:
@@ -277,26 +307,13 @@ def window_blobs(gray, x0, y0, hh, ww, tv, bright, core, min_area, max_area, min
             return WINDOW, total, rects, areas, lengths, roundish, lens
     if edge:
         return EDGE, total, rects, areas, lengths, roundish, lens
+    for n in range(k):
+        if holes[n] != 0:
+            return FALLBACK, total, rects, areas, lengths, roundish, lens
     at = 0
     fail = False
     for n in range(k):
         bw = bws[n]
-        bx0, by0, bx1, by1 = box[n, 0], box[n, 1], box[n, 2], box[n, 3]
-        # holes: the Euler number (8-connected) of the box grown by a pixel, from Gray's bit
-        # quads: one blob and no hole <=> n(Q1) - n(Q3) - 2 n(QD) = 4
-        q1 = q3 = qd = 0
-        for i in range(by0 - 1, by1 + 1):
-            for j in range(bx0 - 1, bx1 + 1):
-                a, b_, c_, d_ = bw[i, j], bw[i, j + 1], bw[i + 1, j], bw[i + 1, j + 1]
-                s4 = a + b_ + c_ + d_
-                if s4 == 1:
-                    q1 += 1
-                elif s4 == 3:
-                    q3 += 1
-                elif s4 == 2 and a == d_:
-                    qd += 1
-        if q1 - q3 - 2 * qd != 4:
-            return FALLBACK, total, rects, areas, lengths, roundish, lens
         got = _trace(bw, first[n, 0], first[n, 1], pts, at, x0[n], y0[n])
         if got < 0:
             return FALLBACK, total, rects, areas, lengths, roundish, lens
