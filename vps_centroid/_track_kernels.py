@@ -29,7 +29,7 @@ import math
 import numba
 import numpy as np
 
-__all__ = ["frame_levels", "window_blobs", "warm_up"]
+__all__ = ["follow", "frame_levels", "place_windows", "window_blobs", "warm_up"]
 
 #: window_blobs' status codes
 OK, NO_BLOB, COUNT, WINDOW, EDGE, FILTER, FALLBACK = 0, 1, 2, 3, 4, 5, 6
@@ -352,6 +352,64 @@ def window_blobs(gray, x0, y0, hh, ww, tv, bright, core, min_area, max_area, min
     return OK, total, rects, areas, lengths, roundish, lens
 
 
+@_jit
+def _rint(x):
+    """``np.rint``: the nearest whole number, halves to the even one (exact: x - floor(x) is)."""
+    r = np.floor(x)
+    d = x - r
+    if d > 0.5 or (d == 0.5 and r % 2.0 != 0.0):
+        r += 1.0
+    return r
+
+
+@_jit
+def place_windows(pred, hh, ww, half_x, half_y, w_img, h_img):
+    """The tracker's windows about the predicted centres ``pred`` (k, 2): corners x0, y0
+    (``np.rint(pred - (size - 1) / 2)``), cores (k, 4) x0, y0, x1, y1 exclusive
+    (``floor(pred - half)``, ``ceil(pred + half) + 1``; ``half`` the largest box's half size
+    grown by motion_px), and whether every window keeps a pixel clear of the image's border."""
+    k = pred.shape[0]
+    x0 = np.empty(k, np.int64)
+    y0 = np.empty(k, np.int64)
+    core = np.empty((k, 4), np.int64)
+    inside = True
+    for n in range(k):
+        px, py = pred[n, 0], pred[n, 1]
+        x0[n] = np.int64(_rint(px - 0.5 * (ww - 1)))
+        y0[n] = np.int64(_rint(py - 0.5 * (hh - 1)))
+        if x0[n] < 1 or y0[n] < 1 or x0[n] + ww > w_img - 1 or y0[n] + hh > h_img - 1:
+            inside = False
+        core[n, 0] = np.int64(np.floor(px - half_x))
+        core[n, 1] = np.int64(np.floor(py - half_y))
+        core[n, 2] = np.int64(np.ceil(px + half_x) + 1.0)
+        core[n, 3] = np.int64(np.ceil(py + half_y) + 1.0)
+    return x0, y0, core, inside
+
+
+@_jit
+def follow(bbox, x0, y0, hh, ww, centre):
+    """This frame's circle centres (their boxes' middles, from ``bbox`` (k, 4) x, y, w, h) and
+    velocities against the centres ``centre`` of the windows (corners x0, y0) they were found
+    in: each circle's window is the one whose middle is nearest in the L1 distance (the first
+    of equal ones, as ``np.argmin``)."""
+    k = bbox.shape[0]
+    new_c = np.empty((k, 2))
+    vel = np.empty((k, 2))
+    for i in range(k):
+        cx = bbox[i, 0] + 0.5 * (bbox[i, 2] - 1)
+        cy = bbox[i, 1] + 0.5 * (bbox[i, 3] - 1)
+        best = np.inf
+        j = 0
+        for n in range(x0.shape[0]):
+            d = abs(cx - (x0[n] + 0.5 * (ww - 1))) + abs(cy - (y0[n] + 0.5 * (hh - 1)))
+            if d < best:
+                best = d
+                j = n
+        new_c[i, 0], new_c[i, 1] = cx, cy
+        vel[i, 0], vel[i, 1] = cx - centre[j, 0], cy - centre[j, 1]
+    return new_c, vel
+
+
 def warm_up() -> None:
     """Compile (or load from the cache) the kernels for uint8 and uint16 images."""
     for dtype in (np.uint8, np.uint16):
@@ -361,3 +419,6 @@ def warm_up() -> None:
         i64 = np.array([4], np.int64)
         window_blobs(g, i64, i64, 14, 14, 100, True, np.array([[6, 6, 15, 15]], np.int64), 4.0, 1e6, 0.5,
                      0.87, True, np.empty((256, 2), np.int32))
+    c = np.array([[10.0, 10.0]])
+    place_windows(c, 14, 14, 3.0, 3.0, 24, 24)
+    follow(np.array([[8, 8, 5, 5]], np.int64), np.array([3], np.int64), np.array([3], np.int64), 14, 14, c)

@@ -212,11 +212,6 @@ class FeatureTracker:
             return f"new blob in view at x {x}-{x + w - 1}, y {y}-{y + hgt - 1} (strip {s + 1} of {n})"
         return ""
 
-    def _cores(self, pred: np.ndarray) -> np.ndarray:
-        """(k, 4) x0, y0, x1, y1 (exclusive) of each circle's predicted box grown by motion_px."""
-        half = self._half + self.track.motion_px
-        return np.concatenate([np.floor(pred - half), np.ceil(pred + half) + 1], axis=1).astype(np.int64)
-
     def _tracked(self, gray: np.ndarray):
         """(Features, "") from the windows, or (None, why a full search is needed)."""
         centre, vel, hh, ww, shape, polarity, m = self._state
@@ -225,12 +220,12 @@ class FeatureTracker:
             return None, "image size or layout changed"
         h_img, w_img = shape
         pred = centre if vel is None else centre + vel
-        x0 = np.rint(pred[:, 0] - 0.5 * (ww - 1)).astype(np.int64)
-        y0 = np.rint(pred[:, 1] - 0.5 * (hh - 1)).astype(np.int64)
-        if (x0 < 1).any() or (y0 < 1).any() or (x0 + ww > w_img - 1).any() or (y0 + hh > h_img - 1).any():
+        half = self._half + self.track.motion_px
+        x0, y0, core, inside = _track_kernels.place_windows(pred, hh, ww, float(half[0]), float(half[1]), w_img,
+                                                            h_img)
+        if not inside:
             return None, "a window reaches the image border"
         k = len(x0)
-        core = self._cores(pred)
         # the frame's levels exactly as extract finds them (extract._levels_from_histogram of
         # extract._histogram, compiled: _track_kernels.frame_levels)
         bright = polarity == "bright"
@@ -259,11 +254,9 @@ class FeatureTracker:
         feats = _measure(gray, window, img, holes, keep, rects, roundish, opts, polarity, levels, None, rejected)
         if len(feats) != k:
             return None, "lost: a blob failed the shape filters"
-        # this frame's windows -> next frame's, with each circle's velocity
-        new_c = feats.bbox[:, :2] + 0.5 * (feats.bbox[:, 2:] - 1)
-        j = np.argmin(np.abs(new_c[:, None, 0] - (x0[None, :] + 0.5 * (ww - 1)))
-                      + np.abs(new_c[:, None, 1] - (y0[None, :] + 0.5 * (hh - 1))), axis=1)
-        vel = new_c - centre[j]
+        # this frame's windows -> next frame's, with each circle's velocity (its window: the
+        # nearest; _track_kernels.follow)
+        new_c, vel = _track_kernels.follow(feats.bbox, x0, y0, hh, ww, centre)
         self._state = (new_c, vel, hh, ww, shape, polarity, m)
         self._frame = (t, bright, levels)
         return feats, ""

@@ -117,3 +117,32 @@ def test_window_blobs_overflow_and_out_of_range_level_take_the_opencv_path():
     assert _window_blobs(g, x0, y0, hh, ww, tv, True, core, opts, np.empty((3, 2), np.int32)) is None
     assert _window_blobs(g, x0, y0, hh, ww, 256, True, core, opts, np.empty((999, 2), np.int32)) is None
     assert _window_blobs(g, x0, y0, hh, ww, -1, False, core, opts, np.empty((999, 2), np.int32)) is None
+
+
+def test_window_placement_and_following_equal_the_numpy_expressions():
+    """place_windows / follow against the numpy code they replace, on centres at whole and
+    half pixels (np.rint's halves to even) and random ones."""
+    rng = np.random.default_rng(2)
+    for trial in range(300):
+        k = int(rng.integers(1, 40))
+        pred = rng.uniform(0, 300, (k, 2))
+        if trial % 3 == 0:
+            pred = np.round(pred * 2) / 2                    # halves
+        hh, ww = (int(v) for v in rng.integers(5, 60, 2))
+        half = rng.uniform(2, 20, 2)
+        if trial % 4 == 0:
+            half = np.round(half * 2) / 2
+        x0, y0, core, inside = _track_kernels.place_windows(pred, hh, ww, float(half[0]), float(half[1]), 320, 310)
+        assert np.array_equal(x0, np.rint(pred[:, 0] - 0.5 * (ww - 1)).astype(np.int64))
+        assert np.array_equal(y0, np.rint(pred[:, 1] - 0.5 * (hh - 1)).astype(np.int64))
+        want = np.concatenate([np.floor(pred - half), np.ceil(pred + half) + 1], axis=1).astype(np.int64)
+        assert np.array_equal(core, want)
+        out = (x0 < 1).any() or (y0 < 1).any() or (x0 + ww > 319).any() or (y0 + hh > 309).any()
+        assert inside == (not out)
+        bbox = np.concatenate([rng.integers(0, 300, (k, 2)), rng.integers(1, 40, (k, 2))], axis=1)
+        centre = rng.uniform(0, 300, (k, 2))
+        new_c, vel = _track_kernels.follow(bbox, x0, y0, hh, ww, centre)
+        nc = bbox[:, :2] + 0.5 * (bbox[:, 2:] - 1)
+        j = np.argmin(np.abs(nc[:, None, 0] - (x0[None, :] + 0.5 * (ww - 1)))
+                      + np.abs(nc[:, None, 1] - (y0[None, :] + 0.5 * (hh - 1))), axis=1)
+        assert np.array_equal(new_c, nc) and np.array_equal(vel, nc - centre[j])
