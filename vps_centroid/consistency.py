@@ -100,6 +100,15 @@ def projected_circle_areas_px(camera, pose, centres_m: np.ndarray, radius_m: flo
     return 0.5 * np.abs(np.sum(x * y1 - x1 * y, axis=1))
 
 
+def _median_finite(v: np.ndarray) -> float:
+    """``float(np.median(v))`` of a non-empty 1-D array of finite values, without np.median's
+    Python overhead (it is on the per-frame path): the middle value of the sorted values, or
+    the mean of the middle two as numpy takes it, ``(a + b) / 2``."""
+    s = np.sort(v)
+    h = len(s) // 2
+    return float(s[h]) if len(s) % 2 else float((s[h - 1] + s[h]) / 2.0)
+
+
 @lru_cache(maxsize=32)
 def _ring(radius_m: float, n: int) -> np.ndarray:
     """(n, 3) points of a circle of ``radius_m`` about the origin of the target plane."""
@@ -155,7 +164,7 @@ def check_pose(estimate, identification, features, target, camera, options: Cons
     if not math.isfinite(rms) or rms > o.max_rms_px:
         return (f"reprojection RMS {rms:.3g} px is more than the {o.max_rms_px:g} px the noise allows (not the "
                 "target, or a wrong camera model)")
-    worst = math.sqrt(float(np.max(np.einsum("na,na->n", res, res)))) if len(res) else 0.0
+    worst = math.sqrt(float(np.einsum("na,na->n", res, res).max())) if len(res) else 0.0
     if worst > o.max_residual_px:
         return f"one feature is {worst:.3g} px off the target's grid (more than {o.max_residual_px:g} px)"
     if features is not None and len(identification.feature_index) == n and getattr(features, "area", None) is not None:
@@ -167,7 +176,7 @@ def check_pose(estimate, identification, features, target, camera, options: Cons
         pred = projected_circle_areas_px(camera, estimate.pose, _target_points(target)[ids], target.radius_m)
         ok = np.isfinite(meas) & np.isfinite(pred) & (pred > 0) & (meas > 0)
         if ok.sum() >= 3:
-            ratio = float(np.median(meas[ok] / pred[ok]))
+            ratio = _median_finite(meas[ok] / pred[ok])
             lo, hi = o.area_ratio
             if not lo <= ratio <= hi:
                 return (f"the blobs are {ratio:.2f} x the area the target's circles have at this pose "

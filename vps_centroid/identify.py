@@ -824,8 +824,7 @@ def reidentify(features, previous: Identification, *, tolerance: float = 0.25) -
     k = len(previous)
     if n_in - k != previous.unmatched or n_in < k or not np.isfinite(previous.spacing_px):
         return None
-    finite = np.all(np.isfinite(pts), axis=1)
-    if not finite.all():
+    if not np.isfinite(pts).all():
         return None
     if n_in > 400:
         d, j = cKDTree(pts).query(previous.image_xy, k=1)
@@ -834,13 +833,15 @@ def reidentify(features, previous: Identification, *, tolerance: float = 0.25) -
         from . import _kernels
 
         j, d2 = _kernels.nearest(np.ascontiguousarray(previous.image_xy, np.float64), np.ascontiguousarray(pts))
-    if not np.all(d2 <= (tolerance * previous.spacing_px) ** 2) or len(np.unique(j)) != k:
-        return None
-    if hollow is not None and len(hollow) == n_in and np.any(np.asarray(hollow, bool)[j]):
+    if not (d2 <= (tolerance * previous.spacing_px) ** 2).all() or len(set(j.tolist())) != k:
         return None
     p = pts
-    if hollow is not None and len(hollow) == n_in and np.any(hollow):
-        p = pts[~np.asarray(hollow, bool)]
+    if hollow is not None and len(hollow) == n_in:
+        hollow = np.asarray(hollow, bool)
+        if hollow[j].any():
+            return None
+        if hollow.any():
+            p = pts[~hollow]
     if len(p) < 2:
         spacing = previous.spacing_px
     elif len(p) > 400:

@@ -367,13 +367,14 @@ def estimate_pose(identification, target: Target, camera: CameraModel | None,
     ids, raw = ids[ok], raw[ok]
     if len(ids) < opts.min_features:
         return PoseEstimate.failed(f"only {len(ids)} identified features, need {opts.min_features}", ids)
-    if len(ids) > 1 and not np.all(np.diff(np.sort(ids)) != 0):
+    s_ids = np.sort(ids)
+    if len(ids) > 1 and not (s_ids[1:] != s_ids[:-1]).all():
         raise ParameterError("identification holds repeated ids")
     obj_all = _target_points(target)[ids]
     K = camera.K
     distorted = camera.has_distortion
     ideal = camera.undistort_pixels(raw) if distorted else raw.copy()
-    if not np.all(np.isfinite(ideal)):
+    if not np.isfinite(ideal).all():
         return PoseEstimate.failed("undistortion failed (points far outside the calibrated field)", ids)
     # planar points must not be collinear
     if _collinear(target, ids):
@@ -491,7 +492,7 @@ def _rounds_ideal(initial, ideal, obj, obj_all, K, camera, target, opts):
     fx, fy, cx, cy = camera.fx, camera.fy, camera.cx, camera.cy
     tilt = bool(opts.compensate_tilt)
     starts = []
-    if initial is not None and np.all(np.isfinite(initial.translation_m)) and initial.translation_m[2] > 0:
+    if initial is not None and np.isfinite(initial.translation_m).all() and initial.translation_m[2] > 0:
         starts.append((initial.rotation, initial.translation_m, not tilt, True))
     starts.append((None, None, True, False))
     for rot0, t0, refine_first, warm in starts:
@@ -510,7 +511,7 @@ def _rounds_ideal(initial, ideal, obj, obj_all, K, camera, target, opts):
         if status != 0:
             return _ROUND_FAILED[status]
         pose = _frozen_pose(rot, t)
-        at = (pose, jac, ninv) if np.all(np.isfinite(ninv)) else None
+        at = (pose, jac, ninv) if np.isfinite(ninv).all() else None
         return pose, corrected, b_t, np.zeros_like(b_t), res, rms, it, bool(converged), at
     return "PnP found no pose"
 
@@ -679,7 +680,9 @@ class PoseTracker:
         a = a[np.isfinite(a) & (a > 0)]
         if not len(a):
             return None
-        r = math.sqrt(float(np.median(a)) / math.pi)
+        from .consistency import _median_finite
+
+        r = math.sqrt(_median_finite(a) / math.pi)
         contrast = abs(levels.foreground - levels.background) if levels is not None else None
         r = min(max(r, 0.5), 500.0)
         from .quantization import prefetch
@@ -714,8 +717,8 @@ class PoseTracker:
         carried = ident is not None
         self._since_identify = 1 if ident is None else self._since_identify + 1
         try:
-            with np.errstate(invalid="ignore", divide="ignore", over="ignore"):   # degenerate fits give NaN
-                if ident is None:
+            if ident is None:
+                with np.errstate(invalid="ignore", divide="ignore", over="ignore"):   # degenerate fits give NaN
                     ident = identify(features, self.target, image_size=size, previous=self.previous,
                                      min_features=self.options.min_features)
         except (np.linalg.LinAlgError, cv2.error, FloatingPointError) as exc:   # degenerate blobs

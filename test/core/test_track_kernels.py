@@ -146,3 +146,15 @@ def test_window_placement_and_following_equal_the_numpy_expressions():
         j = np.argmin(np.abs(nc[:, None, 0] - (x0[None, :] + 0.5 * (ww - 1)))
                       + np.abs(nc[:, None, 1] - (y0[None, :] + 0.5 * (hh - 1))), axis=1)
         assert np.array_equal(new_c, nc) and np.array_equal(vel, nc - centre[j])
+
+
+def test_the_per_frame_median_equals_numpys():
+    from vps_centroid.consistency import _median_finite
+
+    rng = np.random.default_rng(4)
+    for n in range(1, 90):
+        for _ in range(40):
+            v = rng.normal(size=n) * 10 ** rng.uniform(-6, 6)
+            if n > 3 and rng.random() < 0.3:
+                v[: n // 2] = v[-1]                             # ties
+            assert _median_finite(v) == float(np.median(v))
