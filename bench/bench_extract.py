@@ -11,7 +11,11 @@ extraction (:class:`vps_centroid.track.FeatureTracker`) + identification + pose
 jitter, sync wobble, vibration) of the 6 x 6 target, weighted estimator, at VGA and 1080p:
 frames/s by wall clock and CPU ms per frame, beside the same work with a full search on every
 frame (``full_search_every`` 1) and OpenCV's SimpleBlobDetector on the same frames, in the same
-run. Targets: 1,000 VGA and 300 1080p frames/s.
+run. Targets: 1,000 VGA and 300 1080p frames/s. Timed after a warm-up over the 60 frames
+and after the quantization prefetch thread has computed the tables next to their keys (start-up
+work of a few seconds; while it runs it holds the GIL part of the time, which the frames'
+thread pays for): the steady state. CPU per frame is printed for the process and for the
+frames' thread alone.
 
     .venv/bin/python bench/bench_extract.py --only-track [--frames 600]
 """
@@ -54,6 +58,19 @@ def best_of(fn, repeat):
     return min(times), float(np.median(times))
 
 
+def _wait_prefetch(timeout_s: float) -> bool:
+    """vps_centroid.quantization.wait_prefetch (the same poll on a tree that lacks it)."""
+    from vps_centroid import quantization
+
+    wait = getattr(quantization, "wait_prefetch", None)
+    if wait is not None:
+        return wait(timeout_s)
+    end = time.monotonic() + timeout_s
+    while quantization._queued and time.monotonic() < end:
+        time.sleep(0.01)
+    return not quantization._queued
+
+
 def track_bench(n_frames: int) -> None:
     """In-process extract + track + pose, frames/s (see the module docstring)."""
     from vps_centroid.pose import PoseTracker
@@ -64,12 +81,17 @@ def track_bench(n_frames: int) -> None:
     for name, (h, w) in (("VGA", (480, 640)), ("1080p", (1080, 1920))):
         scene = Scene.stationary(radius_px=15.0 * h / 480, width=w, height=h)
         frames = [f.image for f in Simulator(scene, preset_effects("camera_sync"), seed=1).run(60)]
-        res = {}
+        res, pre = {}, {}
         for every in (30, 1):
             ft = FeatureTracker(ExtractOptions(estimator="weighted"), TrackOptions(full_every=every))
             pt = PoseTracker(scene.target, scene.camera, block_size=25, reidentify_every=every)
-            for img in frames[:5]:                          # warm-up: tables, caches
+            for img in frames:                              # warm-up: tables, caches
                 pt.process(ft.update(img), searched=ft.last_full)
+            # the quantization tables next to the frames' keys, which the prefetch thread computes
+            # at start (it holds the GIL part of the time: timed with it, the frames' thread pays)
+            t_pre = time.perf_counter()
+            drained = _wait_prefetch(60.0)
+            pre[every] = (time.perf_counter() - t_pre, drained)
             n = n_frames if every > 1 else max(60, n_frames // 10)
             poses = 0
             c0, w0, m0 = time.process_time(), time.perf_counter(), time.thread_time()
@@ -92,8 +114,8 @@ def track_bench(n_frames: int) -> None:
         cpu_sbd = (time.process_time() - c0) / m * 1e3
         target = 1000 if name == "VGA" else 300
         print(f"{name} {w}x{h}, 36 circles, weighted: tracked {fps:.0f} frames/s wall, {cpu:.2f} ms CPU/frame "
-              f"({main:.2f} ms of it on the frames' thread, the rest the quantization prefetch thread; "
-              f"{1e3 / main:.0f} frames/s by that thread's CPU; target >= {target}/s; {poses}/{n} poses, "
+              f"({main:.2f} ms of it on the frames' thread; after the warm-up and {pre[30][0]:.1f} s for the "
+              f"prefetch thread's tables{'' if pre[30][1] else ' (not done)'}; target >= {target}/s; {poses}/{n} poses, "
               f"{full} full searches, {nf} features); full search "
               f"every frame {fps1:.0f} frames/s, {cpu1:.2f} ms CPU/frame: tracking {cpu1 / cpu:.1f}x less CPU; "
               f"SimpleBlobDetector on the same frames {1e3 / cpu_sbd:.0f} frames/s CPU, {cpu_sbd:.2f} ms CPU/frame "

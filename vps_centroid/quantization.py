@@ -17,6 +17,7 @@ import math
 import os
 import queue
 import threading
+import time
 from functools import lru_cache
 
 import numpy as np
@@ -26,6 +27,7 @@ from .extract import ESTIMATORS, estimate_windows
 from .sim.render import RENDER_MODES, disc_coverage_stack
 
 __all__ = ["quantization_floor", "quantization_errors", "sigma_q_px", "subpixel_offsets", "quantization_covariance", "prefetch",
+           "wait_prefetch",
            "warm_up"]
 
 
@@ -239,6 +241,20 @@ def prefetch(estimator: str, radius_px: float, contrast_levels: float | None = N
             if key[1] >= 0.5 and (key[2] is None or key[2] >= 1) and key not in _done and key not in _queued:
                 _queued.add(key)
                 _queue.put(key)
+
+
+def wait_prefetch(timeout_s: float) -> bool:
+    """Wait until the background thread has computed every key :func:`prefetch` queued (a
+    benchmark's warm-up: its tables are start-up work, and the thread competes with the
+    frames' thread for the GIL while it runs); True when it has, False on the timeout."""
+    end = time.monotonic() + float(timeout_s)
+    while True:
+        with _lock:
+            if not _queued:
+                return True
+        if time.monotonic() >= end:
+            return False
+        time.sleep(0.01)
 
 
 def warm_up() -> None:
