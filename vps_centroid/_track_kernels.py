@@ -200,7 +200,12 @@ def window_blobs(gray, x0, y0, hh, ww, tv, bright, core, min_area, max_area, min
     counts = np.zeros(k, np.int64)
     first = np.zeros((k, 2), np.int64)
     box = np.zeros((k, 4), np.int64)            # the window's one blob: x0, y0, x1, y1 (inclusive), window px
-    bws = np.empty((k, hh, ww), np.uint8)
+    # the windows cut, each row padded with zeros to whole 8-byte words (at least one zero
+    # byte after the row: a run ends inside it), read as words to skip empty stretches
+    wp = (ww // 8 + 1) * 8
+    buf = np.zeros(k * hh * (wp // 8), np.uint64)
+    bws = buf.view(np.uint8).reshape((k, hh, wp))
+    words = buf.reshape((k, hh, wp // 8))
     cap = hh * (ww // 2 + 1)                    # runs of pixels in a window, at most
     rs = np.empty(cap, np.int64)
     re = np.empty(cap, np.int64)
@@ -240,10 +245,13 @@ def window_blobs(gray, x0, y0, hh, ww, tv, bright, core, min_area, max_area, min
             if a1 <= a0 or b1 <= b0:
                 continue
             for i in range(b0, b1):
-                inside_y = oy0 <= i < oy1
-                for j in range(a0, a1):
-                    if not (inside_y and ox0 <= j < ox1):
-                        bw[i, j] = 0
+                if oy0 <= i < oy1:                       # outside the own core only
+                    if a0 < min(a1, ox0):
+                        bw[i, a0:min(a1, ox0)] = 0
+                    if max(a0, ox1) < a1:
+                        bw[i, max(a0, ox1):a1] = 0
+                else:
+                    bw[i, a0:a1] = 0
         # the 8-connected blobs: runs of pixels in each row, joined to the runs of the row above
         # that touch them (overlap, or meet at a corner), by union-find
         nr = 0
@@ -254,11 +262,14 @@ def window_blobs(gray, x0, y0, hh, ww, tv, bright, core, min_area, max_area, min
             p = pa
             j = 0
             while j < ww:
+                if (j & 7) == 0 and words[n, i, j >> 3] == 0:
+                    j += 8
+                    continue
                 if bw[i, j] == 0:
                     j += 1
                     continue
                 st = j
-                while j < ww and bw[i, j] != 0:
+                while bw[i, j] != 0:
                     j += 1
                 en = j - 1
                 rs[nr], re[nr], rrow[nr], parent[nr] = st, en, i, nr
