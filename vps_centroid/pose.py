@@ -743,7 +743,8 @@ class PoseTracker:
             return TrackStep(ident, est)
         restarted = False
         if self._block_first is not None:
-            moved = (np.linalg.norm(est.pose.translation_m - self._block_first.translation_m) > self.move_threshold_m
+            d = est.pose.translation_m - self._block_first.translation_m
+            moved = (math.sqrt(float(d.dot(d))) > self.move_threshold_m         # np.linalg.norm's own sum
                      or est.pose.angle_to(self._block_first) > self.move_threshold_rad)
             if moved:
                 self.averager.reset()

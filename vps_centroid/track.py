@@ -196,6 +196,8 @@ class FeatureTracker:
         # the strip cut at the threshold, the tracked blobs (their boxes grown by a pixel) blanked:
         # they are not new
         binary = _kernels.cut_strip(gray, ya, yb, math.ceil(t) if bright else math.floor(t), bright, bb)
+        if not binary.any():                  # nothing past the threshold but the tracked blobs
+            return ""
         contours, _ = cv2.findContours(binary, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
         if not contours:
             return ""
