@@ -78,8 +78,11 @@ class ConsistencyOptions:
 def projected_circle_areas_px(camera, pose, centres_m: np.ndarray, radius_m: float, n: int = 16) -> np.ndarray:
     """(K,) areas (raw px^2) of the target's circles as the camera sees them: each
     circle's boundary (``n`` points, in the target plane) projected through the lens."""
+    from .pose import _camera_facts
+
     c = np.asarray(centres_m, np.float64).reshape(-1, 3)
-    if not camera.has_distortion:       # the pinhole: one compiled call (the same sums, in a loop)
+    distorted = _camera_facts(camera)[1]
+    if not distorted:                   # the pinhole: one compiled call (the same sums, in a loop)
         from . import _kernels
 
         return _kernels.circle_areas(camera.fx, camera.fy, camera.cx, camera.cy,
@@ -90,7 +93,7 @@ def projected_circle_areas_px(camera, pose, centres_m: np.ndarray, radius_m: flo
     cam_pts = pts @ pose.rotation.T + pose.translation_m
     if not np.all(cam_pts[:, 2] > 0):
         return np.full(len(c), np.nan)
-    if camera.has_distortion:
+    if distorted:
         px = camera.project(cam_pts).reshape(len(c), n, 2)
     else:       # the pinhole projection cv2.projectPoints computes without distortion
         px = (cam_pts[:, :2] / cam_pts[:, 2:3] * (camera.fx, camera.fy) + (camera.cx, camera.cy)).reshape(len(c), n, 2)

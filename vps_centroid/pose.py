@@ -247,6 +247,22 @@ def _project_ideal(camera: CameraModel, pose: Pose, pts: np.ndarray) -> np.ndarr
 
 
 _POINTS: dict = {}
+_CAMERAS: dict = {}
+
+
+def _camera_facts(camera: CameraModel) -> tuple[np.ndarray, bool]:
+    """(``camera.K`` read-only, ``camera.has_distortion``), computed once per camera object (a
+    frozen dataclass: both are constants of it that the per-frame path must not rebuild)."""
+    hit = _CAMERAS.get(id(camera))
+    if hit is not None and hit[0] is camera:
+        return hit[1], hit[2]
+    if len(_CAMERAS) > 64:
+        _CAMERAS.clear()
+    K = camera.K
+    K.setflags(write=False)
+    distorted = bool(camera.has_distortion)
+    _CAMERAS[id(camera)] = (camera, K, distorted)
+    return K, distorted
 
 
 def _target_points(target: Target) -> np.ndarray:
@@ -371,8 +387,7 @@ def estimate_pose(identification, target: Target, camera: CameraModel | None,
     if len(ids) > 1 and not (s_ids[1:] != s_ids[:-1]).all():
         raise ParameterError("identification holds repeated ids")
     obj_all = _target_points(target)[ids]
-    K = camera.K
-    distorted = camera.has_distortion
+    K, distorted = _camera_facts(camera)
     ideal = camera.undistort_pixels(raw) if distorted else raw.copy()
     if not np.isfinite(ideal).all():
         return PoseEstimate.failed("undistortion failed (points far outside the calibrated field)", ids)
