@@ -78,8 +78,11 @@ class ConsistencyOptions:
 def projected_circle_areas_px(camera, pose, centres_m: np.ndarray, radius_m: float, n: int = 16) -> np.ndarray:
     """(K,) areas (raw px^2) of the target's circles as the camera sees them: each
     circle's boundary (``n`` points, in the target plane) projected through the lens."""
+    from .pose import _camera_facts
+
     c = np.asarray(centres_m, np.float64).reshape(-1, 3)
-    if not camera.has_distortion:       # the pinhole: one compiled call (the same sums, in a loop)
+    distorted = _camera_facts(camera)[1]
+    if not distorted:                   # the pinhole: one compiled call (the same sums, in a loop)
         from . import _kernels
 
         return _kernels.circle_areas(camera.fx, camera.fy, camera.cx, camera.cy,
@@ -90,7 +93,7 @@ def projected_circle_areas_px(camera, pose, centres_m: np.ndarray, radius_m: flo
     cam_pts = pts @ pose.rotation.T + pose.translation_m
     if not np.all(cam_pts[:, 2] > 0):
         return np.full(len(c), np.nan)
-    if camera.has_distortion:
+    if distorted:
         px = camera.project(cam_pts).reshape(len(c), n, 2)
     else:       # the pinhole projection cv2.projectPoints computes without distortion
         px = (cam_pts[:, :2] / cam_pts[:, 2:3] * (camera.fx, camera.fy) + (camera.cx, camera.cy)).reshape(len(c), n, 2)
@@ -98,6 +101,15 @@ def projected_circle_areas_px(camera, pose, centres_m: np.ndarray, radius_m: flo
     x1 = np.concatenate([x[:, 1:], x[:, :1]], axis=1)
     y1 = np.concatenate([y[:, 1:], y[:, :1]], axis=1)
     return 0.5 * np.abs(np.sum(x * y1 - x1 * y, axis=1))
+
+
+def _median_finite(v: np.ndarray) -> float:
+    """``float(np.median(v))`` of a non-empty 1-D array of finite values, without np.median's
+    Python overhead (it is on the per-frame path): the middle value of the sorted values, or
+    the mean of the middle two as numpy takes it, ``(a + b) / 2``."""
+    s = np.sort(v)
+    h = len(s) // 2
+    return float(s[h]) if len(s) % 2 else float((s[h - 1] + s[h]) / 2.0)
 
 
 @lru_cache(maxsize=32)
@@ -155,7 +167,7 @@ def check_pose(estimate, identification, features, target, camera, options: Cons
     if not math.isfinite(rms) or rms > o.max_rms_px:
         return (f"reprojection RMS {rms:.3g} px is more than the {o.max_rms_px:g} px the noise allows (not the "
                 "target, or a wrong camera model)")
-    worst = math.sqrt(float(np.max(np.einsum("na,na->n", res, res)))) if len(res) else 0.0
+    worst = math.sqrt(float(np.einsum("na,na->n", res, res).max())) if len(res) else 0.0
     if worst > o.max_residual_px:
         return f"one feature is {worst:.3g} px off the target's grid (more than {o.max_residual_px:g} px)"
     if features is not None and len(identification.feature_index) == n and getattr(features, "area", None) is not None:
@@ -167,7 +179,7 @@ def check_pose(estimate, identification, features, target, camera, options: Cons
         pred = projected_circle_areas_px(camera, estimate.pose, _target_points(target)[ids], target.radius_m)
         ok = np.isfinite(meas) & np.isfinite(pred) & (pred > 0) & (meas > 0)
         if ok.sum() >= 3:
-            ratio = float(np.median(meas[ok] / pred[ok]))
+            ratio = _median_finite(meas[ok] / pred[ok])
             lo, hi = o.area_ratio
             if not lo <= ratio <= hi:
                 return (f"the blobs are {ratio:.2f} x the area the target's circles have at this pose "
