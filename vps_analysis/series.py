@@ -93,10 +93,11 @@ class FeatureSeries:
 
 
 class _Grow:
-    """Row-appendable float64 (T, F) buffer."""
+    """Row-appendable float64 (T, F) buffer; ``capacity``: the rows expected (a hint, it
+    grows past it)."""
 
-    def __init__(self, f: int):
-        self.buf = np.full((1024, f), np.nan)
+    def __init__(self, f: int, capacity: int = 1024):
+        self.buf = np.full((max(1, min(int(capacity), 1 << 20)), f), np.nan)
         self.n = 0
 
     def add(self, row):
@@ -106,7 +107,8 @@ class _Grow:
         self.n += 1
 
     def get(self):
-        return self.buf[: self.n].copy()
+        """The rows (the buffer itself when it is full: get is called once, at the end)."""
+        return self.buf if self.n == self.buf.shape[0] else self.buf[: self.n].copy()
 
 
 def series_from_arrays(stamps_ns, x, y, area=None, ids=None, *, source="arrays") -> FeatureSeries:
@@ -188,10 +190,12 @@ def _ids_for(first_xy, first_area, target, image_size) -> tuple[np.ndarray, np.n
 class _Rows:
     """The per-frame half of :func:`series_from_images`: each frame's blobs (extract's
     ``xy``, ``area``) matched to the features, one row each. One implementation for the
-    serial loop and the split one (:func:`_split_features`), which hand it the same blobs."""
+    serial loop and the split one (:func:`_split_series`), which hand it the same blobs.
+    ``capacity``: the frames expected (a hint for the table's buffers)."""
 
-    def __init__(self, target):
+    def __init__(self, target, capacity: int | None = None):
         self.target = target
+        self.capacity = int(capacity or 1024)
         self.stamps: list = []
         self.X = self.Y = self.A = None
         self.matcher = None
@@ -214,7 +218,7 @@ class _Rows:
                     self.warn.append(w)
                 self.nfeat = len(perm)
                 self.matcher = _Matcher(xy[perm])
-                self.X, self.Y, self.A = _Grow(self.nfeat), _Grow(self.nfeat), _Grow(self.nfeat)
+                self.X, self.Y, self.A = (_Grow(self.nfeat, self.capacity) for _ in range(3))
                 for _ in self.stamps:  # frames before the first with features
                     self.X.add(np.nan), self.Y.add(np.nan), self.A.add(np.nan)
             j = self.matcher.match(xy)
@@ -264,7 +268,7 @@ def series_from_images(frames, *, estimator: str = "binary", polarity: str = "br
     """
     opts = _extract_options(estimator, polarity, options)
     ftrack = FeatureTracker(opts, TrackOptions(full_every=1 if exact else max(1, int(anchor_every))))
-    rows = _Rows(target)
+    rows = _Rows(target, total)
     bar = None
     if progress:
         from tqdm import tqdm
@@ -282,17 +286,15 @@ def series_from_images(frames, *, estimator: str = "binary", polarity: str = "br
     return rows.result(source, estimator, polarity, ftrack.full_searches)
 
 
-def _chunk_features(path, topic, start_ns, stop_ns, opts, full_every):
-    """One process's part of a split re-extraction: the frames of ``path`` with log times in
+def _chunk_features(bag, topic, start_ns, stop_ns, opts, full_every):
+    """One span of a split re-extraction: the frames of ``bag`` with log times in
     [start_ns, stop_ns), each one's blobs (the tracker's, so extract's: its first frame is a
     full search). Returns (stamps (n,), counts (n,), xy (M, 2), area (M,), first image shape,
     full searches)."""
-    from .bag import open_bag
-
     ftrack = FeatureTracker(opts, TrackOptions(full_every=full_every))
     stamps, counts, xys, areas = [], [], [], []
     shape = None
-    for fr in _prefetch(open_bag(path).images(topic, start_ns=start_ns, stop_ns=stop_ns)):
+    for fr in _prefetch(bag.images(topic, start_ns=start_ns, stop_ns=stop_ns)):
         f = ftrack.update(fr.image)
         if shape is None:
             shape = fr.image.shape
@@ -305,36 +307,60 @@ def _chunk_features(path, topic, start_ns, stop_ns, opts, full_every):
     return np.asarray(stamps, np.int64), np.asarray(counts, np.int64), xy, area, shape, ftrack.full_searches
 
 
-def _split_spans(bag, workers: int):
+#: spans per process of a split re-extraction: small enough that the processes end
+#: together (each takes the next span when it is free) and the table is matched while they
+#: run, large enough that the spans' first frames (full searches) cost nothing
+SPANS_PER_WORKER = 16
+
+
+def _split_spans(bag, workers: int, per_worker: int = SPANS_PER_WORKER):
     """Log-time spans [start, stop) splitting the (single, indexed) file's chunks into
-    ``workers`` parts of about equal chunk counts; None when it cannot be split."""
+    about ``workers * per_worker`` spans of about equal chunk counts (at least 2 chunks
+    each); None when it cannot be split."""
     if len(bag._files) != 1 or bag.truncated:
         return None
     f = bag._files[0]
     if f.summary is None or len(f.summary.chunk_indexes) < 2 * workers:
         return None
     starts = sorted(ci.message_start_time for ci in f.summary.chunk_indexes)
-    cuts = sorted({starts[(k * len(starts)) // workers] for k in range(1, workers)})
+    k = max(workers, min(workers * per_worker, len(starts) // 2))
+    cuts = sorted({starts[(j * len(starts)) // k] for j in range(1, k)})
     edges = [None] + cuts + [None]
     return list(zip(edges[:-1], edges[1:]))
 
 
-def _split_features(path, bag, topic, opts, full_every, workers):
-    """The blobs of every frame, the recording split by log time over ``workers`` processes
-    (:func:`_chunk_features`), in frame order; None when the recording cannot be split."""
+def _take(counter, n: int):
+    """The next span's index from the processes' shared counter (None when all are taken)."""
+    with counter.get_lock():
+        k = counter.value
+        if k >= n:
+            return None
+        counter.value = k + 1
+    return k
+
+
+def _span_worker(path, topic, spans, opts, full_every, counter, results):
+    """A split's child process: takes the next span until none is left, and puts
+    (index, blobs, None) for each, or (-1, None, why) when it fails."""
+    try:
+        from .bag import open_bag
+
+        bag = open_bag(path)
+        while (k := _take(counter, len(spans))) is not None:
+            results.put((k, _chunk_features(bag, topic, *spans[k], opts, full_every), None))
+    except BaseException as err:  # noqa: BLE001 - handed to the parent, which reads serially then
+        results.put((-1, None, f"{type(err).__name__}: {err}"))
+
+
+def _start_method() -> str:
+    """fork (Linux) when no other thread runs: the children inherit the imports and the
+    compiled kernels and start in milliseconds; else spawn (a fork beside a running thread
+    may inherit a lock that thread holds), whose start (imports, kernels: seconds) the
+    parent's own spans cover."""
     import multiprocessing as mp
     import threading
 
-    spans = _split_spans(bag, workers)
-    if spans is None:
-        return None
-    # fork (Linux) when no other thread runs: the children inherit the imports and the
-    # compiled kernels; else spawn
-    method = "fork" if "fork" in mp.get_all_start_methods() and threading.active_count() == 1 else "spawn"
-    ctx = mp.get_context(method)
-    with ctx.Pool(len(spans)) as pool:
-        jobs = [pool.apply_async(_chunk_features, (str(path), topic, a, b, opts, full_every)) for a, b in spans]
-        return [j.get() for j in jobs]
+    return "fork" if "fork" in mp.get_all_start_methods() and threading.active_count() == 1 else "spawn"
 
 
 def series_from_centroids(clouds, *, source: str = "centroids") -> FeatureSeries:
@@ -486,21 +512,84 @@ def series_from_recording(path, *, source: str = "auto", estimator: str | None =
 
 def _split_series(path, bag, name, estimator, polarity, target, exact, workers):
     """:func:`series_from_recording`'s image series with the re-extraction split over
-    ``workers`` processes; None when the recording cannot be split (or a part failed: the
-    serial path then reads it and reports what it finds)."""
+    ``workers`` processes (this one and ``workers - 1`` children), None when the recording
+    cannot be split or a part failed (the serial path then reads it and reports what it
+    finds).
+
+    The file is cut into spans (:func:`_split_spans`); every process takes the next span
+    when it is free (a shared counter), so the processes end together even when the
+    children start late (spawn). This process matches the finished spans' blobs to the
+    features in frame order between its own spans, so little is left to match at the end
+    and only the unmatched spans' blobs are held."""
+    import multiprocessing as mp
+    import queue
+
+    spans = _split_spans(bag, workers)
+    if spans is None:
+        return None
     opts = _extract_options(estimator, polarity, None)
+    full_every = 1 if exact else 500
+    ctx = mp.get_context(_start_method())
+    counter = ctx.Value("i", 0)
+    results = ctx.Queue()
+    procs = [ctx.Process(target=_span_worker, args=(str(path), name, spans, opts, full_every, counter, results),
+                         daemon=True, name=f"vps-split-{i + 1}") for i in range(workers - 1)]
+    done: dict = {}
+    rows = _Rows(target, _topic_count(bag, name))
+    state = {"next": 0, "anchors": 0}
+
+    def match_ready():
+        while state["next"] in done:
+            stamps, counts, xy, area, shape, full = done.pop(state["next"])
+            state["anchors"] += full
+            off = np.concatenate([[0], np.cumsum(counts)])
+            for k in range(len(stamps)):
+                rows.add(stamps[k], xy[off[k]:off[k + 1]], area[off[k]:off[k + 1]], shape)
+            state["next"] += 1
+
+    def collect(block: bool) -> None:
+        while True:
+            try:
+                k, part, err = results.get(timeout=0.2) if block else results.get_nowait()
+            except queue.Empty:
+                if block and not any(p.is_alive() for p in procs) and results.empty():
+                    raise RuntimeError("a split process ended without its spans") from None
+                if block:
+                    continue
+                return
+            if err is not None:
+                raise RuntimeError(err)
+            done[k] = part
+            if block:
+                return
+
+    ok = False
     try:
-        parts = _split_features(path, bag, name, opts, 1 if exact else 500, workers)
+        for p in procs:
+            p.start()
+        while (k := _take(counter, len(spans))) is not None:
+            done[k] = _chunk_features(bag, name, *spans[k], opts, full_every)
+            collect(block=False)
+            match_ready()
+        while state["next"] < len(spans):
+            collect(block=True)
+            match_ready()
+        ok = True
     except Exception:  # noqa: BLE001 - the serial path reads the recording again and says what is wrong
         return None
-    if parts is None:
-        return None
-    rows = _Rows(target)
-    for stamps, counts, xy, area, shape, _ in parts:
-        off = np.concatenate([[0], np.cumsum(counts)])
-        for k in range(len(stamps)):
-            rows.add(stamps[k], xy[off[k]:off[k + 1]], area[off[k]:off[k + 1]], shape)
-    return rows.result(f"images {name}", estimator, polarity, sum(p[5] for p in parts))
+    finally:
+        for p in procs:
+            if not ok:
+                p.terminate()
+            p.join(timeout=5.0)
+            if p.is_alive():
+                p.terminate()
+                p.join()
+        results.close()
+    try:
+        return rows.result(f"images {name}", estimator, polarity, state["anchors"])
+    except RecordingError:
+        return None                 # no circle anywhere: the serial path says so, as it always does
 
 
 def _progress(it, show: bool, total: int | None, what: str):

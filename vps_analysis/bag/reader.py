@@ -27,6 +27,7 @@ import heapq
 import io
 import itertools
 import struct
+import threading
 import warnings
 import zlib
 from dataclasses import dataclass
@@ -48,6 +49,8 @@ CAMERA_INFO_TYPE = "sensor_msgs/msg/CameraInfo"
 POINTCLOUD2_TYPE = "sensor_msgs/msg/PointCloud2"
 _OP_CHUNK, _OP_FOOTER, _OP_DATA_END = 0x06, 0x02, 0x0F
 _OP_SCHEMA, _OP_CHANNEL, _OP_MESSAGE, _OP_MESSAGE_INDEX = 0x03, 0x04, 0x05, 0x07
+_HEAD = struct.Struct("<BQ")           # a record's opcode and length
+_MSG = struct.Struct("<HIQQ")          # a message's channel id, sequence, log and publish time
 #: largest uncompressed chunk read (bytes): rosbag2 and our writers use about 1 MiB; a
 #: larger declared size is a damaged header (or a decompression bomb)
 MAX_CHUNK_BYTES = 1 << 30
@@ -107,6 +110,62 @@ class _Channel:
     msgtype: str
     schema_id: int
     metadata: dict
+
+
+_local = threading.local()
+
+
+def _decompress(comp: str, data: memoryview, usize: int):
+    """A chunk's records, decompressed once (zstd: one decompression context per thread,
+    reused); the result's length must be the declared uncompressed size."""
+    if comp == "zstd":
+        dctx = getattr(_local, "zstd", None)
+        if dctx is None:
+            import zstandard
+
+            dctx = _local.zstd = zstandard.ZstdDecompressor()
+        raw = dctx.decompress(data, max_output_size=usize)
+    elif comp == "lz4":
+        import lz4.frame
+
+        raw = lz4.frame.decompress(data)
+    else:
+        raw = data
+    if len(raw) != usize:
+        raise ValueError(f"decompressed to {len(raw)} bytes, the chunk declares {usize}")
+    return raw
+
+
+def _split_records(raw) -> list:
+    """The records of a decompressed chunk, as the mcap library's ``breakup_chunk`` gives
+    them (Schema, Channel, Message; other opcodes skipped), except that a Message's ``data``
+    is a memoryview into ``raw``, not a copy."""
+    from mcap.data_stream import ReadDataStream
+    from mcap.records import Channel, Message, Schema
+
+    mv = memoryview(raw)
+    n = len(mv)
+    out = []
+    pos = 0
+    unpack = _HEAD.unpack_from
+    unpack_msg = _MSG.unpack_from
+    while pos < n:
+        op, length = unpack(mv, pos)
+        body = pos + 9
+        end = body + length
+        if end > n:
+            raise ValueError(f"a record at byte {pos} of the chunk declares {length} bytes, past its end ({n})")
+        if op == _OP_MESSAGE:
+            if length < 22:
+                raise ValueError(f"a message record at byte {pos} of the chunk is {length} bytes long")
+            cid, seq, log_time, pub_time = unpack_msg(mv, body)
+            out.append(Message(channel_id=cid, sequence=seq, log_time=log_time, publish_time=pub_time,
+                               data=mv[body + 22:end]))
+        elif op in (_OP_SCHEMA, _OP_CHANNEL):
+            stream = ReadDataStream(io.BytesIO(mv[body:end].tobytes()))
+            out.append(Schema.read(stream) if op == _OP_SCHEMA else Channel.read(stream))
+        pos = end
+    return out
 
 
 class _McapFile:
@@ -261,9 +320,6 @@ class _McapFile:
     def _chunk_records(self, f, pos: int, expected_length: int | None = None):
         """(message_start_time, message_end_time, records) of the chunk at byte ``pos``;
         raises :class:`_Damaged` with the reason."""
-        from mcap.records import Chunk
-        from mcap.stream_reader import breakup_chunk
-
         f.seek(pos)
         head = f.read(9)
         if len(head) < 9:
@@ -290,18 +346,20 @@ class _McapFile:
             raise _Damaged(f"unknown compression {comp[:16]!r}")
         if usize > MAX_CHUNK_BYTES:
             raise _Damaged(f"it declares {usize} uncompressed bytes, more than {MAX_CHUNK_BYTES}")
-        data = body[40 + clen:40 + clen + dlen]
+        data = memoryview(body)[40 + clen:40 + clen + dlen]      # no copy of the compressed bytes
         if comp == "" and dlen != usize:
             raise _Damaged(f"uncompressed chunk of {dlen} bytes declares {usize}")
-        chunk = Chunk(compression=comp, data=data, message_end_time=end, message_start_time=start,
-                      uncompressed_crc=crc, uncompressed_size=usize)
         try:
-            records = breakup_chunk(chunk, validate_crc=True)
-        except Exception as err:  # noqa: BLE001 - CRC mismatch, bad compressed data, bad records
-            from mcap.stream_reader import CRCValidationError
-
-            if isinstance(err, CRCValidationError):
-                raise _Damaged(f"CRC mismatch (stored {err.expected:#010x}, computed {err.actual:#010x})") from None
+            raw = _decompress(comp, data, usize)
+        except Exception as err:  # noqa: BLE001 - bad compressed data
+            raise _Damaged(f"unreadable content ({type(err).__name__}: {str(err)[:100]})") from None
+        if crc != 0:                        # once per chunk, over the decompressed bytes (MCAP's definition)
+            got = zlib.crc32(raw)
+            if got != crc:
+                raise _Damaged(f"CRC mismatch (stored {crc:#010x}, computed {got:#010x})")
+        try:
+            records = _split_records(raw)
+        except Exception as err:  # noqa: BLE001 - bad records inside a chunk whose CRC is off or matches
             raise _Damaged(f"unreadable content ({type(err).__name__}: {str(err)[:100]})") from None
         return start, end, records
 
@@ -421,6 +479,92 @@ class _McapFile:
                 for i, rec in enumerate(records):
                     if isinstance(rec, Message) and rec.channel_id in wanted and lo <= rec.log_time < hi:
                         heapq.heappush(heap, (rec.log_time, off, i, next(tie), rec))
+
+
+class _Stamp:
+    __slots__ = ("sec", "nanosec")
+
+    def __init__(self, sec, nanosec):
+        self.sec, self.nanosec = sec, nanosec
+
+
+class _Header:
+    __slots__ = ("stamp", "frame_id")
+
+    def __init__(self, stamp, frame_id):
+        self.stamp, self.frame_id = stamp, frame_id
+
+
+class _ImageView:
+    """A sensor_msgs/Image read in place: the fields :meth:`BagReader.images` uses, ``data``
+    a memoryview into the chunk."""
+
+    __slots__ = ("header", "height", "width", "encoding", "is_bigendian", "step", "data")
+
+
+_U32 = struct.Struct("<I")
+_STAMP = struct.Struct("<iI")
+_HW = struct.Struct("<II")
+
+
+def _cdr_string(mv, off: int, n: int):
+    """(text, offset after it) of a CDR string at ``off`` (4-aligned from the body), as
+    mcap-ros2-support reads it (the length counts the terminating NUL); None when it does
+    not fit."""
+    off += (-(off - 4)) % 4
+    if off + 4 > n:
+        return None
+    (k,) = _U32.unpack_from(mv, off)
+    off += 4
+    if off + k > n:
+        return None
+    text = str(mv[off:off + k - 1], "utf-8") if k > 1 else ""
+    return text, off + k
+
+
+def _image_in_place(data) -> _ImageView | None:
+    """A little-endian (XCDR1) sensor_msgs/Image, its ``data`` not copied; None for any
+    other encapsulation or a message that does not parse exactly so (the library then
+    decodes it and says what is wrong). Written by hand because mcap-ros2-support copies
+    ``uint8[]`` fields (and cannot read a memoryview's strings): the layout is fixed by
+    sensor_msgs/Image and this reader is tested against the library's on the same bytes."""
+    mv = memoryview(data)
+    n = len(mv)
+    if n < 24 or mv[0] != 0 or mv[1] != 1:
+        return None
+    try:
+        sec, nsec = _STAMP.unpack_from(mv, 4)
+        got = _cdr_string(mv, 12, n)
+        if got is None:
+            return None
+        frame_id, off = got
+        off += (-(off - 4)) % 4
+        if off + 8 > n:
+            return None
+        height, width = _HW.unpack_from(mv, off)
+        got = _cdr_string(mv, off + 8, n)
+        if got is None:
+            return None
+        encoding, off = got
+        if off + 1 > n:
+            return None
+        big = mv[off]
+        off += 1
+        off += (-(off - 4)) % 4
+        if off + 8 > n:
+            return None
+        (step,) = _U32.unpack_from(mv, off)
+        (k,) = _U32.unpack_from(mv, off + 4)
+        off += 8
+        if off + k > n:
+            return None
+    except UnicodeDecodeError:
+        return None
+    m = _ImageView()
+    m.header = _Header(_Stamp(sec, nsec), frame_id)
+    m.height, m.width, m.encoding, m.is_bigendian, m.step = height, width, encoding, big != 0, step
+    m.data = mv[off:off + k]
+    return m
 
 
 class BagReader:
@@ -576,6 +720,12 @@ class BagReader:
         ``topics`` : iterable of names (with or without the leading ``/``) or None for all.
         ``start_ns``, ``stop_ns`` : only log times in [start_ns, stop_ns) (indexed files).
         """
+        for f, ch, msg in self._raw(topics, start_ns, stop_ns):
+            yield Record(ch.topic, int(msg.log_time), self._decode(f, ch, msg, bytes(msg.data)), ch.msgtype)
+
+    def _raw(self, topics, start_ns, stop_ns):
+        """(file, channel, mcap Message) of :meth:`messages`, undecoded (``data`` is a
+        memoryview into its chunk)."""
         wanted = None if topics is None else {self._resolve(t) for t in ([topics] if isinstance(topics, str)
                                                                          else topics)}
         for f in self._files:
@@ -587,14 +737,17 @@ class BagReader:
                 ch = f.channels.get(msg.channel_id)
                 if ch is None or (wanted is not None and ch.topic not in wanted):
                     continue
-                try:
-                    decoded = self._decoder(f, ch.schema_id)(msg.data)
-                except RecordingError:
-                    raise
-                except Exception as err:  # noqa: BLE001 - bad CDR in the file
-                    raise RecordingError(f"{f.path.name}: cannot decode a {ch.msgtype} on {ch.topic} at "
-                                         f"log time {msg.log_time}: {err}") from None
-                yield Record(ch.topic, int(msg.log_time), decoded, ch.msgtype)
+                yield f, ch, msg
+
+    def _decode(self, f: _McapFile, ch: _Channel, msg, data):
+        """``data`` (the message's CDR bytes) decoded by mcap-ros2-support."""
+        try:
+            return self._decoder(f, ch.schema_id)(data)
+        except RecordingError:
+            raise
+        except Exception as err:  # noqa: BLE001 - bad CDR in the file
+            raise RecordingError(f"{f.path.name}: cannot decode a {ch.msgtype} on {ch.topic} at "
+                                 f"log time {msg.log_time}: {err}") from None
 
     def images(self, topic: str | None = None, *, start_ns=None, stop_ns=None):
         """Yield :class:`Frame` of the image topic (found by type unless given; a recording with
@@ -612,8 +765,13 @@ class BagReader:
         else:
             name = self.topic_of_type(IMAGE_TYPE, topic)
         compressed = self.topics.get(name) == COMPRESSED_IMAGE_TYPE
-        for rec in self.messages([name], start_ns=start_ns, stop_ns=stop_ns):
-            m = rec.msg
+        for f, ch, raw in self._raw([name], start_ns, stop_ns):
+            # a little-endian CDR Image is read in place (its pixels stay in the chunk's
+            # buffer, no copy); anything else by mcap-ros2-support
+            m = None if compressed or ch.msgtype != IMAGE_TYPE else _image_in_place(raw.data)
+            if m is None:
+                m = self._decode(f, ch, raw, bytes(raw.data))
+            log_ns = int(raw.log_time)
             try:
                 if compressed:
                     img = image_from_compressed(m.data, str(m.format))
@@ -622,10 +780,10 @@ class BagReader:
                                             step=int(m.step), is_bigendian=bool(m.is_bigendian))
             except InvalidImageError as exc:
                 raise InvalidImageError(
-                    f"{self.path.name}: the message on {name} at log time {rec.log_time_ns} ns is not an image "
+                    f"{self.path.name}: the message on {name} at log time {log_ns} ns is not an image "
                     f"the package reads ({short_repr(str(exc), 160)[1:-1]}): a damaged message, or a message "
                     "of another type on this channel") from None
-            yield Frame(stamp_ns(m), rec.log_time_ns, img, m.header.frame_id)
+            yield Frame(stamp_ns(m), log_ns, img, m.header.frame_id)
 
     def camera_info(self, topic: str | None = None):
         """CameraModel of the first CameraInfo (topic found by type unless given)."""
