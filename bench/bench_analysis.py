@@ -8,7 +8,8 @@ statistics of a centroid series, each beside a peer measured in the same run.
    frames/s, <= 300 MB). Then the same recording split over ``--workers`` processes
    (``series_from_recording(workers=N)``, in a child process so that its peak RSS, the
    largest of it and its workers, is its own), with its frames/s, that RSS and whether its
-   table equals the serial one bit for bit. Peer: full ``extract`` on every frame
+   table equals the serial one bit for bit; then again with another thread running in that
+   process (its children spawned, not forked). Peer: full ``extract`` on every frame
    (``exact=True``) over the first 2,000 frames.
 2. Series: a 25,000-frame, 36-feature centroid series through :func:`vps_analysis.stats.analyse`
    (everything section 3.2.2 computes; target <= 1 s). Peer: the naive per-feature loop of
@@ -55,18 +56,27 @@ def rss_mb() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
 
-def split_run(path: str, workers: int, out: str) -> None:
+def split_run(path: str, workers: int, out: str, thread: bool = False) -> None:
     """The split re-extraction (child process): times it, saves its table to ``out`` (.npz)
-    and prints one JSON line (frames, seconds, peak RSS of this process and of its workers)."""
-    from vps_analysis.series import series_from_recording
+    and prints one JSON line (frames, seconds, peak RSS of this process and of its workers).
+    ``thread``: with another thread running here (as quantization's prefetch thread may be),
+    so that the children are spawned, not forked."""
+    import threading
+
+    from vps_analysis.series import _start_method, series_from_recording
     from vps_centroid import _kernels
 
     _kernels.warm_up()                      # as the serial run's tracker does before it is timed
+    stop = threading.Event()
+    if thread:
+        threading.Thread(target=stop.wait, daemon=True).start()
+    method = _start_method()
     t = time.perf_counter()
     fs = series_from_recording(path, estimator="binary", progress=False, workers=workers)
     dt = time.perf_counter() - t
+    stop.set()
     np.savez(out, x=fs.x, y=fs.y, area=fs.area, ids=fs.ids, stamps=fs.stamps_ns)
-    print(json.dumps({"frames": fs.n_frames, "seconds": dt, "anchors": fs.anchors, "rss_mb": rss_mb(),
+    print(json.dumps({"frames": fs.n_frames, "seconds": dt, "anchors": fs.anchors, "rss_mb": rss_mb(), "method": method,
                       "workers_rss_mb": resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024.0}))
 
 
@@ -93,20 +103,23 @@ def bench_images(n: int, keep: str | None, workers: int) -> None:
     print(f"images, tracked binary re-extraction: {fs.n_frames} frames in {dt:.1f} s = {fps:.0f} frames/s "
           f"(target >= 1,500); anchors {fs.anchors}; peak RSS {rss_mb():.0f} MB (before: {rss0:.0f} MB; "
           f"target <= 300)")
-    out = str(d / "split_table.npz")
-    res = subprocess.run([sys.executable, __file__, "--split", str(path), "--workers", str(workers), "--out", out],
-                         check=True, capture_output=True, text=True)
-    r = json.loads(res.stdout.strip().splitlines()[-1])
-    tab = np.load(out)
-    equal = (np.array_equal(tab["x"], fs.x, equal_nan=True) and np.array_equal(tab["y"], fs.y, equal_nan=True)
-             and np.array_equal(tab["area"], fs.area, equal_nan=True) and np.array_equal(tab["ids"], fs.ids)
-             and np.array_equal(tab["stamps"], fs.stamps_ns))
-    os.unlink(out)
-    sfps = r["frames"] / r["seconds"]
-    print(f"images, split over {workers} processes: {r['frames']} frames in {r['seconds']:.1f} s = {sfps:.0f} frames/s "
-          f"(target >= 1,500); split / serial {sfps / fps:.2f}x; anchors {r['anchors']}; peak RSS, max over "
-          f"processes {max(r['rss_mb'], r['workers_rss_mb']):.0f} MB (parent {r['rss_mb']:.0f}, largest worker "
-          f"{r['workers_rss_mb']:.0f}; target <= 300); table equal to the serial one bit for bit: {equal}")
+    for thread in (False, True):
+        out = str(d / "split_table.npz")
+        res = subprocess.run([sys.executable, __file__, "--split", str(path), "--workers", str(workers), "--out", out]
+                             + (["--thread"] if thread else []), check=True, capture_output=True, text=True)
+        r = json.loads(res.stdout.strip().splitlines()[-1])
+        tab = np.load(out)
+        equal = (np.array_equal(tab["x"], fs.x, equal_nan=True) and np.array_equal(tab["y"], fs.y, equal_nan=True)
+                 and np.array_equal(tab["area"], fs.area, equal_nan=True) and np.array_equal(tab["ids"], fs.ids)
+                 and np.array_equal(tab["stamps"], fs.stamps_ns))
+        os.unlink(out)
+        sfps = r["frames"] / r["seconds"]
+        how = f"{r.get('method', '?')}" + (", beside a running thread" if thread else "")
+        print(f"images, split over {workers} processes ({how}): {r['frames']} frames in {r['seconds']:.1f} s = "
+              f"{sfps:.0f} frames/s (target >= 1,500); split / serial {sfps / fps:.2f}x; anchors {r['anchors']}; "
+              f"peak RSS, max over processes {max(r['rss_mb'], r['workers_rss_mb']):.0f} MB (parent "
+              f"{r['rss_mb']:.0f}, largest worker {r['workers_rss_mb']:.0f}; target <= 300); table equal to the "
+              f"serial one bit for bit: {equal}")
     m = min(2000, n)
     t = time.perf_counter()
     ex = series_from_recording(path, estimator="binary", exact=True, max_frames=m, progress=False)
@@ -169,6 +182,7 @@ def main(argv=None) -> int:
     p.add_argument("--write", metavar="FILE", help=argparse.SUPPRESS)
     p.add_argument("--split", metavar="FILE", help=argparse.SUPPRESS)
     p.add_argument("--out", metavar="FILE", help=argparse.SUPPRESS)
+    p.add_argument("--thread", action="store_true", help=argparse.SUPPRESS)
     args = p.parse_args(argv)
     if args.frames < 1 or args.workers < 1:
         p.error("--frames and --workers must be >= 1")
@@ -176,7 +190,7 @@ def main(argv=None) -> int:
         write_recording(args.write, args.frames)
         return 0
     if args.split:
-        split_run(args.split, args.workers, args.out)
+        split_run(args.split, args.workers, args.out, args.thread)
         return 0
     bench_images(args.frames, args.keep, args.workers)  # first: its peak RSS is the streaming one
     bench_series()

@@ -339,13 +339,15 @@ def _take(counter, n: int):
     return k
 
 
-def _span_worker(path, topic, spans, opts, full_every, counter, results):
+def _span_worker(bag, topic, spans, opts, full_every, counter, results):
     """A split's child process: takes the next span until none is left, and puts
-    (index, blobs, None) for each, or (-1, None, why) when it fails."""
+    (index, blobs, None) for each, or (-1, None, why) when it fails. ``bag``: the parent's
+    open recording (fork), or its path (spawn: opened here)."""
     try:
-        from .bag import open_bag
+        if isinstance(bag, str):
+            from .bag import open_bag
 
-        bag = open_bag(path)
+            bag = open_bag(bag)
         while (k := _take(counter, len(spans))) is not None:
             results.put((k, _chunk_features(bag, topic, *spans[k], opts, full_every), None))
     except BaseException as err:  # noqa: BLE001 - handed to the parent, which reads serially then
@@ -529,10 +531,12 @@ def _split_series(path, bag, name, estimator, polarity, target, exact, workers):
         return None
     opts = _extract_options(estimator, polarity, None)
     full_every = 1 if exact else 500
-    ctx = mp.get_context(_start_method())
+    method = _start_method()
+    ctx = mp.get_context(method)
     counter = ctx.Value("i", 0)
     results = ctx.Queue()
-    procs = [ctx.Process(target=_span_worker, args=(str(path), name, spans, opts, full_every, counter, results),
+    src = bag if method == "fork" else str(path)        # a forked child has the summary read already
+    procs = [ctx.Process(target=_span_worker, args=(src, name, spans, opts, full_every, counter, results),
                          daemon=True, name=f"vps-split-{i + 1}") for i in range(workers - 1)]
     done: dict = {}
     rows = _Rows(target, _topic_count(bag, name))
