@@ -27,6 +27,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.spatial import cKDTree
 
+from vps_centroid import _kernels
 from vps_centroid.errors import ParameterError, RecordingError
 from vps_centroid.extract import ESTIMATORS, ExtractOptions
 from vps_centroid.track import FeatureTracker, TrackOptions
@@ -100,11 +101,12 @@ class _Grow:
         self.buf = np.full((max(1, min(int(capacity), 1 << 20)), f), np.nan)
         self.n = 0
 
-    def add(self, row):
+    def row(self) -> np.ndarray:
+        """The next row (NaN), appended; fill it in place."""
         if self.n == self.buf.shape[0]:
             self.buf = np.vstack([self.buf, np.full_like(self.buf, np.nan)])
-        self.buf[self.n] = row
         self.n += 1
+        return self.buf[self.n - 1]
 
     def get(self):
         """The rows (the buffer itself when it is full: get is called once, at the end)."""
@@ -139,8 +141,6 @@ class _Matcher:
         if len(xy) == 0:
             return out
         if len(xy) <= 400:      # a target's worth of blobs: all pairs, compiled (cheaper than a tree)
-            from vps_centroid import _kernels
-
             j, d2 = _kernels.nearest(self.last, np.ascontiguousarray(xy, np.float64))
             d = np.sqrt(d2)
         else:
@@ -210,25 +210,24 @@ class _Rows:
             if self.matcher is None:
                 self.stamps.append(int(stamp_ns))
                 return
-            rowx = rowy = rowa = np.full(self.nfeat, np.nan)
-        else:
-            if self.matcher is None:
-                perm, self.ids, w = _ids_for(xy, area, self.target, shape[::-1])
-                if w:
-                    self.warn.append(w)
-                self.nfeat = len(perm)
-                self.matcher = _Matcher(xy[perm])
-                self.X, self.Y, self.A = (_Grow(self.nfeat, self.capacity) for _ in range(3))
-                for _ in self.stamps:  # frames before the first with features
-                    self.X.add(np.nan), self.Y.add(np.nan), self.A.add(np.nan)
+        elif self.matcher is None:
+            perm, self.ids, w = _ids_for(xy, area, self.target, shape[::-1])
+            if w:
+                self.warn.append(w)
+            self.nfeat = len(perm)
+            self.matcher = _Matcher(xy[perm])
+            self.X, self.Y, self.A = (_Grow(self.nfeat, self.capacity) for _ in range(3))
+            for _ in self.stamps:  # frames before the first with features: NaN rows
+                self.X.row(), self.Y.row(), self.A.row()
+        self.stamps.append(int(stamp_ns))
+        rx, ry, ra = self.X.row(), self.Y.row(), self.A.row()       # NaN: features not found
+        if len(xy):
             j = self.matcher.match(xy)
             ok = j >= 0
-            jj = np.maximum(j, 0)
-            rowx = np.where(ok, xy[jj, 0], np.nan)
-            rowy = np.where(ok, xy[jj, 1], np.nan)
-            rowa = np.where(ok, area[jj], np.nan)
-        self.stamps.append(int(stamp_ns))
-        self.X.add(rowx), self.Y.add(rowy), self.A.add(rowa)
+            jo = j[ok]
+            rx[ok] = xy[jo, 0]
+            ry[ok] = xy[jo, 1]
+            ra[ok] = area[jo]
 
     def result(self, source, estimator, polarity, anchors) -> FeatureSeries:
         if self.matcher is None:

@@ -108,3 +108,14 @@ def test_a_record_past_the_chunk_end_is_refused():
     rec = struct.pack("<BQ", 5, 40) + bytes(22)                    # declares 40 bytes, holds 22
     with pytest.raises(ValueError, match="past its end"):
         _split_records(rec)
+
+
+def test_the_chunk_crc_is_zlibs():
+    import zlib
+
+    from vps_analysis.bag import reader
+
+    data = np.random.default_rng(0).integers(0, 256, 1 << 20, dtype=np.uint8).tobytes()
+    for n in (0, 1, 7, 4096, 65537, len(data)):
+        assert reader._crc32(data[:n]) == zlib.crc32(data[:n])
+    assert reader._crc32(memoryview(data)[3:100_003]) == zlib.crc32(data[3:100_003])

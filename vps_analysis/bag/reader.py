@@ -114,6 +114,11 @@ class _Channel:
 
 _local = threading.local()
 
+try:  # ISA-L's CRC-32 (the same zlib polynomial and result, ~3x faster with PCLMUL) when installed
+    from isal.isal_zlib import crc32 as _crc32
+except ImportError:  # pragma: no cover - depends on what is installed
+    _crc32 = zlib.crc32
+
 
 def _decompress(comp: str, data: memoryview, usize: int):
     """A chunk's records, decompressed once (zstd: one decompression context per thread,
@@ -354,7 +359,7 @@ class _McapFile:
         except Exception as err:  # noqa: BLE001 - bad compressed data
             raise _Damaged(f"unreadable content ({type(err).__name__}: {str(err)[:100]})") from None
         if crc != 0:                        # once per chunk, over the decompressed bytes (MCAP's definition)
-            got = zlib.crc32(raw)
+            got = _crc32(raw)
             if got != crc:
                 raise _Damaged(f"CRC mismatch (stored {crc:#010x}, computed {got:#010x})")
         try:
