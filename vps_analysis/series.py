@@ -306,23 +306,26 @@ def _chunk_features(bag, topic, start_ns, stop_ns, opts, full_every):
     return np.asarray(stamps, np.int64), np.asarray(counts, np.int64), xy, area, shape, ftrack.full_searches
 
 
-#: spans per process of a split re-extraction: small enough that the processes end
-#: together (each takes the next span when it is free) and the table is matched while they
-#: run, large enough that the spans' first frames (full searches) cost nothing
+#: spans per process of a split re-extraction: enough that the processes end together
+#: (each takes the next span when it is free) and the table is matched while they run ...
 SPANS_PER_WORKER = 16
+#: ... and chunks a span at least (about 250 VGA frames): each span's first frame is a full
+#: search and each span reads the chunk index once
+MIN_SPAN_CHUNKS = 64
 
 
-def _split_spans(bag, workers: int, per_worker: int = SPANS_PER_WORKER):
+def _split_spans(bag, workers: int):
     """Log-time spans [start, stop) splitting the (single, indexed) file's chunks into
-    about ``workers * per_worker`` spans of about equal chunk counts (at least 2 chunks
-    each); None when it cannot be split."""
+    ``workers`` to ``workers * SPANS_PER_WORKER`` spans of about equal chunk counts (at
+    least ``MIN_SPAN_CHUNKS``, and 2, each when there are more spans than workers); None
+    when it cannot be split (fewer than 2 chunks a process)."""
     if len(bag._files) != 1 or bag.truncated:
         return None
     f = bag._files[0]
     if f.summary is None or len(f.summary.chunk_indexes) < 2 * workers:
         return None
     starts = sorted(ci.message_start_time for ci in f.summary.chunk_indexes)
-    k = max(workers, min(workers * per_worker, len(starts) // 2))
+    k = max(workers, min(workers * SPANS_PER_WORKER, len(starts) // max(2, MIN_SPAN_CHUNKS)))
     cuts = sorted({starts[(j * len(starts)) // k] for j in range(1, k)})
     edges = [None] + cuts + [None]
     return list(zip(edges[:-1], edges[1:]))

@@ -26,6 +26,11 @@ def _same(a, b):
     assert a.frames_without_features == b.frames_without_features and a.warnings == b.warnings
 
 
+@pytest.fixture(autouse=True)
+def _small_spans(monkeypatch):
+    monkeypatch.setattr(series, "MIN_SPAN_CHUNKS", 2)              # many spans in a small file
+
+
 @pytest.fixture(scope="module")
 def walk(tmp_path_factory):
     """48 frames of a random walk (tracked and re-anchored) with three frames without the
@@ -92,6 +97,13 @@ def test_spans_cover_the_file_once_in_order(walk):
     logs = [[fr.log_time_ns for fr in bag.images(start_ns=a, stop_ns=b)] for a, b in spans]
     assert all(len(x) >= 2 for x in logs)                          # at least two chunks a span
     assert sum(logs, []) == [fr.log_time_ns for fr in bag.images()]
+
+
+def test_spans_have_at_least_min_span_chunks(walk, monkeypatch):
+    monkeypatch.setattr(series, "MIN_SPAN_CHUNKS", 10)
+    assert len(_split_spans(open_bag(walk), 2)) == 4               # 48 chunks // 10, at least 2 (workers)
+    monkeypatch.setattr(series, "MIN_SPAN_CHUNKS", 64)
+    assert len(_split_spans(open_bag(walk), 2)) == 2
 
 
 def test_unsplittable_recordings_are_read_serially(tmp_path):
