@@ -4,7 +4,10 @@ are extract's on every frame, and the blobs are matched to features in one place
 order (so the ids and the matching agree too). That holds however the children start
 (fork when this process runs one thread, spawn beside a running thread) and however the
 spans fall to the processes; a failed child leaves the serial path to read the file."""
+import json
 import os
+import subprocess
+import sys
 import threading
 
 import numpy as np
@@ -43,18 +46,48 @@ def walk(tmp_path_factory):
     return p
 
 
+_FORKED = """
+import json, sys, threading
+import numpy as np
+import vps_analysis.series as series
+from vps_analysis.series import _start_method, series_from_recording
+from vps_centroid.target import Target
+series.MIN_SPAN_CHUNKS = 2
+target = Target(6, 6, 0.025, 0.0055, "bright")
+path, estimator = sys.argv[1], sys.argv[2]
+method = _start_method()               # before any tracking: one thread
+split = series_from_recording(path, estimator=estimator, target=target, progress=False, workers=2)
+serial = series_from_recording(path, estimator=estimator, target=target, progress=False)
+same = all(np.array_equal(getattr(split, k), getattr(serial, k), equal_nan=True) for k in ("x", "y", "area"))
+same = same and np.array_equal(split.ids, serial.ids) and np.array_equal(split.stamps_ns, serial.stamps_ns)
+same = same and split.warnings == serial.warnings
+print(json.dumps({"method": method, "same": bool(same), "anchors": [serial.anchors, split.anchors],
+                  "threads_after": threading.active_count()}))
+"""
+
+
 @pytest.mark.parametrize("estimator", ["binary", "weighted"])
 def test_split_table_equals_serial_with_fork(walk, estimator):
+    """In a fresh process (one thread, as a command line starts): the children are forked."""
     spans = _split_spans(open_bag(walk), 2)
     assert spans is not None and len(spans) >= 4
-    assert _start_method() == "fork"                               # pytest runs one thread here
-    serial = series_from_recording(walk, estimator=estimator, target=TARGET, progress=False)
-    split = series_from_recording(walk, estimator=estimator, target=TARGET, progress=False, workers=2)
+    out = subprocess.run([sys.executable, "-c", _FORKED, str(walk), estimator], capture_output=True, text=True,
+                         check=True, timeout=600)
+    r = json.loads(out.stdout.strip().splitlines()[-1])
+    assert r["method"] == "fork"
+    assert r["same"]
+    assert r["anchors"][1] > r["anchors"][0]      # each span's first frame is a full search: the split ran
+
+
+def test_split_table_equals_serial_here(walk):
+    """In this process (fork or spawn, whichever the threads that earlier tests left allow),
+    with the target's ids and the blank frames."""
+    serial = series_from_recording(walk, estimator="binary", target=TARGET, progress=False)
+    split = series_from_recording(walk, estimator="binary", target=TARGET, progress=False, workers=2)
     assert serial.x.shape == (48, 36) and np.isnan(serial.x[8:11]).all()
     assert np.isfinite(serial.x[:8]).all() and np.isfinite(serial.x[11:]).all()
     assert sorted(serial.ids.tolist()) == list(range(36))
     _same(serial, split)
-    # each span's first frame is a full search: more of them than serial's, which proves the split ran
     assert split.anchors > serial.anchors
 
 
@@ -74,6 +107,7 @@ def test_split_beside_a_running_thread_uses_spawn_and_gives_the_serial_table(wal
 
 
 def test_a_failed_child_leaves_the_file_to_the_serial_path(walk, monkeypatch):
+    monkeypatch.setattr(series, "_start_method", lambda: "fork")   # the patch below must reach the child
     parent = os.getpid()
     real = series._chunk_features
 
