@@ -56,6 +56,12 @@ def rss_mb() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
 
+def cpu_s() -> float:
+    """CPU seconds of this process and its waited-for children (user + system)."""
+    a, b = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    return a.ru_utime + a.ru_stime + b.ru_utime + b.ru_stime
+
+
 def split_run(path: str, workers: int, out: str, thread: bool = False) -> None:
     """The split re-extraction (child process): times it, saves its table to ``out`` (.npz)
     and prints one JSON line (frames, seconds, peak RSS of this process and of its workers).
@@ -71,12 +77,12 @@ def split_run(path: str, workers: int, out: str, thread: bool = False) -> None:
     if thread:
         threading.Thread(target=stop.wait, daemon=True).start()
     method = _start_method()
-    t = time.perf_counter()
+    c, t = cpu_s(), time.perf_counter()
     fs = series_from_recording(path, estimator="binary", progress=False, workers=workers)
-    dt = time.perf_counter() - t
+    dt, cpu = time.perf_counter() - t, cpu_s() - c
     stop.set()
     np.savez(out, x=fs.x, y=fs.y, area=fs.area, ids=fs.ids, stamps=fs.stamps_ns)
-    print(json.dumps({"frames": fs.n_frames, "seconds": dt, "anchors": fs.anchors, "rss_mb": rss_mb(), "method": method,
+    print(json.dumps({"frames": fs.n_frames, "seconds": dt, "anchors": fs.anchors, "rss_mb": rss_mb(), "method": method, "cpu_s": cpu,
                       "workers_rss_mb": resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024.0}))
 
 
@@ -96,13 +102,13 @@ def bench_images(n: int, keep: str | None, workers: int) -> None:
     rdt = time.perf_counter() - t
     print(f"  peer, reading and decoding the images only: {k / rdt:.0f} frames/s")
     rss0 = rss_mb()
-    t = time.perf_counter()
+    c, t = cpu_s(), time.perf_counter()
     fs = series_from_recording(path, estimator="binary", progress=False)
-    dt = time.perf_counter() - t
+    dt, cpu = time.perf_counter() - t, cpu_s() - c
     fps = fs.n_frames / dt
     print(f"images, tracked binary re-extraction: {fs.n_frames} frames in {dt:.1f} s = {fps:.0f} frames/s "
-          f"(target >= 1,500); anchors {fs.anchors}; peak RSS {rss_mb():.0f} MB (before: {rss0:.0f} MB; "
-          f"target <= 300)")
+          f"(target >= 1,500); CPU {1e3 * cpu / fs.n_frames:.2f} ms/frame; anchors {fs.anchors}; peak RSS "
+          f"{rss_mb():.0f} MB (before: {rss0:.0f} MB; target <= 300)")
     for thread in (False, True):
         out = str(d / "split_table.npz")
         res = subprocess.run([sys.executable, __file__, "--split", str(path), "--workers", str(workers), "--out", out]
@@ -116,7 +122,9 @@ def bench_images(n: int, keep: str | None, workers: int) -> None:
         sfps = r["frames"] / r["seconds"]
         how = f"{r.get('method', '?')}" + (", beside a running thread" if thread else "")
         print(f"images, split over {workers} processes ({how}): {r['frames']} frames in {r['seconds']:.1f} s = "
-              f"{sfps:.0f} frames/s (target >= 1,500); split / serial {sfps / fps:.2f}x; anchors {r['anchors']}; "
+              f"{sfps:.0f} frames/s (target >= 1,500); split / serial {sfps / fps:.2f}x; CPU, all processes "
+              f"{1e3 * r['cpu_s'] / r['frames']:.2f} ms/frame (on 2 free cores at most "
+              f"{2 * r['frames'] / r['cpu_s']:.0f} frames/s); anchors {r['anchors']}; "
               f"peak RSS, max over processes {max(r['rss_mb'], r['workers_rss_mb']):.0f} MB (parent "
               f"{r['rss_mb']:.0f}, largest worker {r['workers_rss_mb']:.0f}; target <= 300); table equal to the "
               f"serial one bit for bit: {equal}")
