@@ -3,7 +3,9 @@ without rclpy and without loading them whole.
 
 Inputs: a ``FILE.mcap``, or a rosbag2 directory (``metadata.yaml`` + ``*.mcap`` files,
 read in the order metadata.yaml lists them). Messages are decoded by
-``mcap-ros2-support`` (objects with the ROS field names; ``uint8[]`` as ``bytes``).
+``mcap-ros2-support`` (objects with the ROS field names; ``uint8[]`` as ``bytes``), except
+that :meth:`BagReader.images` reads a little-endian ``sensor_msgs/Image`` in place: its
+pixels are a view into the decompressed chunk, never copied.
 
 A file without a valid footer and summary (the writer was killed, the copy was cut) is
 read up to its last complete record: :attr:`BagReader.truncated` is set and one
@@ -13,7 +15,7 @@ summary or chunk index (written so on purpose) is read by a scan, and is not tru
 Integrity: every chunk is read by this module (not by the mcap library's iterator), and
 before its records are used its declared lengths are checked against the file size, its
 declared uncompressed size against :data:`MAX_CHUNK_BYTES`, and its CRC (when the writer
-stored one) against the decompressed bytes. A damaged chunk raises
+stored one, once per chunk) against the decompressed bytes. A damaged chunk raises
 :class:`DamagedChunkError` naming its position (chunk k of n, byte offset, log-time span);
 with ``salvage=True`` it is skipped instead, and :attr:`BagReader.notes` and one
 :class:`IntegrityWarning` say how much was skipped (messages per topic, from the chunk's
