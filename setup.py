@@ -25,6 +25,8 @@ setup(
         "PyYAML>=6",
         "mcap>=1.1",
         "mcap-ros2-support>=0.5",
+        "zstandard>=0.21",               # the reader decompresses chunks itself (both come with mcap)
+        "lz4>=4",
         "rosbags>=0.10",
         "statsmodels>=0.14",
         "AllanTools>=2019.9",
@@ -32,6 +34,8 @@ setup(
         "pyarrow>=14",
         "numba>=0.60",
         "threadpoolctl>=3.1",
+        # the recordings' chunk CRC-32 (3x zlib's; the reader falls back to zlib without it)
+        "isal>=1.6",
     ],
     extras_require={
         # The ROS 2 Jazzy wheels, for machines without an apt-installed ROS. `colcon build`

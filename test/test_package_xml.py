@@ -14,7 +14,8 @@ ROSDEP = {"numpy": "python3-numpy", "cv2": "python3-opencv", "scipy": "python3-s
 #: no rosdep key: pip, named in README.md
 PIP_ONLY = {"mcap": "mcap", "mcap_ros2": "mcap-ros2-support", "rosbags": "rosbags", "allantools": "allantools",
             "pyarrow": "pyarrow", "dask": "'dask[distributed]'", "distributed": "'dask[distributed]'",
-            "fsspec": "fsspec", "psutil": "psutil", "numba": "numba", "threadpoolctl": "threadpoolctl"}
+            "fsspec": "fsspec", "psutil": "psutil", "numba": "numba", "threadpoolctl": "threadpoolctl",
+            "isal": "isal", "zstandard": "zstandard", "lz4": "lz4"}
 OWN = {"vps_centroid", "vps_analysis"}
 
 
