@@ -66,6 +66,9 @@ ESTIMATORS = ("binary", "weighted", "ellipse")
 # ellipse of axis ratio 0.7 at most 0.85.
 _ROUND = 0.87
 POLARITY_CHOICES = ("bright", "dark", "auto")
+# the full search's compiled kernels (module _search_kernels); False: the numpy path (the tests
+# compare the two)
+_SEARCH_KERNELS = True
 
 
 @dataclass(frozen=True)
@@ -1030,6 +1033,15 @@ def _measure_stack(gray, binary, contours, keep, rects, rk, t_k, fg_k, bg_k, m: 
     if len(hit):
         valid[hit] &= ~_other_blobs(binary, [contours[keep[n]] for n in hit], x0[hit], y0[hit], x1[hit],
                                     y1[hit], hh, ww)
+    if _SEARCH_KERNELS and use_plane and opts.estimator == "weighted" and stack.dtype in (np.uint8, np.uint16) and k:
+        # the compiled kernel: the numpy arithmetic below, in one pass per window (module _search_kernels)
+        from . import _search_kernels
+
+        vmask = valid if valid is not None else np.ones(stack.shape, bool)
+        return _search_kernels.measure_plane(
+            stack, vmask, hgt.astype(np.int64), wid.astype(np.int64), x0.astype(np.float64),
+            y0.astype(np.float64), np.asarray(t_k, np.float64), np.asarray(bg_k, np.float64),
+            np.asarray(fg_k, np.float64), bright, float(m), fill)
     # pixels past the threshold in a window belong to its blob: other blobs' pixels are
     # outside ``valid`` (so no separate bounding-box mask is needed)
     if stack.dtype.kind == "u" and not local and k and np.all(t_k == t_k[0]):

@@ -1,0 +1,182 @@
+"""Compiled kernels (numba) for the full search's per-window work (``extract`` on a photo).
+
+Written by hand because no library does these loops in one pass: :func:`measure_plane`
+replaces ``_measure_stack``'s numpy arithmetic for the ``weighted`` estimator with the
+``plane`` background (printed dark circles under room light: the real photos), some forty
+numpy calls on the stack of windows whose cost was call overhead and temporaries, not
+arithmetic. Kept apart from :mod:`vps_centroid._kernels` so that editing one does not
+recompile the other (numba's cache is per source file).
+
+Same arithmetic as the numpy path: every sum of whole numbers (pixel values, indices, 0/1
+masks, their products: the ring's plane system, the blob's moments, ring and blob sums) is
+exact in float64 in any order, and the float operations on them are the same IEEE
+operations in the same order (numba compiles without fast-math). So the moment ellipse and
+the plane's system are the numpy path's to the bit; the 3 x 3 solve (Gaussian elimination
+with partial pivoting, as LAPACK's ``gesv``) and the weighted sums of float values are
+summed in another order, so the centroids agree to a few units of float64's last place
+(``test/core/test_search_kernels.py``: < 1e-9 px on every blob of the real photos).
+
+Compiled with ``cache=True, nogil=True`` (no cache when nothing is writable).
+"""
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+__all__ = ["measure_plane"]
+
+
+def _jit(fn):
+    try:
+        return numba.njit(cache=True, nogil=True)(fn)
+    except RuntimeError:
+        return numba.njit(nogil=True)(fn)
+
+
+@_jit
+def _solve3(a, b):
+    """x of a x = b for a 3 x 3 system (Gaussian elimination, partial pivoting; a, b copied)."""
+    m = a.copy()
+    v = b.copy()
+    for c in range(3):
+        p = c
+        for r in range(c + 1, 3):
+            if abs(m[r, c]) > abs(m[p, c]):
+                p = r
+        if p != c:
+            for j in range(3):
+                m[c, j], m[p, j] = m[p, j], m[c, j]
+            v[c], v[p] = v[p], v[c]
+        for r in range(c + 1, 3):
+            f = m[r, c] / m[c, c]
+            for j in range(c, 3):
+                m[r, j] -= f * m[c, j]
+            v[r] -= f * v[c]
+    x = np.empty(3)
+    for c in range(2, -1, -1):
+        s = v[c]
+        for j in range(c + 1, 3):
+            s -= m[c, j] * x[j]
+        x[c] = s / m[c, c]
+    return x
+
+
+@_jit
+def measure_plane(stack, valid, hgt, wid, x0, y0, t_k, bg_k, fg_k, bright, grow, fill):
+    """``_measure_stack``'s ``weighted`` estimator with the ``plane`` background, per window.
+
+    ``stack`` (k, hh, ww) uint8/uint16 windows, ``valid`` (k, hh, ww) bool (the window's own
+    (hgt, wid) minus other blobs), window corners ``x0, y0``, each blob's threshold ``t_k``
+    and levels ``bg_k, fg_k`` (used where the ring is empty), ``grow`` = the margin (px) by
+    which the blob's moment ellipse is grown, ``fill`` the level outside ``valid``.
+
+    Returns xy (k, 2) image px (NaN where the weight is not positive), area (k,), mean gray
+    level over the blob (k,), most extreme gray level (k,).
+    """
+    k, hh, ww = stack.shape
+    xy = np.full((k, 2), np.nan)
+    area = np.empty(k)
+    mean_int = np.empty(k)
+    peak = np.empty(k)
+    sign = 1.0 if bright else -1.0
+    a = np.empty((3, 3))
+    b = np.empty(3)
+    for n in range(k):
+        hn, wn, t = hgt[n], wid[n], t_k[n]
+        # ring (outer rows/columns of the window's own box, valid pixels): mean and plane system
+        cnt = 0.0
+        rsum = 0.0
+        s_x = s_y = s_xx = s_yy = s_xy = 0.0
+        b0 = b1 = b2 = 0.0
+        # blob moments (past the threshold, valid) and its sums
+        m00 = m10 = m01 = m20 = m02 = m11 = 0.0
+        bsum = 0.0
+        ext = -1.0
+        any_invalid = False
+        for i in range(hh):
+            for j in range(ww):
+                ok = valid[n, i, j]
+                v = stack[n, i, j]
+                if not ok:
+                    any_invalid = True
+                    continue
+                fv = float(v)
+                if ext < 0.0 or (fv > ext if bright else fv < ext):
+                    ext = fv
+                if i == 0 or j == 0 or i == hn - 1 or j == wn - 1:
+                    if i < hn and j < wn:
+                        fi, fj = float(i), float(j)
+                        cnt += 1.0
+                        rsum += fv
+                        s_x += fj
+                        s_y += fi
+                        s_xx += fj * fj
+                        s_yy += fi * fi
+                        s_xy += fj * fi
+                        b0 += fv
+                        b1 += fv * fj
+                        b2 += fv * fi
+                if fv >= t if bright else fv <= t:
+                    fi, fj = float(i), float(j)
+                    m00 += 1.0
+                    m10 += fj
+                    m01 += fi
+                    m20 += fj * fj
+                    m02 += fi * fi
+                    m11 += fj * fi
+                    bsum += fv
+        if any_invalid:
+            fl = float(fill)
+            if ext < 0.0 or (fl > ext if bright else fl < ext):
+                ext = fl
+        peak[n] = ext
+        mean_int[n] = bsum / max(m00, 1.0)
+        bg = rsum / max(cnt, 1.0) if cnt > 0 else bg_k[n]
+        # the ring's plane c0 + c1 x + c2 y (least squares; the numpy path adds 1e-9 I)
+        a[0, 0], a[0, 1], a[0, 2] = cnt, s_x, s_y
+        a[1, 0], a[1, 1], a[1, 2] = s_x, s_xx, s_xy
+        a[2, 0], a[2, 1], a[2, 2] = s_y, s_xy, s_yy
+        for d in range(3):
+            a[d, d] += 1e-9
+        b[0], b[1], b[2] = b0, b1, b2
+        c = _solve3(a, b)
+        # the blob's moment ellipse grown by ``grow`` (as _moment_ellipse_mask)
+        mm = max(m00, 1.0)
+        cx, cy = m10 / mm, m01 / mm
+        sxx = m20 / mm - cx * cx + 1 / 12
+        syy = m02 / mm - cy * cy + 1 / 12
+        sxy = m11 / mm - cx * cy
+        tr, det = sxx + syy, max(sxx * syy - sxy * sxy, 1e-12)
+        disc = math.sqrt(max(tr * tr / 4 - det, 0.0))
+        l1, l2 = tr / 2 + disc, max(tr / 2 - disc, 1e-6)
+        theta = 0.5 * math.atan2(2 * sxy, sxx - syy)
+        ea = 2 * math.sqrt(l1) + grow
+        eb = 2 * math.sqrt(l2) + grow
+        co, si = math.cos(theta), math.sin(theta)
+        # background-subtracted (dark: flat-fielded) weights over the ellipse
+        w00 = w10 = w01 = 0.0
+        for i in range(hh):
+            dy = float(i) - cy
+            for j in range(ww):
+                if not valid[n, i, j]:
+                    continue
+                dx = float(j) - cx
+                u = dx * co + dy * si
+                vv = -dx * si + dy * co
+                if (u / ea) ** 2 + (vv / eb) ** 2 > 1.0:
+                    continue
+                pl = c[0] + c[1] * float(j) + c[2] * float(i)
+                e = float(stack[n, i, j]) - pl
+                if not bright:
+                    e = e / max(pl, 1.0) * bg
+                w00 += e
+                w10 += e * float(j)
+                w01 += e * float(i)
+        q00 = sign * w00
+        if q00 > 0:
+            xy[n, 0] = sign * w10 / q00 + x0[n]
+            xy[n, 1] = sign * w01 / q00 + y0[n]
+        area[n] = q00 / (sign * (fg_k[n] - bg))
+    return xy, area, mean_int, peak
