@@ -1,6 +1,11 @@
 """Compiled kernels (numba) for the full search's per-window work (``extract`` on a photo).
 
-Written by hand because no library does these loops in one pass: :func:`measure_plane`
+Written by hand because no library does these loops in one pass. :func:`last_writer` and
+:func:`window_medians`, :func:`recut_levels` and :func:`recut_paint` are ``_recut``'s
+per-window medians and painting, after its morphology on the mosaic of windows (exact: whole
+numbers and comparisons only; gathering the pixels of each mask, ``np.maximum.at`` and a
+(window, level) histogram were most of its time).
+:func:`measure_plane`
 replaces ``_measure_stack``'s numpy arithmetic for the ``weighted`` estimator with the
 ``plane`` background (printed dark circles under room light: the real photos), some forty
 numpy calls on the stack of windows whose cost was call overhead and temporaries, not
@@ -25,7 +30,7 @@ import math
 import numba
 import numpy as np
 
-__all__ = ["measure_plane"]
+__all__ = ["last_writer", "measure_plane", "recut_levels", "recut_paint", "window_medians"]
 
 
 def _jit(fn):
@@ -180,3 +185,109 @@ def measure_plane(stack, valid, hgt, wid, x0, y0, t_k, bg_k, fg_k, bright, grow,
             xy[n, 1] = sign * w01 / q00 + y0[n]
         area[n] = q00 / (sign * (fg_k[n] - bg))
     return xy, area, mean_int, peak
+
+
+@_jit
+def last_writer(flat, size):
+    """(size,) int32: for each pixel the index into ``flat`` (pixel indices in painting
+    order) of its last write, -1 where none (``np.maximum.at`` of the write indices)."""
+    last = np.full(size, -1, np.int32)
+    for i in range(flat.shape[0]):
+        last[flat[i]] = i
+    return last
+
+
+@_jit
+def window_medians(values, counts):
+    """(K,) float64: the median of each window's ``values`` (grouped by window in order,
+    ``counts`` per window; NaN where a window has none): the mean of the values of ranks
+    (c - 1) // 2 and c // 2, as ``np.median``."""
+    k = counts.shape[0]
+    med = np.full(k, np.nan)
+    start = 0
+    for n in range(k):
+        c = counts[n]
+        if c > 0:
+            s = np.sort(values[start:start + c])
+            med[n] = (float(s[(c - 1) // 2]) + float(s[c // 2])) / 2.0
+        start += c
+    return med
+
+
+@_jit
+def recut_levels(m_gray, inner, mine, ring, oy, hh):
+    """``_recut``'s medians on its mosaic: per window (rows ``oy[n]:oy[n] + hh[n]``), the
+    median of its ``ring`` pixels (background) and of its ``inner`` pixels, or of its own
+    (``mine``) when fewer than 3 are inner (circle level), and the ring's pixel count."""
+    k = oy.shape[0]
+    mw = m_gray.shape[1]
+    bg = np.full(k, np.nan)
+    fg = np.full(k, np.nan)
+    ring_n = np.zeros(k, np.int64)
+    buf_r = np.empty(int(hh.max()) * mw if k else 0, m_gray.dtype)
+    buf_f = np.empty_like(buf_r)
+    for n in range(k):
+        nr = 0
+        ni = 0
+        for r in range(oy[n], oy[n] + hh[n]):
+            for c in range(mw):
+                if ring[r, c]:
+                    buf_r[nr] = m_gray[r, c]
+                    nr += 1
+                if inner[r, c]:
+                    buf_f[ni] = m_gray[r, c]
+                    ni += 1
+        if ni < 3:
+            ni = 0
+            for r in range(oy[n], oy[n] + hh[n]):
+                for c in range(mw):
+                    if inner[r, c] or mine[r, c]:
+                        buf_f[ni] = m_gray[r, c]
+                        ni += 1
+        ring_n[n] = nr
+        if nr:
+            s = np.sort(buf_r[:nr])
+            bg[n] = (float(s[(nr - 1) // 2]) + float(s[nr // 2])) / 2.0
+        if ni:
+            s = np.sort(buf_f[:ni])
+            fg[n] = (float(s[(ni - 1) // 2]) + float(s[ni // 2])) / 2.0
+    return bg, fg, ring_n
+
+
+@_jit
+def recut_paint(m_gray, region, use, t, oy, hh, x0, y0, gap, w, size, bright, out):
+    """``_recut``'s painting: the ``region`` pixels of each window in ``use`` (in window
+    order, row-major), cut at the window's level ``t[n]`` and written into ``out`` (the
+    flat image, uint8 0/255) where that write is the pixel's last. Returns the flat image
+    index of each write, its window, and (as :func:`last_writer`) each pixel's last write."""
+    k = oy.shape[0]
+    mw = m_gray.shape[1]
+    total = 0
+    for n in range(k):
+        if use[n]:
+            total += hh[n] * mw
+    flat = np.empty(total, np.int64)
+    n_of = np.empty(total, np.int64)
+    cut = np.empty(total, np.bool_)
+    m = 0
+    for n in range(k):
+        if not use[n]:
+            continue
+        tn = t[n]
+        for r in range(oy[n], oy[n] + hh[n]):
+            base = (y0[n] + r - oy[n]) * w + x0[n] - gap
+            for c in range(mw):
+                if region[r, c]:
+                    g = float(m_gray[r, c])
+                    flat[m] = base + c
+                    n_of[m] = n
+                    cut[m] = g >= tn if bright else g <= tn
+                    m += 1
+    last = np.full(size, -1, np.int32)
+    for i in range(m):
+        last[flat[i]] = i
+    for i in range(m):
+        if last[flat[i]] == i:
+            out[flat[i]] = 255 if cut[i] else 0
+    return flat[:m], n_of[:m], last
+

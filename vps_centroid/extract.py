@@ -740,6 +740,24 @@ def _recut(gray: np.ndarray, binary: np.ndarray, contours, keep, rects, bright: 
     ring = (cv2.dilate(own, k5) == 0) & clear
     region = (cv2.dilate(own, k7) > 0) & clear
 
+    if _SEARCH_KERNELS:
+        # the rest in two compiled passes over the mosaic (module _search_kernels): the same result
+        from . import _search_kernels
+
+        oy64, hh64 = oy.astype(np.int64), hh.astype(np.int64)
+        bg, fg, ring_n = _search_kernels.recut_levels(m_gray, inner, mine, ring, oy64, hh64)
+        use = ring_n >= 8
+        local = use & ((np.abs(bg - levels.background) > same) | (np.abs(fg - levels.foreground) > same))
+        t = np.where(local, 0.5 * (bg + fg), levels.threshold)
+        flat, n_of, last = _search_kernels.recut_paint(m_gray, region, use, t.astype(np.float64), oy64, hh64,
+                                                       x0.astype(np.int64), y0.astype(np.int64), gap, w, h * w,
+                                                       bright, out.ravel())
+        win_t = _PixelWindow(w, last, n_of)
+        win_local = None
+        if local.any():
+            sel = np.nonzero(local[n_of])[0]
+            win_local = _PixelWindow(w, _last_writer(flat[sel], h * w), n_of[sel])
+        return (out,) + _LevelView.views(tmap, (win_t, t), (win_local, bg), (win_local, fg))
     bounds = np.append(oy, mh) * mw                 # each window's first mosaic pixel (flat), and the end
 
     def pixels(mask):
@@ -781,6 +799,10 @@ def _window_medians(values: np.ndarray, counts: np.ndarray) -> np.ndarray:
     """(K,) float64: ``np.median`` of each window's ``values`` (grouped by window in order,
     ``counts`` per window; NaN where a window has none): from one histogram per window
     (8-bit images) or one sort of (window, value) keys."""
+    if _SEARCH_KERNELS:
+        from . import _search_kernels
+
+        return _search_kernels.window_medians(values, np.asarray(counts, np.int64))
     k = len(counts)
     med = np.full(k, np.nan)
     has = np.nonzero(counts > 0)[0]
@@ -804,6 +826,10 @@ def _window_medians(values: np.ndarray, counts: np.ndarray) -> np.ndarray:
 def _last_writer(flat: np.ndarray, size: int) -> np.ndarray:
     """(size,) for each pixel the index into ``flat`` (pixel indices in painting order) of its
     last write, -1 where none: painting in order leaves what this write put."""
+    if _SEARCH_KERNELS:
+        from . import _search_kernels
+
+        return _search_kernels.last_writer(np.asarray(flat, np.int64), int(size))
     last = np.full(size, -1, np.int32)
     np.maximum.at(last, flat, np.arange(len(flat), dtype=np.int32))
     return last
