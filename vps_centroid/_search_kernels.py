@@ -21,6 +21,11 @@ with partial pivoting, as LAPACK's ``gesv``) and the weighted sums of float valu
 summed in another order, so the centroids agree to a few units of float64's last place
 (``test/core/test_search_kernels.py``: < 1e-9 px on every blob of the real photos).
 
+:func:`contour_stats` is ``cv2.boundingRect``, ``cv2.contourArea`` and ``cv2.arcLength``
+(closed) of every outline at once, in OpenCV's own arithmetic (float32 point differences and
+square roots summed in float64; the area's products of whole numbers, exact): the same
+numbers, without a few hundred calls per image (``_candidates``).
+
 Compiled with ``cache=True, nogil=True`` (no cache when nothing is writable).
 """
 from __future__ import annotations
@@ -30,7 +35,7 @@ import math
 import numba
 import numpy as np
 
-__all__ = ["last_writer", "measure_plane", "recut_levels", "recut_paint", "window_medians"]
+__all__ = ["contour_stats", "last_writer", "measure_plane", "recut_levels", "recut_paint", "window_medians"]
 
 
 def _jit(fn):
@@ -189,11 +194,12 @@ def measure_plane(stack, valid, hgt, wid, x0, y0, t_k, bg_k, fg_k, bright, grow,
 
 @_jit
 def last_writer(flat, size):
-    """(size,) int32: for each pixel the index into ``flat`` (pixel indices in painting
-    order) of its last write, -1 where none (``np.maximum.at`` of the write indices)."""
-    last = np.full(size, -1, np.int32)
+    """(size,) int32: for each pixel 1 + the index into ``flat`` (pixel indices in painting
+    order) of its last write, 0 where none (``np.maximum.at`` of the write indices, plus 1: a
+    zeroed array, whose untouched pages the system never has to map)."""
+    last = np.zeros(size, np.int32)
     for i in range(flat.shape[0]):
-        last[flat[i]] = i
+        last[flat[i]] = i + 1
     return last
 
 
@@ -283,11 +289,43 @@ def recut_paint(m_gray, region, use, t, oy, hh, x0, y0, gap, w, size, bright, ou
                     n_of[m] = n
                     cut[m] = g >= tn if bright else g <= tn
                     m += 1
-    last = np.full(size, -1, np.int32)
+    last = np.zeros(size, np.int32)
     for i in range(m):
-        last[flat[i]] = i
+        last[flat[i]] = i + 1
     for i in range(m):
-        if last[flat[i]] == i:
+        if last[flat[i]] == i + 1:
             out[flat[i]] = 255 if cut[i] else 0
     return flat[:m], n_of[:m], last
 
+
+
+@_jit
+def contour_stats(points, starts, lengths):
+    """(K, 4) int64 bounding boxes (x, y, w, h), (K,) areas and (K,) closed perimeters of the
+    outlines ``points[starts[n]:starts[n] + lengths[n]]`` ((N, 2) int32, concatenated): as
+    ``cv2.boundingRect``, ``cv2.contourArea`` and ``cv2.arcLength(c, True)``."""
+    k = starts.shape[0]
+    rects = np.zeros((k, 4), np.int64)
+    area = np.zeros(k)
+    perim = np.zeros(k)
+    for n in range(k):
+        a, m = starts[n], lengths[n]
+        if m == 0:
+            continue
+        x0 = x1 = points[a, 0]
+        y0 = y1 = points[a, 1]
+        px, py = np.float32(points[a + m - 1, 0]), np.float32(points[a + m - 1, 1])
+        a00 = 0.0
+        per = 0.0
+        for i in range(a, a + m):
+            xi, yi = points[i, 0], points[i, 1]
+            x0, x1, y0, y1 = min(x0, xi), max(x1, xi), min(y0, yi), max(y1, yi)
+            fx, fy = np.float32(xi), np.float32(yi)
+            a00 += float(px) * float(fy) - float(py) * float(fx)
+            dx, dy = fx - px, fy - py
+            per += float(np.sqrt(dx * dx + dy * dy))
+            px, py = fx, fy
+        rects[n, 0], rects[n, 1], rects[n, 2], rects[n, 3] = x0, y0, x1 - x0 + 1, y1 - y0 + 1
+        area[n] = abs(a00 * 0.5)
+        perim[n] = per if m > 1 else 0.0
+    return rects, area, perim

@@ -651,18 +651,33 @@ def _image_levels_fit(tiles, levels: GrayLevels, min_contrast: float) -> bool:
 def _candidates(contours, w_img: int, h_img: int, opts: ExtractOptions, rejected: dict | None):
     """Indices of the contours passing the area, border and circularity filters, the
     bounding boxes (x0, y0, w, h) of all contours, and whether each kept one is plainly round."""
-    rects = np.array(list(map(cv2.boundingRect, contours)), dtype=np.int64).reshape(-1, 4)
+    stats = None
+    if _SEARCH_KERNELS and len(contours):
+        # boxes, areas and perimeters of all outlines in one compiled pass: OpenCV's own numbers
+        # (module _search_kernels)
+        from . import _search_kernels
+
+        lengths = np.fromiter(map(len, contours), np.int64, len(contours))
+        starts = np.cumsum(lengths) - lengths
+        rects, c_area, c_perim = _search_kernels.contour_stats(np.concatenate(contours).reshape(-1, 2), starts,
+                                                               lengths)
+        stats = (c_area.tolist(), c_perim.tolist())
+    else:
+        rects = np.array(list(map(cv2.boundingRect, contours)), dtype=np.int64).reshape(-1, 4)
     box = rects[:, 2] * rects[:, 3]
     size_ok = (box >= opts.min_area_px) & (box * 0.5 <= opts.max_area_px)
     border = ((rects[:, 0] == 0) | (rects[:, 1] == 0) | (rects[:, 0] + rects[:, 2] >= w_img)
               | (rects[:, 1] + rects[:, 3] >= h_img)) if opts.reject_border else np.zeros(len(rects), bool)
     counts = {"area": int((~size_ok).sum()), "border": int((size_ok & border).sum()), "shape": 0}
     keep, roundish = [], []
-    for n in np.nonzero(size_ok & ~border)[0]:
-        c = contours[n]
-        perim = cv2.arcLength(c, True)
+    for n in np.nonzero(size_ok & ~border)[0].tolist():
+        if stats is None:
+            c = contours[n]
+            perim, c_area_n = cv2.arcLength(c, True), cv2.contourArea(c)
+        else:
+            perim, c_area_n = stats[1][n], stats[0][n]
         # pixel-count area of a blob is about its contour polygon's area + perimeter / 2
-        a_pix = cv2.contourArea(c) + 0.5 * perim + 1.0
+        a_pix = c_area_n + 0.5 * perim + 1.0
         if a_pix < opts.min_area_px or a_pix > opts.max_area_px:
             counts["area"] += 1
         else:
@@ -752,11 +767,11 @@ def _recut(gray: np.ndarray, binary: np.ndarray, contours, keep, rects, bright: 
         flat, n_of, last = _search_kernels.recut_paint(m_gray, region, use, t.astype(np.float64), oy64, hh64,
                                                        x0.astype(np.int64), y0.astype(np.int64), gap, w, h * w,
                                                        bright, out.ravel())
-        win_t = _PixelWindow(w, last, n_of)
+        win_t = _PixelWindow(w, last, n_of, 1)
         win_local = None
         if local.any():
             sel = np.nonzero(local[n_of])[0]
-            win_local = _PixelWindow(w, _last_writer(flat[sel], h * w), n_of[sel])
+            win_local = _PixelWindow(w, _search_kernels.last_writer(flat[sel], h * w), n_of[sel], 1)
         return (out,) + _LevelView.views(tmap, (win_t, t), (win_local, bg), (win_local, fg))
     bounds = np.append(oy, mh) * mw                 # each window's first mosaic pixel (flat), and the end
 
@@ -826,10 +841,6 @@ def _window_medians(values: np.ndarray, counts: np.ndarray) -> np.ndarray:
 def _last_writer(flat: np.ndarray, size: int) -> np.ndarray:
     """(size,) for each pixel the index into ``flat`` (pixel indices in painting order) of its
     last write, -1 where none: painting in order leaves what this write put."""
-    if _SEARCH_KERNELS:
-        from . import _search_kernels
-
-        return _search_kernels.last_writer(np.asarray(flat, np.int64), int(size))
     last = np.full(size, -1, np.int32)
     np.maximum.at(last, flat, np.arange(len(flat), dtype=np.int32))
     return last
@@ -839,11 +850,12 @@ class _PixelWindow:
     """Which window painted each pixel last (-1: none), from :func:`_last_writer`'s result
     and the window of each write."""
 
-    def __init__(self, width: int, last: np.ndarray, window_of_write: np.ndarray):
-        self.width, self.last, self.window_of_write = width, last, window_of_write
+    def __init__(self, width: int, last: np.ndarray, window_of_write: np.ndarray, base: int = 0):
+        # ``base``: the value of ``last`` for the first write (1 from the compiled kernels)
+        self.width, self.last, self.window_of_write, self.base = width, last, window_of_write, base
 
     def __call__(self, ys: np.ndarray, xs: np.ndarray) -> np.ndarray:
-        i = self.last[ys * self.width + xs]
+        i = self.last[ys * self.width + xs] - self.base
         if not len(self.window_of_write):                  # nothing was painted
             return np.full(len(ys), -1, np.int64)
         return np.where(i >= 0, self.window_of_write[np.maximum(i, 0)], -1)
