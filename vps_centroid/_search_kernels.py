@@ -1,8 +1,8 @@
 """Compiled kernels (numba) for the full search's per-window work (``extract`` on a photo).
 
-Written by hand because no library does these loops in one pass. :func:`last_writer` and
-:func:`window_medians`, :func:`recut_levels` and :func:`recut_paint` are ``_recut``'s
-per-window medians and painting, after its morphology on the mosaic of windows (exact: whole
+Written by hand because no library does these loops in one pass. :func:`last_writer`,
+:func:`recut_mosaic`, :func:`recut_levels` and :func:`recut_paint` are
+``_recut``'s mosaic of windows, per-window medians and painting, around its morphology (OpenCV) (exact: whole
 numbers and comparisons only; gathering the pixels of each mask, ``np.maximum.at`` and a
 (window, level) histogram were most of its time).
 :func:`measure_plane`
@@ -35,7 +35,7 @@ import math
 import numba
 import numpy as np
 
-__all__ = ["contour_stats", "last_writer", "measure_plane", "recut_levels", "recut_paint", "window_medians"]
+__all__ = ["contour_stats", "last_writer", "measure_plane", "recut_levels", "recut_mosaic", "recut_paint"]
 
 
 def _jit(fn):
@@ -204,27 +204,53 @@ def last_writer(flat, size):
 
 
 @_jit
-def window_medians(values, counts):
-    """(K,) float64: the median of each window's ``values`` (grouped by window in order,
-    ``counts`` per window; NaN where a window has none): the mean of the values of ranks
-    (c - 1) // 2 and c // 2, as ``np.median``."""
-    k = counts.shape[0]
-    med = np.full(k, np.nan)
-    start = 0
-    for n in range(k):
-        c = counts[n]
-        if c > 0:
-            s = np.sort(values[start:start + c])
-            med[n] = (float(s[(c - 1) // 2]) + float(s[c // 2])) / 2.0
-        start += c
-    return med
+def recut_mosaic(gray, binary, y0, x0, hh, ww, oy, gap, mh, mw):
+    """``_recut``'s mosaic: window ``n`` (``gray[y0[n]:y0[n] + hh[n], x0[n]:x0[n] + ww[n]]``)
+    laid at mosaic row ``oy[n]``, column ``gap``: the gray levels and the cut (zeros
+    elsewhere), and ``outside`` (uint8 1 outside every window, 0 inside)."""
+    m_gray = np.zeros((mh, mw), gray.dtype)
+    m_bin = np.zeros((mh, mw), np.uint8)
+    outside = np.ones((mh, mw), np.uint8)
+    for n in range(oy.shape[0]):
+        for i in range(hh[n]):
+            r, ys = oy[n] + i, y0[n] + i
+            for j in range(ww[n]):
+                m_gray[r, gap + j] = gray[ys, x0[n] + j]
+                m_bin[r, gap + j] = binary[ys, x0[n] + j]
+                outside[r, gap + j] = 0
+    return m_gray, m_bin, outside
 
 
 @_jit
-def recut_levels(m_gray, inner, mine, ring, oy, hh):
-    """``_recut``'s medians on its mosaic: per window (rows ``oy[n]:oy[n] + hh[n]``), the
-    median of its ``ring`` pixels (background) and of its ``inner`` pixels, or of its own
-    (``mine``) when fewer than 3 are inner (circle level), and the ring's pixel count."""
+def _median_of(buf, m, levels, hist):
+    """The median of ``buf[:m]`` (mean of ranks (m - 1) // 2 and m // 2); ``levels`` > 0: the
+    values are below it (8-bit: counted in ``hist``), else sorted."""
+    lo_r, hi_r = (m - 1) // 2, m // 2
+    if levels > 0:
+        hist[:] = 0
+        for i in range(m):
+            hist[buf[i]] += 1
+        lo = hi = -1
+        cum = 0
+        for v in range(levels):
+            cum += hist[v]
+            if lo < 0 and cum > lo_r:
+                lo = v
+            if cum > hi_r:
+                hi = v
+                break
+        return (float(lo) + float(hi)) / 2.0
+    s = np.sort(buf[:m])
+    return (float(s[lo_r]) + float(s[hi_r])) / 2.0
+
+
+@_jit
+def recut_levels(m_gray, own, eroded, others, grown5, outside, oy, hh, levels):
+    """``_recut``'s medians on its mosaic, per window (rows ``oy[n]:oy[n] + hh[n]``): of its
+    ring (``grown5`` = its own fill dilated 5 x 5 is 0, no other blob near: ``others`` = the
+    other blobs dilated 3 x 3 is 0, inside the window) = background, and of its inner pixels
+    (own and ``eroded``), or all its own when fewer than 3 are inner = circle level; and the
+    ring's pixel count. ``levels`` 256 for 8-bit mosaics, else 0."""
     k = oy.shape[0]
     mw = m_gray.shape[1]
     bg = np.full(k, np.nan)
@@ -232,40 +258,41 @@ def recut_levels(m_gray, inner, mine, ring, oy, hh):
     ring_n = np.zeros(k, np.int64)
     buf_r = np.empty(int(hh.max()) * mw if k else 0, m_gray.dtype)
     buf_f = np.empty_like(buf_r)
+    hist = np.zeros(max(levels, 1), np.int64)
     for n in range(k):
         nr = 0
         ni = 0
         for r in range(oy[n], oy[n] + hh[n]):
             for c in range(mw):
-                if ring[r, c]:
+                if grown5[r, c] == 0 and others[r, c] == 0 and outside[r, c] == 0:
                     buf_r[nr] = m_gray[r, c]
                     nr += 1
-                if inner[r, c]:
+                if own[r, c] and eroded[r, c]:
                     buf_f[ni] = m_gray[r, c]
                     ni += 1
         if ni < 3:
             ni = 0
             for r in range(oy[n], oy[n] + hh[n]):
                 for c in range(mw):
-                    if inner[r, c] or mine[r, c]:
+                    if own[r, c]:
                         buf_f[ni] = m_gray[r, c]
                         ni += 1
         ring_n[n] = nr
         if nr:
-            s = np.sort(buf_r[:nr])
-            bg[n] = (float(s[(nr - 1) // 2]) + float(s[nr // 2])) / 2.0
+            bg[n] = _median_of(buf_r, nr, levels, hist)
         if ni:
-            s = np.sort(buf_f[:ni])
-            fg[n] = (float(s[(ni - 1) // 2]) + float(s[ni // 2])) / 2.0
+            fg[n] = _median_of(buf_f, ni, levels, hist)
     return bg, fg, ring_n
 
 
 @_jit
-def recut_paint(m_gray, region, use, t, oy, hh, x0, y0, gap, w, size, bright, out):
-    """``_recut``'s painting: the ``region`` pixels of each window in ``use`` (in window
-    order, row-major), cut at the window's level ``t[n]`` and written into ``out`` (the
-    flat image, uint8 0/255) where that write is the pixel's last. Returns the flat image
-    index of each write, its window, and (as :func:`last_writer`) each pixel's last write."""
+def recut_paint(m_gray, grown7, others, outside, use, t, oy, hh, x0, y0, gap, w, size, bright, out):
+    """``_recut``'s painting: the region pixels of each window in ``use`` (``grown7`` = its
+    own fill dilated 7 x 7 is set, no other blob near, inside the window; in window order,
+    row-major), cut at the window's level ``t[n]`` and written into ``out`` (the flat image,
+    uint8 0/255) where that write is the pixel's last. Returns the flat image index of each
+    write, its window, and (as :func:`last_writer`: 1 + index, 0 for none) each pixel's last
+    write."""
     k = oy.shape[0]
     mw = m_gray.shape[1]
     total = 0
@@ -283,7 +310,7 @@ def recut_paint(m_gray, region, use, t, oy, hh, x0, y0, gap, w, size, bright, ou
         for r in range(oy[n], oy[n] + hh[n]):
             base = (y0[n] + r - oy[n]) * w + x0[n] - gap
             for c in range(mw):
-                if region[r, c]:
+                if grown7[r, c] and others[r, c] == 0 and outside[r, c] == 0:
                     g = float(m_gray[r, c])
                     flat[m] = base + c
                     n_of[m] = n
@@ -296,7 +323,6 @@ def recut_paint(m_gray, region, use, t, oy, hh, x0, y0, gap, w, size, bright, ou
         if last[flat[i]] == i + 1:
             out[flat[i]] = 255 if cut[i] else 0
     return flat[:m], n_of[:m], last
-
 
 
 @_jit

@@ -728,6 +728,9 @@ def _recut(gray: np.ndarray, binary: np.ndarray, contours, keep, rects, bright: 
     k = len(kn)
     oy = gap + np.concatenate([[0], np.cumsum(hh + gap)[:-1]])   # each window's first mosaic row
     mh, mw = int(oy[-1] + hh[-1] + gap), int(ww.max() + 2 * gap)
+    if _SEARCH_KERNELS:
+        return _recut_compiled(gray, binary, contours, kn, out, tmap, levels, bright, same, x0, y0, hh, ww, oy,
+                               gap, mh, mw)
     rows = np.arange(int(hh.sum())) - np.repeat(np.cumsum(hh) - hh - oy, hh)   # every window row
     row_win = np.full(mh, -1, np.int64)              # the window of each mosaic row (-1: blank)
     row_win[rows] = np.repeat(np.arange(k), hh)
@@ -755,24 +758,6 @@ def _recut(gray: np.ndarray, binary: np.ndarray, contours, keep, rects, bright: 
     ring = (cv2.dilate(own, k5) == 0) & clear
     region = (cv2.dilate(own, k7) > 0) & clear
 
-    if _SEARCH_KERNELS:
-        # the rest in two compiled passes over the mosaic (module _search_kernels): the same result
-        from . import _search_kernels
-
-        oy64, hh64 = oy.astype(np.int64), hh.astype(np.int64)
-        bg, fg, ring_n = _search_kernels.recut_levels(m_gray, inner, mine, ring, oy64, hh64)
-        use = ring_n >= 8
-        local = use & ((np.abs(bg - levels.background) > same) | (np.abs(fg - levels.foreground) > same))
-        t = np.where(local, 0.5 * (bg + fg), levels.threshold)
-        flat, n_of, last = _search_kernels.recut_paint(m_gray, region, use, t.astype(np.float64), oy64, hh64,
-                                                       x0.astype(np.int64), y0.astype(np.int64), gap, w, h * w,
-                                                       bright, out.ravel())
-        win_t = _PixelWindow(w, last, n_of, 1)
-        win_local = None
-        if local.any():
-            sel = np.nonzero(local[n_of])[0]
-            win_local = _PixelWindow(w, _search_kernels.last_writer(flat[sel], h * w), n_of[sel], 1)
-        return (out,) + _LevelView.views(tmap, (win_t, t), (win_local, bg), (win_local, fg))
     bounds = np.append(oy, mh) * mw                 # each window's first mosaic pixel (flat), and the end
 
     def pixels(mask):
@@ -810,14 +795,45 @@ def _recut(gray: np.ndarray, binary: np.ndarray, contours, keep, rects, bright: 
     return (out,) + _LevelView.views(tmap, (win_t, t), (win_local, bg), (win_local, fg))
 
 
+def _recut_compiled(gray, binary, contours, kn, out, tmap, levels: GrayLevels, bright: bool, same: float, x0, y0, hh,
+                    ww, oy, gap: int, mh: int, mw: int):
+    """:func:`_recut` after the windows' placement, with the mosaic, the medians and the
+    painting compiled (module _search_kernels) around the same OpenCV morphology: the same
+    result (``test/core/test_search_vectorised.py``)."""
+    from . import _search_kernels
+
+    h, w = gray.shape
+    i64 = [np.asarray(v, np.int64) for v in (y0, x0, hh, ww, oy)]
+    m_gray, m_bin, outside = _search_kernels.recut_mosaic(gray, binary, *i64, gap, mh, mw)
+    shift = np.stack([gap - x0, oy - y0], axis=1).astype(np.int32).reshape(-1, 1, 2)
+    own = np.zeros((mh, mw), np.uint8)
+    # one row of the mosaic crosses one window only, so one fill of all outlines is each one's own fill
+    cv2.drawContours(own, [contours[c] + s for c, s in zip(kn.tolist(), shift)], -1, 1, thickness=-1)
+    k3, k5, k7 = (np.ones((n, n), np.uint8) for n in (3, 5, 7))
+    # erosion as within a window alone: outside the window counts as set (OpenCV's border for erode)
+    eroded = cv2.erode(own | outside, k3)
+    others = cv2.dilate(((m_bin > 0) & (own == 0)).view(np.uint8), k3)
+    levels_n = 256 if gray.dtype == np.uint8 else 0
+    bg, fg, ring_n = _search_kernels.recut_levels(m_gray, own, eroded, others, cv2.dilate(own, k5), outside,
+                                                  i64[4], i64[2], levels_n)
+    use = ring_n >= 8
+    local = use & ((np.abs(bg - levels.background) > same) | (np.abs(fg - levels.foreground) > same))
+    t = np.where(local, 0.5 * (bg + fg), levels.threshold)
+    flat, n_of, last = _search_kernels.recut_paint(m_gray, cv2.dilate(own, k7), others, outside, use,
+                                                   t.astype(np.float64), i64[4], i64[2], i64[1], i64[0], gap, w,
+                                                   h * w, bright, out.ravel())
+    win_t = _PixelWindow(w, last, n_of, 1)
+    win_local = None
+    if local.any():
+        sel = np.nonzero(local[n_of])[0]
+        win_local = _PixelWindow(w, _search_kernels.last_writer(flat[sel], h * w), n_of[sel], 1)
+    return (out,) + _LevelView.views(tmap, (win_t, t), (win_local, bg), (win_local, fg))
+
+
 def _window_medians(values: np.ndarray, counts: np.ndarray) -> np.ndarray:
     """(K,) float64: ``np.median`` of each window's ``values`` (grouped by window in order,
     ``counts`` per window; NaN where a window has none): from one histogram per window
     (8-bit images) or one sort of (window, value) keys."""
-    if _SEARCH_KERNELS:
-        from . import _search_kernels
-
-        return _search_kernels.window_medians(values, np.asarray(counts, np.int64))
     k = len(counts)
     med = np.full(k, np.nan)
     has = np.nonzero(counts > 0)[0]
