@@ -9,10 +9,12 @@
    (3 partly outside the image): views used and fx error, ours vs OpenCV's asymmetric
    ``findCirclesGrid`` + ``calibrateCamera``;
 3. time per 640x480 photo of extract + identify vs ``findCirclesGrid`` on the same photos
-   (same process, interleaved; the machine's load is printed);
+   (same process, interleaved, after an untimed pass of each; the machine's load and the
+   threads each side uses are printed);
 4. the BoofCV fiducial movie (630 frames): frames identified.
 
-Run: .venv/bin/python bench/bench_real.py [--json out.json] [--skip-movie] [--profile N]
+Run: .venv/bin/python bench/bench_real.py [--json out.json] [--skip-movie] [--profile N] [--repeats N]
+[--opencv-threads N]
 Prints tables; numbers, not pass/fail. ``--profile N``: after the timing, where the time of
 extract + identify goes on each photo set (cProfile, the N functions with the most time of
 their own; cProfile's own overhead inflates every figure, so read it as shares).
@@ -111,12 +113,17 @@ def bench_asym(out: dict) -> None:
     out["asymmetric"] = {"rows": [dict(zip(("method", "views", "rms_px", "fx", "k1"), r)) for r in rows]}
 
 
-def _time_set(name, images, target, pattern, flags, out: dict) -> None:
-    """extract + identify against findCirclesGrid on the same photos: CPU time (process time,
-    less disturbed by a loaded machine than wall time) and wall time, median over the set
-    twice, and the features each finds."""
+def _time_set(name, images, target, pattern, flags, out: dict, repeats: int = 2) -> None:
+    """extract + identify against findCirclesGrid on the same photos, interleaved photo by
+    photo after one untimed pass of each over the set (numba's kernels loaded, OpenCV's thread
+    pool started): CPU time (process time: all threads of the process) and wall time, median
+    over the set ``repeats`` times, and the features each finds."""
+    for im in images:
+        h, w = im.shape[:2]
+        identify(extract(im, polarity="dark"), target, image_size=(w, h))
+        cv2.findCirclesGrid(im, pattern, flags=flags)
     ours, cv, ours_w, cv_w, n_ours, n_cv = [], [], [], [], [], []
-    for rep in range(2):
+    for rep in range(repeats):
         for im in images:
             h, w = im.shape[:2]
             c0, t0 = time.process_time(), time.perf_counter()
@@ -141,19 +148,23 @@ def _time_set(name, images, target, pattern, flags, out: dict) -> None:
                                         "features_opencv": n_cv}
 
 
-def bench_time(images, out: dict) -> None:
+def bench_time(images, out: dict, repeats: int = 2) -> None:
     load = os.getloadavg()[0]
-    print(f"\n3. time per photo (median of each set twice, load average {load:.1f} on {os.cpu_count()} cores)")
+    threads = cv2.getNumThreads()
+    print(f"\n3. time per photo (median of each set {repeats} times, load average {load:.1f} on {os.cpu_count()} "
+          f"cores)\n   threads: OpenCV {threads} on both sides (cv2.getNumThreads(): findCirclesGrid's and our "
+          f"OpenCV calls); our compiled kernels 1 (numba, no parallel loops); CPU = all threads of the process")
     _time_set("robot_cal_tools 640x480", images, load_target(REPO / "config" / "target_robot_cal_tools_10x10.yaml"),
-              (10, 10), cv2.CALIB_CB_SYMMETRIC_GRID, out)
+              (10, 10), cv2.CALIB_CB_SYMMETRIC_GRID, out, repeats)
     hexa = [cv2.imread(str(p), cv2.IMREAD_GRAYSCALE)
             for p in sorted((REPO / "data" / "boofcv" / "circle_hexagonal_calib").glob("*.jpg"))]
     if hexa:
         # BoofCV's 24 x 28 hexagonal grid is OpenCV's asymmetric grid of 14 x 24 (every other row shifted)
         _time_set(f"BoofCV hexagonal {hexa[0].shape[1]}x{hexa[0].shape[0]}", hexa,
                   load_target(REPO / "config" / "target_boofcv_hexagonal.yaml"), (14, 24),
-                  cv2.CALIB_CB_ASYMMETRIC_GRID, out)
+                  cv2.CALIB_CB_ASYMMETRIC_GRID, out, repeats)
     out["time"]["load"] = load
+    out["time"]["opencv_threads"] = threads
 
 
 def _profile_sets(images, n_top: int) -> None:
@@ -208,14 +219,27 @@ def main(argv=None) -> int:
     ap.add_argument("--profile", type=int, default=0, metavar="N",
                     help="after the timing, print the N functions with the most time of extract + identify "
                          "on each photo set (cProfile)")
+    ap.add_argument("--repeats", type=int, default=2, metavar="N",
+                    help="timed passes over each photo set (default 2; the median over all is printed)")
+    ap.add_argument("--opencv-threads", type=int, default=None, metavar="N",
+                    help="cv2.setNumThreads(N) for the whole run, both sides (default: OpenCV's own, all cores; "
+                         "the live node sets 1, its opencv_threads parameter)")
     args = ap.parse_args(argv)
     if args.profile < 0:
         print("ERROR: --profile must be a count >= 0", file=sys.stderr)
         return 2
+    if args.repeats < 1:
+        print("ERROR: --repeats must be a count >= 1", file=sys.stderr)
+        return 2
+    if args.opencv_threads is not None:
+        if args.opencv_threads < 1:
+            print("ERROR: --opencv-threads must be a count >= 1", file=sys.stderr)
+            return 2
+        cv2.setNumThreads(args.opencv_threads)
     out: dict = {}
     images = bench_rct(out)
     bench_asym(out)
-    bench_time(images, out)
+    bench_time(images, out, args.repeats)
     if args.profile:
         _profile_sets(images, args.profile)
     if not args.skip_movie:

@@ -31,11 +31,13 @@ Compiled with ``cache=True, nogil=True`` (no cache when nothing is writable).
 from __future__ import annotations
 
 import math
+import threading
 
 import numba
 import numpy as np
 
-__all__ = ["contour_stats", "last_writer", "measure_plane", "recut_levels", "recut_mosaic", "recut_paint"]
+__all__ = ["StampedLast", "contour_stats", "last_writer", "measure_plane", "recut_levels", "recut_mosaic", "recut_paint",
+           "stamped_maps"]
 
 
 def _jit(fn):
@@ -193,14 +195,43 @@ def measure_plane(stack, valid, hgt, wid, x0, y0, t_k, bg_k, fg_k, bright, grow,
 
 
 @_jit
-def last_writer(flat, size):
-    """(size,) int32: for each pixel 1 + the index into ``flat`` (pixel indices in painting
-    order) of its last write, 0 where none (``np.maximum.at`` of the write indices, plus 1: a
-    zeroed array, whose untouched pages the system never has to map)."""
-    last = np.zeros(size, np.int32)
+def last_writer(flat, last, gen):
+    """For each pixel written, ``gen << 32 | (1 + the index into flat)`` of its last write,
+    into the stamped map ``last`` (see :func:`stamped_maps`; ``np.maximum.at`` of the write
+    indices)."""
+    top = gen << 32
     for i in range(flat.shape[0]):
-        last[flat[i]] = i + 1
-    return last
+        last[flat[i]] = top | (i + 1)
+
+
+class StampedLast:
+    """A map written by :func:`last_writer` or :func:`recut_paint` in generation ``gen``, read
+    like the plain array of 1 + last-write indices (0: not written in this generation)."""
+
+    def __init__(self, arr: np.ndarray, gen: int):
+        self.arr, self.gen = arr, gen
+
+    def __getitem__(self, idx):
+        v = self.arr[idx]
+        return np.where((v >> 32) == self.gen, v & 0xFFFFFFFF, 0)
+
+
+_THREAD = threading.local()
+
+
+def stamped_maps(size: int):
+    """This thread's two (size,) int64 last-write maps and a new generation to write them in.
+
+    Kept from call to call (8 bytes a pixel each: 4.9 MB together at 640 x 480), because a
+    fresh image-sized array costs a page fault per page touched, which measured 0.9-1.2 ms
+    per photo here, 10x the painting itself; a value is read only if its generation is the
+    current one, so nothing is ever cleared. Valid until this thread's next call."""
+    maps = getattr(_THREAD, "maps", None)
+    if maps is None or maps[0].shape[0] != size or maps[2] >= 2 ** 31 - 1:
+        maps = [np.zeros(size, np.int64), np.zeros(size, np.int64), 0]
+        _THREAD.maps = maps
+    maps[2] += 1
+    return maps[0], maps[1], maps[2]
 
 
 @_jit
@@ -286,13 +317,12 @@ def recut_levels(m_gray, own, eroded, others, grown5, outside, oy, hh, levels):
 
 
 @_jit
-def recut_paint(m_gray, grown7, others, outside, use, t, oy, hh, x0, y0, gap, w, size, bright, out):
+def recut_paint(m_gray, grown7, others, outside, use, t, oy, hh, x0, y0, gap, w, bright, out, last, gen):
     """``_recut``'s painting: the region pixels of each window in ``use`` (``grown7`` = its
     own fill dilated 7 x 7 is set, no other blob near, inside the window; in window order,
     row-major), cut at the window's level ``t[n]`` and written into ``out`` (the flat image,
-    uint8 0/255) where that write is the pixel's last. Returns the flat image index of each
-    write, its window, and (as :func:`last_writer`: 1 + index, 0 for none) each pixel's last
-    write."""
+    uint8 0/255) where that write is the pixel's last, which it records in ``last`` as
+    :func:`last_writer` does. Returns the flat image index of each write and its window."""
     k = oy.shape[0]
     mw = m_gray.shape[1]
     total = 0
@@ -316,13 +346,13 @@ def recut_paint(m_gray, grown7, others, outside, use, t, oy, hh, x0, y0, gap, w,
                     n_of[m] = n
                     cut[m] = g >= tn if bright else g <= tn
                     m += 1
-    last = np.zeros(size, np.int32)
+    top = gen << 32
     for i in range(m):
-        last[flat[i]] = i + 1
+        last[flat[i]] = top | (i + 1)
     for i in range(m):
-        if last[flat[i]] == i + 1:
+        if last[flat[i]] == top | (i + 1):
             out[flat[i]] = 255 if cut[i] else 0
-    return flat[:m], n_of[:m], last
+    return flat[:m], n_of[:m]
 
 
 @_jit

@@ -819,14 +819,15 @@ def _recut_compiled(gray, binary, contours, kn, out, tmap, levels: GrayLevels, b
     use = ring_n >= 8
     local = use & ((np.abs(bg - levels.background) > same) | (np.abs(fg - levels.foreground) > same))
     t = np.where(local, 0.5 * (bg + fg), levels.threshold)
-    flat, n_of, last = _search_kernels.recut_paint(m_gray, cv2.dilate(own, k7), others, outside, use,
-                                                   t.astype(np.float64), i64[4], i64[2], i64[1], i64[0], gap, w,
-                                                   h * w, bright, out.ravel())
-    win_t = _PixelWindow(w, last, n_of, 1)
+    last_t, last_local, gen = _search_kernels.stamped_maps(h * w)
+    flat, n_of = _search_kernels.recut_paint(m_gray, cv2.dilate(own, k7), others, outside, use, t.astype(np.float64),
+                                             i64[4], i64[2], i64[1], i64[0], gap, w, bright, out.ravel(), last_t, gen)
+    win_t = _PixelWindow(w, _search_kernels.StampedLast(last_t, gen), n_of, 1)
     win_local = None
     if local.any():
         sel = np.nonzero(local[n_of])[0]
-        win_local = _PixelWindow(w, _search_kernels.last_writer(flat[sel], h * w), n_of[sel], 1)
+        _search_kernels.last_writer(flat[sel], last_local, gen)
+        win_local = _PixelWindow(w, _search_kernels.StampedLast(last_local, gen), n_of[sel], 1)
     return (out,) + _LevelView.views(tmap, (win_t, t), (win_local, bg), (win_local, fg))
 
 

@@ -137,7 +137,14 @@ def test_candidates_both_paths(monkeypatch):
     assert len(k1) >= 100 and list(k1) == list(k0) and np.array_equal(r1, r0) and o1 == o0 and j1 == j0
 
 
-def test_last_writer_is_the_last_write():
+def test_last_writer_is_the_last_write_of_this_generation():
     flat = np.array([5, 3, 5, 9, 3, 5], np.int64)
-    last = _search_kernels.last_writer(flat, 12)
-    assert last.tolist() == [0, 0, 0, 5, 0, 6, 0, 0, 0, 4, 0, 0]      # 1 + index of the last write
+    last, _, gen = _search_kernels.stamped_maps(12)
+    _search_kernels.last_writer(flat, last, gen)
+    view = _search_kernels.StampedLast(last, gen)
+    assert view[np.arange(12)].tolist() == [0, 0, 0, 5, 0, 6, 0, 0, 0, 4, 0, 0]      # 1 + index of the last write
+    # the next generation sees none of it, without the map being cleared
+    last2, _, gen2 = _search_kernels.stamped_maps(12)
+    assert last2 is last and gen2 == gen + 1
+    _search_kernels.last_writer(np.array([9], np.int64), last2, gen2)
+    assert _search_kernels.StampedLast(last2, gen2)[np.arange(12)].tolist() == [0] * 9 + [1, 0, 0]
