@@ -26,6 +26,11 @@ summed in another order, so the centroids agree to a few units of float64's last
 square roots summed in float64; the area's products of whole numbers, exact): the same
 numbers, without a few hundred calls per image (``_candidates``).
 
+:func:`gray_from_colour` is :func:`vps_centroid.image.to_gray`'s luma of an 8-bit colour
+image (the real photos are BGR files) in one pass: the same float32 operations in the same
+order, so the same gray image for every one of the 2^24 colours (tested), without to_gray's
+three image-sized float32 planes (3.7 MB of fresh pages at 640 x 480: 2 ms per photo here).
+
 Compiled with ``cache=True, nogil=True`` (no cache when nothing is writable).
 """
 from __future__ import annotations
@@ -36,8 +41,8 @@ import threading
 import numba
 import numpy as np
 
-__all__ = ["StampedLast", "contour_stats", "last_writer", "measure_plane", "recut_levels", "recut_mosaic", "recut_paint",
-           "stamped_maps"]
+__all__ = ["StampedLast", "contour_stats", "gray_from_colour", "last_writer", "measure_plane", "recut_levels",
+           "recut_mosaic", "recut_paint", "stamped_maps"]
 
 
 def _jit(fn):
@@ -385,3 +390,20 @@ def contour_stats(points, starts, lengths):
         area[n] = abs(a00 * 0.5)
         perim[n] = per if m > 1 else 0.0
     return rects, area, perim
+
+
+@_jit
+def gray_from_colour(image, w0, w1, w2):
+    """(H, W) uint8 luma of an (H, W, 3) uint8 image: rint(c0 w0 + c1 w1 + c2 w2) in float32
+    (``w0, w1, w2`` float32 >= 0, summing to about 1), rounding half to even, at most 255: as
+    ``vps_centroid.image._gray_from_colour``."""
+    h, w, _ = image.shape
+    out = np.empty((h, w), np.uint8)
+    big = np.float32(8388608.0)      # 2^23: (g + 2^23) - 2^23 is g rounded half to even, for 0 <= g < 2^23
+    for i in range(h):
+        for j in range(w):
+            g = np.float32(image[i, j, 0]) * w0
+            g += np.float32(image[i, j, 1]) * w1
+            g += np.float32(image[i, j, 2]) * w2
+            out[i, j] = np.uint8(min((g + big) - big, np.float32(255.0)))
+    return out

@@ -69,6 +69,7 @@ POLARITY_CHOICES = ("bright", "dark", "auto")
 # the full search's compiled kernels (module _search_kernels); False: the numpy path (the tests
 # compare the two)
 _SEARCH_KERNELS = True
+_BGR_WEIGHTS = tuple(np.float32(v) for v in (0.114, 0.587, 0.299))     # image._gray_from_colour's, for bgr8
 
 
 @dataclass(frozen=True)
@@ -1225,7 +1226,14 @@ def extract(image, options: ExtractOptions | None = None, **overrides) -> Featur
     opts = options or ExtractOptions()
     if overrides:
         opts = replace(opts, **overrides)
-    gray = to_gray(image)
+    if (_SEARCH_KERNELS and isinstance(image, np.ndarray) and image.dtype == np.uint8 and image.ndim == 3
+            and image.shape[2] == 3 and image.size):
+        # BGR (as OpenCV reads files): to_gray's luma in one compiled pass (module _search_kernels)
+        from . import _search_kernels
+
+        gray = _search_kernels.gray_from_colour(image, *_BGR_WEIGHTS)
+    else:
+        gray = to_gray(image)
     polarities = ("bright", "dark") if opts.polarity == "auto" else (opts.polarity,)
     best = None
     hist, width = _histogram(gray)

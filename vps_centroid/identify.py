@@ -419,11 +419,16 @@ def _grid_axes(lat: np.ndarray) -> np.ndarray:
     shortest steps are a row step and a diagonal). Every basis is an integer unimodular
     transform of the grid's; the grid's is the one whose coordinates fill the smallest
     bounding box (exactly rows x cols for a full view). Ties prefer the identity."""
-    # (M, K, 2): lat @ u.T for each u, as float64 products (small integers: exact, and BLAS-fast)
-    c = np.asarray(lat, np.float64) @ _UNIMODULAR_T
+    lat_f = np.asarray(lat, np.float64)
+    # each coordinate is linear in the point, so its extremes are at the hull's corners: the spans
+    # from those alone (the same integers), (M, H, 2) = hull @ u.T for each u (small integers: exact)
+    hull = lat_f
+    if len(lat_f) > 8:
+        hull = cv2.convexHull(np.asarray(lat, np.int32).reshape(-1, 1, 2)).reshape(-1, 2).astype(np.float64)
+    c = hull @ _UNIMODULAR_T
     span = c.max(axis=1) - c.min(axis=1) + 1
     best = np.lexsort((np.arange(len(c)), _UNIMODULAR_WEIGHT, span[:, 0] * span[:, 1]))[0]
-    return c[best].astype(np.int64)
+    return (lat_f @ _UNIMODULAR_T[best]).astype(np.int64)
 
 
 def _fill_ratio(lat: np.ndarray) -> float:

@@ -148,3 +148,14 @@ def test_last_writer_is_the_last_write_of_this_generation():
     assert last2 is last and gen2 == gen + 1
     _search_kernels.last_writer(np.array([9], np.int64), last2, gen2)
     assert _search_kernels.StampedLast(last2, gen2)[np.arange(12)].tolist() == [0] * 9 + [1, 0, 0]
+
+
+def test_gray_from_colour_is_to_grays_luma_for_every_colour():
+    from vps_centroid.image import _gray_from_colour, to_gray
+
+    c = np.arange(2 ** 24, dtype=np.uint32)
+    im = np.stack([c & 255, (c >> 8) & 255, c >> 16], axis=1).astype(np.uint8).reshape(4096, 4096, 3)
+    assert np.array_equal(_search_kernels.gray_from_colour(im, *EX._BGR_WEIGHTS), _gray_from_colour(im, "bgr8"))
+    photo = cv2.imread(str(SETS["robot_cal_tools"][0][2]))
+    a, b = extract(photo, polarity="dark"), extract(to_gray(photo), polarity="dark")
+    assert len(a) == 100 and np.array_equal(a.xy, b.xy)
