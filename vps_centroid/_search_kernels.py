@@ -42,7 +42,8 @@ import numba
 import numpy as np
 
 __all__ = ["StampedLast", "contour_stats", "gray_from_colour", "last_writer", "measure_plane", "recut_levels",
-           "recut_mosaic", "recut_paint", "stamped_maps"]
+           "recut_mosaic", "recut_paint", "stack_windows",
+           "stamped_maps", "tile_levels_batch"]
 
 
 def _jit(fn):
@@ -407,3 +408,73 @@ def gray_from_colour(image, w0, w1, w2):
             g += np.float32(image[i, j, 2]) * w2
             out[i, j] = np.uint8(min((g + big) - big, np.float32(255.0)))
     return out
+
+
+@_jit
+def stack_windows(image, y0, x0, hgt, wid, step, cw):
+    """(k step, cw) copy of the windows ``image[y0[n]:y0[n] + hgt[n], x0[n]:x0[n] + wid[n]]``,
+    window ``n`` from row ``n step``, column 0; zeros elsewhere (``_other_blobs``' mosaic)."""
+    k = y0.shape[0]
+    out = np.zeros((k * step, cw), image.dtype)
+    for n in range(k):
+        for i in range(hgt[n]):
+            for j in range(wid[n]):
+                out[n * step + i, j] = image[y0[n] + i, x0[n] + j]
+    return out
+
+
+@_jit
+def tile_levels_batch(hists, width, bright):
+    """``extract._levels_batch``: per row of ``hists`` (T, B) float64, the modes either side of
+    Otsu's split, as (background, foreground, threshold), NaN where a row has fewer than two
+    levels. The same float64 operations in the same order as the numpy code (sequential
+    cumulative sums, the first maximum), so the same numbers."""
+    t, nb = hists.shape
+    bg = np.empty(t)
+    fg = np.empty(t)
+    thr = np.empty(t)
+    p = np.empty(nb)
+    w0 = np.empty(nb)
+    mu = np.empty(nb)
+    for r in range(t):
+        total = 0.0
+        nz = 0
+        for b in range(nb):
+            total += hists[r, b]
+            nz += hists[r, b] != 0
+        if nz < 2:
+            bg[r] = fg[r] = thr[r] = np.nan
+            continue
+        tot = max(total, 1e-300)
+        cw = 0.0
+        cm = 0.0
+        for b in range(nb):
+            p[b] = hists[r, b] / tot
+            cw += p[b]
+            cm += p[b] * float(b)
+            w0[b] = cw
+            mu[b] = cm
+        split = 0
+        best = -1.0
+        for b in range(nb - 1):
+            denom = w0[b] * (1.0 - w0[b])
+            v = 0.0
+            if denom > 0:
+                d = mu[nb - 1] * w0[b] - mu[b]
+                v = d * d / denom
+            if v > best:
+                best, split = v, b
+        low, lv = 0, -2.0
+        high, hv = split + 1, -2.0
+        for b in range(nb):
+            if b <= split:
+                if hists[r, b] > lv:
+                    low, lv = b, hists[r, b]
+            elif hists[r, b] > hv:
+                high, hv = b, hists[r, b]
+        lo, hi = float(low), float(high)
+        if width != 1:
+            lo, hi = (lo + 0.5) * width - 0.5, (hi + 0.5) * width - 0.5
+        bg[r], fg[r] = (lo, hi) if bright else (hi, lo)
+        thr[r] = 0.5 * (lo + hi)
+    return bg, fg, thr

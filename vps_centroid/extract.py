@@ -544,6 +544,10 @@ def _levels_batch(hists: np.ndarray, width: float, polarity: str):
     """:func:`_levels_from_histogram` on each row of ``hists`` (T, B) at once: (background,
     foreground, threshold) arrays, NaN where a row has fewer than two levels."""
     hists = np.asarray(hists, np.float64)
+    if _SEARCH_KERNELS:
+        from . import _search_kernels
+
+        return _search_kernels.tile_levels_batch(np.ascontiguousarray(hists), float(width), polarity == "bright")
     t, nb = hists.shape
     total = hists.sum(axis=1, keepdims=True)
     two = np.count_nonzero(hists, axis=1) >= 2
@@ -1180,13 +1184,20 @@ def _other_blobs(binary, contours, x0, y0, x1, y1, hh: int, ww: int) -> np.ndarr
     ``cv2.dilate`` grows every window's other blobs as on the window alone."""
     m = len(contours)
     ch, cw = hh + 1, ww + 1
-    bin_m = np.zeros((m * ch, cw), np.uint8)
-    shifted = []
     shift = np.stack([-x0, np.arange(m) * ch - y0], axis=1).astype(np.int32).reshape(m, 1, 2)
-    for n, (ya, yb, xa, xb) in enumerate(zip(y0.tolist(), y1.tolist(), x0.tolist(), x1.tolist())):
-        a = n * ch
-        bin_m[a:a + yb - ya, : xb - xa] = _window_of(binary, ya, yb, xa, xb)
-        shifted.append(contours[n] + shift[n])
+    if _SEARCH_KERNELS and isinstance(binary, np.ndarray):
+        from . import _search_kernels
+
+        bin_m = _search_kernels.stack_windows(binary, *(np.asarray(v, np.int64) for v in (y0, x0, y1 - y0, x1 - x0)),
+                                              ch, cw)
+        shifted = [c + s for c, s in zip(contours, shift)]
+    else:
+        bin_m = np.zeros((m * ch, cw), np.uint8)
+        shifted = []
+        for n, (ya, yb, xa, xb) in enumerate(zip(y0.tolist(), y1.tolist(), x0.tolist(), x1.tolist())):
+            a = n * ch
+            bin_m[a:a + yb - ya, : xb - xa] = _window_of(binary, ya, yb, xa, xb)
+            shifted.append(contours[n] + shift[n])
     own = np.zeros((m * ch, cw), np.uint8)
     cv2.drawContours(own, shifted, -1, 1, thickness=-1)
     mine = own > 0

@@ -159,3 +159,16 @@ def test_gray_from_colour_is_to_grays_luma_for_every_colour():
     photo = cv2.imread(str(SETS["robot_cal_tools"][0][2]))
     a, b = extract(photo, polarity="dark"), extract(to_gray(photo), polarity="dark")
     assert len(a) == 100 and np.array_equal(a.xy, b.xy)
+
+
+def test_tile_levels_both_paths(monkeypatch):
+    rng = np.random.default_rng(0)
+    for _ in range(50):
+        hists = rng.integers(0, 50, (48, 256)).astype(np.float64) * (rng.random((48, 256)) < rng.random())
+        hists[rng.integers(48)] = 0                                  # one level or none in some tiles
+        hists[rng.integers(48)] = np.eye(256)[rng.integers(256)] * 9
+        for width in (1.0, 16.0):
+            for polarity in ("bright", "dark"):
+                old, new = both_paths(monkeypatch, lambda h=hists, w=width, p=polarity: EX._levels_batch(h, w, p))
+                assert all(np.array_equal(a, b, equal_nan=True) for a, b in zip(old, new))
+                assert np.isnan(new[2]).sum() >= 2
