@@ -534,7 +534,17 @@ def _outer_contours(binary: np.ndarray, holes: bool = True):
     hier = hier[0]
     outer = np.nonzero(hier[:, 3] < 0)[0]
     hole_area = np.zeros(len(contours))
-    if holes:
+    if holes and _SEARCH_KERNELS:
+        from . import _search_kernels
+
+        inner = np.nonzero(hier[:, 3] >= 0)[0]
+        if len(inner):
+            cs = [contours[n] for n in inner.tolist()]
+            lengths = np.fromiter(map(len, cs), np.int64, len(cs))
+            _, areas, _ = _search_kernels.contour_stats(np.concatenate(cs).reshape(-1, 2), np.cumsum(lengths) - lengths,
+                                                        lengths)
+            np.add.at(hole_area, hier[inner, 3], areas)       # in contour order, as the loop below
+    elif holes:
         for n in np.nonzero(hier[:, 3] >= 0)[0]:
             hole_area[hier[n, 3]] += cv2.contourArea(contours[n])
     return [contours[n] for n in outer], hole_area[outer]

@@ -172,3 +172,10 @@ def test_tile_levels_both_paths(monkeypatch):
                 old, new = both_paths(monkeypatch, lambda h=hists, w=width, p=polarity: EX._levels_batch(h, w, p))
                 assert all(np.array_equal(a, b, equal_nan=True) for a, b in zip(old, new))
                 assert np.isnan(new[2]).sum() >= 2
+
+
+def test_hole_areas_both_paths(monkeypatch):
+    im = cv2.imread(str(SETS["robot_cal_tools"][0][0]), cv2.IMREAD_GRAYSCALE)
+    binary = cv2.threshold(im, 120, 255, cv2.THRESH_BINARY_INV)[1]
+    (c0, h0), (c1, h1) = both_paths(monkeypatch, lambda: EX._outer_contours(binary))
+    assert len(c1) == len(c0) and np.array_equal(h1, h0) and (h1 > 0).sum() >= 2
