@@ -117,7 +117,8 @@ def _time_set(name, images, target, pattern, flags, out: dict, repeats: int = 2)
     """extract + identify against findCirclesGrid on the same photos, interleaved photo by
     photo after one untimed pass of each over the set (numba's kernels loaded, OpenCV's thread
     pool started): CPU time (process time: all threads of the process) and wall time, median
-    over the set ``repeats`` times, and the features each finds."""
+    over the set ``repeats`` times and the mean of each photo's fastest (the least disturbed
+    figure on a loaded machine), and the features each finds."""
     for im in images:
         h, w = im.shape[:2]
         identify(extract(im, polarity="dark"), target, image_size=(w, h))
@@ -140,12 +141,19 @@ def _time_set(name, images, target, pattern, flags, out: dict, repeats: int = 2)
                 n_cv.append(len(centres) if ok and centres is not None else 0)
     a, b = float(np.median(ours)), float(np.median(cv))
     aw, bw = float(np.median(ours_w)), float(np.median(cv_w))
+    # the least disturbed estimate on a loaded machine: each photo's fastest of its repeats, the mean of those
+    least = [float(np.mean(np.min(np.reshape(v, (repeats, len(images))), axis=0))) for v in (ours, cv, ours_w, cv_w)]
     print(f"   {name}: extract + identify {1000 * a:.1f} ms CPU ({1000 * aw:.1f} wall), findCirclesGrid "
           f"{1000 * b:.1f} ms CPU ({1000 * bw:.1f} wall): ours / OpenCV = {a / b:.2f} (CPU), {aw / bw:.2f} (wall); "
           f"features found: ours {sum(n_ours)}, OpenCV {sum(n_cv)} over {len(images)} photos")
+    print(f"   {'':{len(name)}s}  each photo's fastest of {repeats}, mean: ours {1000 * least[0]:.1f} ms CPU "
+          f"({1000 * least[2]:.1f} wall), findCirclesGrid {1000 * least[1]:.1f} ms CPU ({1000 * least[3]:.1f} wall): "
+          f"{least[0] / least[1]:.2f} (CPU), {least[2] / least[3]:.2f} (wall)")
     out.setdefault("time", {})[name] = {"ours_cpu_s": a, "opencv_cpu_s": b, "ratio_cpu": a / b, "ours_wall_s": aw,
                                         "opencv_wall_s": bw, "ratio_wall": aw / bw, "features_ours": n_ours,
-                                        "features_opencv": n_cv}
+                                        "features_opencv": n_cv,
+                                        "fastest_mean_s": dict(zip(("ours_cpu", "opencv_cpu", "ours_wall",
+                                                                    "opencv_wall"), least))}
 
 
 def bench_time(images, out: dict, repeats: int = 2) -> None:

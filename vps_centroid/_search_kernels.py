@@ -43,7 +43,7 @@ import numpy as np
 
 __all__ = ["StampedLast", "contour_stats", "gray_from_colour", "last_writer", "measure_plane", "recut_levels",
            "recut_mosaic", "recut_paint", "stack_windows",
-           "stamped_maps", "tile_levels_batch"]
+           "stamped_maps", "tile_levels_batch", "box_gaps", "box_hits"]
 
 
 def _jit(fn):
@@ -478,3 +478,37 @@ def tile_levels_batch(hists, width, bright):
         bg[r], fg[r] = (lo, hi) if bright else (hi, lo)
         thr[r] = 0.5 * (lo + hi)
     return bg, fg, thr
+
+
+@_jit
+def box_gaps(rects, keep):
+    """(k,) int64: for each kept box ``rects[keep[n]]`` the smallest gap (px, the larger of
+    the x and y gaps; negative where boxes overlap) to any other box of ``rects`` (x, y, w, h),
+    and 2^62 when there is none (``_measure_stack``'s nearest-neighbour margin rule)."""
+    k, m = keep.shape[0], rects.shape[0]
+    out = np.full(k, 2 ** 62, np.int64)
+    for n in range(k):
+        a = keep[n]
+        ax0, ay0, ax1, ay1 = rects[a, 0], rects[a, 1], rects[a, 0] + rects[a, 2], rects[a, 1] + rects[a, 3]
+        best = out[n]
+        for j in range(m):
+            if j == a:
+                continue
+            gx = max(rects[j, 0] - ax1, ax0 - (rects[j, 0] + rects[j, 2]))
+            gy = max(rects[j, 1] - ay1, ay0 - (rects[j, 1] + rects[j, 3]))
+            best = min(best, max(gx, gy))
+        out[n] = best
+    return out
+
+
+@_jit
+def box_hits(rects, keep, x0, y0, x1, y1):
+    """(k, N) bool: box ``j`` of ``rects`` reaches into window ``n`` ([x0, x1) x [y0, y1)),
+    other than the window's own blob ``keep[n]``."""
+    k, m = keep.shape[0], rects.shape[0]
+    out = np.zeros((k, m), np.bool_)
+    for n in range(k):
+        for j in range(m):
+            out[n, j] = (j != keep[n] and rects[j, 0] < x1[n] and rects[j, 0] + rects[j, 2] > x0[n]
+                         and rects[j, 1] < y1[n] and rects[j, 1] + rects[j, 3] > y0[n])
+    return out

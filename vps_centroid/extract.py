@@ -1064,7 +1064,12 @@ def _measure_stack(gray, binary, contours, keep, rects, rk, t_k, fg_k, bg_k, m: 
     k = len(keep)
     t = t_k[:, None, None]
     mk = np.full(k, m)
-    if m > 2 and len(rects) > 1:
+    if m > 2 and len(rects) > 1 and _SEARCH_KERNELS:
+        from . import _search_kernels  # the rule below, compiled
+
+        mk = np.where(_search_kernels.box_gaps(np.ascontiguousarray(rects, np.int64), keep.astype(np.int64))
+                      < 2 * m, 2, m)
+    elif m > 2 and len(rects) > 1:
         # close neighbours (steep tilts, small circles): shrink the margin to 2 px where the
         # gap to the nearest other blob's box is under twice the margin (2 px still keeps the
         # ring clear of the blob's own partly covered edge pixels)
@@ -1090,9 +1095,15 @@ def _measure_stack(gray, binary, contours, keep, rects, rk, t_k, fg_k, bg_k, m: 
         for n in range(k):
             stack[n, : hgt[n], : wid[n]] = gray[y0[n]:y1[n], x0[n]:x1[n]]
     # other contours whose bounding box reaches into a window are masked out of it
-    hits = ((rects[None, :, 0] < x1[:, None]) & (rects[None, :, 0] + rects[None, :, 2] > x0[:, None])
-            & (rects[None, :, 1] < y1[:, None]) & (rects[None, :, 1] + rects[None, :, 3] > y0[:, None]))
-    hits[np.arange(k), keep] = False
+    if _SEARCH_KERNELS:
+        from . import _search_kernels
+
+        hits = _search_kernels.box_hits(np.ascontiguousarray(rects, np.int64), keep.astype(np.int64),
+                                        *(np.asarray(v, np.int64) for v in (x0, y0, x1, y1)))
+    else:
+        hits = ((rects[None, :, 0] < x1[:, None]) & (rects[None, :, 0] + rects[None, :, 2] > x0[:, None])
+                & (rects[None, :, 1] < y1[:, None]) & (rects[None, :, 1] + rects[None, :, 3] > y0[:, None]))
+        hits[np.arange(k), keep] = False
     uniform = bool((hgt == hh).all() and (wid == ww).all())
     valid = None
     if not uniform or hits.any():

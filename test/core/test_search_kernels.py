@@ -179,3 +179,22 @@ def test_hole_areas_both_paths(monkeypatch):
     binary = cv2.threshold(im, 120, 255, cv2.THRESH_BINARY_INV)[1]
     (c0, h0), (c1, h1) = both_paths(monkeypatch, lambda: EX._outer_contours(binary))
     assert len(c1) == len(c0) and np.array_equal(h1, h0) and (h1 > 0).sum() >= 2
+
+
+def test_box_gaps_and_hits_are_the_numpy_rules():
+    rng = np.random.default_rng(3)
+    rects = np.concatenate([rng.integers(0, 600, (300, 2)), rng.integers(1, 40, (300, 2))], axis=1).astype(np.int64)
+    keep = np.sort(rng.choice(300, 120, replace=False)).astype(np.int64)
+    rk = rects[keep]
+    gx = np.maximum(rects[None, :, 0] - (rk[:, 0] + rk[:, 2])[:, None], rk[:, 0, None] - (rects[None, :, 0] + rects[None, :, 2]))
+    gy = np.maximum(rects[None, :, 1] - (rk[:, 1] + rk[:, 3])[:, None], rk[:, 1, None] - (rects[None, :, 1] + rects[None, :, 3]))
+    gap = np.maximum(gx, gy).astype(np.float64)
+    gap[np.arange(len(keep)), keep] = np.inf
+    got = _search_kernels.box_gaps(rects, keep)
+    assert np.array_equal(got, gap.min(axis=1)) and (got < 6).sum() > 10 and (got >= 6).sum() > 10
+    x0, y0 = rk[:, 0] - 3, rk[:, 1] - 3
+    x1, y1 = rk[:, 0] + rk[:, 2] + 3, rk[:, 1] + rk[:, 3] + 3
+    hits = ((rects[None, :, 0] < x1[:, None]) & (rects[None, :, 0] + rects[None, :, 2] > x0[:, None])
+            & (rects[None, :, 1] < y1[:, None]) & (rects[None, :, 1] + rects[None, :, 3] > y0[:, None]))
+    hits[np.arange(len(keep)), keep] = False
+    assert np.array_equal(_search_kernels.box_hits(rects, keep, x0, y0, x1, y1), hits) and hits.sum() > 100
