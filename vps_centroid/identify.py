@@ -440,13 +440,14 @@ def _fill_ratio(lat: np.ndarray) -> float:
     hull = cv2.convexHull(lat.astype(np.int32).reshape(-1, 1, 2), clockwise=False).reshape(-1, 2)
     if len(hull) < 3:
         return 0.0
-    gx, gy = np.meshgrid(np.arange(lo[0], hi[0] + 1), np.arange(lo[1], hi[1] + 1))
-    grid = np.stack([gx.ravel(), gy.ravel()], axis=1).astype(np.float64)
-    e0 = hull.astype(np.float64)
-    e1 = np.roll(e0, -1, axis=0)
-    cr = ((e1[:, 0] - e0[:, 0])[None] * (grid[:, 1:2] - e0[:, 1][None])
-          - (e1[:, 1] - e0[:, 1])[None] * (grid[:, 0:1] - e0[:, 0][None]))
-    inside = int(max(np.sum(np.all(cr >= -1e-9, axis=1)), np.sum(np.all(cr <= 1e-9, axis=1))))
+    # lattice points inside or on the hull, by Pick's theorem (integer corners: exact): twice the
+    # area 2A and the boundary points B give I + B = (2A + B + 2) / 2
+    pts = hull.tolist()
+    twice_area = boundary = 0
+    for (xa, ya), (xb, yb) in zip(pts, pts[1:] + pts[:1]):
+        twice_area += xa * yb - xb * ya
+        boundary += math.gcd(abs(xb - xa), abs(yb - ya))
+    inside = (abs(twice_area) + boundary + 2) // 2
     return len(lat) / max(inside, 1)
 
 

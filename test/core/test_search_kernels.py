@@ -198,3 +198,49 @@ def test_box_gaps_and_hits_are_the_numpy_rules():
             & (rects[None, :, 1] < y1[:, None]) & (rects[None, :, 1] + rects[None, :, 3] > y0[:, None]))
     hits[np.arange(len(keep)), keep] = False
     assert np.array_equal(_search_kernels.box_hits(rects, keep, x0, y0, x1, y1), hits) and hits.sum() > 100
+
+
+def _grid_axes_reference(lat):
+    """identify._grid_axes as it was: every candidate's span over every point."""
+    idm = __import__("sys").modules["vps_centroid.identify"]
+    c = np.asarray(lat, np.float64) @ idm._UNIMODULAR_T
+    span = c.max(axis=1) - c.min(axis=1) + 1
+    best = np.lexsort((np.arange(len(c)), idm._UNIMODULAR_WEIGHT, span[:, 0] * span[:, 1]))[0]
+    return c[best].astype(np.int64)
+
+
+def _fill_ratio_reference(lat):
+    """identify._fill_ratio as it was: every grid point tested against every hull edge."""
+    lo, hi = lat.min(axis=0), lat.max(axis=0)
+    if np.any(hi - lo < 1):
+        return 0.0
+    hull = cv2.convexHull(lat.astype(np.int32).reshape(-1, 1, 2), clockwise=False).reshape(-1, 2)
+    if len(hull) < 3:
+        return 0.0
+    gx, gy = np.meshgrid(np.arange(lo[0], hi[0] + 1), np.arange(lo[1], hi[1] + 1))
+    grid = np.stack([gx.ravel(), gy.ravel()], axis=1).astype(np.float64)
+    e0 = hull.astype(np.float64)
+    e1 = np.roll(e0, -1, axis=0)
+    cr = ((e1[:, 0] - e0[:, 0])[None] * (grid[:, 1:2] - e0[:, 1][None])
+          - (e1[:, 1] - e0[:, 1])[None] * (grid[:, 0:1] - e0[:, 0][None]))
+    inside = int(max(np.sum(np.all(cr >= -1e-9, axis=1)), np.sum(np.all(cr <= 1e-9, axis=1))))
+    return len(lat) / max(inside, 1)
+
+
+def test_grid_axes_and_fill_ratio_equal_the_full_scans():
+    idm = __import__("sys").modules["vps_centroid.identify"]
+    rng = np.random.default_rng(5)
+    fills = []
+    for t in range(1500):
+        n = int(rng.integers(1, 120))
+        lat = rng.integers(-10, 14, (n, 2))
+        if t % 5 == 0:
+            lat = np.stack([np.arange(n), 3 * np.arange(n) - 2], 1)        # collinear
+        if t % 3 == 0:                                                       # a sheared grid with holes
+            r, c = np.divmod(np.arange(int(rng.integers(3, 110))), int(rng.integers(2, 12)))
+            lat = np.stack([c, r], 1) @ idm._UNIMODULAR[int(rng.integers(len(idm._UNIMODULAR)))].T
+            lat = lat[rng.random(len(lat)) < 0.9] if len(lat) > 10 else lat
+        assert np.array_equal(idm._grid_axes(lat), _grid_axes_reference(lat))
+        fills.append(idm._fill_ratio(lat))
+        assert fills[-1] == _fill_ratio_reference(lat)
+    assert min(fills) == 0.0 and max(fills) == 1.0
