@@ -66,6 +66,10 @@ ESTIMATORS = ("binary", "weighted", "ellipse")
 # ellipse of axis ratio 0.7 at most 0.85.
 _ROUND = 0.87
 POLARITY_CHOICES = ("bright", "dark", "auto")
+# the full search's compiled kernels (module _search_kernels); False: the numpy path (the tests
+# compare the two)
+_SEARCH_KERNELS = True
+_BGR_WEIGHTS = tuple(np.float32(v) for v in (0.114, 0.587, 0.299))     # image._gray_from_colour's, for bgr8
 
 
 @dataclass(frozen=True)
@@ -530,7 +534,17 @@ def _outer_contours(binary: np.ndarray, holes: bool = True):
     hier = hier[0]
     outer = np.nonzero(hier[:, 3] < 0)[0]
     hole_area = np.zeros(len(contours))
-    if holes:
+    if holes and _SEARCH_KERNELS:
+        from . import _search_kernels
+
+        inner = np.nonzero(hier[:, 3] >= 0)[0]
+        if len(inner):
+            cs = [contours[n] for n in inner.tolist()]
+            lengths = np.fromiter(map(len, cs), np.int64, len(cs))
+            _, areas, _ = _search_kernels.contour_stats(np.concatenate(cs).reshape(-1, 2), np.cumsum(lengths) - lengths,
+                                                        lengths)
+            np.add.at(hole_area, hier[inner, 3], areas)       # in contour order, as the loop below
+    elif holes:
         for n in np.nonzero(hier[:, 3] >= 0)[0]:
             hole_area[hier[n, 3]] += cv2.contourArea(contours[n])
     return [contours[n] for n in outer], hole_area[outer]
@@ -540,6 +554,10 @@ def _levels_batch(hists: np.ndarray, width: float, polarity: str):
     """:func:`_levels_from_histogram` on each row of ``hists`` (T, B) at once: (background,
     foreground, threshold) arrays, NaN where a row has fewer than two levels."""
     hists = np.asarray(hists, np.float64)
+    if _SEARCH_KERNELS:
+        from . import _search_kernels
+
+        return _search_kernels.tile_levels_batch(np.ascontiguousarray(hists), float(width), polarity == "bright")
     t, nb = hists.shape
     total = hists.sum(axis=1, keepdims=True)
     two = np.count_nonzero(hists, axis=1) >= 2
@@ -648,18 +666,33 @@ def _image_levels_fit(tiles, levels: GrayLevels, min_contrast: float) -> bool:
 def _candidates(contours, w_img: int, h_img: int, opts: ExtractOptions, rejected: dict | None):
     """Indices of the contours passing the area, border and circularity filters, the
     bounding boxes (x0, y0, w, h) of all contours, and whether each kept one is plainly round."""
-    rects = np.array(list(map(cv2.boundingRect, contours)), dtype=np.int64).reshape(-1, 4)
+    stats = None
+    if _SEARCH_KERNELS and len(contours):
+        # boxes, areas and perimeters of all outlines in one compiled pass: OpenCV's own numbers
+        # (module _search_kernels)
+        from . import _search_kernels
+
+        lengths = np.fromiter(map(len, contours), np.int64, len(contours))
+        starts = np.cumsum(lengths) - lengths
+        rects, c_area, c_perim = _search_kernels.contour_stats(np.concatenate(contours).reshape(-1, 2), starts,
+                                                               lengths)
+        stats = (c_area.tolist(), c_perim.tolist())
+    else:
+        rects = np.array(list(map(cv2.boundingRect, contours)), dtype=np.int64).reshape(-1, 4)
     box = rects[:, 2] * rects[:, 3]
     size_ok = (box >= opts.min_area_px) & (box * 0.5 <= opts.max_area_px)
     border = ((rects[:, 0] == 0) | (rects[:, 1] == 0) | (rects[:, 0] + rects[:, 2] >= w_img)
               | (rects[:, 1] + rects[:, 3] >= h_img)) if opts.reject_border else np.zeros(len(rects), bool)
     counts = {"area": int((~size_ok).sum()), "border": int((size_ok & border).sum()), "shape": 0}
     keep, roundish = [], []
-    for n in np.nonzero(size_ok & ~border)[0]:
-        c = contours[n]
-        perim = cv2.arcLength(c, True)
+    for n in np.nonzero(size_ok & ~border)[0].tolist():
+        if stats is None:
+            c = contours[n]
+            perim, c_area_n = cv2.arcLength(c, True), cv2.contourArea(c)
+        else:
+            perim, c_area_n = stats[1][n], stats[0][n]
         # pixel-count area of a blob is about its contour polygon's area + perimeter / 2
-        a_pix = cv2.contourArea(c) + 0.5 * perim + 1.0
+        a_pix = c_area_n + 0.5 * perim + 1.0
         if a_pix < opts.min_area_px or a_pix > opts.max_area_px:
             counts["area"] += 1
         else:
@@ -710,6 +743,9 @@ def _recut(gray: np.ndarray, binary: np.ndarray, contours, keep, rects, bright: 
     k = len(kn)
     oy = gap + np.concatenate([[0], np.cumsum(hh + gap)[:-1]])   # each window's first mosaic row
     mh, mw = int(oy[-1] + hh[-1] + gap), int(ww.max() + 2 * gap)
+    if _SEARCH_KERNELS:
+        return _recut_compiled(gray, binary, contours, kn, out, tmap, levels, bright, same, x0, y0, hh, ww, oy,
+                               gap, mh, mw)
     rows = np.arange(int(hh.sum())) - np.repeat(np.cumsum(hh) - hh - oy, hh)   # every window row
     row_win = np.full(mh, -1, np.int64)              # the window of each mosaic row (-1: blank)
     row_win[rows] = np.repeat(np.arange(k), hh)
@@ -774,6 +810,42 @@ def _recut(gray: np.ndarray, binary: np.ndarray, contours, keep, rects, bright: 
     return (out,) + _LevelView.views(tmap, (win_t, t), (win_local, bg), (win_local, fg))
 
 
+def _recut_compiled(gray, binary, contours, kn, out, tmap, levels: GrayLevels, bright: bool, same: float, x0, y0, hh,
+                    ww, oy, gap: int, mh: int, mw: int):
+    """:func:`_recut` after the windows' placement, with the mosaic, the medians and the
+    painting compiled (module _search_kernels) around the same OpenCV morphology: the same
+    result (``test/core/test_search_vectorised.py``)."""
+    from . import _search_kernels
+
+    h, w = gray.shape
+    i64 = [np.asarray(v, np.int64) for v in (y0, x0, hh, ww, oy)]
+    m_gray, m_bin, outside = _search_kernels.recut_mosaic(gray, binary, *i64, gap, mh, mw)
+    shift = np.stack([gap - x0, oy - y0], axis=1).astype(np.int32).reshape(-1, 1, 2)
+    own = np.zeros((mh, mw), np.uint8)
+    # one row of the mosaic crosses one window only, so one fill of all outlines is each one's own fill
+    cv2.drawContours(own, [contours[c] + s for c, s in zip(kn.tolist(), shift)], -1, 1, thickness=-1)
+    k3, k5, k7 = (np.ones((n, n), np.uint8) for n in (3, 5, 7))
+    # erosion as within a window alone: outside the window counts as set (OpenCV's border for erode)
+    eroded = cv2.erode(own | outside, k3)
+    others = cv2.dilate(((m_bin > 0) & (own == 0)).view(np.uint8), k3)
+    levels_n = 256 if gray.dtype == np.uint8 else 0
+    bg, fg, ring_n = _search_kernels.recut_levels(m_gray, own, eroded, others, cv2.dilate(own, k5), outside,
+                                                  i64[4], i64[2], levels_n)
+    use = ring_n >= 8
+    local = use & ((np.abs(bg - levels.background) > same) | (np.abs(fg - levels.foreground) > same))
+    t = np.where(local, 0.5 * (bg + fg), levels.threshold)
+    last_t, last_local, gen = _search_kernels.stamped_maps(h * w)
+    flat, n_of = _search_kernels.recut_paint(m_gray, cv2.dilate(own, k7), others, outside, use, t.astype(np.float64),
+                                             i64[4], i64[2], i64[1], i64[0], gap, w, bright, out.ravel(), last_t, gen)
+    win_t = _PixelWindow(w, _search_kernels.StampedLast(last_t, gen), n_of, 1)
+    win_local = None
+    if local.any():
+        sel = np.nonzero(local[n_of])[0]
+        _search_kernels.last_writer(flat[sel], last_local, gen)
+        win_local = _PixelWindow(w, _search_kernels.StampedLast(last_local, gen), n_of[sel], 1)
+    return (out,) + _LevelView.views(tmap, (win_t, t), (win_local, bg), (win_local, fg))
+
+
 def _window_medians(values: np.ndarray, counts: np.ndarray) -> np.ndarray:
     """(K,) float64: ``np.median`` of each window's ``values`` (grouped by window in order,
     ``counts`` per window; NaN where a window has none): from one histogram per window
@@ -810,11 +882,12 @@ class _PixelWindow:
     """Which window painted each pixel last (-1: none), from :func:`_last_writer`'s result
     and the window of each write."""
 
-    def __init__(self, width: int, last: np.ndarray, window_of_write: np.ndarray):
-        self.width, self.last, self.window_of_write = width, last, window_of_write
+    def __init__(self, width: int, last: np.ndarray, window_of_write: np.ndarray, base: int = 0):
+        # ``base``: the value of ``last`` for the first write (1 from the compiled kernels)
+        self.width, self.last, self.window_of_write, self.base = width, last, window_of_write, base
 
     def __call__(self, ys: np.ndarray, xs: np.ndarray) -> np.ndarray:
-        i = self.last[ys * self.width + xs]
+        i = self.last[ys * self.width + xs] - self.base
         if not len(self.window_of_write):                  # nothing was painted
             return np.full(len(ys), -1, np.int64)
         return np.where(i >= 0, self.window_of_write[np.maximum(i, 0)], -1)
@@ -991,7 +1064,12 @@ def _measure_stack(gray, binary, contours, keep, rects, rk, t_k, fg_k, bg_k, m: 
     k = len(keep)
     t = t_k[:, None, None]
     mk = np.full(k, m)
-    if m > 2 and len(rects) > 1:
+    if m > 2 and len(rects) > 1 and _SEARCH_KERNELS:
+        from . import _search_kernels  # the rule below, compiled
+
+        mk = np.where(_search_kernels.box_gaps(np.ascontiguousarray(rects, np.int64), keep.astype(np.int64))
+                      < 2 * m, 2, m)
+    elif m > 2 and len(rects) > 1:
         # close neighbours (steep tilts, small circles): shrink the margin to 2 px where the
         # gap to the nearest other blob's box is under twice the margin (2 px still keeps the
         # ring clear of the blob's own partly covered edge pixels)
@@ -1017,9 +1095,15 @@ def _measure_stack(gray, binary, contours, keep, rects, rk, t_k, fg_k, bg_k, m: 
         for n in range(k):
             stack[n, : hgt[n], : wid[n]] = gray[y0[n]:y1[n], x0[n]:x1[n]]
     # other contours whose bounding box reaches into a window are masked out of it
-    hits = ((rects[None, :, 0] < x1[:, None]) & (rects[None, :, 0] + rects[None, :, 2] > x0[:, None])
-            & (rects[None, :, 1] < y1[:, None]) & (rects[None, :, 1] + rects[None, :, 3] > y0[:, None]))
-    hits[np.arange(k), keep] = False
+    if _SEARCH_KERNELS:
+        from . import _search_kernels
+
+        hits = _search_kernels.box_hits(np.ascontiguousarray(rects, np.int64), keep.astype(np.int64),
+                                        *(np.asarray(v, np.int64) for v in (x0, y0, x1, y1)))
+    else:
+        hits = ((rects[None, :, 0] < x1[:, None]) & (rects[None, :, 0] + rects[None, :, 2] > x0[:, None])
+                & (rects[None, :, 1] < y1[:, None]) & (rects[None, :, 1] + rects[None, :, 3] > y0[:, None]))
+        hits[np.arange(k), keep] = False
     uniform = bool((hgt == hh).all() and (wid == ww).all())
     valid = None
     if not uniform or hits.any():
@@ -1030,6 +1114,15 @@ def _measure_stack(gray, binary, contours, keep, rects, rk, t_k, fg_k, bg_k, m: 
     if len(hit):
         valid[hit] &= ~_other_blobs(binary, [contours[keep[n]] for n in hit], x0[hit], y0[hit], x1[hit],
                                     y1[hit], hh, ww)
+    if _SEARCH_KERNELS and use_plane and opts.estimator == "weighted" and stack.dtype in (np.uint8, np.uint16) and k:
+        # the compiled kernel: the numpy arithmetic below, in one pass per window (module _search_kernels)
+        from . import _search_kernels
+
+        vmask = valid if valid is not None else np.ones(stack.shape, bool)
+        return _search_kernels.measure_plane(
+            stack, vmask, hgt.astype(np.int64), wid.astype(np.int64), x0.astype(np.float64),
+            y0.astype(np.float64), np.asarray(t_k, np.float64), np.asarray(bg_k, np.float64),
+            np.asarray(fg_k, np.float64), bright, float(m), fill)
     # pixels past the threshold in a window belong to its blob: other blobs' pixels are
     # outside ``valid`` (so no separate bounding-box mask is needed)
     if stack.dtype.kind == "u" and not local and k and np.all(t_k == t_k[0]):
@@ -1112,13 +1205,20 @@ def _other_blobs(binary, contours, x0, y0, x1, y1, hh: int, ww: int) -> np.ndarr
     ``cv2.dilate`` grows every window's other blobs as on the window alone."""
     m = len(contours)
     ch, cw = hh + 1, ww + 1
-    bin_m = np.zeros((m * ch, cw), np.uint8)
-    shifted = []
     shift = np.stack([-x0, np.arange(m) * ch - y0], axis=1).astype(np.int32).reshape(m, 1, 2)
-    for n, (ya, yb, xa, xb) in enumerate(zip(y0.tolist(), y1.tolist(), x0.tolist(), x1.tolist())):
-        a = n * ch
-        bin_m[a:a + yb - ya, : xb - xa] = _window_of(binary, ya, yb, xa, xb)
-        shifted.append(contours[n] + shift[n])
+    if _SEARCH_KERNELS and isinstance(binary, np.ndarray):
+        from . import _search_kernels
+
+        bin_m = _search_kernels.stack_windows(binary, *(np.asarray(v, np.int64) for v in (y0, x0, y1 - y0, x1 - x0)),
+                                              ch, cw)
+        shifted = [c + s for c, s in zip(contours, shift)]
+    else:
+        bin_m = np.zeros((m * ch, cw), np.uint8)
+        shifted = []
+        for n, (ya, yb, xa, xb) in enumerate(zip(y0.tolist(), y1.tolist(), x0.tolist(), x1.tolist())):
+            a = n * ch
+            bin_m[a:a + yb - ya, : xb - xa] = _window_of(binary, ya, yb, xa, xb)
+            shifted.append(contours[n] + shift[n])
     own = np.zeros((m * ch, cw), np.uint8)
     cv2.drawContours(own, shifted, -1, 1, thickness=-1)
     mine = own > 0
@@ -1158,7 +1258,14 @@ def extract(image, options: ExtractOptions | None = None, **overrides) -> Featur
     opts = options or ExtractOptions()
     if overrides:
         opts = replace(opts, **overrides)
-    gray = to_gray(image)
+    if (_SEARCH_KERNELS and isinstance(image, np.ndarray) and image.dtype == np.uint8 and image.ndim == 3
+            and image.shape[2] == 3 and image.size):
+        # BGR (as OpenCV reads files): to_gray's luma in one compiled pass (module _search_kernels)
+        from . import _search_kernels
+
+        gray = _search_kernels.gray_from_colour(image, *_BGR_WEIGHTS)
+    else:
+        gray = to_gray(image)
     polarities = ("bright", "dark") if opts.polarity == "auto" else (opts.polarity,)
     best = None
     hist, width = _histogram(gray)

@@ -419,11 +419,16 @@ def _grid_axes(lat: np.ndarray) -> np.ndarray:
     shortest steps are a row step and a diagonal). Every basis is an integer unimodular
     transform of the grid's; the grid's is the one whose coordinates fill the smallest
     bounding box (exactly rows x cols for a full view). Ties prefer the identity."""
-    # (M, K, 2): lat @ u.T for each u, as float64 products (small integers: exact, and BLAS-fast)
-    c = np.asarray(lat, np.float64) @ _UNIMODULAR_T
+    lat_f = np.asarray(lat, np.float64)
+    # each coordinate is linear in the point, so its extremes are at the hull's corners: the spans
+    # from those alone (the same integers), (M, H, 2) = hull @ u.T for each u (small integers: exact)
+    hull = lat_f
+    if len(lat_f) > 8:
+        hull = cv2.convexHull(np.asarray(lat, np.int32).reshape(-1, 1, 2)).reshape(-1, 2).astype(np.float64)
+    c = hull @ _UNIMODULAR_T
     span = c.max(axis=1) - c.min(axis=1) + 1
     best = np.lexsort((np.arange(len(c)), _UNIMODULAR_WEIGHT, span[:, 0] * span[:, 1]))[0]
-    return c[best].astype(np.int64)
+    return (lat_f @ _UNIMODULAR_T[best]).astype(np.int64)
 
 
 def _fill_ratio(lat: np.ndarray) -> float:
@@ -435,13 +440,14 @@ def _fill_ratio(lat: np.ndarray) -> float:
     hull = cv2.convexHull(lat.astype(np.int32).reshape(-1, 1, 2), clockwise=False).reshape(-1, 2)
     if len(hull) < 3:
         return 0.0
-    gx, gy = np.meshgrid(np.arange(lo[0], hi[0] + 1), np.arange(lo[1], hi[1] + 1))
-    grid = np.stack([gx.ravel(), gy.ravel()], axis=1).astype(np.float64)
-    e0 = hull.astype(np.float64)
-    e1 = np.roll(e0, -1, axis=0)
-    cr = ((e1[:, 0] - e0[:, 0])[None] * (grid[:, 1:2] - e0[:, 1][None])
-          - (e1[:, 1] - e0[:, 1])[None] * (grid[:, 0:1] - e0[:, 0][None]))
-    inside = int(max(np.sum(np.all(cr >= -1e-9, axis=1)), np.sum(np.all(cr <= 1e-9, axis=1))))
+    # lattice points inside or on the hull, by Pick's theorem (integer corners: exact): twice the
+    # area 2A and the boundary points B give I + B = (2A + B + 2) / 2
+    pts = hull.tolist()
+    twice_area = boundary = 0
+    for (xa, ya), (xb, yb) in zip(pts, pts[1:] + pts[:1]):
+        twice_area += xa * yb - xb * ya
+        boundary += math.gcd(abs(xb - xa), abs(yb - ya))
+    inside = (abs(twice_area) + boundary + 2) // 2
     return len(lat) / max(inside, 1)
 
 
