@@ -5,6 +5,7 @@ camera-frame coordinates ``R @ p + t`` (m). Quaternions are (qx, qy, qz, qw), as
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import cv2
@@ -29,7 +30,37 @@ def rotation_about(axis, angle_rad: float) -> np.ndarray:
 def quaternion_from_matrix(r: np.ndarray) -> np.ndarray:
     """(3, 3) rotation -> (4,) unit quaternion (qx, qy, qz, qw) with qw >= 0."""
     m = np.asarray(r, dtype=np.float64)
-    # Shepperd's method via the largest diagonal element (numerically stable)
+    (m00, m01, m02), (m10, m11, m12), (m20, m21, m22) = m.reshape(3, 3).tolist()
+    # Shepperd's method via the largest diagonal element (numerically stable); in Python
+    # floats (a per-frame call: numpy's dispatch on nine numbers cost more than the
+    # arithmetic), the same operations in the same order as the array form
+    # (``_quaternion_from_matrix_np``, the reference in test_geometry); np.trace sums in order
+    tr = (m00 + m11) + m22
+    if not math.isfinite(tr):
+        return _quaternion_from_matrix_np(m)
+    i, best = 0, tr
+    for j, v in ((1, m00), (2, m11), (3, m22)):      # np.argmax: the first of equal maxima
+        if v > best:
+            i, best = j, v
+    if i == 0:
+        s = math.sqrt(1.0 + tr) * 2
+        q = [(m21 - m12) / s, (m02 - m20) / s, (m10 - m01) / s, 0.25 * s]
+    elif i == 1:
+        s = math.sqrt(1.0 + m00 - m11 - m22) * 2
+        q = [0.25 * s, (m01 + m10) / s, (m02 + m20) / s, (m21 - m12) / s]
+    elif i == 2:
+        s = math.sqrt(1.0 + m11 - m00 - m22) * 2
+        q = [(m01 + m10) / s, 0.25 * s, (m12 + m21) / s, (m02 - m20) / s]
+    else:
+        s = math.sqrt(1.0 + m22 - m00 - m11) * 2
+        q = [(m02 + m20) / s, (m12 + m21) / s, 0.25 * s, (m10 - m01) / s]
+    q = np.array(q)
+    q /= math.sqrt(q.dot(q))                           # np.linalg.norm's own sum
+    return q if q[3] >= 0 else -q
+
+
+def _quaternion_from_matrix_np(m: np.ndarray) -> np.ndarray:
+    """``quaternion_from_matrix`` as numpy arrays (non-finite input; the tests' reference)."""
     tr = np.trace(m)
     cands = np.array([tr, m[0, 0], m[1, 1], m[2, 2]])
     i = int(np.argmax(cands))
@@ -132,4 +163,5 @@ class Pose:
     def angle_to(self, other: "Pose") -> float:
         """Rotation angle between two poses (rad)."""
         d = self.rotation.T @ other.rotation
-        return float(np.arccos(np.clip((np.trace(d) - 1) / 2, -1.0, 1.0)))
+        c = ((float(d[0, 0]) + float(d[1, 1])) + float(d[2, 2]) - 1) / 2     # np.trace's order
+        return float(np.arccos(min(max(c, -1.0), 1.0) if c == c else c))    # np.clip; NaN stays NaN

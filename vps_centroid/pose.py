@@ -379,7 +379,7 @@ def estimate_pose(identification, target: Target, camera: CameraModel | None,
             raise ParameterError(f"{len(ids)} ids but {len(raw)} image points")
     if camera is None:
         return PoseEstimate.failed("no camera info", ids)
-    ok = np.all(np.isfinite(raw), axis=1) & (ids >= 0) & (ids < target.count)
+    ok = np.isfinite(raw).all(axis=1) & (ids >= 0) & (ids < target.count)
     ids, raw = ids[ok], raw[ok]
     if len(ids) < opts.min_features:
         return PoseEstimate.failed(f"only {len(ids)} identified features, need {opts.min_features}", ids)
@@ -439,7 +439,6 @@ def estimate_pose(identification, target: Target, camera: CameraModel | None,
         wa = a
         chi2 = float(np.dot(res.ravel(), res.ravel()))
         h = a.T
-    normal = a.T @ wa
     dof = 2 * n - 6
     if opts.sigma_px is not None:
         sigma, source = float(opts.sigma_px), "given"
@@ -448,7 +447,8 @@ def estimate_pose(identification, target: Target, camera: CameraModel | None,
     else:
         sigma, source = float("nan"), "residuals"
     try:
-        ninv = at[2] if at is not None and not distorted else np.linalg.inv(normal)
+        # the normal matrix A^T W A is only formed when the rounds did not leave its inverse
+        ninv = at[2] if at is not None and not distorted else np.linalg.inv(a.T @ wa)
     except np.linalg.LinAlgError:
         return PoseEstimate.failed("pose is unobservable from these features (singular normal matrix)", ids)
     floor = np.zeros((6, 6))
