@@ -307,7 +307,7 @@ class BlockAverager:
         """Add a frame; returns the block's average when the block is full, else None."""
         p = np.asarray(position_m, dtype=np.float64).reshape(3)
         q = np.asarray(quaternion, dtype=np.float64).reshape(4)
-        if not (np.isfinite(p).all() and np.isfinite(q).all()          # np.linalg.norm's own sum:
+        if not (np.isfinite(p).all() and np.isfinite(q).all()          # q.dot(q): np.linalg.norm's sum
                 and math.isclose(math.sqrt(float(q.dot(q))), 1.0, abs_tol=1e-6)):
             raise ParameterError(f"pose must be finite with a unit quaternion, got {p.tolist()}, {q.tolist()}")
         self._pos.append(p)
