@@ -74,10 +74,17 @@ MAGNITUDES = {
     "dropout": [{"offset_y_px": o} for o in (-0.03, -0.1, -0.3)],
     "vibration": [{"sigma_x_px": s, "sigma_y_px": s} for s in (0.002, 0.006, 0.02)],
     "lens_distortion": [{"k1": k} for k in (0.01, 0.03, 0.1)],
+    # the cut-offs at VGA; at another width the same fraction of its pixel rate (LOWPASS_PER_PIXEL_RATE)
     "lowpass": [{"cutoff_hz": c} for c in (6e6, 3e6, 1.5e6)],
     "coherent_noise": [{"amplitude_mv": a, "frequency_hz": 25013.0, "duty": 0.1} for a in (3.0, 10.0, 30.0)],
 }
 SIGNAL = ("lowpass", "coherent_noise")
+#: a cable's cut-off is seen against the pixel rate (its blur in px is ~ f_pixel / (2 pi f_c)):
+#: 6 MHz is half VGA's 12.15 MHz pixel rate but above 320 px's 3.04 MHz Nyquist frequency, so
+#: the matrix's lowpass magnitudes are fractions of the recording's pixel rate (RS-170 active
+#: line, 52.6556 us), the MAGNITUDES values at 640 px: 3 / 1.5 / 0.75 MHz at 320 px
+LOWPASS_PER_PIXEL_RATE = True
+VGA_WIDTH = 640
 PRESETS = ("camera_sync", "board_sync", "external_sync")
 PAIRS = [("line_jitter", "sync_wobble"), ("slow_drift", "dropout"), ("vibration", "lens_distortion"),
          ("line_jitter", "vibration"), ("sync_wobble", "lowpass"), ("coherent_noise", "lowpass"),
@@ -196,6 +203,9 @@ def plan(sample: int | None, seed: int) -> list[dict]:
             s["effects"] = {}
         if s["gen"] == "gen2" and any(n in s["effects"] for n in SIGNAL) and s["res"] == "1080p":
             s["res"] = "VGA"                            # RS-170 line timing: VGA-like widths
+        if LOWPASS_PER_PIXEL_RATE and "lowpass" in s["effects"]:
+            # the same blur in px at every width: cut-off x width / 640 (no random draw)
+            s["effects"]["lowpass"]["cutoff_hz"] *= RESOLUTIONS[s["res"]][0] / VGA_WIDTH
     return specs
 
 

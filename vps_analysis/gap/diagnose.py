@@ -152,9 +152,9 @@ FIT_REPLICAS: int | None = None
 SPATIAL_TOL_PX = 0.002
 
 
-def _u0(name: str) -> float:
+def _u0(name: str, gray_scale: float = 1.0) -> float:
     if name in ("plate_level", "circle_level"):
-        return 0.3
+        return 0.3 * gray_scale              # 0.3 gray (8-bit): a mono16 level is in 1/257 of one
     if name in ("spatial_rms", "radial_coef"):
         return SPATIAL_TOL_PX
     return 0.03 if stat_info(name).log else 0.02
@@ -208,7 +208,7 @@ class GapSpace:
         bb = np.array([[b[k] for k in names] for b in boots])
         var_rep = rb.var(0, ddof=1)
         var_boot = bb.var(0, ddof=1)
-        u0 = np.array([_u0(k) for k in names])
+        u0 = np.array([_u0(k, float(rec.gray_scale)) for k in names])
         self.u = np.sqrt(np.maximum(var_rep, var_boot) * (1 + 1.0 / R) + u0 ** 2)
         self.rec_vec = np.array([self.rec_stats[k] for k in names])
         self.base_vec = rb.mean(0)

@@ -47,6 +47,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 from scipy import optimize
 
+from vps_centroid.errors import RecordingError
 from vps_centroid.extract import ExtractOptions, extract, gray_levels
 from vps_centroid.identify import identify
 from vps_centroid.sim.effects import REGISTRY, CoherentNoise, Gain, GrayNoise, Lowpass, VideoTiming, volts_to_gray
@@ -79,6 +80,9 @@ HARMONICS = 16
 A_REF_MV = 20.0
 #: frame pairs rendered per selection for the pixel model
 PAIRS = 8
+#: pixel statistics measured into the baseline (its levels are the recording's): a signal
+#: effect's model leaves them as the baseline has them
+LEVEL_STATS = ("plate_level", "circle_level")
 
 
 @dataclass(frozen=True)
@@ -305,9 +309,32 @@ def lowpass_minus3db_hz(cutoff_hz: float, width: int, timing: VideoTiming | None
     return minus3db_hz(cutoff_hz, width, timing)
 
 
-def _make_probe(img, target, polarity, estimator):
-    feats = extract(img, ExtractOptions(estimator=estimator, polarity=polarity))
+def _unclipped(level: float, sigma: float, pulse: float, full: float = 255.0) -> float:
+    """Fraction of the pixels at ``level`` (8-bit gray, noise ``sigma``) that a pulse
+    ``pulse`` gray high leaves under full scale: the share of the wave's variance their
+    measured noise holds (1 on a plate at 30; 0.17 for 1.7 gray on circles at 255)."""
+    if sigma <= 0:
+        return 1.0 if level + pulse < full else 0.0
+    return float(0.5 * math.erfc((level + pulse - full) / (sigma * math.sqrt(2.0))))
+
+
+def _scene_gate(sc: Scene) -> float:
+    """The extraction's contrast gate (8-bit levels) for renders of scene ``sc``: the
+    recording passed it at these levels (with :func:`~vps_analysis.gap.measure.measure`'s
+    adaptive gate), so its renders must too; a 20-level scene's histogram modes read 18.7-20.7
+    from frame to frame against the default gate of 20 (the 16-bit table reads 19.98)."""
+    return min(ExtractOptions().min_contrast, 0.5 * abs(sc.circle_level - sc.plate_level))
+
+
+def _make_probe(img, target, polarity, estimator, min_contrast=None):
+    opts = ExtractOptions(estimator=estimator, polarity=polarity)
+    if min_contrast is not None:
+        opts = replace(opts, min_contrast=float(min_contrast))
+    feats = extract(img, opts)
     idn = identify(feats, target, image_size=(img.shape[1], img.shape[0]))
+    if not idn or len(idn.ids) < 4:
+        raise RecordingError(f"the baseline's render of the scene holds {0 if not idn else len(idn.ids)} "
+                             f"identified circles (need 4) for the signal-stage pixel model")
     lv = gray_levels(img, polarity=polarity)
     ids = np.asarray(idn.ids)
     rad = np.sqrt(feats.area[np.asarray(idn.feature_index)] / math.pi)
@@ -341,15 +368,19 @@ class SignalModel:
     def _scene(self) -> Scene:
         return self.baseline.scene
 
-    def _gray(self, var_coh: float) -> GrayNoise:
+    def _gray(self, var_coh: float, pulse_gray: float = 0.0) -> GrayNoise:
+        """The baseline's gray noise less the part the wave put into its measurement:
+        ``var_coh`` at each level, times the fraction of that level's pixels whose pulse
+        (``pulse_gray`` high) stays under full scale (:func:`_unclipped`): circles at 255 clip
+        the pulse away, and their measured noise holds little of it."""
         g = self.baseline.gray_noise
         if var_coh <= 0:
             return g
         sc = self._scene()
         sp = float(g.sigma_at(sc.plate_level))
         sc_ = float(g.sigma_at(sc.circle_level))
-        sp2 = math.sqrt(max(sp * sp - var_coh, 0.0))
-        sc2 = math.sqrt(max(sc_ * sc_ - var_coh, 0.0))
+        sp2 = math.sqrt(max(sp * sp - var_coh * _unclipped(sc.plate_level, sp, pulse_gray), 0.0))
+        sc2 = math.sqrt(max(sc_ * sc_ - var_coh * _unclipped(sc.circle_level, sc_, pulse_gray), 0.0))
         d = sc.circle_level - sc.plate_level
         slope = (sc2 - sp2) / d if abs(d) > 1 else 0.0
         return GrayNoise(sigma_gray=sp2, slope_per_gray=slope, reference_gray=float(np.clip(sc.plate_level, 0, 255)))
@@ -363,7 +394,8 @@ class SignalModel:
     def probe(self):
         if self._probe is None:
             img = self._render([], self.baseline.gray_noise, 1)[0]
-            self._probe = _make_probe(img, self._scene().target, self.polarity, self.baseline.estimator)
+            self._probe = _make_probe(img, self._scene().target, self.polarity, self.baseline.estimator,
+                                      min_contrast=_scene_gate(self._scene()))
         return self._probe
 
     def _pairs(self, sel) -> np.ndarray:
@@ -393,7 +425,7 @@ class SignalModel:
         return a * a * self._table[key]
 
     def _effects(self, sig, phases):
-        out, var = [], 0.0
+        out, var, pulse = [], 0.0, 0.0
         for name, p in sig:
             if name == "lowpass":
                 out.append(Lowpass(cutoff_hz=float(p["cutoff_hz"])))
@@ -402,7 +434,8 @@ class SignalModel:
                                                frequency_hz=float(p["frequency_hz"]), duty=float(p["duty"]),
                                                frame_phases=tuple(float(x) for x in phases), fps=self._scene().fps))
                 var = self.var_coh(p)
-        return out, var
+                pulse = float(volts_to_gray(float(p["amplitude_mv"]) * 1e-3))
+        return out, var, pulse
 
     def _stats(self, imgs, feat_ids):
         pb = self.probe()
@@ -441,12 +474,15 @@ class SignalModel:
         if sel.name not in self._ref:
             self._ref[sel.name] = self._stats(self._render([], self.baseline.gray_noise, 2 * fr.size), feat_ids)
         ref = self._ref[sel.name]
-        eff, var = self._effects(sig, phases)
-        got = self._stats(self._render(eff, self._gray(var), 2 * fr.size), feat_ids)
+        eff, var, pulse = self._effects(sig, phases)
+        got = self._stats(self._render(eff, self._gray(var, pulse), 2 * fr.size), feat_ids)
         out = {}
         gs = float(self.rec.gray_scale)
         for k, v in got.items():
-            if k in ref:
+            # the baseline's plate and circle levels are the recording's, measured with the
+            # effect in it: a wave's mean (duty x pulse: 0.17 gray for 10 mV at 10 %) is in them
+            # already, and adding it again is 120 standard errors of a 16-bit level
+            if k in ref and k not in LEVEL_STATS:
                 out[k] = (flog(k, v, gs) - flog(k, ref[k], gs)) if stat_info(k).log else v - ref[k]
         if len(self._memo) > 64:
             self._memo.clear()
@@ -473,7 +509,7 @@ class SignalModel:
         fx = Simulator(sc, [eff], seed=self.seed)
         # the recording passed the extraction's contrast gate at its own levels; these renders
         # of those levels must too (a 20-level scene read from a 16-bit histogram is 19.98)
-        mc = min(ExtractOptions().min_contrast, 0.5 * abs(sc.circle_level - sc.plate_level))
+        mc = _scene_gate(sc)
         o1 = measure(((k / sc.fps, fr.image) for k, fr in enumerate(fx.run(uq.size))), tgt,
                      estimator=self.baseline.estimator, keep_rows=False, min_contrast=mc)
         o0 = measure(((k / sc.fps, fr.image) for k, fr in enumerate(Simulator(sc, [Gain()], seed=self.seed).run(3))),
@@ -507,6 +543,6 @@ class SignalModel:
         g = self.baseline.gray_noise
         sp = float(g.sigma_at(self._scene().plate_level))
         var = self.var_coh(params)
-        q = 1.0 / 12.0
+        q = 1.0 / 12.0 / float(self.rec.gray_scale) ** 2        # the rounding's variance, 8-bit gray^2
         scale = math.sqrt(max(sp * sp - var, 0.0) + q) / math.sqrt(sp * sp + q)
         return s * D, s * dA, scale

@@ -7,10 +7,13 @@ Exactly one of :data:`VERDICTS`:
 ``explained``
     Effects selected and the held-out gap with them is at the floor (below ``floor_hi``), or
     it falls >= 95 % of the way to the floor with no held-out statistic left beyond 3
-    standard errors.
+    standard errors; either way (when the held-out floor is known) the held-out gap falls
+    >= 90 % of the way to the floor (:data:`CONFIRM_FALL`): the held-out data confirm them.
 ``partly explained``
     Effects selected, they lower the held-out gap, but it stays above the floor: the residual
-    that remains is listed.
+    that remains is listed; or it was near the floor already and falls less than 90 % of the
+    way (an effect seen in its own statistic, e.g. a cable's edge ratio at z 3-5 among ~100
+    statistics, that the held-out data cannot confirm).
 ``unexplained``
     The gap is above the floor and no catalogue effect fits; where it lies is listed.
 ``cannot tell``
@@ -33,6 +36,10 @@ VERDICTS = ("explained", "partly explained", "no gap", "unexplained", "cannot te
 #: statistic stays beyond 3 standard errors: what is left is the fitted parameters' own
 #: uncertainty spread over the statistics, not a missing effect
 EXPLAINED_FALL = 0.95
+#: explained only when the held-out gap falls at least this far toward the floor (a held-out
+#: gap already near the floor_hi before the effects, falling a third of the way, is the
+#: noise of ~100 statistics, not a confirmation)
+CONFIRM_FALL = 0.9
 
 
 def decide(selected, heldout_before: float, heldout_after: float, heldout_floor_hi: float,
@@ -42,12 +49,14 @@ def decide(selected, heldout_before: float, heldout_after: float, heldout_floor_
         return "cannot tell"
     if not selected:
         return "no gap" if heldout_before <= heldout_floor_hi else "unexplained"
-    if heldout_after <= heldout_floor_hi:
+    if heldout_floor is None:
+        return "explained" if heldout_after <= heldout_floor_hi else "partly explained"
+    fall = (heldout_before - heldout_after) / (heldout_before - heldout_floor) \
+        if heldout_before > heldout_floor else 0.0
+    if fall < CONFIRM_FALL:
+        return "partly explained"
+    if heldout_after <= heldout_floor_hi or (fall >= EXPLAINED_FALL and not remaining):
         return "explained"
-    if heldout_floor is not None and heldout_before > heldout_floor and not remaining:
-        fall = (heldout_before - heldout_after) / (heldout_before - heldout_floor)
-        if fall >= EXPLAINED_FALL:
-            return "explained"
     return "partly explained"
 
 
