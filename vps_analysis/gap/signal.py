@@ -312,7 +312,7 @@ def lowpass_minus3db_hz(cutoff_hz: float, width: int, timing: VideoTiming | None
 def _unclipped(level: float, sigma: float, pulse: float, full: float = 255.0) -> float:
     """Fraction of the pixels at ``level`` (8-bit gray, noise ``sigma``) that a pulse
     ``pulse`` gray high leaves under full scale: the share of the wave's variance their
-    measured noise holds (1 on a plate at 30; 0.17 for 1.7 gray on circles at 255)."""
+    measured noise holds (1 on a plate at 30; 0.03 for 1.7 gray on circles at 255)."""
     if sigma <= 0:
         return 1.0 if level + pulse < full else 0.0
     return float(0.5 * math.erfc((level + pulse - full) / (sigma * math.sqrt(2.0))))
