@@ -87,18 +87,29 @@ def _screen(zs, fc):
                    f"constant x delay is absorbed by the pose fit)")
 
 
+#: the cut-off's search range and start, in units of the pixel rate (a cable's blur is about
+#: f_pixel / (2 pi f_c) px): 1/60 (0.2 MHz at 640 px, far below any video bandwidth) to 1 (no
+#: visible effect: the filter passes 99.8 % of each pixel's step), from 0.41 (5 MHz at 640 px).
+#: A range fixed in Hz (0.2-60 MHz) was mostly plateau at 320 px (6.08 MHz pixel rate), and
+#: the search could stop there (matrix row 68: 3.21 MHz for a 1.5 MHz cable)
+CUTOFF_RANGE_PER_PIXEL_RATE = (1.0 / 60.0, 1.0)
+CUTOFF_START_PER_PIXEL_RATE = 5.0e6 / (640 / 52.6556e-6)
+
+
 def _fit(fc):
     """The cut-off only (cable_length_m is its 5e8 / L rule): a bounded 1-D search of log f_c
-    with -3 dB between 0.2 MHz (far below any video bandwidth) and 60 MHz (no visible effect),
-    each step rendering a few frame pairs through the simulator."""
+    over :data:`CUTOFF_RANGE_PER_PIXEL_RATE` of the recording's pixel rate, each step
+    rendering a few frame pairs through the simulator."""
     width = fc.width
+    fp = VideoTiming().pixel_rate_hz(width)
+    lo, hi = (math.log(k * fp) for k in CUTOFF_RANGE_PER_PIXEL_RATE)
 
     def unpack(v):
         c = float(math.exp(v[0]))
         # the filter it gives at this pixel rate has its -3 dB point at minus3db_hz
         return {"cutoff_hz": c, "cable_length_m": 5.0e8 / c, "minus3db_hz": minus3db_hz(c, width)}
-    return FitPlan(np.array([math.log(5e6)]), unpack, method="bounded", bounds=(math.log(2e5), math.log(6e7)),
-                   options={"xatol": 0.02, "maxiter": 22})
+    return FitPlan(np.array([math.log(CUTOFF_START_PER_PIXEL_RATE * fp)]), unpack, method="bounded",
+                   bounds=(lo, hi), options={"xatol": 0.02, "maxiter": 22})
 
 
 def _words(p):
