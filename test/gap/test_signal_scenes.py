@@ -111,3 +111,38 @@ def test_matrix_lowpass_cut_offs_are_fractions_of_the_pixel_rate():
         assert s["effects"]["lowpass"]["cutoff_hz"] < 0.5 * w / 52.6556e-6      # under Nyquist
     assert {s["id"]: s["effects"]["lowpass"]["cutoff_hz"] for s in lp if s["id"] in (39, 28)} == \
         {39: pytest.approx(1.5e6), 28: pytest.approx(3.0e6)}
+
+
+def test_lowpass_cut_off_at_320_px_fitted_over_the_pixel_rates_range():
+    """A 0.75 MHz cable at 320 px (the matrix's 3x magnitude there: 1.5 MHz at 640 px). The
+    fit's 1-D search now runs over 1/60-1 of the pixel rate (0.10-6.08 MHz here); fixed at
+    0.2-60 MHz, most of it was a plateau where the filter does nothing at 6.08 MHz pixel
+    rate (row 68 stopped at 3.21 MHz for a 1.5 MHz cable). The pixel model's edge ratio,
+    minimised over the plan's range as the diagnosis does, gives the cut-off within 15 %."""
+    from scipy import optimize
+
+    from vps_centroid.sim.effects import Lowpass
+    from vps_centroid.sim.effects.lowpass import GAP
+
+    sc = Scene.stationary(radius_px=9.0, width=320, height=240, offset_px=(0.27, -0.13), plate_level=30,
+                          circle_level=220)
+    fx = [GrayNoise(sigma_gray=0.9)]
+    rec = _obs([f.image for f in Simulator(sc, fx + [Lowpass(cutoff_hz=0.75e6)], seed=6).run(8)], sc)
+    bl = make_baseline(rec, sc.camera, sc.target)
+    base = _obs([f.image for f in Simulator(bl.scene, [bl.gray_noise], seed=7).run(8)], bl.scene)
+    sm = SignalModel(rec, bl, None)
+    sel = Selection(((0, 8),), tuple(range(len(rec.ids))), "all")
+    got = float(np.nanmean(rec.pix["edge_ratio"]))
+    b0 = float(np.nanmean(base.pix["edge_ratio"]))
+
+    class _Fc:
+        width = 320
+    plan = GAP.fit(_Fc())
+    lo, hi = plan.bounds
+    assert math.exp(hi) == pytest.approx(320 / 52.6556e-6) and math.exp(lo) == pytest.approx(320 / 52.6556e-6 / 60)
+
+    def obj(v):
+        p = plan.unpack([v])
+        return (b0 + sm.pixel_delta([("lowpass", {"cutoff_hz": p["cutoff_hz"]})], sel)["edge_ratio"] - got) ** 2
+    r = optimize.minimize_scalar(obj, bounds=plan.bounds, method="bounded", options=plan.options)
+    assert abs(math.exp(r.x) / 0.75e6 - 1) < 0.15, math.exp(r.x)
