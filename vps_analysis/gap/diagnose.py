@@ -106,7 +106,7 @@ from .measure import PIXEL_STATS, Observations
 from .modes import decompose, mode_sentence
 from .proxy import Proxy
 from .signal import WAVE_RANGE_HZ, SignalModel, estimate_wave
-from .signature import Selection, band_periods_s, blocks_of, signature, stat_info
+from .signature import Selection, _spatial, band_periods_s, blocks_of, signature, stat_info
 from .verdict import decide, sentence
 
 __all__ = ["GapSpace", "Diagnosis", "diagnose", "SPLITS", "FitContext"]
@@ -546,7 +546,9 @@ class FitContext:
     ``interval(t, v, step)`` (direct estimators), ``no_alias(periods)`` (a coherent wave's
     frame aliases removed), ``rec_stat(k)`` / ``base_stat(k)`` (statistic ``k`` of the
     recording / mean baseline on the fit selection, in the signature's units; ``base_stat_all``
-    over everything), ``zt(k)`` (``"k z = ..."`` for texts), ``find_wave()``.
+    over everything), ``zt(k)`` (``"k z = ..."`` for texts), ``find_wave()``, ``log_se(name,
+    params, key)`` (a chosen effect's parameter's standard error in log, for the cannot-tell
+    rules; ``chosen``: the chosen effects).
     """
 
     cycles_per_block = None   # set below (module constants defined later)
@@ -555,7 +557,7 @@ class FitContext:
     wave_range_hz = WAVE_RANGE_HZ
 
     def __init__(self, ctx, rec: Observations, fps: float, split: str | None = None, zs=None, n_blocks=None,
-                 fits=()):
+                 fits=(), fixed=()):
         self._ctx, self.rec, self.fps = ctx, rec, fps
         self.duration_s = rec.t_s[-1] + 1.0 / fps
         self.n_frames, self.t_s = rec.n_frames, rec.t_s
@@ -564,13 +566,68 @@ class FitContext:
         self.n_blocks = n_blocks
         self.block_s = ctx.sel["all"].block_len / fps
         self.wobble_periods_s = [float(f.params["period_s"]) for f in fits if _role(f.name) == "wobble"]
+        #: the chosen effects (name, params), for a cannot-tell rule's standard errors (:meth:`log_se`)
+        self.chosen = [(f.name, f.params) for f in fits if getattr(f, "selected", False)]
         if split is not None:
             self._fit = ctx.spaces[f"{split}_fit"]
-            # residual common mode of the recording minus the mean model (for direct estimates)
+            # residual common mode of the recording (for direct estimates), less the common mode
+            # of the fixed effects that are known time series (:func:`_known_cm`: a dropout's step
+            # left in would read as a 25 s sync wobble in y)
             self.cm, self.t, self.blk = _cm(rec, self._fit.sel)
             self.cm_all, self.t_all, _ = _cm(rec, ctx.sel["all"])
+            known = _known_cm(ctx, fixed, f"{split}_fit")
+            if known is not None:
+                self.cm = self.cm - known
+                self.cm_all = self.cm_all - _known_cm(ctx, fixed, "all")
             self.features = self._fit.sel.features
         self.cycles_per_block, self.tau_per_block = CYCLES_PER_BLOCK, TAU_PER_BLOCK
+        self.screen_z = SCREEN_Z
+
+    screen_z = None
+
+    @property
+    def camera(self) -> CameraModel:
+        return self._ctx.spaces["all"].camera
+
+    @property
+    def target(self) -> Target:
+        return self._ctx.spaces["all"].target
+
+    @property
+    def pose(self):
+        """The baseline's pose (the target as the recording sees it)."""
+        return self._ctx.baseline.pose
+
+    def spatial_rms(self, xy, ids, target=None) -> float:
+        """The ``spatial_rms`` statistic (residual after a pose fit, px) of mean positions
+        ``xy`` (K, 2) of ``target``'s features ``ids`` (the recording's target by default)."""
+        return _spatial(np.asarray(xy, dtype=np.float64), np.asarray(ids), self.camera,
+                        self.target if target is None else target)[0]
+
+    def u_all(self, k) -> float:
+        """Standard error of statistic ``k`` over the whole recording (NaN when not measured)."""
+        s_all = self._ctx.spaces["all"]
+        return float(s_all.u[s_all.names.index(k)]) if k in s_all.names else float("nan")
+
+    def log_se(self, name: str, params: dict, key: str, step: float = 0.3) -> float:
+        """Standard error of ``log(params[key])`` of the chosen effect ``name`` from the
+        curvature of its fit selection's gap (the other chosen effects fixed), taking the
+        recording's own sampling noise as one unit of z per statistic (as :func:`_tie` does):
+        with N statistics, N times the gap is a chi-square and its rise by 1 is one standard
+        error, ``se = sqrt(2 / (N G''))``. The other parameters are held at their fitted
+        values (a conditional standard error). NaN when the curvature is not positive."""
+        sp = self._ctx.spaces.get(f"{_split(name)}_fit")
+        if sp is None:
+            return float("nan")
+        fixed = [(n, p) for n, p in self.chosen if n != name]
+        v0 = float(params[key])
+        if not v0 > 0:
+            return float("nan")
+        g = [sp.gap(fixed + [(name, {**params, key: v0 * math.exp(k * step)})]) for k in (-1, 0, 1)]
+        curv = (g[0] - 2 * g[1] + g[2]) / (step * step)
+        if not curv > 0:
+            return float("nan")
+        return float(math.sqrt(2.0 / (len(sp.names) * curv)))
 
     sine_fit = staticmethod(lambda t, v, periods, blocks=None: _sine_fit(t, v, periods, blocks))
     amp_at = staticmethod(lambda t, v, T, blocks=None: _amp_at(t, v, T, blocks))
@@ -653,7 +710,7 @@ def _fit_effect(name, ctx: _Ctx, fixed, rec: Observations, fps, progress):
     module's ``GAP.fit`` gives the initial guess, bounds and free parameters."""
     gm = _gm(name)
     sp_fit = ctx.spaces[f"{gm.split}_fit"]
-    plan = gm.fit(FitContext(ctx, rec, fps, gm.split))
+    plan = gm.fit(FitContext(ctx, rec, fps, gm.split, fixed=fixed))
     x0, unpack = np.asarray(plan.x0, dtype=np.float64), plan.unpack
 
     def obj(v):
@@ -730,6 +787,23 @@ def _fixed_cm(ctx, fixed, key: str = "all") -> np.ndarray:
         c = np.concatenate(cms)
         out = c if out is None else out + c
     return out / len(sp.reps)
+
+
+def _known_cm(ctx, fixed, key: str):
+    """The common mode (F_sel, 2) px of those ``fixed`` effects whose displacement is the same
+    in every replica (a known time series: a dropout's step at its fitted start), on selection
+    ``key``; None when there is none. An effect drawn afresh in each replica (a vibration, a
+    wobble or drift of random phase) is a model of the statistics, not of this recording's
+    time series: its replicas' mean is no estimate of what it put in the recording."""
+    pxs = ctx.spaces["all"].proxies
+    known = []
+    for n, p in fixed:
+        if _kind(n) == "signal":
+            continue
+        d0 = pxs[0].displacement(n, p)
+        if all(np.array_equal(d0, px.displacement(n, p)) for px in pxs[1:3]):
+            known.append((n, p))
+    return _fixed_cm(ctx, known, key) if known else None
 
 
 def _harmonics(ctx, period_s: float, fixed=()) -> tuple[np.ndarray, np.ndarray, float]:
@@ -943,6 +1017,25 @@ CYCLES_PER_BLOCK = 2.0
 TAU_PER_BLOCK = 0.1
 
 
+def _held_shows(name: str, fixed, ctx) -> bool:
+    """Does the held-out data of effect ``name``'s split hold something the ``fixed`` effects
+    leave to explain, so that a lower held-out gap with it confirms it? Its gap given ``fixed``
+    above its ``floor_hi``, or one of the statistics the effect moves (``GAP.stats``) beyond
+    ``SCREEN_Z`` there. Without either, a held-out gap that falls is the held-out data's own
+    scatter (an effect fitted to what a first one's model leaves in the fit half: a vibration
+    of 0.0002 px soaking up a dropout's ramps the box leaves, the held-out blocks without the
+    event): the effect is not confirmed. Signal-stage effects have their own rule (their own
+    statistic standing out, ``standing``)."""
+    if not fixed or _kind(name) == "signal":
+        return True
+    held = ctx.spaces[f"{_split(name)}_held"]
+    if held.gap(list(fixed)) > held.floor_hi:
+        return True
+    z = held.z(held.model_vec(list(fixed)))
+    stats = _gm(name).stats
+    return bool(any(abs(v) > SCREEN_Z for k, v in zip(held.names, z) if math.isfinite(v) and k.startswith(stats)))
+
+
 def _cannot_tell(chosen, effects, ctx, fps, n_blocks, zs, candidates, above_floor, zs_left=None) -> list:
     """What this recording is too short (or has too few features) to tell apart.
 
@@ -983,6 +1076,22 @@ def _cannot_tell(chosen, effects, ctx, fps, n_blocks, zs, candidates, above_floo
     return out
 
 
+def _unseen_items(ctx, fps, n_blocks, zs, chosen) -> list:
+    """``cannot tell`` items of an otherwise unexplained recording: the effects whose module's
+    ``GAP.unseen`` says these features cannot show what matters of them."""
+    fc = FitContext(ctx, ctx.rec, fps, None, zs, n_blocks, chosen)
+    out = []
+    for name, g in REGISTRY.items():
+        if g is None or g.unseen is None or name in [e.name for e in chosen]:
+            continue
+        item = g.unseen(fc)
+        if item:
+            item = dict(item)
+            item.pop("seconds", None)
+            out.append({**item, "frames_needed": float("nan"), "seconds_needed": float("nan")})
+    return out
+
+
 def _tie_items(ties, selected_names, fps, n_frames) -> list:
     """``cannot tell`` items of the ties still standing (the chosen effect kept)."""
     out, seen = [], set()
@@ -1001,6 +1110,71 @@ def _tie_items(ties, selected_names, fps, n_frames) -> list:
             item.update(frames_needed=n, seconds_needed=n / fps)
         out.append(item)
     return out
+
+
+def _held_key(selected) -> tuple[str, str]:
+    """(held-out space key, split name) of a combination: its effects' splits (odd time blocks
+    x held-out features when it mixes the two)."""
+    splits = {_split(n) for n, _ in selected}
+    if splits == {"time", "features"}:
+        return "both_held", "time+features"
+    if splits:
+        key = f"{splits.pop()}_held"
+        return key, key.split("_")[0]
+    return "time_held", "time"
+
+
+def _prune(chosen, selected, cur, fit_eval, flagged, s_all, ctx, fits, zs, n_blocks, gap0):
+    """Backward elimination of an effect the recording cannot tell (its module's
+    ``GAP.cannot_tell`` holds for its fit). Chosen first because it lowered the gap most (a
+    vibration moves both axes, a dropout only y), it may carry what identifiable effects
+    explain: the others are refitted without it (each order of them: the first given the
+    rest as far as fitted, then once more given the others) and the effect is dropped when
+    that combination's gap and held-out gap (on the combination's own held-out split) are no
+    higher than with it."""
+    rec = ctx.rec
+    for e in list(chosen):
+        rule = _gm(e.name).cannot_tell
+        if rule is None or len(chosen) < 2:
+            continue
+        fc = FitContext(ctx, rec, rec.fps, None, zs, n_blocks, chosen)
+        if not rule(e.params, fc):
+            continue
+        rest = [c.name for c in chosen if c is not e]
+        best = None
+        for order in ([rest] if len(rest) < 2 else [rest, rest[::-1]]):
+            got = {}
+            for n in order:
+                fixed = [(m, got[m].params) for m in order if m in got]
+                got[n] = fit_eval(n, fixed, s_all.gap(fixed))
+            # once more each given the others (the first was fitted alone)
+            for n in order[:-1] if len(order) > 1 else []:
+                fixed = [(m, got[m].params) for m in order if m != n]
+                again = fit_eval(n, fixed, s_all.gap(fixed))
+                if not flagged(again):
+                    got[n] = again
+            if any(flagged(x) for x in got.values()):
+                continue
+            combo = [(n, got[n].params) for n in rest]
+            g = s_all.gap(combo)
+            if best is None or g < best[0]:
+                best = (g, combo, got)
+        if best is None:
+            continue
+        g, combo, got = best
+        held = ctx.spaces[_held_key(combo)[0]]
+        if not (g <= cur and held.gap(combo) <= held.gap(selected)):
+            continue
+        e.selected = False
+        fits[e.name] = e
+        chosen = [got[c.name] for c in chosen if c is not e]
+        for c in chosen:
+            c.selected = True
+            c.note = (c.note + "; " if c.note else "") + f"refitted without {e.name} (which the recording " \
+                "cannot tell, and the others explain as well)"
+            fits[c.name] = c
+        selected, cur = combo, g
+    return chosen, selected, cur
 
 
 def _line_first(chosen, selected, cur, fit_eval, flagged, s_all, ctx, fits):
@@ -1204,7 +1378,8 @@ def _diagnose(rec, baseline, camera, target, *, replicas, n_blocks, seed, progre
         best = usable[0]
         if _role(best.name):
             best = _periodic_choice(best, usable, ctx, selected)
-        ok = (cur - best.gap_after >= 0.3 * (cur - floor) and best.heldout_gap_after < best.heldout_gap_before)
+        ok = (cur - best.gap_after >= 0.3 * (cur - floor) and best.heldout_gap_after < best.heldout_gap_before
+              and _held_shows(best.name, selected, ctx))
         if ok:
             # any other candidate that would be accepted too and fits the held-out data as well
             # (a wobble / drift pair is left to the physics re-check after the selection)
@@ -1225,7 +1400,8 @@ def _diagnose(rec, baseline, camera, target, *, replicas, n_blocks, seed, progre
                 combo = [(e.name, e.params) for e in kept] + [(cand.name, cand.params)]
                 g = s_all.gap(combo)
                 held_c = ctx.spaces[f"{_split(cand.name)}_held"]
-                if cur - g >= 0.3 * (cur - floor) and held_c.gap(combo) < held_c.gap(selected):
+                if cur - g >= 0.3 * (cur - floor) and held_c.gap(combo) < held_c.gap(selected) \
+                        and _held_shows(cand.name, selected, ctx):
                     for e_old, e_new in zip(chosen, kept):
                         e_old.selected = False
                         e_new.selected = True
@@ -1255,7 +1431,8 @@ def _diagnose(rec, baseline, camera, target, *, replicas, n_blocks, seed, progre
                     if not flagged(e):
                         trial.append(e)
                 trial.sort(key=lambda e: e.gap_after)
-                if trial and trial[0].gap_after < 0.8 * cur and trial[0].heldout_gap_after < trial[0].heldout_gap_before:
+                if trial and trial[0].gap_after < 0.8 * cur and trial[0].heldout_gap_after < trial[0].heldout_gap_before \
+                        and _held_shows(trial[0].name, others, ctx):
                     new = trial[0]
                     # polish the kept effects given the newcomer
                     kept = []
@@ -1280,6 +1457,10 @@ def _diagnose(rec, baseline, camera, target, *, replicas, n_blocks, seed, progre
     # small); refit the wobble without the vibration, then the vibration given it, and keep
     # that order when the combination fits at least as well
     chosen, selected, cur = _line_first(chosen, selected, cur, fit_eval, flagged, s_all, ctx, fits)
+    # an effect the recording cannot tell (its cannot-tell rule holds: a correlation time as
+    # long as a block) may be carrying what the others explain (a slow vibration soaking up a
+    # dropout's step): dropped when the others, refitted without it, fit as well
+    chosen, selected, cur = _prune(chosen, selected, cur, fit_eval, flagged, s_all, ctx, fits, zs, n_blocks, gap0)
     # physics re-check of a chosen periodic effect against the other role, given the other
     # chosen effects (in the round it was chosen, a dropout's step in y not yet fitted can read
     # as a y component): when the two fit equally, the physics decides, or nothing does
@@ -1316,14 +1497,7 @@ def _diagnose(rec, baseline, camera, target, *, replicas, n_blocks, seed, progre
             ties.append((e.name, alt.name, d_, s_, need_, True))
             fits.setdefault(alt.name, alt)
     effects = chosen + sorted([e for n, e in fits.items() if not e.selected], key=lambda e: e.gap_after)
-    splits = {_split(n) for n, _ in selected}
-    if splits == {"time", "features"}:
-        key, split_name = "both_held", "time+features"
-    elif splits:
-        key = f"{splits.pop()}_held"
-        split_name = key.split("_")[0]
-    else:
-        key, split_name = "time_held", "time"
+    key, split_name = _held_key(selected)
     held = ctx.spaces[key]
     hb, ha = held.gap([]), held.gap(selected)
     unexplained = bool(ha > held.floor_hi)
@@ -1339,6 +1513,11 @@ def _diagnose(rec, baseline, camera, target, *, replicas, n_blocks, seed, progre
         _cannot_tell(chosen, effects, ctx, fps, n_blocks, zs, candidates, gap0 > floor_hi,
                      zs_left=dict(zip(s_all.names, s_all.z(s_all.model_vec(selected)))))
     verdict = decide(selected, hb, ha, held.floor_hi, cannot, heldout_floor=held.floor, remaining=remaining_z)
+    if verdict == "unexplained":
+        # an effect these features cannot show (a lens on a 3x3 target) is not excluded
+        cannot = _unseen_items(ctx, fps, n_blocks, zs, chosen)
+        if cannot:
+            verdict = decide(selected, hb, ha, held.floor_hi, cannot, heldout_floor=held.floor, remaining=remaining_z)
     unexplained = verdict in ("unexplained", "partly explained")
     modes, mode_text = {}, ""
     if unexplained:

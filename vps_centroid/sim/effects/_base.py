@@ -232,6 +232,10 @@ class GapModel:
     cannot_tell : callable(fit, fc) -> dict or None, optional
         What a recording this short cannot tell apart for a fit of this effect (``effects``,
         ``reason``, ``seconds_needed``).
+    unseen : callable(fc) -> dict or None, optional
+        When the recording is otherwise ``unexplained``: what of this effect its features
+        cannot show (``effects``, ``reason`` with the smallest magnitude they show and what
+        would do, ``seconds``: NaN), or None when they show what matters of it.
     screen : callable(zs, fc) -> (bool, str), optional
         A screening rule of its own (signal effects): (candidate?, the reason when not).
     not_fitted : str
@@ -259,6 +263,7 @@ class GapModel:
     periodic: str = ""
     min_features_per_split: int = 0
     cannot_tell: Callable | None = None
+    unseen: Callable | None = None
     screen: Callable | None = None
     not_fitted: str = ""
     words: Callable | None = None

@@ -7,6 +7,7 @@ from dataclasses import dataclass
 from typing import ClassVar
 
 import numpy as np
+from scipy import optimize
 
 from ._base import Effect, FitPlan, GapModel, check, check_amplitude_kind
 
@@ -59,18 +60,60 @@ class SlowDrift(Effect):
 
 
 # -- gap diagnosis ------------------------------------------------------------------------
+#: the period is refined within this fraction of the sine search's, with the waveform's 3rd
+#: harmonic fitted beside the fundamental
+REFINE = 0.15
+
+
+def _refine(t, v, blk, P0):
+    """(period, its relative standard error) of a drift of period near ``P0`` in ``v``: least
+    squares of a fundamental and its 3rd harmonic (a tape transport's drift need not be a
+    sine: the second generator's is a triangle, whose 3rd harmonic pulls a sine's period 7 %
+    off when the recording holds 1.5 cycles and 25 s blocks lose their means) plus one offset
+    per time block, the period searched within ``REFINE`` of ``P0`` (so a sine's own period
+    stays, not its third multiple). The standard error is Gauss-Newton's from the residual
+    (taken as white)."""
+    def design(T):
+        w = 2 * math.pi / T
+        return np.concatenate([np.stack([f(k * w * t) for k in (1, 3) for f in (np.sin, np.cos)], 1), blk], 1)
+
+    def rss(T):
+        A = design(T)
+        c, *_ = np.linalg.lstsq(A, v, rcond=None)
+        return float(np.sum((v - A @ c) ** 2)), c
+    grid = np.geomspace((1 - REFINE) * P0, (1 + REFINE) * P0, 41)
+    k = int(np.argmin([rss(T)[0] for T in grid]))
+    r = optimize.minimize_scalar(lambda T: rss(T)[0], bounds=(grid[max(k - 1, 0)], grid[min(k + 1, 40)]),
+                                 method="bounded", options={"xatol": 1e-5 * P0})
+    P = float(r.x)
+    s2, c = rss(P)
+    h = 1e-4 * P
+    J = (design(P + h) @ c - design(P - h) @ c) / (2 * h)          # d model / d period
+    A = design(P)
+    # the period's standard error with the linear coefficients profiled out
+    q, _ = np.linalg.qr(A)
+    Jp = J - q @ (q.T @ J)
+    dof = max(v.size - A.shape[1] - 1, 1)
+    jj = float(Jp @ Jp)
+    se = math.sqrt(s2 / dof / jj) if jj > 0 else float("inf")
+    return P, se / P
+
+
 def _fit(fc):
     """Period from a sine search of the x common mode (2.5 frames to 4x the recording),
-    fixed; log amplitude fitted. A period longer than the recording is a trend (noted)."""
+    refined with the waveform's 3rd harmonic (:func:`_refine`), fixed; log amplitude fitted.
+    A period longer than the recording is a trend (noted)."""
     periods = fc.no_alias(np.geomspace(2.5 / fc.fps, 4 * fc.duration_s, 500))
     P, a, _ = fc.sine_fit(fc.t, fc.cm[:, 0], periods, fc.blk)
+    P, rel_se = _refine(fc.t, fc.cm[:, 0], fc.blk, P)
     note = ""
     if P > fc.duration_s:
         note = (f"fitted period {P:.3g} s is longer than the recording ({fc.duration_s:.3g} s): a trend, not a "
                 f"visible periodic drift (warm-up drift or a longer period)")
 
     def unpack(v):
-        return {"amplitude_px": float(math.exp(v[0])), "period_s": float(P), "amplitude_kind": "peak"}
+        return {"amplitude_px": float(math.exp(v[0])), "period_s": float(P), "amplitude_kind": "peak",
+                "period_rel_se": float(rel_se)}
     return FitPlan(np.log([max(a, 1e-4)]), unpack, note=note)
 
 

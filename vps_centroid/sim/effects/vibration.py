@@ -169,13 +169,28 @@ def _fit(fc):
     return FitPlan(x0, unpack, options=opts)
 
 
+#: the correlation time counts as beyond a tenth of a block only when it is this many of its
+#: standard errors (the fit's, :meth:`FitContext.log_se`) beyond it: board_sync's 1.2 s fits
+#: 1.7-2.6 s from recording to recording, against a threshold of 2.5 s at 1,500 frames
+TAU_SE_Z = 2.0
+
+
 def _cannot_tell(params, fc):
-    """A random motion's correlation time must be well inside a block."""
+    """A random motion's correlation time must be well inside a block: ``cannot tell`` when
+    the fitted tau is beyond ``fc.tau_per_block`` of a block by more than ``TAU_SE_Z`` of its
+    standard errors (a tau the data holds within reach of the threshold is not a slow motion
+    the recording shows)."""
     tau = float(params["correlation_time_s"])
-    if not (tau > fc.tau_per_block * fc.block_s and 1.0 - float(params.get("white_fraction", 0.0)) > 0.2):
+    lim = fc.tau_per_block * fc.block_s
+    if not (tau > lim and 1.0 - float(params.get("white_fraction", 0.0)) > 0.2):
         return None
+    se = fc.log_se("vibration", params, "correlation_time_s") if hasattr(fc, "log_se") else float("nan")
+    lo = tau * math.exp(-TAU_SE_Z * se) if math.isfinite(se) else tau
+    if not lo > lim:
+        return None
+    band = f" (within {TAU_SE_Z:g} standard errors: >= {lo:.3g} s)" if math.isfinite(se) else ""
     return {"effects": ["vibration", "sync_wobble", "slow_drift"],
-            "reason": f"a slow whole-frame motion (correlation time {tau:.3g} s against "
+            "reason": f"a slow whole-frame motion (correlation time {tau:.3g} s{band} against "
                       f"{fc.block_s:.3g} s time blocks): random vibration, a sync wobble of a "
                       f"period this long and a drift look alike here",
             # blocks long enough for tau, and for cycles_per_block cycles of the period that
