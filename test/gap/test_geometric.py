@@ -140,3 +140,10 @@ def test_a_dropouts_step_is_removed_from_the_common_mode_a_random_effect_is_not(
     cm = _known_cm(ctx, [("dropout", {}), ("vibration", {})], "all")
     want = np.concatenate([step[a:b, 0] - step[a:b, 0].mean(0) for a, b in sel.blocks])
     assert np.allclose(cm, want)
+
+
+@pytest.mark.parametrize("rc,name", [((3, 3), "3x3"), ((6, 6), "6x6"), ((8, 10), "10x8")])
+def test_the_lens_limit_per_target_size_falls_as_one_over_the_radius(rc, name):
+    for r in (6.0, 10.0):
+        fc = _lens_fc(*rc, radius_px=r)
+        assert lens._limit(fc, fc.target) * r == pytest.approx(lens.LIMIT_K1_TIMES_RADIUS_PX[name], rel=0.03)

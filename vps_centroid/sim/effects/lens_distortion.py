@@ -76,6 +76,11 @@ def _fit(fc):
 #: circles (VGA) 0.039 px rms per unit k1 on 3x3, 0.57 on 6x6, 2.1 on 10x8, so with the
 #: spatial statistics' 0.002 px resolution k1 >= 0.15 shows on 3x3, 0.011 on 6x6, 0.003 on 10x8
 K1_MATTERS = 0.1
+#: the smallest |k1| the spatial statistics show at their best resolution (3 x 0.002 px), per
+#: target size, times the circles' radius (px): front-on at 0.5 m, the matrix's 0.02 m pitch
+#: and 0.005 m circles; the residual after the pose fit grows with the focal length, so the
+#: limit falls as 1 / radius (``test_geometric`` recomputes these with :func:`_limit`)
+LIMIT_K1_TIMES_RADIUS_PX = {"3x3": 1.72, "6x6": 0.123, "10x8": 0.032}
 #: the k1 of the sensitivity computation (the pattern is linear in k1 this small)
 _K1_PROBE = 0.01
 
