@@ -1124,14 +1124,15 @@ def _held_key(selected) -> tuple[str, str]:
     return "time_held", "time"
 
 
-def _prune(chosen, selected, cur, fit_eval, flagged, s_all, ctx, fits, zs, n_blocks, gap0):
+def _prune(chosen, selected, cur, fit_eval, flagged, s_all, ctx, fits, zs, n_blocks, candidates=()):
     """Backward elimination of an effect the recording cannot tell (its module's
     ``GAP.cannot_tell`` holds for its fit). Chosen first because it lowered the gap most (a
     vibration moves both axes, a dropout only y), it may carry what identifiable effects
     explain: the others are refitted without it (each order of them: the first given the
-    rest as far as fitted, then once more given the others) and the effect is dropped when
-    that combination's gap and held-out gap (on the combination's own held-out split) are no
-    higher than with it."""
+    rest as far as fitted, then once more given the others), the best other candidate is
+    added to them when it lowers the gap (the one the effect had soaked up: a dropout's step),
+    and the effect is dropped when that combination's gap and held-out gap (on the
+    combination's own held-out split) are no higher than with it."""
     rec = ctx.rec
     for e in list(chosen):
         rule = _gm(e.name).cannot_tell
@@ -1162,12 +1163,34 @@ def _prune(chosen, selected, cur, fit_eval, flagged, s_all, ctx, fits, zs, n_blo
         if best is None:
             continue
         g, combo, got = best
+        # one more round: the candidate the effect had soaked up, given the refitted others,
+        # and the others once more given it
+        new = [x for x in (fit_eval(c, combo, g) for c in candidates
+                           if c != e.name and c not in got and _kind(c) != "signal") if not flagged(x)]
+        new.sort(key=lambda x: x.gap_after)
+        # accepted as the selection accepts an effect: 30 % of the excess over the floor removed,
+        # its held-out gap lower, and its held-out data holding something to confirm it
+        if new and len(combo) < 3 and g - new[0].gap_after >= 0.3 * (g - s_all.floor) \
+                and new[0].heldout_gap_after < new[0].heldout_gap_before and _held_shows(new[0].name, combo, ctx):
+            add = new[0]
+            got2 = dict(got)
+            got2[add.name] = add
+            for n in rest:
+                fixed = [(m, got2[m].params) for m in got2 if m != n]
+                again = fit_eval(n, fixed, s_all.gap(fixed))
+                if not flagged(again):
+                    got2[n] = again
+            combo2 = [(n, got2[n].params) for n in rest + [add.name]]
+            g2 = s_all.gap(combo2)
+            if g2 < g:
+                g, combo, got = g2, combo2, got2
+                rest = rest + [add.name]
         held = ctx.spaces[_held_key(combo)[0]]
         if not (g <= cur and held.gap(combo) <= held.gap(selected)):
             continue
         e.selected = False
         fits[e.name] = e
-        chosen = [got[c.name] for c in chosen if c is not e]
+        chosen = [got[n] for n in rest]
         for c in chosen:
             c.selected = True
             c.note = (c.note + "; " if c.note else "") + f"refitted without {e.name} (which the recording " \
@@ -1460,7 +1483,8 @@ def _diagnose(rec, baseline, camera, target, *, replicas, n_blocks, seed, progre
     # an effect the recording cannot tell (its cannot-tell rule holds: a correlation time as
     # long as a block) may be carrying what the others explain (a slow vibration soaking up a
     # dropout's step): dropped when the others, refitted without it, fit as well
-    chosen, selected, cur = _prune(chosen, selected, cur, fit_eval, flagged, s_all, ctx, fits, zs, n_blocks, gap0)
+    chosen, selected, cur = _prune(chosen, selected, cur, fit_eval, flagged, s_all, ctx, fits, zs, n_blocks,
+                                   candidates)
     # physics re-check of a chosen periodic effect against the other role, given the other
     # chosen effects (in the round it was chosen, a dropout's step in y not yet fitted can read
     # as a y component): when the two fit equally, the physics decides, or nothing does
