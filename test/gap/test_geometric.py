@@ -147,3 +147,43 @@ def test_the_lens_limit_per_target_size_falls_as_one_over_the_radius(rc, name):
     for r in (6.0, 10.0):
         fc = _lens_fc(*rc, radius_px=r)
         assert lens._limit(fc, fc.target) * r == pytest.approx(lens.LIMIT_K1_TIMES_RADIUS_PX[name], rel=0.03)
+
+
+def test_a_vibration_the_recording_cannot_tell_is_dropped_for_the_step_it_soaked_up():
+    # matrix row 50 (slow drift + a -0.3 px dropout, 100 s, 25 s blocks): a vibration with a
+    # correlation time of 420 s was chosen second and carried the dropout's step; without it,
+    # the drift refitted and the dropout added explain the data better
+    from vps_analysis.gap.diagnose import EffectFit, _prune
+    drift = {"amplitude_px": 0.055, "period_s": 46.2}
+    v = {"sigma_x_px": 0.001, "sigma_y_px": 0.15, "correlation_time_s": 420.0, "white_fraction": 0.0}
+    step = {"offset_y_px": -0.3, "start_s": 48.0, "duration_s": 18.2}
+
+    def gap_of(effects):
+        names = sorted(n for n, _ in effects)
+        return {("slow_drift",): 40.0, ("slow_drift", "vibration"): 1.9, ("dropout", "slow_drift"): 0.3,
+                ("dropout",): 60.0}.get(tuple(names), 100.0)
+
+    def fit_eval(name, fixed, before):
+        p = {"slow_drift": drift, "vibration": v, "dropout": step, "line_jitter": {"sigma_px": 0.0}}[name]
+        split = "features" if name in ("slow_drift", "dropout") else "time"
+        return EffectFit(name, p, before, gap_of(list(fixed) + [(name, p)]), 50.0, 0.5 if name == "dropout" else 49.0,
+                         split)
+    sp = SimpleNamespace(gap=gap_of, floor=0.25, floor_hi=0.6, names=["cm_std_y"], model_vec=lambda e: None,
+                         z=lambda mv: np.array([9.0]))
+    ctx = SimpleNamespace(rec=SimpleNamespace(fps=FPS, t_s=np.arange(1500) / FPS, n_frames=1500, ids=np.arange(36)),
+                          sel={"all": SimpleNamespace(block_len=375)},
+                          spaces={"all": sp, "both_held": sp, "features_held": sp, "time_held": sp})
+    chosen = [fit_eval("slow_drift", [], 100.0), fit_eval("vibration", [("slow_drift", drift)], 40.0)]
+    for c in chosen:
+        c.selected = True
+    selected = [(c.name, c.params) for c in chosen]
+    out, combo, g = _prune(chosen, selected, 1.9, fit_eval, lambda e: False, sp, ctx, {}, {}, 4,
+                           ["slow_drift", "vibration", "dropout", "line_jitter"])
+    assert [e.name for e in out] == ["slow_drift", "dropout"] and g == 0.3 and not chosen[1].selected
+    assert "refitted without vibration" in out[1].note
+    # a vibration whose correlation time is well inside a block is kept
+    v["correlation_time_s"] = 0.5
+    chosen[1].selected = True
+    out, combo, g = _prune(chosen, selected, 1.9, fit_eval, lambda e: False, sp, ctx, {}, {}, 4,
+                           ["slow_drift", "vibration", "dropout"])
+    assert [e.name for e in out] == ["slow_drift", "vibration"] and g == 1.9
