@@ -187,3 +187,23 @@ def test_a_vibration_the_recording_cannot_tell_is_dropped_for_the_step_it_soaked
     out, combo, g = _prune(chosen, selected, 1.9, fit_eval, lambda e: False, sp, ctx, {}, {}, 4,
                            ["slow_drift", "vibration", "dropout"])
     assert [e.name for e in out] == ["slow_drift", "vibration"] and g == 1.9
+
+
+def test_a_dropouts_offset_is_read_beside_the_time_blocks_offsets():
+    # matrix row 60: -0.03 px from 4.67 s for 4.8 s of a 20 s recording in two 10 s blocks; the
+    # common mode lost each block's mean, and the plain inside-minus-outside mean read -0.020
+    from vps_centroid.sim.effects.dropout import _offset
+    n = 300
+    rng = np.random.default_rng(5)
+    v = 0.0004 * rng.standard_normal(n)
+    v[70:142] += -0.03
+    dm, B = _blocked(v, 2)
+    inside = np.zeros(n, bool)
+    inside[70:142] = True
+    assert dm[inside].mean() - dm[~inside].mean() == pytest.approx(-0.020, abs=0.001)
+    assert _offset(dm, B, 70, 142) == pytest.approx(-0.03, abs=0.0003)
+    # and where the step fills most of a block (row 75: 45 s of a 50 s block and beyond)
+    v = 0.0004 * rng.standard_normal(3000)
+    v[841:1516] += -0.1
+    dm, B = _blocked(v, 4)
+    assert _offset(dm, B, 841, 1516) == pytest.approx(-0.1, abs=0.001)

@@ -530,7 +530,8 @@ class FitContext:
         times (s) and image width (px)
     cm, t, blk : the recording's residual common mode (F_sel, 2) px of the effect's fit
         selection (block means removed), its times and block indicator columns
-    cm_all, t_all : the same over the whole recording
+    cm_all, t_all, blk_all : the same over the whole recording; cm_whole: over the whole
+        recording as one block (only its mean removed)
     features : the fit selection's feature indices (into the recording's features)
     proxies, replicas, baseline : the replicas' proxy helpers, their observations, the baseline
         (``simulate_replica(seed, effects)``: a replica again with effects added)
@@ -574,11 +575,16 @@ class FitContext:
             # of the fixed effects that are known time series (:func:`_known_cm`: a dropout's step
             # left in would read as a 25 s sync wobble in y)
             self.cm, self.t, self.blk = _cm(rec, self._fit.sel)
-            self.cm_all, self.t_all, _ = _cm(rec, ctx.sel["all"])
+            self.cm_all, self.t_all, self.blk_all = _cm(rec, ctx.sel["all"])
+            # and over the whole recording as one block (a one-off event's location: a step
+            # filling most of a block lost most of itself with the block's mean)
+            whole = Selection(((0, rec.n_frames),), ctx.sel["all"].features, "whole")
+            self.cm_whole, _, _ = _cm(rec, whole)
             known = _known_cm(ctx, fixed, f"{split}_fit")
             if known is not None:
                 self.cm = self.cm - known
                 self.cm_all = self.cm_all - _known_cm(ctx, fixed, "all")
+                self.cm_whole = self.cm_whole - _known_cm(ctx, fixed, whole)
             self.features = self._fit.sel.features
         self.cycles_per_block, self.tau_per_block = CYCLES_PER_BLOCK, TAU_PER_BLOCK
         self.screen_z = SCREEN_Z
@@ -772,7 +778,7 @@ HARMONIC_FRACTION = 0.04
 def _fixed_cm(ctx, fixed, key: str = "all") -> np.ndarray:
     """Mean common mode (F_sel, 2) px the ``fixed`` effects add (over the replicas' proxies;
     block means removed), on the selection ``key`` (the whole recording by default)."""
-    sel = ctx.sel[key]
+    sel = ctx.sel[key] if isinstance(key, str) else key
     fe = np.asarray(sel.features)
     out = None
     sp = ctx.spaces["all"]

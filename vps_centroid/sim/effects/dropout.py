@@ -72,15 +72,36 @@ class Dropout(Effect):
 STEP_SIGNIFICANCE = 6.0
 
 
+def _offset(v, blk, i0, j0):
+    """The step's offset over frames [i0, j0) of ``v``, least squares beside one offset per
+    time block: the common mode lost each block's mean, and a block the step fills most of
+    lost most of the step with it (the plain inside-minus-outside mean read -0.020 px of a
+    -0.030 px step filling half of one 10 s block; -0.030 with the block offsets)."""
+    ind = np.zeros(v.size)
+    ind[i0:j0] = 1.0
+    A = np.concatenate([ind[:, None], blk], 1)
+    c, *_ = np.linalg.lstsq(A, v, rcond=None)
+    return float(c[0])
+
+
 def _fit(fc):
-    """Start, duration and offset of the largest step of the y common mode (direct
-    estimate); the offset refined by a bracketed 1-D search, start and duration fixed."""
+    """Start and duration of the largest step of the y common mode (direct estimate, on the
+    common mode of the whole recording as one block), its
+    offset by least squares beside the time blocks' offsets (:func:`_offset`), refined by a
+    bracketed 1-D search, start and duration fixed."""
     step = max(2, int(round(0.5 * fc.fps)))
-    i0, j0, off = fc.interval(fc.t_all, fc.cm_all[:, 1], step)
+    whole = getattr(fc, "cm_whole", None)
+    cm = fc.cm_all if whole is None else whole
+    i0, j0, off = fc.interval(fc.t_all, cm[:, 1], step)
+    blk = getattr(fc, "blk_all", None)
+    if blk is not None and j0 > i0:
+        off = _offset(fc.cm_all[:, 1], blk, i0, j0)
     start, dur = float(fc.t_s[i0]), float((j0 - i0) / fc.fps)
     note = ""
     # the x common mode over the same interval: a dropout moves only y
-    i0x, j0x, offx = fc.interval(fc.t_all, fc.cm_all[:, 0], step)
+    i0x, j0x, offx = fc.interval(fc.t_all, cm[:, 0], step)
+    if blk is not None and j0x > i0x:
+        offx = _offset(fc.cm_all[:, 0], blk, i0x, j0x)
     if abs(offx) > 0.5 * abs(off) and abs(i0x - i0) < 3 * step:
         note = "the step is in x as well as y: a camera sag or bump (confounder), not a TBC dropout"
     sig_cm = math.exp(fc.base_stat_all("cm_std_y"))
