@@ -87,8 +87,8 @@ def _offset(v, blk, i0, j0):
 def _fit(fc):
     """Start and duration of the largest step of the y common mode (direct estimate, on the
     common mode of the whole recording as one block), its
-    offset by least squares beside the time blocks' offsets (:func:`_offset`), refined by a
-    bracketed 1-D search, start and duration fixed."""
+    offset by least squares beside the time blocks' offsets (:func:`_offset`); all three
+    fixed (not refined on the gap: see below)."""
     step = max(2, int(round(0.5 * fc.fps)))
     whole = getattr(fc, "cm_whole", None)
     cm = fc.cm_all if whole is None else whole
@@ -116,11 +116,12 @@ def _fit(fc):
 
     def unpack(v):
         return {"offset_y_px": float(v[0]), "start_s": start, "duration_s": max(dur, 1.0 / fc.fps)}
-    x0 = np.array([off])
-    if not abs(x0[0]) > 0:
-        return FitPlan(x0, unpack, method="none", note=note)
-    return FitPlan(x0, unpack, method="bracket", bracket=(x0[0] * 0.8, x0[0] * 1.2), options={"maxiter": 20},
-                   note=note)
+    # the offset is the direct estimate, not refined on the gap: its standard error
+    # (sig_cm sqrt(n / (k (n - k))), 0.0003 px on 300 frames) is far below what the gap's
+    # std-like statistics resolve, and those trade a step's size against the noise level: on
+    # the second generator's recordings, whose common-mode noise is below the baseline's
+    # (0.1-0.3x its power at 0.13-0.22 s), the gap's minimum sat 15-27 % short of the step
+    return FitPlan(np.array([off]), unpack, method="none", note=note)
 
 
 def _words(p):
